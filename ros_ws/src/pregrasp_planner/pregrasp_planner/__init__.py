@@ -1,0 +1,1 @@
+"""Pre-grasp rotation planning for transport tasks (Chang, Srinivasa, Pollard, ICRA 2010)."""

@@ -1,0 +1,21 @@
+from setuptools import find_packages, setup
+
+package_name = "pregrasp_planner"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=False,
+    description="Pre-grasp rotation planning for transport tasks, with ROS 2 action-server nodes.",
+    license="BSD-3-Clause",
+    entry_points={
+        "console_scripts": [
+        ],
+    },
+)

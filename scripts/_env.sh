@@ -1,0 +1,24 @@
+# Sourced by every script: make sure the environment exists and is current, then enter it.
+# Not meant to be run directly.
+_PREGRASP_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export PREGRASP_ROOT="$_PREGRASP_ROOT"
+
+# scripts/setup is idempotent and fast when nothing changed (it compares a stamp of the
+# requirements and the interface/package sources), so every script simply calls it.
+"$PREGRASP_ROOT/scripts/setup" --quiet || exit $?
+
+if [ -z "${PREGRASP_USE_SYSTEM_ROS:-}" ] && [ -f "$PREGRASP_ROOT/.venv/bin/activate" ]; then
+  # shellcheck disable=SC1091
+  VIRTUAL_ENV_DISABLE_PROMPT=1 source "$PREGRASP_ROOT/.venv/bin/activate"
+fi
+# colcon's setup.bash reads unset variables; relax nounset while sourcing it.
+case $- in *u*) _pg_u=1; set +u;; *) _pg_u=;; esac
+# shellcheck disable=SC1091
+source "$PREGRASP_ROOT/ros_ws/install/setup.bash"
+[ -n "$_pg_u" ] && set -u
+# Source trees first so edits take effect without a rebuild (the install space holds the
+# same packages; only the interface package needs colcon).
+export PYTHONPATH="$PREGRASP_ROOT/ros_ws/src/pregrasp_planner:$PREGRASP_ROOT/ros_ws/src/wam_sim:${PYTHONPATH:-}"
+export PATH="$PREGRASP_ROOT/scripts/bin:$PATH"
+# Localhost-only discovery unless the user says otherwise: nothing leaves the machine.
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
