@@ -39,12 +39,11 @@ HAND_BASE_FRAME = "bh_base"  # wrist centre + 0.072 m, yaw +pi/2
 WRIST_FRAME = "wam_link7"  # wrist centre (J5/J6/J7 intersection), as herb_description's wam7
 SHOULDER_FRAME = "wam_shoulder"  # Barrett DH frame 0 (J1/J2 intersection)
 
-# Home posture [rad] (our choice): upper arm hanging 1.6 rad below horizontal, elbow folded 2.6 rad
-# so the forearm rises back in front of the body, wrist pitched -0.4 rad. Every joint stays >= 0.4
-# rad inside its limits; the grasp frame is ~(0.47, -0.19, 0.70) m and no shape reaches beyond
-# x = 0.57 m or below z = 0.22 m in herb_base, so furniture kept > 0.6 m ahead is clear. Self
-# clearance between non-allowed pairs is >= 7 cm for every preshape (tests/test_robot_model.py).
-Q_HOME_RAD: tuple[float, ...] = (0.0, -1.6, 0.0, 2.6, 0.0, -0.4, 0.0)
+# Home posture [rad] (our choice): the arm hangs down in front of the body, elbow bent, hand
+# at about (0.21, 0.18, 0.37) m in herb_base, below table height and behind every table edge, so
+# it is collision-free with >= 10 cm clearance in all four scenes (found by sampling and checked
+# by tests/test_collision.py). Every joint stays >= 0.3 rad inside its limits.
+Q_HOME_RAD: tuple[float, ...] = (-0.19, -1.70, -1.24, 2.20, -0.19, -0.80, -0.20)
 
 
 def _readonly(values: object) -> np.ndarray:

@@ -1,0 +1,133 @@
+"""Collision checker: home posture, furniture hits, group coverage, held objects."""
+from __future__ import annotations
+
+import dataclasses
+from itertools import combinations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from pregrasp_planner.collision import (SELF_GROUPS, SELF_QUERIES, CollisionChecker,
+                                        HeldObject)
+from wam_sim.models import is_collision_allowed, load_wam
+from wam_sim.scene import available_scenes, load_scene
+from wam_sim.scene.model import Box
+
+
+def _checker(scene_name: str = "kettle_counter") -> CollisionChecker:
+    scene = load_scene(scene_name)
+    return CollisionChecker(load_wam(scene.robot_base_pose), scene)
+
+
+@pytest.mark.parametrize("scene_name", available_scenes())
+def test_home_is_collision_free_in_every_scene(scene_name: str) -> None:
+    checker = _checker(scene_name)
+    assert checker.is_valid(checker.wam.q_home)
+    assert checker.first_collision(checker.wam.q_home) is None
+    assert checker.clearance(checker.wam.q_home) > 0.05
+
+
+def _grasp_position(checker: CollisionChecker, q: np.ndarray) -> np.ndarray:
+    data = checker.model.createData()
+    pin.framesForwardKinematics(checker.model, data, q)
+    return data.oMf[checker.model.getFrameId("bh_grasp")].translation.copy()
+
+
+def test_a_box_around_the_hand_is_reported() -> None:
+    scene = load_scene("kettle_counter")
+    wam = load_wam(scene.robot_base_pose)
+    q = wam.q_home
+    probe = CollisionChecker(wam, scene)
+    p = _grasp_position(probe, q)
+    T = np.eye(4)
+    T[:3, 3] = p
+    crate = Box(name="crate", size_xyz_m=np.array([0.05, 0.05, 0.05]), T_world_box=T)
+    cluttered = dataclasses.replace(scene, furniture=scene.furniture + (crate,))
+    checker = CollisionChecker(wam, cluttered)
+    assert not checker.is_valid(q)
+    a, b = checker.first_collision(q)
+    assert "furniture/crate" in (a, b)
+    assert any(n.startswith("robot/bh_") for n in (a, b))
+    # The hand-only pre-check sees the same box from the grasp pose alone.
+    data = wam.model.createData()
+    pin.framesForwardKinematics(wam.model, data, q)
+    assert checker.hand_collides(data.oMf[wam.model.getFrameId("bh_grasp")].homogeneous)
+    assert not probe.hand_collides(data.oMf[wam.model.getFrameId("bh_grasp")].homogeneous)
+
+
+def test_self_collision_is_found_for_a_folded_arm() -> None:
+    checker = _checker()
+    # Upper arm pointing down, elbow fully folded: the hand comes back onto the shoulder housing.
+    q = np.array([0.0, -1.5, 0.0, 3.1, 0.0, 0.0, 0.0])
+    assert not checker.is_valid(q)
+    a, b = checker.first_collision(q)
+    assert a.startswith("robot/") and b.startswith("robot/")
+    assert checker.is_valid(q, check_self=False), "the folded arm touches nothing but itself"
+
+
+def test_group_queries_cover_every_pair_except_documented_ones() -> None:
+    """Every primitive pair that may not touch is checked by some self query, except pairs the
+    joint limits keep apart; those are checked empirically here against fcl pair by pair."""
+    wam = load_wam()
+    prims = wam.collision_primitives
+    group_of = {}
+    for p in prims:
+        group_of[p.name] = next((g for g, links in SELF_GROUPS.items() if p.link in links),
+                                "wrist_hand")
+    queried = {frozenset((a, b)) for a, others in SELF_QUERIES for b in others}
+    uncovered = []
+    for a, b in combinations(prims, 2):
+        if is_collision_allowed(a, b):
+            assert frozenset((group_of[a.name], group_of[b.name])) not in queried or \
+                group_of[a.name] == group_of[b.name], f"allowed pair {a.name}/{b.name} is queried"
+            continue
+        if group_of[a.name] == group_of[b.name] or \
+                frozenset((group_of[a.name], group_of[b.name])) not in queried:
+            uncovered.append((a, b))
+    assert uncovered, "expected some pairs left to the joint limits"
+    import fcl
+    from pregrasp_planner.collision import make_geometry
+    model, data = wam.model, wam.model.createData()
+    rng = np.random.default_rng(7)
+    for q in rng.uniform(wam.q_lower, wam.q_upper, size=(3000, 7)):
+        pin.framesForwardKinematics(model, data, q)
+        for a, b in uncovered:
+            Ta = data.oMf[model.getFrameId(a.parent)].homogeneous @ a.T_link_shape
+            Tb = data.oMf[model.getFrameId(b.parent)].homogeneous @ b.T_link_shape
+            oa = fcl.CollisionObject(make_geometry(a.kind, a.dims), fcl.Transform(Ta[:3, :3], Ta[:3, 3]))
+            ob = fcl.CollisionObject(make_geometry(b.kind, b.dims), fcl.Transform(Tb[:3, :3], Tb[:3, 3]))
+            assert fcl.collide(oa, ob, fcl.CollisionRequest(), fcl.CollisionResult()) == 0, \
+                f"unchecked pair {a.name}/{b.name} collides at q={np.round(q, 3)}"
+
+
+def test_held_object_is_checked_against_the_world() -> None:
+    checker = _checker()
+    q = checker.wam.q_home
+    p = _grasp_position(checker, q)
+    table = checker.scene.box(checker.scene.objects["kettle"].support)
+    # A 0.1 m cube hanging from the hand, pushed down into the floor-level region below the
+    # table: free where it is, colliding once pushed into the table top.
+    T_grasp_object = np.eye(4)
+    cube = (("box", (0.1, 0.1, 0.1), np.eye(4)),)
+    held = HeldObject("kettle", cube, T_grasp_object, support_top_z_m=table.top_z)
+    assert checker.is_valid(q, held=held)
+    T_into_table = np.eye(4)
+    data = checker.model.createData()
+    pin.framesForwardKinematics(checker.model, data, q)
+    T_world_grasp = data.oMf[checker.model.getFrameId("bh_grasp")].homogeneous
+    # Put the cube at the centre of the other furniture box ("counter") expressed in the grasp frame.
+    counter = checker.scene.box("counter")
+    T_into_table = np.linalg.inv(T_world_grasp) @ counter.T_world_box
+    held_in_counter = HeldObject("kettle", cube, T_into_table, support_top_z_m=table.top_z)
+    assert not checker.is_valid(q, held=held_in_counter)
+    assert p[2] < table.top_z  # sanity: home keeps the hand below the table top
+
+
+def test_object_collides_with_other_furniture_but_not_its_support() -> None:
+    checker = _checker()
+    kettle = checker.scene.objects["kettle"]
+    assert not checker.object_collides("kettle", kettle.T_world_object(kettle.theta_initial_rad))
+    T = kettle.T_world_object(kettle.theta_initial_rad).copy()
+    T[:3, 3] = checker.scene.box("counter").T_world_box[:3, 3]
+    assert checker.object_collides("kettle", T)
