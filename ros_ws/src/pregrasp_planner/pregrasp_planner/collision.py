@@ -96,19 +96,6 @@ class _Group:
         self.manager.registerObjects(self.objects)
         self.manager.setup()
 
-    def place(self, frame_poses: Sequence[pin.SE3]) -> None:
-        if not self.objects:
-            return
-        if not hasattr(self, "_T_fs_stack"):
-            self._T_fs_stack = np.stack(self.T_frame_shape)
-            self._unique_frames = sorted(set(self.frame_ids))
-            self._frame_index = [self._unique_frames.index(f) for f in self.frame_ids]
-        frames = np.stack([frame_poses[f].homogeneous for f in self._unique_frames])
-        poses = frames[self._frame_index] @ self._T_fs_stack
-        for obj, T in zip(self.objects, poses):
-            obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
-        self.manager.update()
-
 
 def _stop_at_first(o1: fcl.CollisionObject, o2: fcl.CollisionObject, data: list) -> bool:
     request, result = data[0], data[1]
@@ -213,9 +200,28 @@ class CollisionChecker:
             if self.model.frames[fid].parentJoint == last_joint
         ]
         # Every arm shape in one more manager, so a world check is one query per world owner.
+        groups = list(self._groups.values())
+        self._arm_objects = [o for g in groups for o in g.objects]
         self._arm_all = fcl.DynamicAABBTreeCollisionManager()
-        self._arm_all.registerObjects([o for g in self._groups.values() for o in g.objects])
+        self._arm_all.registerObjects(self._arm_objects)
         self._arm_all.setup()
+        # Self queries as one manager-vs-manager query each: the "others" side of every query
+        # (and the arm side of held-object checks) gets a manager of its own over the same objects.
+        self._union: dict[tuple[str, ...], fcl.DynamicAABBTreeCollisionManager] = {}
+        for names in {others for _, others in SELF_QUERIES} | {HELD_OBJECT_VS_ARM}:
+            manager = fcl.DynamicAABBTreeCollisionManager()
+            manager.registerObjects([o for n in names for o in self._groups[n].objects])
+            manager.setup()
+            self._union[names] = manager
+        self._self_pairs = [(self._groups[a].manager, self._union[others])
+                            for a, others in SELF_QUERIES]
+        self._arm_managers = ([self._groups[a].manager for a, _ in SELF_QUERIES]
+                              + list(self._union.values()) + [self._arm_all])
+        # One batched placement for all shapes: unique parent frames, then one matmul.
+        frame_ids = [f for g in groups for f in g.frame_ids]
+        self._unique_frames = sorted(set(frame_ids))
+        self._frame_index = np.array([self._unique_frames.index(f) for f in frame_ids])
+        self._T_frame_shape = np.stack([T for g in groups for T in g.T_frame_shape])
         self._hand_manager = fcl.DynamicAABBTreeCollisionManager()
         self._hand_manager.registerObjects([o for _, o in self._hand_shapes])
         self._hand_manager.setup()
@@ -233,9 +239,13 @@ class CollisionChecker:
 
     def _place_arm(self, q: np.ndarray) -> None:
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
-        for group in self._groups.values():
-            group.place(self.data.oMf)
-        self._arm_all.update()
+        oMf = self.data.oMf
+        frames = np.array([oMf[f].homogeneous for f in self._unique_frames])
+        poses = frames[self._frame_index] @ self._T_frame_shape
+        for obj, T in zip(self._arm_objects, poses):
+            obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+        for manager in self._arm_managers:
+            manager.update()
 
     @staticmethod
     def _managers_collide(a: fcl.DynamicAABBTreeCollisionManager,
@@ -266,13 +276,16 @@ class CollisionChecker:
                    for m in self._world_managers(ignore_objects))
 
     def is_valid(self, q: np.ndarray, *, held: HeldObject | None = None,
-                 ignore_objects: Iterable[str] = (), check_self: bool = True) -> bool:
+                 ignore_objects: Iterable[str] = (), hand_may_touch: Iterable[str] = (),
+                 check_self: bool = True) -> bool:
         """True if configuration ``q`` (7 joint angles, rad) is collision-free.
 
         Args:
             held: an object fixtured in the hand, checked against the world (its own scene copy
                 left out) and against the arm links away from the hand.
-            ignore_objects: scene objects the arm may touch (e.g. the one being grasped).
+            ignore_objects: scene objects the whole arm may touch.
+            hand_may_touch: scene objects only the wrist and hand may touch (the object being
+                grasped or caged); the rest of the arm is still checked against them.
             check_self: also check self-collision between non-adjacent links.
         Joint limits are not checked here (see ``RobotKinematics.within_limits``).
         """
@@ -281,15 +294,18 @@ class CollisionChecker:
         ignore = set(ignore_objects)
         if held is not None:
             ignore.add(held.name)
-        world = self._world_managers(ignore)
+        touch = set(hand_may_touch) - ignore
+        world = self._world_managers(ignore | touch)
         for m in world:
             if self._managers_collide(m, self._arm_all):
                 return False
+        for name in touch:
+            if self._managers_collide(self._world[name], self._union[HELD_OBJECT_VS_ARM]):
+                return False
         if check_self:
-            for a, others in SELF_QUERIES:
-                for b in others:
-                    if self._managers_collide(self._groups[a].manager, self._groups[b].manager):
-                        return False
+            for a, b in self._self_pairs:
+                if self._managers_collide(a, b):
+                    return False
         if held is not None and self._held_collides(held, world):
             return False
         return True
@@ -333,8 +349,7 @@ class CollisionChecker:
                         return True
             elif self._managers_collide(m, manager):
                 return True
-        return any(self._managers_collide(self._groups[g].manager, manager)
-                   for g in HELD_OBJECT_VS_ARM)
+        return self._managers_collide(self._union[HELD_OBJECT_VS_ARM], manager)
 
     def _furniture_except(self, name: str) -> list[fcl.CollisionObject]:
         cached = self._furniture_probe.get(name)
@@ -351,8 +366,7 @@ class CollisionChecker:
         self._place_arm(q)
         ignore = set(ignore_objects) | ({held.name} if held else set())
         pairs = [(m, self._arm_all) for m in self._world_managers(ignore)]
-        pairs += [(self._groups[a].manager, self._groups[b].manager)
-                  for a, others in SELF_QUERIES for b in others]
+        pairs += self._self_pairs
         for a, b in pairs:
             data = [fcl.CollisionRequest(enable_contact=True), []]
             a.collide(b, data, _named_contact)

@@ -1,0 +1,243 @@
+"""Transition-state selection (paper Section IV-B/C).
+
+Sample the object orientation theta at even intervals; drop orientations where the object
+collides with the world; at each remaining theta, sample grasps from every grasp region, solve
+IK for each, keep the collision-free solutions and cost them with the payload metric c(q). The
+summary score of an orientation is s(theta) = percentile(c(theta), t) / N(theta) (Eq. 4); the
+target is theta_t = argmin s (Eq. 5) and the goal configurations q_t are those with cost at or
+below that percentile.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Literal
+
+import numpy as np
+
+from .context import PlanningContext
+from .errors import ErrorCode, PlanningCanceled, PlanningError
+
+STAGE = "selection"
+
+
+@dataclass(frozen=True)
+class SelectionConfig:
+    """Settings of transition selection; defaults are the paper's (Section V-A).
+
+    Attributes:
+        theta_step_deg: orientation sampling step [deg]; 10 gives 36 orientations.
+        grasps_per_region: grasps per grasp region, spread evenly over the rotation about the
+            handle axis (the region's roll bounds), as in Section V-A.
+        percentile: threshold percentile t in (0, 100].
+        method: "pregrasp" samples every theta; "direct" evaluates only theta_i.
+        ik_free_step_rad: step of the IK solver's free-joint (J3) sweep [rad].
+    """
+
+    theta_step_deg: float = 10.0
+    grasps_per_region: int = 3
+    percentile: float = 10.0
+    method: Literal["pregrasp", "direct"] = "pregrasp"
+    ik_free_step_rad: float = 0.1
+
+    def __post_init__(self) -> None:
+        checks = [
+            (math.isfinite(self.theta_step_deg) and 0.0 < self.theta_step_deg <= 360.0,
+             f"theta_step_deg must be in (0, 360], got {self.theta_step_deg}"),
+            (isinstance(self.grasps_per_region, int) and 1 <= self.grasps_per_region <= 1000,
+             f"grasps_per_region must be an integer in [1, 1000], got {self.grasps_per_region}"),
+            (math.isfinite(self.percentile) and 0.0 < self.percentile <= 100.0,
+             f"percentile must be in (0, 100], got {self.percentile}"),
+            (self.method in ("pregrasp", "direct"),
+             f"method must be 'pregrasp' or 'direct', got {self.method!r}"),
+            (math.isfinite(self.ik_free_step_rad) and 0.0 < self.ik_free_step_rad <= 1.0,
+             f"ik_free_step_rad must be in (0, 1], got {self.ik_free_step_rad}"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, message)
+
+
+@dataclass(frozen=True, eq=False)
+class Candidate:
+    """One sampled orientation.
+
+    Attributes:
+        theta_rad: object yaw about its pivot [rad].
+        configurations: (N, 7) collision-free IK solutions over all grasps [rad].
+        costs: (N,) payload cost c(q) of each [1/N].
+        grasp_indices: (N,) which sampled grasp each configuration realises.
+        percentile_cost: percentile(c, t) [1/N]; inf when N = 0.
+        score: s = percentile_cost / N; inf when N = 0.
+        infeasible_reason: why N = 0 ('' when feasible).
+        ik_solutions: IK solutions found before collision filtering.
+    """
+
+    theta_rad: float
+    configurations: np.ndarray
+    costs: np.ndarray
+    grasp_indices: np.ndarray
+    percentile_cost: float
+    score: float
+    infeasible_reason: str = ""
+    ik_solutions: int = 0
+
+    @property
+    def num_configurations(self) -> int:
+        return int(self.configurations.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class SelectionResult:
+    """Outcome of a selection.
+
+    Attributes:
+        theta_initial_rad, theta_target_rad: presented and selected orientation [rad].
+        target_configurations: q_t(theta_t), (m, 7) [rad], sorted by cost.
+        target_costs: (m,) [1/N].
+        candidates: every sampled orientation, in sampling order.
+        planning_time_s: wall clock [s].
+        counts: work done ('ik_calls', 'ik_solutions', 'collision_checks', 'cost_evaluations').
+    """
+
+    theta_initial_rad: float
+    theta_target_rad: float
+    target_configurations: np.ndarray
+    target_costs: np.ndarray
+    candidates: tuple[Candidate, ...]
+    planning_time_s: float
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def target(self) -> Candidate:
+        return min(self.candidates, key=lambda c: c.score)
+
+
+def sample_thetas(theta_initial_rad: float, step_deg: float) -> np.ndarray:
+    """Orientations [rad] at even intervals over a full turn, starting at theta_initial (so
+    the presented orientation is always one of the candidates, which the direct fallback
+    relies on)."""
+    n = max(1, int(round(360.0 / step_deg)))
+    return theta_initial_rad + np.deg2rad(step_deg) * np.arange(n)
+
+
+def grasp_poses(ctx: PlanningContext, object_name: str, theta_rad: float,
+                grasps_per_region: int) -> np.ndarray:
+    """World poses (k, 4, 4) of the grasp frame for every sampled grasp at orientation theta:
+    per region, `grasps_per_region` poses spread over the roll about the handle axis."""
+    obj = ctx.object(object_name, STAGE)
+    poses = [region.grid((1, 1, 1, grasps_per_region, 1, 1))
+             for region in obj.grasp_regions_world(theta_rad)]
+    return np.concatenate(poses, axis=0)
+
+
+def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: float,
+                         config: SelectionConfig, counts: dict[str, int]) -> Candidate:
+    """Sample grasps, IK, collision filter and cost at one orientation (Section IV-B)."""
+    obj = ctx.object(object_name, STAGE)
+    checker = ctx.checker
+    empty = np.zeros((0, 7))
+
+    def infeasible(reason: str, ik_solutions: int = 0) -> Candidate:
+        return Candidate(theta_rad, empty, np.zeros(0), np.zeros(0, dtype=int), math.inf,
+                         math.inf, reason, ik_solutions)
+
+    if checker.object_collides(object_name, obj.T_world_object(theta_rad)):
+        return infeasible("object collides with the world at this orientation")
+    poses = grasp_poses(ctx, object_name, theta_rad, config.grasps_per_region)
+    free_poses = [i for i, T in enumerate(poses)
+                  if not checker.hand_collides(T, ignore_objects=(object_name,))]
+    if not free_poses:
+        return infeasible(f"the hand collides with the world at all {len(poses)} grasps")
+    solutions = ctx.ik.solve_batch(poses[free_poses], free_step_rad=config.ik_free_step_rad)
+    counts["ik_calls"] = counts.get("ik_calls", 0) + len(free_poses)
+    n_ik = sum(len(s) for s in solutions)
+    counts["ik_solutions"] = counts.get("ik_solutions", 0) + n_ik
+    if n_ik == 0:
+        return infeasible(f"no IK solution for any of {len(free_poses)} collision-free grasps")
+    kept, grasp_of = [], []
+    for grasp_index, sols in zip(free_poses, solutions):
+        for q in sols:
+            if checker.is_valid(q, hand_may_touch=(object_name,)):
+                kept.append(q)
+                grasp_of.append(grasp_index)
+    counts["collision_checks"] = counts.get("collision_checks", 0) + n_ik
+    if not kept:
+        return infeasible(f"all {n_ik} IK solutions collide", n_ik)
+    Q = np.array(kept)
+    costs = ctx.payload.costs(Q)
+    counts["cost_evaluations"] = counts.get("cost_evaluations", 0) + len(Q)
+    finite = np.isfinite(costs)
+    percentile_cost = float(np.percentile(costs[finite], config.percentile)) if finite.any() \
+        else math.inf
+    score = percentile_cost / len(Q)
+    order = np.argsort(costs, kind="stable")
+    return Candidate(theta_rad, Q[order], costs[order], np.array(grasp_of)[order],
+                     percentile_cost, score, "", n_ik)
+
+
+def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad: float,
+                      config: SelectionConfig | None = None, *,
+                      progress: Callable[[float, str], None] | None = None,
+                      should_stop: Callable[[], bool] | None = None) -> SelectionResult:
+    """Choose theta_t and q_t(theta_t) for grasping `object_name` (Section IV).
+
+    Args:
+        theta_initial_rad: the presented orientation theta_i [rad].
+        progress: called with (fraction 0..1, status text) after every orientation.
+        should_stop: polled between orientations; True raises `PlanningCanceled`.
+    Raises:
+        PlanningError: invalid input, or no orientation has a feasible configuration (the
+            message lists the reason per orientation).
+    """
+    config = config or SelectionConfig()
+    if not math.isfinite(theta_initial_rad):
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"theta_initial_rad must be finite, got {theta_initial_rad}")
+    obj = ctx.object(object_name, STAGE)
+    start = time.perf_counter()
+    thetas = (np.array([theta_initial_rad]) if config.method == "direct"
+              else sample_thetas(theta_initial_rad, config.theta_step_deg))
+    counts: dict[str, int] = {}
+    candidates = []
+    try:
+        for i, theta in enumerate(thetas):
+            if should_stop is not None and should_stop():
+                raise PlanningCanceled(STAGE)
+            candidates.append(evaluate_orientation(ctx, object_name, float(theta), config, counts))
+            if progress is not None:
+                c = candidates[-1]
+                progress((i + 1) / len(thetas),
+                         f"theta {math.degrees(theta):7.1f} deg: N = {c.num_configurations}")
+    finally:
+        # Leave the checker's world as the scene presents it.
+        ctx.checker.set_object_pose(object_name, obj.T_world_object(theta_initial_rad))
+    elapsed = time.perf_counter() - start
+    feasible = [c for c in candidates if c.num_configurations > 0 and math.isfinite(c.score)]
+    if not feasible:
+        raise PlanningError(STAGE, _failure_code(candidates),
+                            f"no feasible grasp configuration for {object_name!r} at any of "
+                            f"{len(candidates)} orientations", _per_theta(candidates))
+    best = min(feasible, key=lambda c: (c.score, abs(_wrap(c.theta_rad - theta_initial_rad))))
+    keep = best.costs <= best.percentile_cost
+    return SelectionResult(theta_initial_rad, best.theta_rad, best.configurations[keep],
+                           best.costs[keep], tuple(candidates), elapsed, counts)
+
+
+def _wrap(angle_rad: float) -> float:
+    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
+
+
+def _per_theta(candidates: list[Candidate]) -> tuple[str, ...]:
+    return tuple(f"theta {math.degrees(c.theta_rad):.1f} deg: {c.infeasible_reason or 'ok'}"
+                 for c in candidates)
+
+
+def _failure_code(candidates: list[Candidate]) -> ErrorCode:
+    reasons = [c.infeasible_reason for c in candidates]
+    if all(r.startswith("object collides") for r in reasons):
+        return ErrorCode.NO_FEASIBLE_ORIENTATION
+    if any("IK solutions collide" in r for r in reasons):
+        return ErrorCode.ALL_IK_IN_COLLISION
+    return ErrorCode.NO_IK_SOLUTION

@@ -1,0 +1,4 @@
+# Sourced by the thin script wrappers: enter the environment and run scripts/py/<name>.py.
+# shellcheck source=scripts/_env.sh
+source "$(dirname "${BASH_SOURCE[0]}")/_env.sh"
+exec python "$PREGRASP_ROOT/scripts/py/$(basename "$0").py" "$@"
