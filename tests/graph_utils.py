@@ -83,7 +83,9 @@ class NodeProcess:
         return self.proc.returncode
 
     def output(self) -> str:
-        self._log.flush()
+        """Everything the process printed so far."""
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(errors="replace")
 
 

@@ -1,0 +1,93 @@
+"""Message <-> numpy conversions shared by the planner nodes (validation included)."""
+from __future__ import annotations
+
+import math
+from typing import Iterable, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Duration
+from pregrasp_msgs.msg import JointConfiguration
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from ..errors import ErrorCode, PlanningError
+
+
+def joint_state_to_q(msg: JointState, joint_names: Sequence[str], stage: str) -> np.ndarray:
+    """Arm configuration [rad] in `joint_names` order from a JointState (any order, extra joints
+    such as the fingers ignored). Raises a typed error naming missing joints or bad values."""
+    if len(msg.name) != len(msg.position):
+        raise PlanningError(stage, ErrorCode.INVALID_JOINTS,
+                            f"JointState has {len(msg.name)} names but {len(msg.position)} "
+                            "positions; the arrays must have equal lengths")
+    by_name = dict(zip(msg.name, msg.position))
+    missing = [n for n in joint_names if n not in by_name]
+    if missing:
+        raise PlanningError(stage, ErrorCode.INVALID_JOINTS,
+                            f"JointState lacks joints {missing}; expected {list(joint_names)}")
+    q = np.array([by_name[n] for n in joint_names], dtype=float)
+    bad = [f"{n}={v}" for n, v in zip(joint_names, q) if not math.isfinite(v)]
+    if bad:
+        raise PlanningError(stage, ErrorCode.INVALID_GOAL, f"non-finite joint positions: {bad}")
+    return q
+
+
+def check_within_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                        joint_names: Sequence[str], stage: str, tol: float = 1e-6) -> None:
+    """Raise START_OUT_OF_LIMITS naming each joint outside [lower, upper] (rad)."""
+    bad = [f"{n}={v:.4f} not in [{lo:.3f}, {hi:.3f}]"
+           for n, v, lo, hi in zip(joint_names, q, lower, upper) if v < lo - tol or v > hi + tol]
+    if bad:
+        raise PlanningError(stage, ErrorCode.START_OUT_OF_LIMITS,
+                            "start configuration outside the joint limits: " + "; ".join(bad))
+
+
+def configurations_to_msgs(Q: np.ndarray) -> list[JointConfiguration]:
+    """(k, 7) configurations [rad] to JointConfiguration messages."""
+    return [JointConfiguration(positions=[float(v) for v in q]) for q in np.asarray(Q)]
+
+
+def msgs_to_configurations(msgs: Iterable[JointConfiguration], dof: int,
+                           stage: str) -> np.ndarray:
+    """JointConfiguration messages to (k, dof) [rad], validating length and finiteness."""
+    rows = []
+    for i, m in enumerate(msgs):
+        q = np.asarray(m.positions, dtype=float)
+        if q.shape != (dof,):
+            raise PlanningError(stage, ErrorCode.INVALID_GOAL,
+                                f"goal configuration {i} has {q.size} values, expected {dof}")
+        if not np.all(np.isfinite(q)):
+            raise PlanningError(stage, ErrorCode.INVALID_GOAL,
+                                f"goal configuration {i} has non-finite values")
+        rows.append(q)
+    return np.array(rows).reshape(-1, dof)
+
+
+def duration(t_s: float) -> Duration:
+    """builtin_interfaces/Duration from seconds."""
+    sec = int(math.floor(t_s))
+    return Duration(sec=sec, nanosec=int(round((t_s - sec) * 1e9)) % 1_000_000_000)
+
+
+def trajectory_msg(joint_names: Sequence[str], times_s: np.ndarray, positions: np.ndarray,
+                   velocities: np.ndarray | None = None) -> JointTrajectory:
+    """JointTrajectory (header stamp zero = start on receipt) from sampled times [s],
+    positions [rad] and optional velocities [rad/s]."""
+    msg = JointTrajectory(joint_names=list(joint_names))
+    for k, t in enumerate(times_s):
+        point = JointTrajectoryPoint(positions=[float(v) for v in positions[k]],
+                                     time_from_start=duration(float(t)))
+        if velocities is not None:
+            point.velocities = [float(v) for v in velocities[k]]
+        msg.points.append(point)
+    return msg
+
+
+def trajectory_positions(msg: JointTrajectory, joint_names: Sequence[str],
+                         stage: str) -> np.ndarray:
+    """Positions (n, 7) [rad] of a JointTrajectory, reordered to `joint_names`."""
+    if sorted(msg.joint_names) != sorted(joint_names):
+        raise PlanningError(stage, ErrorCode.INVALID_JOINTS,
+                            f"trajectory joints {list(msg.joint_names)}; expected {list(joint_names)}")
+    order = [list(msg.joint_names).index(n) for n in joint_names]
+    return np.array([[p.positions[i] for i in order] for p in msg.points]).reshape(-1, len(order))

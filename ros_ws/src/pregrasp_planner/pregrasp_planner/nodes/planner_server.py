@@ -1,0 +1,160 @@
+"""Shared shape of the planner action servers.
+
+Each planner node is a `PlannerServer` subclass that only converts its goal to a library call
+and the library's result to its action result (`plan`). This base does the ROS part the same
+way for all four:
+
+- one goal at a time (planning contexts are not thread-safe): a goal arriving while another is
+  being planned is rejected in the goal callback, with the reason logged;
+- every other goal is accepted and validated by the library; invalid input ends the goal
+  ABORTED with a specific `error_code` and `error_message` (a rejection carries no reason in
+  ROS 2, so accept-then-abort is what lets the client see why);
+- cancel requests are always accepted; the library polls `should_stop`, so planning stops at
+  the next check and the goal ends CANCELED;
+- any exception becomes an INTERNAL_ERROR result with the exception text; the node keeps
+  serving.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+import traceback
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from wam_sim.scene import SceneError, default_scene_name
+
+from ..context import PlanningContext
+from ..errors import ErrorCode, PlanningCanceled, PlanningError
+
+EXIT_BAD_CONFIG = 2
+
+
+class ConfigError(Exception):
+    """A node parameter is invalid; the node exits with code 2 and this message."""
+
+
+class PlannerServer(Node):
+    """Base class: subclasses set `action_type`, `action_name`, `stage` and implement `plan`."""
+
+    action_type: Any = None
+    action_name: str = ""
+    stage: str = ""
+
+    def __init__(self, node_name: str) -> None:
+        super().__init__(node_name)
+        scene = self.declare_parameter("scene", default_scene_name()).value
+        try:
+            self.ctx = PlanningContext.from_scene(str(scene))
+        except SceneError as err:
+            raise ConfigError(f"parameter scene: {err}") from None
+        self._busy = threading.Lock()
+        self._server = ActionServer(
+            self, self.action_type, self.action_name,
+            execute_callback=self._execute, goal_callback=self._on_goal,
+            cancel_callback=self._on_cancel, callback_group=ReentrantCallbackGroup())
+        self.get_logger().info(f"{self.action_name} ready (scene {self.ctx.scene.name})")
+
+    # Subclasses ----------------------------------------------------------------
+    def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
+             should_stop: Callable[[], bool]) -> None:
+        """Fill `result` from `goal`; raise PlanningError on failure."""
+        raise NotImplementedError
+
+    def make_feedback(self, fraction: float, status: str) -> Any:
+        """The action's Feedback message for a progress report (override per action)."""
+        raise NotImplementedError
+
+    # ROS plumbing --------------------------------------------------------------
+    def _on_goal(self, _goal: Any) -> GoalResponse:
+        if self._busy.locked():
+            self.get_logger().warning(f"{self.action_name}: rejected a goal: busy planning "
+                                      "another goal (one at a time)")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_cancel(self, _goal_handle: ServerGoalHandle) -> CancelResponse:
+        return CancelResponse.ACCEPT
+
+    def _execute(self, gh: ServerGoalHandle) -> Any:
+        result = self.action_type.Result()
+        if not self._busy.acquire(blocking=False):
+            result.error_code = int(ErrorCode.BUSY)
+            result.error_message = f"{self.stage}: busy planning another goal"
+            gh.abort()
+            return result
+        start = time.monotonic()
+        try:
+            def feedback(fraction: float, status: str) -> None:
+                gh.publish_feedback(self.make_feedback(fraction, status))
+
+            self.plan(gh.request, result, feedback, lambda: gh.is_cancel_requested)
+            if gh.is_cancel_requested:
+                raise PlanningCanceled(self.stage)
+            result.error_code = int(ErrorCode.SUCCESS)
+            gh.succeed()
+        except PlanningCanceled as err:
+            result.error_code = int(ErrorCode.CANCELED)
+            result.error_message = str(err)
+            gh.canceled()
+        except PlanningError as err:
+            result.error_code = int(err.code)
+            detail = ("; " + "; ".join(err.details[:12])) if err.details else ""
+            result.error_message = f"{err}{detail}"
+            self.get_logger().warning(f"{self.action_name}: {result.error_message}")
+            gh.abort()
+        except Exception as err:  # noqa: BLE001 - a bug must not take the node down
+            result.error_code = int(ErrorCode.INTERNAL_ERROR)
+            result.error_message = f"{self.stage}: internal error: {type(err).__name__}: {err}"
+            self.get_logger().error(f"{self.action_name}: {traceback.format_exc()}")
+            gh.abort()
+        finally:
+            self._busy.release()
+        if hasattr(result, "planning_time_s") and not result.planning_time_s:
+            result.planning_time_s = time.monotonic() - start
+        return result
+
+
+def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
+    """Create and spin a node with a MultiThreadedExecutor until SIGINT/SIGTERM.
+
+    Returns the process exit code: 0 on a clean stop, 2 on a ConfigError (bad parameters)."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    try:
+        node = factory()
+    except ConfigError as err:
+        print(f"[ERROR] {err}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_BAD_CONFIG
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(node)
+    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
+    spinner.start()
+    try:
+        while not stop.wait(0.1):
+            if not spinner.is_alive():
+                break
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def _spin(executor: MultiThreadedExecutor) -> None:
+    try:
+        executor.spin()
+    except (ExternalShutdownException, KeyboardInterrupt):
+        pass

@@ -1,0 +1,60 @@
+"""Node `transition_selector`: action /select_transition (pregrasp_msgs/action/SelectTransition),
+an adapter over `pregrasp_planner.transition.select_transition`.
+
+    python -m pregrasp_planner.nodes.transition_selector --ros-args -p scene:=kettle_counter
+"""
+from __future__ import annotations
+
+import math
+import sys
+from typing import Any, Callable
+
+from pregrasp_msgs.action import SelectTransition
+from pregrasp_msgs.msg import TransitionCandidate
+
+from ..transition import SelectionConfig, select_transition
+from .conversions import configurations_to_msgs
+from .planner_server import PlannerServer, run_node
+
+
+class TransitionSelectorNode(PlannerServer):
+    action_type = SelectTransition
+    action_name = "/select_transition"
+    stage = "selection"
+
+    def __init__(self) -> None:
+        super().__init__("transition_selector")
+
+    def make_feedback(self, fraction: float, status: str) -> Any:
+        return SelectTransition.Feedback(progress=float(fraction), status=status)
+
+    def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
+             should_stop: Callable[[], bool]) -> None:
+        config = SelectionConfig(
+            theta_step_deg=goal.theta_step_deg or SelectionConfig.theta_step_deg,
+            grasps_per_region=goal.grasps_per_region or SelectionConfig.grasps_per_region,
+            percentile=goal.percentile or SelectionConfig.percentile,
+            method=goal.method or "pregrasp")
+        selection = select_transition(self.ctx, goal.object_name, goal.theta_initial_rad,
+                                      config, progress=feedback, should_stop=should_stop)
+        result.theta_target_rad = float(selection.theta_target_rad)
+        result.target_configurations = configurations_to_msgs(selection.target_configurations)
+        result.target_costs_per_newton = [float(c) for c in selection.target_costs]
+        result.candidates = [_candidate_msg(c) for c in selection.candidates]
+        result.planning_time_s = float(selection.planning_time_s)
+
+
+def _candidate_msg(c: Any) -> TransitionCandidate:
+    return TransitionCandidate(
+        theta_rad=float(c.theta_rad), num_configurations=int(c.num_configurations),
+        percentile_cost_per_newton=float(c.percentile_cost), score=float(c.score),
+        configurations=configurations_to_msgs(c.configurations),
+        costs_per_newton=[float(v) for v in c.costs], infeasible_reason=c.infeasible_reason)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TransitionSelectorNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
