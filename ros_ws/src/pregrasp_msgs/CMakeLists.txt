@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/JointConfiguration.msg"
   "msg/TransitionCandidate.msg"
   "msg/StageTiming.msg"
+  "msg/StageResult.msg"
   "msg/ObjectState.msg"
   "msg/ObjectStates.msg"
   "action/ExecuteTrajectory.action"

@@ -17,6 +17,8 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
+            "sim_node = wam_sim.sim_node:main",
+            "recorder_node = wam_sim.recorder_node:main",
         ],
     },
 )

@@ -1,0 +1,12 @@
+# What one stage of a FetchObject run planned or did; the orchestrator publishes one per stage
+# on /fetch_object/stage_results so that every run's MCAP recording holds the planners' output.
+std_msgs/Header header
+string run_id                 # label of the FetchObject run (also in the MCAP file name)
+string stage                  # selection | approach | rotation | reach | grasp | transport | release | fetch
+int32 error_code              # pregrasp_msgs/ErrorCode
+string error_message
+trajectory_msgs/JointTrajectory trajectory  # planned arm trajectory (empty for selection/grasp)
+float64[] object_theta_rad    # object orientation along `trajectory` (rotation), rad
+float64 theta_rad             # selection: theta_t; otherwise the object's orientation, rad
+float64 planning_time_s       # s
+float64 execution_time_s      # s (0 when plan-only)

@@ -1,0 +1,411 @@
+"""Recorder node: every topic of the graph, one MCAP file per run.
+
+    python -m wam_sim.recorder_node [--ros-args -p output_dir:=runs -p autostart:=true
+                                     -p label:=demo]
+
+Services (node ``recorder``):
+
+* ``/recorder/start`` (pregrasp_msgs/srv/StartRecording): open ``<output_dir>/<UTC
+  time>_<label>.mcap`` (never overwriting: ``_2``, ``_3`` ... on a name clash). Starting while
+  a file is open first finalizes that file (the reply says so) rather than refusing: the
+  orchestrator starts one file per FetchObject run, and a stop lost to a crashed client must
+  not block every later run.
+* ``/recorder/stop`` (pregrasp_msgs/srv/StopRecording): finalize the file; reply path and count.
+
+Every topic with at least one publisher is subscribed as raw CDR, hidden action topics
+(``/x/_action/feedback``, ``/x/_action/status``) and ``/rosout`` included, with the QoS
+rosbag2 adapts to the offers (reliable / transient local only if every publisher offers it),
+so latched topics such as ``/robot_description`` are received. Between recordings messages
+are dropped, except that the latest message of each transient-local topic is kept (one per
+latched publisher) and written at the start of every file, stamped with the file's start time
+as rosbag2's repeat-transient-local design does, so every run's file has
+``/robot_description``. ``/rosout`` is transient local too but is not repeated (old log lines
+are not state). Log time is the ROS clock at reception; publish time is the DDS
+source timestamp.
+
+The file is finalized on stop, SIGINT and SIGTERM; after SIGKILL it is readable up to its last
+flushed chunk: at most the open chunk is lost (< 64 KiB, at most 1.2 x flush_period_s = 0.6 s of
+messages). Bad parameters exit with status 2.
+
+Parameters: output_dir (default <PREGRASP_ROOT or cwd>/runs), autostart (false), label ("run",
+for autostart and for a start request with an empty label), discovery_period_s (0.5 s),
+flush_period_s (0.5 s), chunk_size_bytes (65536), compression (zstd | lz4 | none).
+"""
+from __future__ import annotations
+
+import importlib
+import os
+import re
+import signal
+import sys
+import threading
+from collections import deque
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
+                              ParameterException)
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.subscription import Subscription
+from rclpy.topic_endpoint_info import TopicEndpointInfo
+
+from pregrasp_msgs.srv import StartRecording, StopRecording
+from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, RecordingSummary
+from wam_sim.message_definitions import MessageDefinitionNotFoundError, MessageDefinitionSource
+
+EXIT_BAD_PARAMETERS = 2
+SUBSCRIPTION_DEPTH = 100  # messages queued per topic; generous so bursts are not dropped
+# Transient local, but history rather than state: repeating another run's last log line at
+# the start of a file would read as if it happened in this run.
+NOT_REPEATED_TOPICS = frozenset({"/rosout"})
+_LABEL_DROP = re.compile(r"[^A-Za-z0-9_-]")
+
+
+class ParameterError(ValueError):
+    """A recorder parameter is missing, of the wrong type or out of range."""
+
+
+@dataclass(frozen=True)
+class RecorderConfig:
+    """Validated parameters. Periods in s, sizes in bytes."""
+
+    output_dir: Path
+    autostart: bool = False
+    label: str = "run"
+    discovery_period_s: float = 0.5
+    flush_period_s: float = 0.5
+    chunk_size_bytes: int = 64 * 1024
+    compression: str = "zstd"
+
+
+def default_output_dir() -> Path:
+    """``<repo>/runs``, repo = ``PREGRASP_ROOT`` or the working directory."""
+    return Path(os.environ.get("PREGRASP_ROOT") or os.getcwd()) / "runs"
+
+
+def sanitize_label(label: str) -> str:
+    """Keep letters, digits, ``_`` and ``-`` (at most 64); empty -> ``run``."""
+    return _LABEL_DROP.sub("", label)[:64] or "run"
+
+
+def import_message_type(type_name: str) -> type:
+    """Python class of ``pkg/msg/T``, ``pkg/srv/T_Event``, ``pkg/action/T_FeedbackMessage``..."""
+    package, namespace, name = type_name.split("/")
+    module = importlib.import_module(f"{package}.{namespace}")
+    if hasattr(module, name):
+        return getattr(module, name)
+    owner, _, part = name.partition("_")  # e.g. FetchObject + FeedbackMessage (only in Impl)
+    interface = getattr(module, owner)
+    return getattr(getattr(interface, "Impl", interface), part)
+
+
+def offered_qos(profile: QoSProfile) -> OfferedQos:
+    """rclpy's view of a publisher's offer -> rosbag2's string vocabulary."""
+    return OfferedQos(
+        history=profile.history.name.lower(), depth=int(profile.depth),
+        reliability=profile.reliability.name.lower(),
+        durability=profile.durability.name.lower(),
+        deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
+        liveliness=profile.liveliness.name.lower(),
+        liveliness_lease_duration_ns=profile.liveliness_lease_duration.nanoseconds,
+        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+@dataclass
+class _Topic:
+    name: str
+    type_name: str
+    definition: str
+    type_hash: str
+    reliable: bool
+    transient_local: bool
+    offered: list[OfferedQos]
+    msg_type: type
+    latched: deque[tuple[bytes, int]] = field(default_factory=lambda: deque(maxlen=1))
+    subscription: Subscription | None = None
+    # One exclusive group per topic: a reentrant group would let two threads take the same
+    # topic's messages and write them out of order.
+    group: MutuallyExclusiveCallbackGroup = field(default_factory=MutuallyExclusiveCallbackGroup)
+
+
+class RecorderNode(Node):
+    """See the module docstring. All recorder state is guarded by `_lock`."""
+
+    def __init__(self, config: RecorderConfig | None = None) -> None:
+        super().__init__("recorder")
+        try:
+            self.config = config if config is not None else self._read_parameters()
+        except ParameterError:
+            self.destroy_node()
+            raise
+        self._lock = threading.RLock()
+        self._topics: dict[str, _Topic] = {}
+        self._skipped: set[str] = set()
+        self._writer: McapRecordingWriter | None = None
+        self._definitions = MessageDefinitionSource()
+        # Control (services, discovery) is serialized. Each topic has its own exclusive group
+        # (see _Topic.group): topics are written in parallel, one topic's messages in order.
+        self._control = MutuallyExclusiveCallbackGroup()
+        self._flusher = MutuallyExclusiveCallbackGroup()
+        self.create_service(StartRecording, "~/start", self._on_start,
+                            callback_group=self._control)
+        self.create_service(StopRecording, "~/stop", self._on_stop, callback_group=self._control)
+        self.create_timer(self.config.discovery_period_s, self.discover,
+                          callback_group=self._control)
+        # Checks 5x per flush period, so a chunk reaches the disk at most 1.2 periods old.
+        self.create_timer(self.config.flush_period_s / 5.0, self._flush,
+                          callback_group=self._flusher)
+        self.discover()
+        if self.config.autostart:
+            self.start_recording(self.config.label)
+
+    # -- parameters ----------------------------------------------------------------------------
+
+    def _read_parameters(self) -> RecorderConfig:
+        defaults = RecorderConfig(output_dir=default_output_dir())
+        try:
+            get = {name: self.declare_parameter(name, value).value for name, value in (
+                ("output_dir", str(defaults.output_dir)), ("autostart", defaults.autostart),
+                ("label", defaults.label), ("discovery_period_s", defaults.discovery_period_s),
+                ("flush_period_s", defaults.flush_period_s),
+                ("chunk_size_bytes", defaults.chunk_size_bytes),
+                ("compression", defaults.compression))}
+        except (ParameterException, InvalidParameterTypeException,
+                InvalidParameterValueException) as exc:
+            raise ParameterError(str(exc)) from None
+        if not get["output_dir"].strip():
+            raise ParameterError("output_dir must not be empty")
+        output_dir = Path(get["output_dir"]).expanduser().resolve()
+        try:
+            output_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ParameterError(f"output_dir '{output_dir}' cannot be created: {exc}") from None
+        if not os.access(output_dir, os.W_OK | os.X_OK):
+            raise ParameterError(f"output_dir '{output_dir}' is not writable")
+        for key in ("discovery_period_s", "flush_period_s"):
+            if not 0.0 < get[key] <= 60.0:
+                raise ParameterError(f"{key} must be in (0, 60] s, got {get[key]}")
+        if not 1024 <= get["chunk_size_bytes"] <= 64 * 1024 * 1024:
+            raise ParameterError("chunk_size_bytes must be in [1024, 67108864], got "
+                                 f"{get['chunk_size_bytes']}")
+        compression = {"zstd": "zstd", "lz4": "lz4", "none": ""}.get(get["compression"])
+        if compression is None:
+            raise ParameterError(f"compression must be zstd, lz4 or none, got "
+                                 f"'{get['compression']}'")
+        return RecorderConfig(output_dir, get["autostart"], sanitize_label(get["label"]),
+                              get["discovery_period_s"], get["flush_period_s"],
+                              get["chunk_size_bytes"], compression)
+
+    # -- discovery -----------------------------------------------------------------------------
+
+    def discover(self) -> None:
+        """Subscribe to new topics; refresh offers and re-subscribe when they change."""
+        for name, types in self.get_topic_names_and_types():
+            if name in self._skipped:
+                continue
+            type_name = types[0]
+            publishers = [p for p in self.get_publishers_info_by_topic(name)
+                          if p.topic_type == type_name]
+            if not publishers:
+                continue  # wait for a publisher: its offer decides reliability and durability
+            if len(types) > 1 and name not in self._topics:
+                self.get_logger().warning(f"{name} has several types {types}; recording "
+                                          f"{type_name} only")
+            try:
+                self._update_topic(name, type_name, publishers)
+            except (ImportError, AttributeError, ValueError,
+                    MessageDefinitionNotFoundError) as exc:
+                self._skipped.add(name)
+                self.get_logger().warning(f"not recording {name} ({type_name}): {exc}")
+
+    def _update_topic(self, name: str, type_name: str,
+                      publishers: Sequence[TopicEndpointInfo]) -> None:
+        offers = [offered_qos(p.qos_profile) for p in publishers]
+        reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+        latched = [p for p in publishers
+                   if p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL]
+        transient_local = len(latched) == len(publishers)
+        with self._lock:
+            topic = self._topics.get(name)
+            if topic is not None:
+                topic.offered = offers
+                if transient_local and topic.latched.maxlen != len(latched):
+                    topic.latched = deque(topic.latched, maxlen=len(latched))
+                if (topic.reliable, topic.transient_local) == (reliable, transient_local):
+                    return
+                # A new publisher changed what we must request (rosbag2 keeps the first
+                # subscription and silently misses such publishers).
+                old, topic.subscription = topic.subscription, None
+                topic.reliable, topic.transient_local = reliable, transient_local
+                if not transient_local:
+                    topic.latched.clear()
+            else:
+                # Both raise before anything is created, so a bad type is just skipped.
+                msg_type = import_message_type(type_name)
+                topic = _Topic(name, type_name, self._definitions.full_text(type_name),
+                               str(publishers[0].topic_type_hash), reliable, transient_local,
+                               offers, msg_type, deque(maxlen=max(1, len(latched))))
+                old = None
+                self._topics[name] = topic
+                if self._writer is not None:
+                    self._add_to_writer(self._writer, topic)
+        if old is not None:
+            self.destroy_subscription(old)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient_local
+                        else DurabilityPolicy.VOLATILE))
+        subscription = self.create_subscription(
+            topic.msg_type, name, self._message_callback(name), qos,
+            callback_group=topic.group, raw=True)
+        with self._lock:
+            topic.subscription = subscription
+        self.get_logger().info(
+            f"recording {name} [{type_name}] ({'reliable' if reliable else 'best effort'}, "
+            f"{'transient local' if transient_local else 'volatile'})")
+
+    # -- messages ------------------------------------------------------------------------------
+
+    def _message_callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
+        # Two positional parameters and no defaults: rclpy then passes the message info too.
+        def callback(data: bytes, info: dict[str, Any]) -> None:
+            self._on_message(topic, data, info)
+        return callback
+
+    def _on_message(self, name: str, data: bytes, info: dict[str, Any]) -> None:
+        log_time = self.get_clock().now().nanoseconds
+        publish_time = int(info.get("source_timestamp") or log_time)
+        with self._lock:
+            topic = self._topics.get(name)
+            if (topic is not None and topic.transient_local
+                    and name not in NOT_REPEATED_TOPICS):
+                topic.latched.append((bytes(data), publish_time))
+            writer = self._writer
+        if writer is not None:
+            writer.write(name, data, log_time, publish_time)
+
+    def _flush(self) -> None:
+        writer = self._writer
+        if writer is not None:
+            writer.flush_if_due()
+
+    # -- recordings ----------------------------------------------------------------------------
+
+    def _add_to_writer(self, writer: McapRecordingWriter, topic: _Topic) -> None:
+        writer.add_topic(topic.name, topic.type_name, topic.definition, topic.offered,
+                         topic.type_hash)
+
+    def start_recording(self, label: str) -> tuple[RecordingSummary | None, Path]:
+        """Open a new file (finalizing any open one, returned first). Raises OSError."""
+        with self._lock:
+            previous = self._close_locked()
+            stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+            base = f"{stamp}_{sanitize_label(label)}"
+            for attempt in range(1, 1000):
+                path = self.config.output_dir / (base + (f"_{attempt}" if attempt > 1 else "")
+                                                 + ".mcap")
+                try:
+                    writer = McapRecordingWriter(
+                        path, chunk_size_bytes=self.config.chunk_size_bytes,
+                        flush_period_s=self.config.flush_period_s,
+                        compression=self.config.compression,
+                        custom_data={"label": sanitize_label(label), "recorder": "wam_sim"})
+                    break
+                except FileExistsError:
+                    continue
+            else:
+                raise FileExistsError(f"no free file name for {base} in {self.config.output_dir}")
+            start_time = self.get_clock().now().nanoseconds
+            try:
+                for topic in self._topics.values():
+                    self._add_to_writer(writer, topic)
+                    for data, publish_time in topic.latched:
+                        writer.write(topic.name, data, start_time, publish_time)
+            except BaseException:
+                writer.close()  # leave a valid (if short) file rather than a torn one
+                raise
+            self._writer = writer
+        self.get_logger().info(f"recording to {path}")
+        return previous, path
+
+    def stop_recording(self) -> RecordingSummary | None:
+        """Finalize the open file; None if none is open."""
+        with self._lock:
+            return self._close_locked()
+
+    def _close_locked(self) -> RecordingSummary | None:
+        writer, self._writer = self._writer, None
+        if writer is None:
+            return None
+        summary = writer.close()
+        self.get_logger().info(f"finalized {summary.path} ({summary.message_count} messages)")
+        return summary
+
+    def _on_start(self, request: StartRecording.Request,
+                  response: StartRecording.Response) -> StartRecording.Response:
+        try:
+            previous, path = self.start_recording(request.label or self.config.label)
+        except OSError as exc:
+            response.success, response.message = False, f"cannot start recording: {exc}"
+            return response
+        response.success, response.path, response.message = True, str(path), "recording"
+        if previous is not None:
+            response.message += (f" (finalized the previous file {previous.path} first, "
+                                 f"{previous.message_count} messages)")
+        return response
+
+    def _on_stop(self, request: StopRecording.Request,
+                 response: StopRecording.Response) -> StopRecording.Response:
+        summary = self.stop_recording()
+        if summary is None:
+            response.success, response.message = False, "not recording"
+            return response
+        response.success, response.path = True, str(summary.path)
+        response.message_count = summary.message_count
+        response.message = (f"{summary.message_count} messages on "
+                            f"{len(summary.topic_message_counts)} topics")
+        return response
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the recorder until SIGINT/SIGTERM; 0 on a clean stop, 2 on bad parameters."""
+    args = list(sys.argv if argv is None else argv)
+    stop = threading.Event()
+    # Our own handlers instead of rclpy's: the loop below ends on a signal and the writer is
+    # finalized before rclpy shuts down, so callbacks never race a closing context.
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # rcl's argument parser raises its own error types
+        print(f"recorder: bad arguments: {exc}", file=sys.stderr, flush=True)
+        return EXIT_BAD_PARAMETERS
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, lambda *_: stop.set())
+    try:
+        node = RecorderNode()
+    except ParameterError as exc:
+        print(f"recorder: bad parameter: {exc}", file=sys.stderr, flush=True)
+        rclpy.try_shutdown()
+        return EXIT_BAD_PARAMETERS
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(node)
+    try:
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    finally:
+        node.stop_recording()
+        executor.shutdown(timeout_sec=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

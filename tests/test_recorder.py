@@ -1,0 +1,412 @@
+"""The MCAP recorder: definitions, file layout, the recorder node in a separate process.
+
+The node tests publish from this process (its own rclpy context, spun in a thread) and read
+the files back with two independent readers: `mcap_ros2` and `rosbags`.
+"""
+from __future__ import annotations
+
+import dataclasses
+import re
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any, Iterator
+
+import pytest
+import yaml
+
+rclpy = pytest.importorskip("rclpy")
+
+from mcap.reader import NonSeekingReader, make_reader  # noqa: E402
+from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+from mcap_ros2.reader import read_ros2_messages  # noqa: E402
+from rclpy.action import ActionClient, ActionServer  # noqa: E402
+from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
+from rclpy.executors import MultiThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
+
+from graph_utils import NodeProcess, wait_until  # noqa: E402
+from pregrasp_msgs.action import FetchObject  # noqa: E402
+from pregrasp_msgs.srv import StartRecording, StopRecording  # noqa: E402
+from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, read_raw_messages  # noqa: E402
+from wam_sim.message_definitions import (MessageDefinitionNotFoundError,  # noqa: E402
+                                         MessageDefinitionSource, get_full_text)
+
+JS, TL, MARKERS = "/joint_states", "/robot_description", "/world_markers"
+FEEDBACK, STATUS = "/fetch_object/_action/feedback", "/fetch_object/_action/status"
+FEEDBACK_TYPE = "pregrasp_msgs/action/FetchObject_FeedbackMessage"
+QOS_FIELDS = {"history", "depth", "reliability", "durability", "deadline", "lifespan",
+              "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"}
+
+
+def plain(value: Any) -> Any:
+    """rclpy, mcap_ros2 and rosbags messages -> comparable dicts/lists/scalars."""
+    if hasattr(value, "get_fields_and_field_types"):
+        return {k: plain(getattr(value, k)) for k in value.get_fields_and_field_types()}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        # rosbags dataclasses also carry the constants (upper case, unlike ROS field names).
+        return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if f.name != "__msgtype__" and not f.name.isupper()}
+    if hasattr(value, "__slots__") and not isinstance(value, (str, bytes)):
+        return {k: plain(getattr(value, k)) for k in value.__slots__}
+    if hasattr(value, "tolist"):
+        return plain(value.tolist())
+    if isinstance(value, (bytes, bytearray)):
+        return list(value)
+    if isinstance(value, (list, tuple)) or type(value).__name__ == "array":
+        return [plain(v) for v in value]
+    return value
+
+
+# -- no processes ---------------------------------------------------------------------------
+
+
+def test_feedback_message_definition_follows_rosidl() -> None:
+    text = get_full_text(FEEDBACK_TYPE)
+    assert text.startswith("unique_identifier_msgs/UUID goal_id\n"
+                           "pregrasp_msgs/FetchObject_Feedback feedback\n")
+    assert "\nMSG: pregrasp_msgs/FetchObject_Feedback\nstring stage" in text
+    assert "\nMSG: unique_identifier_msgs/UUID\n" in text
+    message = FetchObject.Impl.FeedbackMessage()
+    message.goal_id.uuid = list(range(16))
+    message.feedback = FetchObject.Feedback(stage="reach", progress=0.25, message="m")
+    store = get_typestore(Stores.EMPTY)
+    store.register(get_types_from_msg(text, FEEDBACK_TYPE))
+    assert plain(store.deserialize_cdr(serialize_message(message), FEEDBACK_TYPE)) == plain(message)
+
+
+def test_definition_like_rosbag2_and_clear_error(tmp_path: Path) -> None:
+    text = get_full_text("sensor_msgs/msg/JointState")
+    headers = [line for line in text.splitlines() if line.startswith("MSG: ")]
+    assert headers == ["MSG: std_msgs/Header", "MSG: builtin_interfaces/Time"]
+    assert f"\n\n{'=' * 80}\nMSG: std_msgs/Header\n" in text
+    with pytest.raises(MessageDefinitionNotFoundError,
+                       match=r"nope_msgs/msg/X.*searched.*" + re.escape(str(tmp_path))):
+        MessageDefinitionSource([tmp_path]).full_text("nope_msgs/msg/X")
+
+
+def test_writer_file_is_readable_at_every_cut(tmp_path: Path) -> None:
+    path = tmp_path / "w.mcap"
+    writer = McapRecordingWriter(path, chunk_size_bytes=1024)
+    writer.add_topic("/s", "std_msgs/msg/String", get_full_text("std_msgs/msg/String"),
+                     [OfferedQos(durability="transient_local")], "RIHS01_0")
+    for i in range(200):
+        writer.write("/s", serialize_message(String(data=f"message {i:04d}")), 1000 + i)
+    assert writer.close().message_count == 200
+    with pytest.raises(FileExistsError):
+        McapRecordingWriter(path)
+    data = path.read_bytes()
+    counts = []
+    for cut in range(0, len(data), 13):
+        (tmp_path / "cut.mcap").write_bytes(data[:cut])
+        messages, complete = read_raw_messages(tmp_path / "cut.mcap")
+        assert not complete
+        counts.append(len(messages))
+    # Grows chunk by chunk (never a torn message); complete once the last chunk is whole.
+    assert counts == sorted(counts) and counts[0] == 0 and counts[-1] == 200
+    assert len(set(counts)) > 3
+    assert len(read_raw_messages(path)[0]) == 200
+
+
+# -- the graph ------------------------------------------------------------------------------
+
+
+class Graph:
+    """Publishers, an action server and recorder service clients in this test process."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node("recorder_test_graph", context=self.context)
+        group = ReentrantCallbackGroup()
+        self.js = self.node.create_publisher(JointState, JS, 10)
+        self.tl = self.node.create_publisher(
+            String, TL, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        self.markers = self.node.create_publisher(MarkerArray, MARKERS, 10)
+        self.feedback_sent: list[Any] = []
+        self.server = ActionServer(self.node, FetchObject, "/fetch_object", self._execute,
+                                   callback_group=group)
+        self.client = ActionClient(self.node, FetchObject, "/fetch_object", callback_group=group)
+        self.start = self.node.create_client(StartRecording, "/recorder/start",
+                                             callback_group=group)
+        self.stop = self.node.create_client(StopRecording, "/recorder/stop",
+                                            callback_group=group)
+        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _execute(self, goal_handle: Any) -> Any:
+        for i in range(3):
+            feedback = FetchObject.Feedback(stage="reach", progress=i / 3.0, message=f"step {i}")
+            goal_handle.publish_feedback(feedback)
+            self.feedback_sent.append(
+                FetchObject.Impl.FeedbackMessage(goal_id=goal_handle.goal_id, feedback=feedback))
+            time.sleep(0.02)
+        goal_handle.succeed()
+        return FetchObject.Result(success=True)
+
+    def call(self, client: Any, request: Any, timeout_s: float = 10.0) -> Any:
+        assert client.wait_for_service(timeout_sec=timeout_s), "recorder service missing"
+        future = client.call_async(request)
+        wait_until(future.done, timeout_s, what="service reply")
+        return future.result()
+
+    def fetch(self) -> None:
+        assert self.client.wait_for_server(timeout_sec=10.0)
+        goal = self.client.send_goal_async(FetchObject.Goal(object_name="kettle"))
+        wait_until(goal.done, 10.0, what="goal accepted")
+        result = goal.result().get_result_async()
+        wait_until(result.done, 10.0, what="action result")
+
+    def wait_recorder_on(self, topics: list[str], timeout_s: float = 15.0) -> None:
+        def subscribed() -> bool:
+            return all(any(i.node_name == "recorder"
+                           for i in self.node.get_subscriptions_info_by_topic(t))
+                       for t in topics)
+        wait_until(subscribed, timeout_s, what=f"recorder subscribed to {topics}")
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=2.0)
+        self.thread.join(timeout=5.0)
+        self.server.destroy()
+        self.client.destroy()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def joint_state(i: int, tag: str) -> JointState:
+    # Equal-length arrays, as a real /joint_states has.
+    return JointState(name=[f"{tag}_j1", f"{tag}_j2"], position=[0.1 * i, -0.2 * i],
+                      velocity=[1.5 + i, 2.0], effort=[0.0, -float(i)])
+
+
+def markers(i: int) -> MarkerArray:
+    return MarkerArray(markers=[Marker(ns="world", id=i, type=Marker.CUBE, text=f"m{i}"),
+                                Marker(ns="world", id=100 + i, type=Marker.SPHERE)])
+
+
+@pytest.fixture(scope="module")
+def graph() -> Iterator[Graph]:
+    g = Graph()
+    g.tl.publish(String(data="<robot name='wam'/>"))  # latched before any recorder exists
+    yield g
+    g.close()
+
+
+def start_recorder(tmp_path: Path, *params: str, name: str = "recorder") -> NodeProcess:
+    args = ["--ros-args", "-p", f"output_dir:={tmp_path}"]
+    for p in params:
+        args += ["-p", p]
+    return NodeProcess("wam_sim.recorder_node", args, log_dir=tmp_path, name=name)
+
+
+def summary_of(path: Path) -> Any:
+    with path.open("rb") as stream:
+        return make_reader(stream).get_summary()
+
+
+def counts(path: Path) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for m in read_raw_messages(path)[0]:
+        out[m.topic] = out.get(m.topic, 0) + 1
+    return out
+
+
+def wait_counts(path: Path, expected: dict[str, int], timeout_s: float = 10.0) -> None:
+    # Reads the file while it is being written: only flushed chunks are visible.
+    wait_until(lambda: path.exists() and all(counts(path).get(t, 0) >= n
+                                             for t, n in expected.items()),
+               timeout_s, period_s=0.1, what=f"{expected} in {path}")
+
+
+@dataclasses.dataclass
+class Runs:
+    paths: list[Path]
+    stop_counts: list[int]
+    start_messages: list[str]
+    published: dict[str, list[Any]]
+
+
+@pytest.fixture(scope="module")
+def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Runs]:
+    """Three files by service: start/stop, start/start (implicit stop), stop."""
+    out = tmp_path_factory.mktemp("runs")
+    with start_recorder(out) as proc:
+        try:
+            graph.wait_recorder_on([JS, TL, MARKERS, FEEDBACK, STATUS])
+            for i in range(3):  # not recording: dropped
+                graph.js.publish(joint_state(i, "before"))
+            time.sleep(0.3)  # let them arrive before the start (localhost delivery ~1 ms)
+            first = graph.call(graph.start, StartRecording.Request(label="first run!"))
+            published: dict[str, list[Any]] = {JS: [], MARKERS: []}
+            for i in range(20):
+                published[JS].append(joint_state(i, "first"))
+                graph.js.publish(published[JS][-1])
+            for i in range(3):
+                published[MARKERS].append(markers(i))
+                graph.markers.publish(published[MARKERS][-1])
+            graph.fetch()
+            path1 = Path(first.path)
+            wait_counts(path1, {JS: 20, MARKERS: 3, FEEDBACK: 3, TL: 1})
+            stop1 = graph.call(graph.stop, StopRecording.Request())
+            for i in range(3):  # between runs: dropped
+                graph.js.publish(joint_state(i, "between"))
+            time.sleep(0.3)
+            second = graph.call(graph.start, StartRecording.Request(label="second"))
+            for i in range(5):
+                graph.js.publish(joint_state(i, "second"))
+            wait_counts(Path(second.path), {JS: 5, TL: 1})
+            third = graph.call(graph.start, StartRecording.Request(label="second"))
+            stop3 = graph.call(graph.stop, StopRecording.Request())
+            again = graph.call(graph.stop, StopRecording.Request())
+        except BaseException:
+            print(proc.output())
+            raise
+    assert proc.proc.returncode == 0, proc.output()  # NodeProcess stops it with SIGINT
+    assert all(r.success for r in (first, stop1, second, third, stop3)), proc.output()
+    assert not again.success and again.message == "not recording"
+    published[FEEDBACK] = list(graph.feedback_sent)
+    yield Runs([path1, Path(second.path), Path(third.path)],
+               [stop1.message_count, -1, stop3.message_count],  # -1: implicitly stopped
+               [first.message, second.message, third.message], published)
+
+
+@pytest.mark.graph
+def test_start_stop_by_service_makes_separate_files(runs: Runs) -> None:
+    assert len(set(runs.paths)) == 3 and all(p.parent == runs.paths[0].parent for p in runs.paths)
+    assert runs.paths[0].name.endswith("_firstrun.mcap")  # label sanitized
+    assert "_second" in runs.paths[1].name and "_second" in runs.paths[2].name
+    assert "finalized the previous file" in runs.start_messages[2]
+    for path in runs.paths:  # all finalized, the second one by the third start
+        summary = summary_of(path)
+        assert summary is not None and summary.statistics is not None
+    for k in (0, 2):
+        assert runs.stop_counts[k] == sum(counts(runs.paths[k]).values())
+    joint_tags = {m.name[0].split("_")[0] for p in runs.paths
+                  for m in (r.ros_msg for r in read_ros2_messages(p, topics=[JS]))}
+    assert joint_tags == {"first", "second"}  # nothing from before or between the runs
+    assert counts(runs.paths[1]).get(JS) == 5
+
+
+@pytest.mark.graph
+def test_recording_decodes_to_equal_messages_with_mcap_ros2(runs: Runs) -> None:
+    got: dict[str, list[Any]] = {JS: [], MARKERS: []}
+    for record in read_ros2_messages(runs.paths[0], topics=[JS, MARKERS]):
+        got[record.channel.topic].append(plain(record.ros_msg))
+        assert record.schema.encoding == "ros2msg" and record.channel.message_encoding == "cdr"
+    for topic in (JS, MARKERS):
+        assert got[topic] == [plain(m) for m in runs.published[topic]]
+
+
+@pytest.mark.graph
+def test_recording_decodes_to_equal_messages_with_rosbags(runs: Runs) -> None:
+    got: dict[str, list[Any]] = {JS: [], MARKERS: [], FEEDBACK: []}
+    with AnyReader([runs.paths[0]]) as reader:  # types from the embedded definitions only
+        types = {c.topic: c.msgtype for c in reader.connections}
+        assert types[FEEDBACK] == FEEDBACK_TYPE
+        assert types[STATUS] == "action_msgs/msg/GoalStatusArray"
+        for connection, _, raw in reader.messages():
+            if connection.topic in got:
+                got[connection.topic].append(plain(reader.deserialize(raw, connection.msgtype)))
+    for topic in got:  # includes the action feedback, which mcap_ros2 cannot parse
+        assert got[topic] == [plain(m) for m in runs.published[topic]], topic
+
+
+@pytest.mark.graph
+def test_every_channel_has_rosbag2_qos_metadata(runs: Runs) -> None:
+    summary = summary_of(runs.paths[0])
+    assert summary is not None
+    channels = {c.topic: c for c in summary.channels.values()}
+    assert {JS, TL, MARKERS, FEEDBACK, STATUS, "/rosout"} <= set(channels)
+    for channel in channels.values():
+        profiles = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+        assert isinstance(profiles, list) and profiles, channel.topic
+        for profile in profiles:
+            assert set(profile) == QOS_FIELDS
+            assert profile["reliability"] in ("reliable", "best_effort")
+            assert set(profile["deadline"]) == {"sec", "nsec"}
+        assert channel.metadata["topic_type_hash"].startswith("RIHS01_")
+    assert yaml.safe_load(channels[TL].metadata["offered_qos_profiles"])[0][
+        "durability"] == "transient_local"
+    with runs.paths[0].open("rb") as stream:
+        metadata = {m.name: m.metadata for m in make_reader(stream).iter_metadata()}
+    bag = yaml.safe_load(metadata["rosbag2"]["serialized_metadata"])
+    assert bag["version"] == 9 and bag["ros_distro"] == "jazzy"
+    assert bag["message_count"] == runs.stop_counts[0]
+
+
+@pytest.mark.graph
+def test_transient_local_topic_in_every_file(runs: Runs) -> None:
+    for path in runs.paths:
+        latched = [r for r in read_ros2_messages(path, topics=[TL])]
+        assert [r.ros_msg.data for r in latched] == ["<robot name='wam'/>"], path
+
+
+def _recording_file(directory: Path) -> Path:
+    wait_until(lambda: any(directory.glob("*.mcap")), 10.0, what="recording file")
+    return next(directory.glob("*.mcap"))
+
+
+@pytest.mark.graph
+def test_sigterm_finalizes_the_file(graph: Graph, tmp_path: Path) -> None:
+    with start_recorder(tmp_path, "autostart:=true", "label:=term") as proc:
+        graph.wait_recorder_on([JS])
+        path = _recording_file(tmp_path)
+        for i in range(10):
+            graph.js.publish(joint_state(i, "term"))
+        wait_counts(path, {JS: 10})
+        proc.signal(signal.SIGTERM)
+        assert proc.proc.wait(timeout=10.0) == 0, proc.output()
+    summary = summary_of(path)
+    assert summary is not None and summary.statistics.message_count == sum(counts(path).values())
+    assert len(list(read_ros2_messages(path, topics=[JS]))) == 10
+    with AnyReader([path]) as reader:
+        assert sum(1 for c, _, _ in reader.messages() if c.topic == JS) == 10
+
+
+@pytest.mark.graph
+def test_kill_9_leaves_a_file_readable_up_to_its_last_chunk(graph: Graph, tmp_path: Path) -> None:
+    with start_recorder(tmp_path, "autostart:=true", "label:=crash") as proc:
+        graph.wait_recorder_on([JS])
+        path = _recording_file(tmp_path)
+        deadline, i = time.monotonic() + 2.0, 0
+        while time.monotonic() < deadline:  # 50 Hz for 2 s
+            graph.js.publish(joint_state(i, "crash"))
+            i += 1
+            time.sleep(0.02)
+        wait_counts(path, {JS: 1})
+        proc.signal(signal.SIGKILL)
+        proc.proc.wait(timeout=10.0)
+    with path.open("rb") as stream:
+        assert stream.read()[-8:] != b"\x89MCAP0\r\n"  # no footer: really cut off
+        stream.seek(0)
+        reader = NonSeekingReader(stream, decoder_factories=[DecoderFactory()])
+        positions = []
+        try:
+            for _, channel, _, message in reader.iter_decoded_messages(log_time_order=False):
+                if channel.topic == JS:
+                    positions.append(message.position[0])
+        except Exception:  # the torn last chunk; everything before it was yielded
+            pass
+    assert len(positions) > 0
+    first = round(positions[0] / 0.1)
+    assert positions == pytest.approx([0.1 * k for k in range(first, first + len(positions))])
+
+
+@pytest.mark.graph
+def test_bad_parameters_exit_with_status_2(tmp_path: Path) -> None:
+    bad = [start_recorder(tmp_path, "chunk_size_bytes:=10", name="bad_chunk"),
+           start_recorder(tmp_path, "autostart:=maybe", name="bad_type")]
+    for proc, needle in zip(bad, ("chunk_size_bytes", "autostart")):
+        with proc:
+            assert proc.proc.wait(timeout=20.0) == 2
+            assert "bad parameter" in proc.output() and needle in proc.output()
