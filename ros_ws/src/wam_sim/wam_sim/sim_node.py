@@ -1,0 +1,420 @@
+"""ROS 2 node ``wam_sim``: a thin adapter over ``wam_sim.sim_state`` (the kinematic simulator).
+
+    python -m wam_sim.sim_node --ros-args -p scene:=kettle_counter -p rate_hz:=50.0 \
+        -p initial_configuration:="[0.0, 0.0, 0.0, 1.57, 0.0, 0.0, 0.0]"
+
+Publishes ``/joint_states`` (all 7 arm + 8 hand joints), ``/objects`` (pregrasp_msgs/ObjectStates)
+at ``rate_hz``; ``/robot_description`` (latched: transient local); ``/scene_markers`` (5 Hz, at
+up to 20 Hz while an object moves, and at once on coupling changes). Serves
+``/wam/execute_trajectory`` (pregrasp_msgs/action/ExecuteTrajectory).
+
+One timer (the tick) moves the world: it samples the active trajectory at the node-clock time it
+stamps ``/joint_states`` with, so every joint state lies exactly on the trajectory at its stamp.
+The execute callback only applies the goal, watches for cancel and reports feedback.
+
+A trajectory starts when its goal is executed, or at ``trajectory.header.stamp`` if that lies in
+the future (joint_trajectory_controller's convention); until then the arm holds its first point.
+
+A second goal while one runs is REJECTED in the goal callback (and logged). Every other invalid
+goal is ACCEPTED and then ABORTED with its specific error code and message, because a rejection
+carries no reason in ROS 2.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import threading
+import time
+from typing import Any, Sequence
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Duration
+from geometry_msgs.msg import Pose
+from pregrasp_msgs.action import ExecuteTrajectory
+from pregrasp_msgs.msg import ObjectState as ObjectStateMsg
+from pregrasp_msgs.msg import ObjectStates
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, String
+from trajectory_msgs.msg import JointTrajectoryPoint
+from visualization_msgs.msg import Marker, MarkerArray
+
+from wam_sim.sim_state import (ErrorCode, RawPoint, SimError, SimState, arm_limits,
+                               build_sim_state, check_configuration)
+
+EXIT_BAD_CONFIG = 2
+MARKER_PERIOD_S = 0.2          # steady marker rate, for late joiners (RViz/Foxglove)
+MARKER_MIN_GAP_S = 0.05        # while objects move: at most 20 Hz of markers
+RESULT_FLUSH_S = 0.3           # at shutdown: time for an aborted goal's result to go out
+_COLORS = {"furniture": (0.6, 0.55, 0.5, 1.0), "free": (0.2, 0.45, 0.85, 1.0),
+           "caged": (0.95, 0.6, 0.1, 1.0), "fixtured": (0.2, 0.75, 0.3, 1.0)}
+
+
+class ConfigError(Exception):
+    """A bad start-up parameter or scene; the message says which and why."""
+
+
+def quat_from_matrix(R: np.ndarray) -> tuple[float, float, float, float]:
+    """(x, y, z, w) unit quaternion of a rotation matrix (Shepperd's method, stable)."""
+    t = R[0, 0] + R[1, 1] + R[2, 2]
+    if t > 0.0:
+        s = 2.0 * math.sqrt(t + 1.0)
+        q = ((R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s)
+    else:
+        i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        v = [0.0, 0.0, 0.0]
+        v[i], v[j], v[k] = 0.25 * s, (R[j, i] + R[i, j]) / s, (R[k, i] + R[i, k]) / s
+        q = (v[0], v[1], v[2], (R[k, j] - R[j, k]) / s)
+    n = math.sqrt(sum(c * c for c in q))
+    return q[0] / n, q[1] / n, q[2] / n, q[3] / n
+
+
+def pose_msg(T: np.ndarray) -> Pose:
+    """geometry_msgs/Pose of a 4x4 pose (m)."""
+    p = Pose()
+    p.position.x, p.position.y, p.position.z = (float(v) for v in T[:3, 3])
+    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = quat_from_matrix(T[:3, :3])
+    return p
+
+
+def _duration(t_s: float) -> Duration:
+    sec = int(math.floor(t_s))
+    return Duration(sec=sec, nanosec=int(round((t_s - sec) * 1e9)) % 1_000_000_000)
+
+
+class WamSimNode(Node):
+    """The simulator node; raises ``ConfigError`` from the constructor on bad parameters."""
+
+    def __init__(self) -> None:
+        super().__init__("wam_sim")
+        self._lock = threading.Lock()     # guards self._state, self._busy, self._t_start_ns
+        self._busy = False
+        self._stopping = threading.Event()   # shutting down: end the running goal, take no new
+        self._running = threading.Event()    # an execute callback is running
+        self._t_start_ns = 0
+        self._last_markers_ns = 0
+        self._markers_version = -1
+        self._state, self._scene, urdf, rate_hz = self._configure()
+        self._period_s = 1.0 / rate_hz
+        self._tick_done = threading.Condition()
+
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._pub_desc = self.create_publisher(String, "/robot_description", latched)
+        self._pub_joints = self.create_publisher(JointState, "/joint_states", 10)
+        self._pub_objects = self.create_publisher(ObjectStates, "/objects", 10)
+        self._pub_markers = self.create_publisher(MarkerArray, "/scene_markers", 10)
+        self._pub_desc.publish(String(data=urdf))
+
+        # Timers are mutually exclusive so a slow tick never overlaps the next one; the action
+        # server is reentrant so cancel and goal requests are served while a goal executes.
+        timers = MutuallyExclusiveCallbackGroup()
+        self.create_timer(self._period_s, self._tick, callback_group=timers)
+        self.create_timer(MARKER_PERIOD_S, self._publish_markers, callback_group=timers)
+        self._server = ActionServer(
+            self, ExecuteTrajectory, "/wam/execute_trajectory", self._execute,
+            callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
+            cancel_callback=self._on_cancel)
+        self.get_logger().info(
+            f"wam_sim ready: scene {self._scene.name!r}, {rate_hz:g} Hz, objects "
+            f"{sorted(self._state.objects)}, q = {np.round(self._state.q, 4).tolist()}")
+
+    # ------------------------------------------------------------------ start-up
+
+    def _param(self, name: str, default: Any) -> Any:
+        # dynamic typing: "rate_hz:=50" (an int) or "[0, 0, ...]" (ints) are fine; types are
+        # checked below with messages a user can act on.
+        return self.declare_parameter(name, default,
+                                      ParameterDescriptor(dynamic_typing=True)).value
+
+    def _configure(self) -> tuple[SimState, Any, str, float]:
+        from wam_sim.models import load_wam
+        from wam_sim.scene import SceneError, default_scene_name, load_scene
+        try:
+            default_scene = default_scene_name()
+        except SceneError:
+            default_scene = ""
+        scene_name = self._param("scene", default_scene)
+        rate = self._param("rate_hz", 50.0)
+        q0 = self._param("initial_configuration", None)
+        if not isinstance(scene_name, str) or not scene_name:
+            raise ConfigError(f"parameter scene must be a scene name or a .yaml path, got "
+                              f"{scene_name!r}")
+        if isinstance(rate, bool) or not isinstance(rate, (int, float)) \
+                or not math.isfinite(rate) or not 0.0 < rate <= 1000.0:
+            raise ConfigError(f"parameter rate_hz must be a number in (0, 1000] Hz, got {rate!r}")
+        try:
+            scene = load_scene(scene_name)
+        except SceneError as e:
+            raise ConfigError(f"parameter scene: {e}") from None
+        wam = load_wam(scene.robot_base_pose)   # URDF and FK in the world frame of the scene
+        q0 = wam.q_home if q0 is None else q0
+        if isinstance(q0, (str, bool)) or not hasattr(q0, "__len__") or \
+                any(isinstance(v, (str, bool)) for v in q0):
+            raise ConfigError(f"parameter initial_configuration must be a list of "
+                              f"{len(wam.arm_joint_names)} numbers (rad), got {q0!r}")
+        try:
+            q_init = check_configuration([float(v) for v in q0], arm_limits(wam))
+        except ValueError as e:
+            raise ConfigError(f"parameter initial_configuration: {e}") from None
+        return build_sim_state(wam, scene, q_init), scene, wam.urdf, float(rate)
+
+    # ------------------------------------------------------------------ publishing
+
+    def _joint_state_msg(self, stamp: Any) -> JointState:
+        msg = JointState()
+        msg.header.stamp = stamp
+        msg.name = list(self._state.joint_names)
+        msg.position = self._state.positions().tolist()
+        msg.velocity = self._state.velocities().tolist()
+        msg.effort = [0.0] * len(msg.name)
+        return msg
+
+    def _tick(self) -> None:
+        """Advance the active trajectory to now, publish joint and object states."""
+        if not self.context.ok():
+            return
+        now = self.get_clock().now()
+        with self._lock:
+            if self._state.trajectory is not None:
+                self._state.advance((now.nanoseconds - self._t_start_ns) * 1e-9)
+            joints = self._joint_state_msg(now.to_msg())
+            objects = ObjectStates()
+            for o in self._state.objects.values():
+                m = ObjectStateMsg(name=o.name, pose=pose_msg(o.T_world_object),
+                                   theta_rad=float(o.theta_rad), coupling=o.coupling)
+                m.header.stamp, m.header.frame_id = now.to_msg(), "world"
+                objects.objects.append(m)
+            moved = self._state.objects_version != self._markers_version
+        self._pub_joints.publish(joints)
+        self._pub_objects.publish(objects)
+        if moved and now.nanoseconds - self._last_markers_ns >= MARKER_MIN_GAP_S * 1e9:
+            self._publish_markers()
+        with self._tick_done:
+            self._tick_done.notify_all()
+
+    def _marker(self, ns: str, mid: int, kind: str, dims: Sequence[float], T: np.ndarray,
+                color: tuple[float, float, float, float], stamp: Any) -> list[Marker]:
+        m = Marker(ns=ns, id=mid, action=Marker.ADD, pose=pose_msg(T), color=ColorRGBA(
+            r=color[0], g=color[1], b=color[2], a=color[3]))
+        m.header.frame_id, m.header.stamp = "world", stamp
+        if kind == "box":
+            m.type = Marker.CUBE
+            m.scale.x, m.scale.y, m.scale.z = (float(d) for d in dims)
+            return [m]
+        if kind == "sphere":
+            m.type = Marker.SPHERE
+            m.scale.x = m.scale.y = m.scale.z = 2.0 * float(dims[0])
+            return [m]
+        m.type = Marker.CYLINDER
+        m.scale.x = m.scale.y = 2.0 * float(dims[0])
+        m.scale.z = float(dims[1])
+        if kind != "capsule":
+            return [m]
+        out = [m]   # no capsule marker type: a cylinder plus two end spheres
+        for k, sign in ((1, 1.0), (2, -1.0)):
+            cap = np.eye(4)
+            cap[2, 3] = sign * 0.5 * float(dims[1])
+            out += self._marker(ns, mid + k, "sphere", dims[:1], T @ cap, color, stamp)
+        return out
+
+    def _publish_markers(self) -> None:
+        """DELETEALL, then the furniture and every object primitive at its live pose."""
+        if not self.context.ok():
+            return
+        now = self.get_clock().now()
+        stamp = now.to_msg()
+        clear = Marker(action=Marker.DELETEALL)
+        clear.header.frame_id, clear.header.stamp = "world", stamp
+        markers = [clear]
+        for i, box in enumerate(self._scene.furniture):
+            markers += self._marker("furniture", i, "box", box.size_xyz_m, box.T_world_box,
+                                    _COLORS["furniture"], stamp)
+        with self._lock:
+            poses = {n: (o.T_world_object.copy(), o.coupling) for n, o in self._state.objects.items()}
+            self._markers_version = self._state.objects_version
+        for name, (T, coupling) in poses.items():
+            for i, prim in enumerate(self._scene.objects[name].geometry):
+                markers += self._marker(f"object/{name}", 3 * i, prim.kind, prim.dims,
+                                        T @ prim.T_object_prim, _COLORS[coupling], stamp)
+        self._last_markers_ns = now.nanoseconds
+        self._pub_markers.publish(MarkerArray(markers=markers))
+
+    # ------------------------------------------------------------------ action
+
+    def stop_goals(self, timeout_s: float) -> None:
+        """Abort a running goal (it holds the arm) and refuse new ones; wait up to timeout_s."""
+        self._stopping.set()
+        with self._lock:
+            self._busy = True   # goal_callback now rejects everything
+        deadline = time.monotonic() + timeout_s
+        was_running = self._running.is_set()
+        while self._running.is_set() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        if was_running:
+            # rclpy sends the result from a done-callback task after the execute callback
+            # returns; give that task a moment so the client hears why its goal ended
+            time.sleep(RESULT_FLUSH_S)
+
+    def _on_goal(self, goal: ExecuteTrajectory.Goal) -> GoalResponse:
+        if self._stopping.is_set():
+            self.get_logger().warning("rejecting an ExecuteTrajectory goal: shutting down")
+            return GoalResponse.REJECT
+        with self._lock:
+            if self._busy:
+                self.get_logger().warning(
+                    "rejecting an ExecuteTrajectory goal: busy executing another goal "
+                    f"(error {int(ErrorCode.BUSY)} BUSY); cancel it or wait for its result")
+                return GoalResponse.REJECT
+            self._busy = True   # reserve now: a second goal may arrive before execute starts
+        return GoalResponse.ACCEPT
+
+    def _on_cancel(self, _goal_handle: ServerGoalHandle) -> CancelResponse:
+        return CancelResponse.ACCEPT
+
+    def _result(self, code: int, message: str) -> ExecuteTrajectory.Result:
+        with self._lock:
+            final = self._joint_state_msg(self.get_clock().now().to_msg())
+        return ExecuteTrajectory.Result(error_code=int(code), error_message=message,
+                                        final_state=final)
+
+    def _feedback(self, order: list[int]) -> ExecuteTrajectory.Feedback:
+        """Desired == actual (perfect tracking), in the goal's joint order. Call under the lock."""
+        traj, q, qd = self._state.trajectory, self._state.q, self._state.qd
+        t = (self.get_clock().now().nanoseconds - self._t_start_ns) * 1e-9
+        frac = 1.0 if traj is None else min(max(t / max(traj.duration_s, 1e-9), 0.0), 1.0)
+        point = JointTrajectoryPoint(positions=q[order].tolist(), velocities=qd[order].tolist(),
+                                     time_from_start=_duration(max(t, 0.0)))
+        return ExecuteTrajectory.Feedback(desired=point, actual=point, fraction_done=frac)
+
+    def _execute(self, gh: ServerGoalHandle) -> ExecuteTrajectory.Result:
+        self._running.set()
+        try:
+            return self._run(gh)
+        except Exception as e:  # a bug must still end the goal, with the reason
+            if not self.context.ok():   # shutting down: nobody can hear the result any more
+                return self._result(ErrorCode.EXECUTION_FAILED, "the simulator shut down")
+            self.get_logger().error(f"ExecuteTrajectory failed internally: {e!r}")
+            try:
+                gh.abort()
+            except Exception:
+                pass
+            return self._result(ErrorCode.INTERNAL_ERROR, f"internal error: {e!r}")
+        finally:
+            with self._lock:
+                self._busy = self._stopping.is_set()
+            self._running.clear()
+
+    def _run(self, gh: ServerGoalHandle) -> ExecuteTrajectory.Result:
+        goal: ExecuteTrajectory.Goal = gh.request
+        points = [RawPoint(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9,
+                           list(p.positions), list(p.velocities)) for p in goal.trajectory.points]
+        names = list(goal.trajectory.joint_names)
+        arm = list(self._state.limits.joint_names)
+        plan, error = None, None
+        with self._lock:
+            try:
+                plan = self._state.prepare(names, points, goal.hand_preshape, goal.object_name,
+                                           int(goal.coupling), goal.start_tolerance_rad)
+            except SimError as e:
+                error = e
+            else:
+                self._state.apply(plan)
+                # as joint_trajectory_controller: a future header.stamp is the start time
+                stamp = goal.trajectory.header.stamp
+                self._t_start_ns = max(self.get_clock().now().nanoseconds,
+                                       stamp.sec * 1_000_000_000 + stamp.nanosec)
+        if error is not None:
+            self.get_logger().warning(f"aborting goal: error {int(error.code)} "
+                                      f"{error.code.name}: {error.message}")
+            gh.abort()
+            return self._result(error.code, error.message)
+        self._publish_markers()
+        order = [arm.index(n) for n in names] if sorted(names) == sorted(arm) else list(range(7))
+        while True:
+            if self._stopping.is_set():
+                with self._lock:
+                    self._state.hold()
+                gh.abort()
+                return self._result(ErrorCode.EXECUTION_FAILED, "the simulator is shutting down")
+            if gh.is_cancel_requested:
+                with self._lock:
+                    self._state.hold()
+                gh.canceled()
+                self.get_logger().info("goal canceled: the arm holds its current position")
+                return self._result(ErrorCode.CANCELED, "canceled by the client")
+            with self._lock:
+                done = self._state.trajectory is None
+                feedback = self._feedback(order)
+            gh.publish_feedback(feedback)
+            if done:
+                break
+            with self._tick_done:
+                self._tick_done.wait(timeout=self._period_s)
+        gh.succeed()
+        return self._result(ErrorCode.SUCCESS, "")
+
+
+def _spin_until_signal(node: WamSimNode) -> None:
+    """Spin until SIGINT/SIGTERM, then end a running goal (ABORTED) while the graph still works."""
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, name="wam_sim_spin", daemon=True)
+    spinner.start()
+    try:
+        while not stop.wait(0.1):   # a timed wait lets the signal handler run promptly
+            pass
+        node.stop_goals(timeout_s=1.0)
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        # rclpy 7.1's shutdown does not wait for running callbacks (it checks the flag it has
+        # just set); join its worker pool so none of them outlives the node.
+        pool = getattr(executor, "_executor", None)
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+        spinner.join(timeout=1.0)
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """Run the node until SIGINT/SIGTERM (exit code 0); exit code 2 on bad parameters."""
+    try:
+        # our own signal handlers: rclpy's would invalidate the context before a running goal
+        # could be ended, leaving its client without a result
+        rclpy.init(args=list(args) if args is not None else None,
+                   signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as e:  # e.g. unparsable "-p name:=value"
+        print(f"wam_sim: cannot start: {e}", file=sys.stderr)
+        return EXIT_BAD_CONFIG
+    node: WamSimNode | None = None
+    code = 0
+    try:
+        node = WamSimNode()
+        _spin_until_signal(node)
+    except ConfigError as e:
+        rclpy.logging.get_logger("wam_sim").error(f"bad configuration: {e}")
+        code = EXIT_BAD_CONFIG
+    except KeyboardInterrupt:   # a signal before our handlers were installed
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,516 @@
+"""ROS-free core of the kinematic simulator: joint state, trajectory checks, object coupling.
+
+Units: rad, rad/s, s, m. Poses are 4x4 arrays ``T_a_b`` (frame b in frame a), world z up.
+
+The arm follows a validated trajectory perfectly (a kinematic simulator: desired == actual).
+The hand jumps to its preshape. Each scene object is in one of three couplings:
+
+- ``free``: the object stays where it is.
+- ``caged`` (pre-grasp rotation): the object turns about the vertical axis through its pivot,
+  following the hand. With ``phi`` the atan2 angle of the grasp-frame position about that axis
+  (world xy, measured from the pivot), ``theta = theta_at_cage_start + (phi - phi_at_cage_start)``,
+  and the pose is the cage-start pose rotated about the pivot axis by the same change. ``phi`` is
+  unwrapped step by step, so a sweep through +-pi (or several turns) keeps counting; while the
+  grasp point is within 1e-4 m of the axis its angle is undefined and the object holds still.
+- ``fixtured`` (after closing): ``T_world_object = T_world_hand @ T_hand_object`` with
+  ``T_hand_object`` captured when fixturing began (hand = the grasp frame). ``theta`` is the
+  world yaw of the object's x axis (as in ``ObjectModel.T_world_object(theta)``), unwrapped.
+
+Releasing (``free``) leaves the object at its current pose; its pivot axis moves with it (the
+pivot is fixed in the object frame), so an object put down elsewhere can be caged again there.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+DEFAULT_START_TOLERANCE_RAD = 0.05
+VELOCITY_SLACK = 1.01           # allow 1 % over v_max: time parameterizers round
+POSITION_EPS_RAD = 1e-9         # float round-off on limits is not a violation
+_AXIS_EPS_M = 1e-4              # grasp point this close to the pivot axis: angle undefined
+
+
+class ErrorCode(IntEnum):
+    """Mirror of ``pregrasp_msgs/msg/ErrorCode`` (same names and values; a test compares)."""
+
+    SUCCESS = 0
+    INVALID_GOAL = 1
+    UNKNOWN_OBJECT = 2
+    CANCELED = 4
+    INVALID_JOINTS = 12
+    EXECUTION_FAILED = 50
+    INVALID_TRAJECTORY = 51
+    TRAJECTORY_START_MISMATCH = 52
+    LIMIT_VIOLATION = 53
+    BUSY = 60
+    INTERNAL_ERROR = 99
+
+
+class CouplingRequest(IntEnum):
+    """Mirror of the ``COUPLING_*`` constants of ``ExecuteTrajectory.action``."""
+
+    KEEP = 0
+    FREE = 1
+    CAGED = 2
+    FIXTURED = 3
+
+
+FREE, CAGED, FIXTURED = "free", "caged", "fixtured"
+_COUPLING_NAMES = {CouplingRequest.FREE: FREE, CouplingRequest.CAGED: CAGED,
+                   CouplingRequest.FIXTURED: FIXTURED}
+
+
+class SimError(Exception):
+    """A goal the simulator cannot execute: ``code`` (ErrorCode) and a ``message`` in words."""
+
+    def __init__(self, code: ErrorCode, message: str) -> None:
+        super().__init__(message)
+        self.code = ErrorCode(code)
+        self.message = message
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _rot_about_z_axis(xy: FloatArray, angle: float) -> FloatArray:
+    """World transform rotating by ``angle`` (rad) about the vertical line through ``xy`` (m)."""
+    c, s = math.cos(angle), math.sin(angle)
+    T = np.eye(4)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:2, 3] = xy - T[:2, :2] @ xy
+    return T
+
+
+# ----------------------------------------------------------------------------- trajectories
+
+@dataclass(frozen=True)
+class RawPoint:
+    """One trajectory point as received (goal joint order; s, rad, rad/s; velocities may be [])."""
+
+    time_s: float
+    positions: Sequence[float]
+    velocities: Sequence[float] = ()
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A validated arm trajectory in arm-joint order, starting at t = 0 (s).
+
+    ``positions``/``velocities`` are (N, 7); ``has_velocity[i]`` says whether point i came with
+    velocities. A segment whose both ends have velocities is a cubic Hermite, else linear.
+    """
+
+    times_s: FloatArray
+    positions: FloatArray
+    velocities: FloatArray
+    has_velocity: NDArray[np.bool_]
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.times_s[-1])
+
+    def sample(self, t_s: float) -> tuple[FloatArray, FloatArray]:
+        """Position (rad) and velocity (rad/s) at time ``t_s`` after the start.
+
+        Exactly the waypoint at each waypoint time; the last point (at rest) after the end.
+        """
+        ts = self.times_s
+        if t_s >= ts[-1]:
+            return self.positions[-1].copy(), np.zeros(self.positions.shape[1])
+        t_s = max(t_s, 0.0)
+        # side="right": at t == ts[i] we land in segment i at s = 0, which returns p_i exactly
+        i = int(np.searchsorted(ts, t_s, side="right")) - 1
+        h = ts[i + 1] - ts[i]
+        s = (t_s - ts[i]) / h
+        p0, p1 = self.positions[i], self.positions[i + 1]
+        if not (self.has_velocity[i] and self.has_velocity[i + 1]):
+            return p0 + s * (p1 - p0), (p1 - p0) / h
+        m0, m1 = self.velocities[i] * h, self.velocities[i + 1] * h
+        s2, s3 = s * s, s * s * s
+        q = ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0
+             + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1)
+        qd = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * m0
+              + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * m1) / h
+        return q, qd
+
+
+@dataclass(frozen=True)
+class ArmLimits:
+    """Arm joint names (in model order) and their limits: rad, rad, rad/s, each (7,)."""
+
+    joint_names: tuple[str, ...]
+    q_lower: FloatArray
+    q_upper: FloatArray
+    v_max: FloatArray
+
+
+def _reorder(names: Sequence[str], limits: ArmLimits) -> list[int]:
+    """For each arm joint (model order) its index in ``names``; INVALID_JOINTS if not a match."""
+    arm, names = limits.joint_names, list(names)
+    problems = {"duplicated": sorted({n for n in names if names.count(n) > 1}),
+                "unknown": [n for n in names if n not in arm],
+                "missing": [n for n in arm if n not in names]}
+    if any(problems.values()) or len(names) != len(arm):
+        raise SimError(ErrorCode.INVALID_JOINTS,
+                       f"trajectory joint_names must be exactly the {len(arm)} arm joints "
+                       f"{list(arm)} in any order: got {len(names)} names {names}"
+                       + "".join(f"; {k} {v}" for k, v in problems.items() if v))
+    return [names.index(n) for n in arm]
+
+
+def _parse_point(k: int, p: RawPoint, order: list[int],
+                 names: tuple[str, ...]) -> tuple[float, FloatArray, FloatArray | None]:
+    """Time (s), positions and velocities (or None) of point k in arm order; INVALID_TRAJECTORY."""
+    n = len(order)
+    if len(p.positions) != n or len(p.velocities) not in (0, n):
+        raise SimError(ErrorCode.INVALID_TRAJECTORY,
+                       f"point {k}: {len(p.positions)} positions and {len(p.velocities)} "
+                       f"velocities for {n} joints (velocities: none or one per joint)")
+    q = np.asarray(p.positions, dtype=float)[order]
+    v = np.asarray(p.velocities, dtype=float)[order] if len(p.velocities) else None
+    for what, arr in (("position", q), ("velocity", v)):
+        bad = np.flatnonzero(~np.isfinite(arr)) if arr is not None else ()
+        if len(bad):
+            raise SimError(ErrorCode.INVALID_TRAJECTORY,
+                           f"point {k}: {names[bad[0]]} {what} is {arr[bad[0]]} (not finite)")
+    t = float(p.time_s)
+    if not math.isfinite(t) or t < 0.0:
+        raise SimError(ErrorCode.INVALID_TRAJECTORY,
+                       f"point {k}: time_from_start {t} s must be finite and >= 0")
+    return t, q, v
+
+
+def validate_trajectory(joint_names: Sequence[str], points: Sequence[RawPoint],
+                        q_current: FloatArray, qd_current: FloatArray, limits: ArmLimits,
+                        start_tolerance_rad: float = DEFAULT_START_TOLERANCE_RAD) -> Trajectory:
+    """Check a non-empty trajectory and return it reordered to arm-joint order.
+
+    If the first point's time is > 0 the current state is prepended at t = 0, as
+    joint_trajectory_controller does, so the arm moves there smoothly. Raises ``SimError``:
+    INVALID_JOINTS (names), INVALID_TRAJECTORY (empty, sizes, non-finite, times),
+    LIMIT_VIOLATION (positions, waypoint velocities, average segment velocities; the cubic's
+    speed between waypoints is not checked), TRAJECTORY_START_MISMATCH.
+    """
+    order = _reorder(joint_names, limits)
+    if not points:
+        raise SimError(ErrorCode.INVALID_TRAJECTORY, "trajectory has no points")
+    names, lo, hi, vmax = limits.joint_names, limits.q_lower, limits.q_upper, limits.v_max
+    times: list[float] = []
+    pos, vel, has_vel = [], [], []
+    for k, p in enumerate(points):
+        t, q, v = _parse_point(k, p, order, names)
+        if times and t <= times[-1]:
+            raise SimError(ErrorCode.INVALID_TRAJECTORY,
+                           f"point {k}: time_from_start {t:.6f} s is not after point {k - 1} "
+                           f"({times[-1]:.6f} s); times must be strictly increasing")
+        times.append(t)
+        pos.append(q)
+        vel.append(np.zeros(len(q)) if v is None else v)
+        has_vel.append(v is not None)
+    P, V = np.array(pos), np.array(vel)
+    bad = np.argwhere((P < lo - POSITION_EPS_RAD) | (P > hi + POSITION_EPS_RAD))
+    if len(bad):
+        k, j = bad[0]
+        raise SimError(ErrorCode.LIMIT_VIOLATION,
+                       f"point {k}: {names[j]} position {P[k, j]:.4f} rad is outside "
+                       f"[{lo[j]:.4f}, {hi[j]:.4f}] rad")
+    bad = np.argwhere(np.abs(V) > VELOCITY_SLACK * vmax)
+    if len(bad):
+        k, j = bad[0]
+        raise SimError(ErrorCode.LIMIT_VIOLATION,
+                       f"point {k}: {names[j]} velocity {V[k, j]:.4f} rad/s exceeds the limit "
+                       f"{vmax[j]:.4f} rad/s")
+    q_now = np.asarray(q_current, dtype=float)
+    err = np.abs(P[0] - q_now)
+    j = int(np.argmax(err))
+    if err[j] > start_tolerance_rad:
+        raise SimError(ErrorCode.TRAJECTORY_START_MISMATCH,
+                       f"point 0: {names[j]} starts at {P[0, j]:.4f} rad but the arm is at "
+                       f"{q_now[j]:.4f} rad (|diff| {err[j]:.4f} > tolerance "
+                       f"{start_tolerance_rad:.4f} rad)")
+    shift = int(times[0] > 0.0)   # index shift from the prepended start point
+    if shift:
+        times.insert(0, 0.0)
+        P = np.vstack([q_now, P])
+        V = np.vstack([np.asarray(qd_current, dtype=float), V])
+        has_vel.insert(0, has_vel[0])
+    T = np.array(times)
+    # Waypoints alone can hide a jump: check the average speed over every segment too.
+    seg_v = np.abs(np.diff(P, axis=0)) / np.diff(T)[:, None]
+    bad = np.argwhere(seg_v > VELOCITY_SLACK * vmax)
+    if len(bad):
+        s, j = bad[0]
+        a = "current state" if s < shift else f"point {s - shift}"
+        raise SimError(ErrorCode.LIMIT_VIOLATION,
+                       f"{a} -> point {s + 1 - shift}: {names[j]} moves "
+                       f"{abs(P[s + 1, j] - P[s, j]):.4f} rad in {T[s + 1] - T[s]:.4f} s = "
+                       f"{seg_v[s, j]:.4f} rad/s, over the limit {vmax[j]:.4f} rad/s")
+    return Trajectory(T, P, V, np.array(has_vel))
+
+
+# ----------------------------------------------------------------------------- objects
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """A scene object at start-up: its pose (world) and the pivot axis through it.
+
+    ``pivot_xy_world`` (m) is where the vertical pivot axis meets the world xy plane;
+    ``theta_rad`` is the object's yaw about that axis in ``T_world_object``.
+    """
+
+    name: str
+    T_world_object: FloatArray
+    pivot_xy_world: FloatArray
+    theta_rad: float
+
+
+@dataclass
+class ObjectState:
+    """Live state of one object (see the module docstring for the coupling rules)."""
+
+    name: str
+    T_world_object: FloatArray
+    theta_rad: float
+    pivot_in_object: FloatArray          # a point of the pivot axis, object frame (m)
+    coupling: str = FREE
+    _T_ref: FloatArray = field(default_factory=lambda: np.eye(4))   # pose when coupling began
+    _theta_ref: float = 0.0
+    _phi_prev: float | None = None       # caged: last grasp-point angle about the axis (rad)
+    _delta: float = 0.0                  # caged: unwrapped angle change since caging (rad)
+    _T_hand_object: FloatArray = field(default_factory=lambda: np.eye(4))
+
+    def pivot_xy_world(self) -> FloatArray:
+        """Where the pivot axis currently is (m, world xy)."""
+        return (self.T_world_object @ np.append(self.pivot_in_object, 1.0))[:2]
+
+    def _hand_angle(self, T_world_hand: FloatArray) -> float | None:
+        """atan2 angle (rad) of the hand position about the pivot axis; None on the axis."""
+        rel = T_world_hand[:2, 3] - self.pivot_xy_world()
+        return math.atan2(rel[1], rel[0]) if math.hypot(rel[0], rel[1]) >= _AXIS_EPS_M else None
+
+    def couple(self, coupling: str, T_world_hand: FloatArray) -> None:
+        """Switch coupling, capturing the references the new coupling measures from."""
+        self.coupling = coupling
+        self._T_ref = self.T_world_object.copy()
+        self._theta_ref = self.theta_rad
+        self._delta = 0.0
+        self._phi_prev = None
+        if coupling == CAGED:
+            self._phi_prev = self._hand_angle(T_world_hand)
+        elif coupling == FIXTURED:
+            self._T_hand_object = np.linalg.inv(T_world_hand) @ self.T_world_object
+
+    def follow(self, T_world_hand: FloatArray) -> bool:
+        """Move with the hand according to the coupling; True if the pose changed."""
+        if self.coupling == CAGED:
+            phi, prev = self._hand_angle(T_world_hand), self._phi_prev
+            self._phi_prev = phi
+            # on the axis the angle is undefined: restart measuring once the hand is off it
+            if phi is None or prev is None or phi == prev:
+                return False
+            self._delta += _wrap(phi - prev)
+            pivot = (self._T_ref @ np.append(self.pivot_in_object, 1.0))[:2]
+            self.T_world_object = _rot_about_z_axis(pivot, self._delta) @ self._T_ref
+            self.theta_rad = self._theta_ref + self._delta
+            return True
+        if self.coupling == FIXTURED:
+            T = T_world_hand @ self._T_hand_object
+            changed = not np.array_equal(T, self.T_world_object)
+            # theta = world yaw of the object x axis (as for T_world_object(theta)), unwrapped
+            self.theta_rad += _wrap(math.atan2(T[1, 0], T[0, 0]) - self.theta_rad)
+            self.T_world_object = T
+            return changed
+        return False
+
+
+# ----------------------------------------------------------------------------- simulator
+
+@dataclass(frozen=True)
+class GoalPlan:
+    """A validated goal: what to apply before moving and the trajectory (None: no motion)."""
+
+    hand_preshape: str
+    object_name: str
+    coupling: CouplingRequest
+    trajectory: Trajectory | None
+
+
+class SimState:
+    """Arm + hand joint state, the active trajectory and the objects. Not thread-safe.
+
+    Args:
+        limits: arm joint names and limits.
+        hand_joint_names: the 8 hand joint names, in the order of the preshape vectors.
+        hand_preshapes: preshape name -> hand joint positions (rad).
+        fk_hand: q_arm (rad, 7) -> T_world_hand (the grasp frame).
+        objects: the scene objects at start-up.
+        q_initial: arm start (rad); must be within limits.
+        preshape_initial: the hand's start preshape.
+    """
+
+    def __init__(self, limits: ArmLimits, hand_joint_names: Sequence[str],
+                 hand_preshapes: Mapping[str, FloatArray],
+                 fk_hand: Callable[[FloatArray], FloatArray], objects: Sequence[ObjectSpec],
+                 q_initial: FloatArray, preshape_initial: str = "open") -> None:
+        self.limits = limits
+        self.hand_joint_names = tuple(hand_joint_names)
+        self.hand_preshapes = {k: np.asarray(v, dtype=float) for k, v in hand_preshapes.items()}
+        self._fk = fk_hand
+        self.q = np.array(q_initial, dtype=float)
+        self.qd = np.zeros_like(self.q)
+        self.hand_preshape = preshape_initial
+        self.hand_q = self.hand_preshapes[preshape_initial].copy()
+        self.objects: dict[str, ObjectState] = {}
+        for o in objects:
+            T = np.asarray(o.T_world_object, dtype=float)
+            axis_pt = np.array([o.pivot_xy_world[0], o.pivot_xy_world[1], T[2, 3], 1.0])
+            self.objects[o.name] = ObjectState(o.name, T.copy(), float(o.theta_rad),
+                                               (np.linalg.inv(T) @ axis_pt)[:3])
+        self.trajectory: Trajectory | None = None
+        self.objects_version = 0   # bumped whenever an object moves or changes coupling
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """All 15 joint names: arm, then hand."""
+        return self.limits.joint_names + self.hand_joint_names
+
+    def positions(self) -> FloatArray:
+        """All 15 joint positions (rad), in ``joint_names`` order."""
+        return np.concatenate([self.q, self.hand_q])
+
+    def velocities(self) -> FloatArray:
+        """All 15 joint velocities (rad/s); the hand changes preshape instantly, so 0."""
+        return np.concatenate([self.qd, np.zeros(len(self.hand_q))])
+
+    def hand_pose(self) -> FloatArray:
+        """T_world_hand (grasp frame) at the current arm configuration."""
+        return self._fk(self.q)
+
+    def prepare(self, joint_names: Sequence[str], points: Sequence[RawPoint], hand_preshape: str,
+                object_name: str, coupling: int, start_tolerance_rad: float) -> GoalPlan:
+        """Validate a whole ExecuteTrajectory goal against the current state; no side effects.
+
+        ``start_tolerance_rad == 0`` means the default. Raises ``SimError``.
+        """
+        if hand_preshape and hand_preshape not in self.hand_preshapes:
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"unknown hand_preshape {hand_preshape!r}; valid: "
+                           f"{sorted(self.hand_preshapes)} or '' to keep")
+        if coupling not in set(int(c) for c in CouplingRequest):
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"coupling {coupling} is not one of 0 (keep), 1 (free), 2 (caged), "
+                           "3 (fixtured)")
+        if object_name and object_name not in self.objects:
+            raise SimError(ErrorCode.UNKNOWN_OBJECT,
+                           f"unknown object {object_name!r}; scene objects: {sorted(self.objects)}")
+        if coupling != CouplingRequest.KEEP and not object_name:
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"coupling {coupling} needs an object_name")
+        tol = float(start_tolerance_rad)
+        if not math.isfinite(tol) or tol < 0.0:
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"start_tolerance_rad {tol} must be finite and >= 0 (0 = default)")
+        tol = tol or DEFAULT_START_TOLERANCE_RAD
+        if not points:
+            if not hand_preshape and coupling == CouplingRequest.KEEP:
+                raise SimError(ErrorCode.INVALID_GOAL,
+                               "empty goal: no trajectory points, no hand_preshape and no "
+                               "coupling change")
+            return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), None)
+        traj = validate_trajectory(joint_names, points, self.q, self.qd, self.limits, tol)
+        return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), traj)
+
+    def apply(self, plan: GoalPlan) -> None:
+        """Apply the preshape and coupling of ``plan`` and make its trajectory active."""
+        if plan.hand_preshape:
+            self.hand_preshape = plan.hand_preshape
+            self.hand_q = self.hand_preshapes[plan.hand_preshape].copy()
+        if plan.coupling != CouplingRequest.KEEP:
+            self.objects[plan.object_name].couple(_COUPLING_NAMES[plan.coupling], self.hand_pose())
+            self.objects_version += 1
+        self.trajectory = plan.trajectory
+
+    def advance(self, t_s: float) -> bool:
+        """Move the arm to the active trajectory at ``t_s`` (s since it started).
+
+        Returns True when there is no active trajectory or it has ended (then it is cleared).
+        """
+        if self.trajectory is None:
+            return True
+        q, qd = self.trajectory.sample(t_s)
+        done = t_s >= self.trajectory.duration_s
+        self._set_arm(q, qd)
+        if done:
+            self.trajectory = None
+        return done
+
+    def hold(self) -> None:
+        """Stop where the arm is now (cancel): drop the trajectory, zero the velocity."""
+        self.trajectory = None
+        self._set_arm(self.q, np.zeros_like(self.q))
+
+    def _set_arm(self, q: FloatArray, qd: FloatArray) -> None:
+        self.q, self.qd = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        coupled = [o for o in self.objects.values() if o.coupling != FREE]
+        if coupled:
+            T_hand = self.hand_pose()
+            if any([o.follow(T_hand) for o in coupled]):
+                self.objects_version += 1
+
+
+def arm_limits(wam: Any) -> ArmLimits:
+    """``ArmLimits`` of a ``wam_sim.models.WamModel``."""
+    return ArmLimits(tuple(wam.arm_joint_names), np.asarray(wam.q_lower, dtype=float),
+                     np.asarray(wam.q_upper, dtype=float), np.asarray(wam.v_max_rad_s, dtype=float))
+
+
+def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = None) -> SimState:
+    """A ``SimState`` for a ``WamModel`` (built with the scene's base pose) and a ``Scene``.
+
+    The hand pose is the grasp frame by Pinocchio FK on the 7-DoF arm model; objects start at
+    their presented orientation. ``q_initial`` defaults to ``wam.q_home``.
+    """
+    import pinocchio as pin
+
+    from wam_sim.models import GRASP_FRAME
+
+    model = wam.model
+    data = model.createData()
+    fid = model.getFrameId(GRASP_FRAME)
+
+    def fk_hand(q: FloatArray) -> FloatArray:
+        pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
+        return data.oMf[fid].homogeneous.copy()
+
+    objects = [ObjectSpec(o.name, np.asarray(o.T_world_object(o.theta_initial_rad)),
+                          np.asarray(o.pivot_xy_world, dtype=float), float(o.theta_initial_rad))
+               for o in scene.objects.values()]
+    q0 = wam.q_home if q_initial is None else q_initial
+    # preshapes are joint-name -> angle mappings; the state keeps them as hand-order vectors
+    shapes = {k: np.array([wam.hand_q(k)[n] for n in wam.hand_joint_names])
+              for k in wam.hand_preshapes}
+    return SimState(arm_limits(wam), wam.hand_joint_names, shapes, fk_hand, objects,
+                    np.asarray(q0, dtype=float))
+
+
+def check_configuration(q: Sequence[float], limits: ArmLimits) -> FloatArray:
+    """``q`` as an array if it is 7 finite values within limits, else ValueError saying why."""
+    n = len(limits.joint_names)
+    if len(q) != n:
+        raise ValueError(f"needs {n} values ({', '.join(limits.joint_names)}), got {len(q)}")
+    arr = np.asarray(q, dtype=float)
+    for j, name in enumerate(limits.joint_names):
+        if not math.isfinite(arr[j]):
+            raise ValueError(f"{name} is {arr[j]} (not finite)")
+        if not limits.q_lower[j] <= arr[j] <= limits.q_upper[j]:
+            raise ValueError(f"{name} = {arr[j]:.4f} rad is outside "
+                             f"[{limits.q_lower[j]:.4f}, {limits.q_upper[j]:.4f}] rad")
+    return arr

@@ -1,0 +1,294 @@
+"""Unit tests of the ROS-free simulator core (wam_sim.sim_state): validation, interpolation,
+object coupling. No ROS graph; only the generated message module for the code mirror."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wam_sim.models import load_wam
+from wam_sim.scene import load_scene
+from wam_sim.sim_state import (CAGED, FIXTURED, FREE, ArmLimits, CouplingRequest, ErrorCode,
+                               ObjectSpec, RawPoint, SimError, SimState, build_sim_state,
+                               check_configuration, validate_trajectory)
+
+ARM = tuple(f"wam_j{i}" for i in range(1, 8))
+# A configuration with the hand 0.27 m from the kettle's pivot axis, so J1 sweeps it around.
+Q_REACH = np.array([0.0, -0.9, 0.0, 1.2, 0.0, 0.5, 0.0])
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return load_scene("kettle_counter")
+
+
+@pytest.fixture(scope="module")
+def wam(scene):
+    return load_wam(scene.robot_base_pose)
+
+
+@pytest.fixture()
+def sim(wam, scene) -> SimState:
+    return build_sim_state(wam, scene, Q_REACH)
+
+
+def _pts(*rows: tuple[float, list[float], list[float]] | tuple[float, list[float]]) -> list[RawPoint]:
+    return [RawPoint(r[0], list(r[1]), list(r[2]) if len(r) > 2 else []) for r in rows]
+
+
+def _moved(q: np.ndarray, j: int, dq: float) -> list[float]:
+    out = np.array(q, dtype=float)
+    out[j] += dq
+    return out.tolist()
+
+
+def test_error_codes_mirror_the_message_constants() -> None:
+    msg = pytest.importorskip("pregrasp_msgs.msg")
+    action = pytest.importorskip("pregrasp_msgs.action")
+    for code in ErrorCode:
+        assert getattr(msg.ErrorCode, code.name) == code.value, code.name
+    for c in CouplingRequest:
+        assert getattr(action.ExecuteTrajectory.Goal, f"COUPLING_{c.name}") == c.value
+
+
+# ----------------------------------------------------------------------------- validation
+
+def _case(sim: SimState, name: str):
+    """(joint_names, points, kwargs) of one invalid goal; q0 = current state."""
+    q0, vmax = sim.q.tolist(), sim.limits.v_max
+    ok = _moved(q0, 0, 0.1)
+    cases = {
+        "missing_joint": (list(ARM[:6]), _pts((0.0, q0[:6])), ErrorCode.INVALID_JOINTS,
+                          "missing ['wam_j7']"),
+        "duplicate_joint": (list(ARM[:6]) + ["wam_j1"], _pts((0.0, q0)), ErrorCode.INVALID_JOINTS,
+                            "duplicated ['wam_j1']"),
+        "unknown_joint": (list(ARM[:6]) + ["bh_j11"], _pts((0.0, q0)), ErrorCode.INVALID_JOINTS,
+                          "unknown ['bh_j11']"),
+        "short_point": (list(ARM), _pts((0.0, q0), (1.0, ok[:6])), ErrorCode.INVALID_TRAJECTORY,
+                        "point 1: 6 positions"),
+        "bad_velocity_count": (list(ARM), _pts((0.0, q0, [0.0] * 3)),
+                               ErrorCode.INVALID_TRAJECTORY, "point 0: 7 positions and 3 velocities"),
+        "nan_position": (list(ARM), _pts((0.0, q0), (1.0, _moved(ok, 2, math.nan))),
+                         ErrorCode.INVALID_TRAJECTORY, "point 1: wam_j3 position is nan"),
+        "inf_velocity": (list(ARM), _pts((0.0, q0, [0.0] * 6 + [math.inf])),
+                         ErrorCode.INVALID_TRAJECTORY, "point 0: wam_j7 velocity is inf"),
+        "time_not_increasing": (list(ARM), _pts((0.0, q0), (1.0, ok), (1.0, ok)),
+                                ErrorCode.INVALID_TRAJECTORY, "point 2: time_from_start 1.000000 s "
+                                "is not after point 1"),
+        "negative_time": (list(ARM), _pts((-0.5, q0)), ErrorCode.INVALID_TRAJECTORY,
+                          "point 0: time_from_start -0.5 s"),
+        "position_limit": (list(ARM), _pts((0.0, q0), (5.0, _moved(q0, 3, 3.2 - q0[3]))),
+                           ErrorCode.LIMIT_VIOLATION, "point 1: wam_j4 position 3.2000 rad is "
+                           "outside [-0.9000, 3.1000] rad"),
+        "waypoint_velocity": (list(ARM), _pts((0.0, q0), (1.0, ok, _moved([0.0] * 7, 1, 0.8))),
+                              ErrorCode.LIMIT_VIOLATION, "point 1: wam_j2 velocity 0.8000 rad/s "
+                              "exceeds the limit 0.7500 rad/s"),
+        "segment_velocity": (list(ARM), _pts((0.0, q0), (0.1, _moved(q0, 0, 0.1))),
+                             ErrorCode.LIMIT_VIOLATION, f"point 0 -> point 1: wam_j1 moves 0.1000 "
+                             f"rad in 0.1000 s = 1.0000 rad/s, over the limit {vmax[0]:.4f}"),
+        "approach_velocity": (list(ARM), _pts((0.01, _moved(q0, 0, 0.04))),
+                              ErrorCode.LIMIT_VIOLATION, "current state -> point 0: wam_j1 moves"),
+        "start_mismatch": (list(ARM), _pts((0.0, _moved(q0, 4, 0.3))),
+                           ErrorCode.TRAJECTORY_START_MISMATCH, "point 0: wam_j5 starts at 0.3000 "
+                           "rad but the arm is at 0.0000 rad (|diff| 0.3000 > tolerance 0.0500"),
+    }
+    return cases[name]
+
+
+@pytest.mark.parametrize("name", [
+    "missing_joint", "duplicate_joint", "unknown_joint", "short_point", "bad_velocity_count",
+    "nan_position", "inf_velocity", "time_not_increasing", "negative_time", "position_limit",
+    "waypoint_velocity", "segment_velocity", "approach_velocity", "start_mismatch"])
+def test_invalid_trajectory_has_specific_code_and_message(sim: SimState, name: str) -> None:
+    names, points, code, text = _case(sim, name)
+    with pytest.raises(SimError) as err:
+        sim.prepare(names, points, "", "", 0, 0.0)
+    assert err.value.code == code
+    assert text in err.value.message
+    assert sim.trajectory is None   # prepare has no side effects
+
+
+@pytest.mark.parametrize("kwargs,code,text", [
+    (dict(hand_preshape="fist"), ErrorCode.INVALID_GOAL, "unknown hand_preshape 'fist'"),
+    (dict(object_name="teapot", coupling=2), ErrorCode.UNKNOWN_OBJECT,
+     "unknown object 'teapot'; scene objects: ['kettle']"),
+    (dict(coupling=2), ErrorCode.INVALID_GOAL, "coupling 2 needs an object_name"),
+    (dict(object_name="kettle", coupling=7), ErrorCode.INVALID_GOAL, "coupling 7 is not one of"),
+    (dict(hand_preshape="open", start_tolerance_rad=-1.0), ErrorCode.INVALID_GOAL,
+     "start_tolerance_rad -1.0"),
+    (dict(), ErrorCode.INVALID_GOAL, "empty goal"),
+])
+def test_invalid_goal_fields(sim: SimState, kwargs: dict, code: ErrorCode, text: str) -> None:
+    args = dict(hand_preshape="", object_name="", coupling=0, start_tolerance_rad=0.0) | kwargs
+    with pytest.raises(SimError) as err:
+        sim.prepare([], [], **args)
+    assert err.value.code == code and text in err.value.message
+
+
+def test_hand_only_goal_needs_no_points(sim: SimState) -> None:
+    plan = sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0)
+    assert plan.trajectory is None
+    sim.apply(plan)
+    assert sim.hand_preshape == "closed" and sim.objects["kettle"].coupling == FIXTURED
+    np.testing.assert_array_equal(sim.hand_q, sim.hand_preshapes["closed"])
+    assert sim.advance(0.0)
+
+
+def test_velocity_slack_and_custom_start_tolerance(sim: SimState) -> None:
+    q0 = sim.q.tolist()
+    v = _moved([0.0] * 7, 0, 0.75 * 1.009)    # within the 1 % slack
+    sim.prepare(list(ARM), _pts((0.0, q0), (1.0, _moved(q0, 0, 0.2), v)), "", "", 0, 0.0)
+    far = _moved(q0, 2, 0.15)
+    sim.prepare(list(ARM), _pts((0.0, far)), "", "", 0, 0.2)   # 0.15 < 0.2: accepted
+
+
+def test_reorders_joint_names(sim: SimState) -> None:
+    names = list(reversed(ARM))
+    q0 = sim.q
+    target = q0 + np.linspace(0.01, 0.07, 7)
+    traj = sim.prepare(names, _pts((0.0, q0[::-1].tolist()), (1.0, target[::-1].tolist())),
+                       "", "", 0, 0.0).trajectory
+    np.testing.assert_array_equal(traj.positions[-1], target)
+
+
+# ----------------------------------------------------------------------------- interpolation
+
+def test_interpolation_hits_waypoints_exactly(sim: SimState) -> None:
+    q0 = sim.q
+    qs = [q0, q0 + 0.1, q0 + 0.3, q0 + 0.35]
+    vs = [np.zeros(7), np.full(7, 0.2), None, np.zeros(7)]   # Hermite, then linear segments
+    points = [RawPoint(t, q.tolist(), [] if v is None else v.tolist())
+              for t, q, v in zip([0.0, 0.7, 1.5, 2.0], qs, vs)]
+    traj = validate_trajectory(list(ARM), points, q0, np.zeros(7), sim.limits)
+    for t, q, v in zip([0.0, 0.7, 1.5, 2.0], qs, vs):
+        pos, vel = traj.sample(t)
+        np.testing.assert_array_equal(pos, q)
+        if v is not None and t < 0.7:
+            np.testing.assert_allclose(vel, v, atol=1e-12)
+    # linear segment 1.5 -> 2.0 s (point 2 has no velocities): midpoint, constant speed
+    pos, vel = traj.sample(1.75)
+    np.testing.assert_allclose(pos, q0 + 0.325)
+    np.testing.assert_allclose(vel, np.full(7, 0.1))
+    # Hermite segment: velocity at the end matches the given one
+    _, vel = traj.sample(0.7 - 1e-9)
+    np.testing.assert_allclose(vel, 0.2, atol=1e-6)
+    pos, vel = traj.sample(10.0)
+    np.testing.assert_array_equal(pos, qs[-1])
+    np.testing.assert_array_equal(vel, np.zeros(7))
+
+
+def test_first_point_after_zero_starts_from_current_state(sim: SimState) -> None:
+    q0 = sim.q.copy()
+    target = q0 + 0.03
+    traj = validate_trajectory(list(ARM), _pts((1.0, target.tolist())), q0, np.zeros(7),
+                               sim.limits)
+    np.testing.assert_array_equal(traj.sample(0.0)[0], q0)
+    np.testing.assert_allclose(traj.sample(0.5)[0], q0 + 0.015)
+    np.testing.assert_array_equal(traj.sample(1.0)[0], target)
+
+
+def test_hold_stops_the_arm(sim: SimState) -> None:
+    q0 = sim.q.tolist()
+    sim.apply(sim.prepare(list(ARM), _pts((0.0, q0), (2.0, _moved(q0, 0, 1.0))), "", "", 0, 0))
+    sim.advance(1.0)
+    q_mid = sim.q.copy()
+    sim.hold()
+    assert sim.trajectory is None and not sim.qd.any()
+    assert sim.advance(1.5)
+    np.testing.assert_array_equal(sim.q, q_mid)
+
+
+def test_check_configuration(sim: SimState) -> None:
+    assert check_configuration(Q_REACH.tolist(), sim.limits).shape == (7,)
+    for q, text in [([0.0] * 6, "needs 7 values"), ([0.0] * 6 + [math.nan], "wam_j7 is nan"),
+                    ([0.0, 2.5] + [0.0] * 5, "wam_j2 = 2.5000 rad is outside")]:
+        with pytest.raises(ValueError, match=text.replace("[", r"\[")):
+            check_configuration(q, sim.limits)
+
+
+# ----------------------------------------------------------------------------- coupling
+
+def _phi(sim: SimState, pivot: np.ndarray) -> float:
+    p = sim.hand_pose()[:2, 3] - pivot
+    return math.atan2(p[1], p[0])
+
+
+def test_caged_object_follows_the_hand_about_its_pivot(sim: SimState) -> None:
+    kettle = sim.objects["kettle"]
+    pivot, theta0, T0 = kettle.pivot_xy_world().copy(), kettle.theta_rad, kettle.T_world_object.copy()
+    # sweep J1 from -1 to +1 rad and back (the hand swings around the pivot)
+    q0 = sim.q.tolist()
+    a, b = _moved(q0, 0, -1.0), _moved(q0, 0, 1.0)
+    sim.apply(sim.prepare(list(ARM), _pts((0.0, q0), (1.5, a), (4.5, b), (6.0, q0)), "cage",
+                          "kettle", CouplingRequest.CAGED, 0.0))
+    phi0 = _phi(sim, pivot)
+    assert kettle.coupling == CAGED
+    span = []
+    for t in np.linspace(0.0, 6.0, 241):
+        sim.advance(float(t))
+        d_phi = math.remainder(_phi(sim, pivot) - phi0, 2 * math.pi)
+        assert kettle.theta_rad - theta0 == pytest.approx(d_phi, abs=1e-9)
+        span.append(d_phi)
+        # the pose is the start pose rotated about the (fixed) pivot axis
+        np.testing.assert_allclose(kettle.pivot_xy_world(), pivot, atol=1e-12)
+        R = kettle.T_world_object[:3, :3] @ T0[:3, :3].T
+        assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(d_phi, abs=1e-9)
+        assert kettle.T_world_object[2, 3] == pytest.approx(T0[2, 3])
+    assert max(span) - min(span) > 0.9   # the sweep really turned the object (~70 deg)
+    assert kettle.theta_rad == pytest.approx(theta0, abs=1e-9)   # back where it started
+
+
+def _circle_sim(radius: float = 0.3) -> SimState:
+    """A fake 'arm' whose J1 carries the hand on a circle about the pivot (0.5, 0.5)."""
+    limits = ArmLimits(ARM, np.full(7, -20.0), np.full(7, 20.0), np.full(7, 10.0))
+
+    def fk(q: np.ndarray) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, 3] = [0.5 + radius * math.cos(q[0]), 0.5 + radius * math.sin(q[0]), 1.0 + q[1]]
+        return T
+
+    spec = ObjectSpec("cup", np.eye(4), np.array([0.5, 0.5]), 0.0)
+    return SimState(limits, ["f1"], {"open": np.zeros(1)}, fk, [spec], np.zeros(7))
+
+
+def test_caged_angle_unwraps_over_full_turns() -> None:
+    sim = _circle_sim()
+    sim.apply(sim.prepare(list(ARM), _pts((0.0, [0.0] * 7), (4.0, [4 * math.pi] + [0.0] * 6)), "",
+                          "cup", CouplingRequest.CAGED, 0.0))
+    for t in np.linspace(0.0, 4.0, 401):
+        sim.advance(float(t))
+    assert sim.objects["cup"].theta_rad == pytest.approx(4 * math.pi, abs=1e-9)
+
+
+def test_fixtured_object_keeps_its_pose_in_the_hand(sim: SimState) -> None:
+    kettle = sim.objects["kettle"]
+    sim.apply(sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0))
+    T_hand_obj = np.linalg.inv(sim.hand_pose()) @ kettle.T_world_object
+    rng = np.random.default_rng(3)
+    lo, hi = sim.limits.q_lower, sim.limits.q_upper
+    waypoints = [sim.q] + [rng.uniform(lo + 0.2, hi - 0.2) for _ in range(3)]
+    t, points = 0.0, []
+    for k, q in enumerate(waypoints):
+        if k:
+            t += float(np.max(np.abs(q - waypoints[k - 1]) / sim.limits.v_max)) + 0.1
+        points.append(RawPoint(t, q.tolist()))
+    sim.apply(sim.prepare(list(ARM), points, "", "", 0, 0.0))
+    for tt in np.linspace(0.0, t, 97):
+        sim.advance(float(tt))
+        np.testing.assert_allclose(np.linalg.inv(sim.hand_pose()) @ kettle.T_world_object,
+                                   T_hand_obj, atol=1e-9)
+        R = kettle.T_world_object[:3, :3]
+        assert math.remainder(kettle.theta_rad - math.atan2(R[1, 0], R[0, 0]), 2 * math.pi) \
+            == pytest.approx(0.0, abs=1e-9)
+    # release: the object stays where it is while the arm moves on
+    sim.apply(sim.prepare([], [], "open", "kettle", CouplingRequest.FREE, 0.0))
+    T_put = kettle.T_world_object.copy()
+    q = sim.q.tolist()
+    sim.apply(sim.prepare(list(ARM), _pts((0.0, q), (1.0, _moved(q, 0, 0.3))), "", "", 0, 0.0))
+    sim.advance(1.0)
+    assert kettle.coupling == FREE
+    np.testing.assert_array_equal(kettle.T_world_object, T_put)
+    # the pivot axis moved with the object
+    pivot = (T_put @ np.array([0.0, 0.0, 0.0, 1.0]))[:2]
+    np.testing.assert_allclose(kettle.pivot_xy_world(), pivot, atol=1e-12)
