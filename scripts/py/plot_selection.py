@@ -53,7 +53,9 @@ def _draw_posture(ax, ctx: PlanningContext, q: np.ndarray, object_name: str, the
     ax.set_zlabel("z [m]")
     centre = pts.mean(axis=0)
     for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-        setter(c - 0.7, c + 0.7)
+        setter(c - 0.6, c + 0.6)
+    ax.set_box_aspect((1, 1, 1))
+    ax.view_init(elev=35, azim=-135)  # from behind-left of the robot, looking forward
     ax.legend(loc="upper left", fontsize=7)
 
 

@@ -119,7 +119,9 @@ def sample_thetas(theta_initial_rad: float, step_deg: float) -> np.ndarray:
     the presented orientation is always one of the candidates, which the direct fallback
     relies on)."""
     n = max(1, int(round(360.0 / step_deg)))
-    return theta_initial_rad + np.deg2rad(step_deg) * np.arange(n)
+    thetas = theta_initial_rad + np.deg2rad(step_deg) * np.arange(n)
+    thetas[1:] = (thetas[1:] + np.pi) % (2 * np.pi) - np.pi  # [-pi, pi), theta_i kept exact
+    return thetas
 
 
 def grasp_poses(ctx: PlanningContext, object_name: str, theta_rad: float,

@@ -1,0 +1,133 @@
+"""Awaiting child actions and services from inside an async action server, with timeouts.
+
+rclpy futures can be awaited in a coroutine run by the executor, but there is no
+`asyncio.wait_for`: `AsyncCalls.wait` polls the future at a short period (a one-shot timer
+per poll) and gives up on its deadline, on a cancel request of the parent goal, or when the
+server behind the future has disappeared from the graph.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any, Callable
+
+from rclpy.action import ActionClient
+from rclpy.callback_groups import CallbackGroup
+from rclpy.node import Node
+from rclpy.task import Future
+
+from ..errors import ErrorCode, PlanningError
+
+POLL_PERIOD_S = 0.05
+SERVER_GONE_GRACE_S = 2.0
+
+
+class ParentCanceled(Exception):
+    """The parent goal was asked to cancel while waiting."""
+
+
+class AsyncCalls:
+    """Awaitable helpers bound to one node and callback group."""
+
+    def __init__(self, node: Node, group: CallbackGroup) -> None:
+        self._node = node
+        self._group = group
+
+    async def sleep(self, seconds: float) -> None:
+        """Yield to the executor for `seconds` (s)."""
+        done = Future()
+        timer = self._node.create_timer(max(seconds, 1e-3), lambda: done.done() or
+                                        done.set_result(None), callback_group=self._group)
+        try:
+            await done
+        finally:
+            timer.cancel()
+            self._node.destroy_timer(timer)
+
+    async def wait(self, future: Future, timeout_s: float, stage: str, what: str,
+                   is_canceled: Callable[[], bool] = lambda: False,
+                   server_ready: Callable[[], bool] | None = None) -> Any:
+        """Result of `future`, or a typed error after `timeout_s` (TIMEOUT) or when the server
+        has been gone for SERVER_GONE_GRACE_S (NODE_UNAVAILABLE); ParentCanceled on cancel."""
+        deadline = time.monotonic() + timeout_s
+        gone_since: float | None = None
+        while not future.done():
+            if is_canceled():
+                raise ParentCanceled()
+            now = time.monotonic()
+            if now > deadline:
+                raise PlanningError(stage, ErrorCode.TIMEOUT,
+                                    f"{what} did not answer within {timeout_s:.1f} s")
+            if server_ready is not None:
+                if server_ready():
+                    gone_since = None
+                elif gone_since is None:
+                    gone_since = now
+                elif now - gone_since > SERVER_GONE_GRACE_S:
+                    raise PlanningError(stage, ErrorCode.NODE_UNAVAILABLE,
+                                        f"{what}: the server disappeared while working on the "
+                                        "goal (node died?)")
+            await self.sleep(POLL_PERIOD_S)
+        return future.result()
+
+    async def wait_for_server(self, client: ActionClient, timeout_s: float, stage: str,
+                              name: str) -> None:
+        """Wait until an action server is discovered; NODE_UNAVAILABLE after `timeout_s`."""
+        deadline = time.monotonic() + timeout_s
+        while not client.server_is_ready():
+            if time.monotonic() > deadline:
+                raise PlanningError(stage, ErrorCode.NODE_UNAVAILABLE,
+                                    f"action server {name} is not available (is its node "
+                                    "running? start the graph with scripts/start)")
+            await self.sleep(0.1)
+
+    async def run_action(self, client: ActionClient, name: str, goal: Any, stage: str,
+                         timeout_s: float, is_canceled: Callable[[], bool],
+                         feedback: Callable[[Any], None] | None = None) -> Any:
+        """Send `goal`, await the result; cancel the child goal if the parent is canceled or
+        the wait times out. Returns the action's Result (any status); raises PlanningError
+        when the goal is rejected or the server does not answer."""
+        await self.wait_for_server(client, 5.0, stage, name)
+        send = client.send_goal_async(goal, feedback_callback=feedback)
+        child = await self.wait(send, 10.0, stage, f"{name} (goal acceptance)", is_canceled)
+        if not child.accepted:
+            raise PlanningError(stage, ErrorCode.BUSY,
+                                f"{name} rejected the goal (busy with another goal)")
+        result_future = child.get_result_async()
+        try:
+            response = await self.wait(result_future, timeout_s, stage, name, is_canceled,
+                                       server_ready=client.server_is_ready)
+        except (ParentCanceled, PlanningError):
+            child.cancel_goal_async()
+            raise
+        return response.result
+
+
+class SafeActionClient(ActionClient):
+    """ActionClient whose request bookkeeping cannot race its response handling.
+
+    rclpy 7.1.6 sends a goal/cancel/result request and only then records it as pending; with a
+    MultiThreadedExecutor the response can be handled in between by another thread and is
+    dropped ("Ignoring unexpected goal response"), leaving the caller waiting forever. One lock
+    around sending-and-recording and around response handling closes that window.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._bookkeeping = threading.RLock()
+
+    def send_goal_async(self, *args: Any, **kwargs: Any) -> Future:
+        with self._bookkeeping:
+            return super().send_goal_async(*args, **kwargs)
+
+    def _cancel_goal_async(self, goal_handle: Any) -> Future:
+        with self._bookkeeping:
+            return super()._cancel_goal_async(goal_handle)
+
+    def _get_result_async(self, goal_handle: Any) -> Future:
+        with self._bookkeeping:
+            return super()._get_result_async(goal_handle)
+
+    async def execute(self, taken_data: Any) -> None:
+        with self._bookkeeping:
+            await super().execute(taken_data)

@@ -1,0 +1,132 @@
+"""Launch-free start of the whole graph: one process per node (or all in one), supervised.
+
+`Graph.start()` spawns every node as `python -m MODULE --ros-args -p scene:=S`, each in its own
+process group with its output in `<log_dir>/<node>.log`; `wait_ready()` waits until every
+action server is discovered; `poll()` reports a node that died; `stop()` sends SIGINT, waits,
+then kills what is left. Used by scripts/start, scripts/demo and the graph tests.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    name: str
+    module: str
+    ready_service: str  # a service the node provides once it is up (readiness check)
+
+
+NODES: tuple[NodeSpec, ...] = (
+    NodeSpec("wam_sim", "wam_sim.sim_node", "/wam/execute_trajectory/_action/send_goal"),
+    NodeSpec("recorder", "wam_sim.recorder_node", "/recorder/start"),
+    NodeSpec("transition_selector", "pregrasp_planner.nodes.transition_selector",
+             "/select_transition/_action/send_goal"),
+    NodeSpec("rotation_planner", "pregrasp_planner.nodes.rotation_planner",
+             "/plan_rotation/_action/send_goal"),
+    NodeSpec("reach_planner", "pregrasp_planner.nodes.reach_planner",
+             "/plan_reach/_action/send_goal"),
+    NodeSpec("transport_planner", "pregrasp_planner.nodes.transport_planner",
+             "/plan_transport/_action/send_goal"),
+    NodeSpec("orchestrator", "pregrasp_planner.nodes.orchestrator",
+             "/fetch_object/_action/send_goal"),
+)
+
+
+class Graph:
+    """The node processes of one graph."""
+
+    def __init__(self, scene: str, log_dir: Path, *, nodes: Sequence[NodeSpec] = NODES,
+                 env: dict[str, str] | None = None, extra_args: dict[str, list[str]] | None = None
+                 ) -> None:
+        self.scene = scene
+        self.log_dir = Path(log_dir)
+        self.nodes = tuple(nodes)
+        self.env = dict(os.environ if env is None else env)
+        self.env.setdefault("PYTHONUNBUFFERED", "1")
+        self.extra_args = extra_args or {}
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        for spec in self.nodes:
+            # The recorder is scene-independent; every other node loads the scene.
+            scene_args = [] if spec.name == "recorder" else ["-p", f"scene:={self.scene}"]
+            args = [sys.executable, "-m", spec.module, "--ros-args", *scene_args,
+                    *self.extra_args.get(spec.name, [])]
+            log = open(self.log_dir / f"{spec.name}.log", "wb")
+            self.procs[spec.name] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
+                                                     env=self.env, start_new_session=True)
+            log.close()
+
+    def dead(self) -> list[tuple[str, int]]:
+        """(node, exit code) of every node process that has exited."""
+        return [(n, p.returncode) for n, p in self.procs.items() if p.poll() is not None]
+
+    def log_tail(self, name: str, lines: int = 15) -> str:
+        path = self.log_dir / f"{name}.log"
+        text = path.read_text(errors="replace") if path.exists() else ""
+        return "\n".join(text.splitlines()[-lines:])
+
+    def wait_ready(self, timeout_s: float = 60.0, report=None) -> None:
+        """Wait until every node's readiness service is discovered; raise RuntimeError naming
+        the missing ones (or a node that died, with its log tail)."""
+        import rclpy
+        from rclpy.node import Node
+
+        owns_context = not rclpy.ok()
+        if owns_context:
+            rclpy.init()
+        probe = Node("graph_probe")
+        try:
+            wanted = {s.ready_service: s.name for s in self.nodes}
+            deadline = time.monotonic() + timeout_s
+            seen: set[str] = set()
+            while True:
+                died = self.dead()
+                if died:
+                    name, code = died[0]
+                    raise RuntimeError(f"node {name} exited with code {code} during start-up:\n"
+                                       f"{self.log_tail(name)}")
+                names = {n for n, _ in probe.get_service_names_and_types()}
+                for service, node in wanted.items():
+                    if service in names and service not in seen:
+                        seen.add(service)
+                        if report:
+                            report(f"  {node:20s} ready ({service.split('/_action')[0]})")
+                if seen == set(wanted):
+                    return
+                if time.monotonic() > deadline:
+                    missing = sorted(set(wanted) - seen)
+                    raise RuntimeError(f"timed out after {timeout_s:.0f} s waiting for {missing}")
+                time.sleep(0.2)
+        finally:
+            probe.destroy_node()
+            if owns_context:
+                rclpy.try_shutdown()
+
+    def stop(self, grace_s: float = 5.0) -> None:
+        """SIGINT every node, wait up to grace_s, then SIGKILL what is left."""
+        for p in self.procs.values():
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + grace_s
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                p.wait(timeout=grace_s)

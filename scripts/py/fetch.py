@@ -1,0 +1,114 @@
+"""Send a FetchObject goal to a running graph (scripts/start), show live feedback as a
+progress line, print the result. Exit code 0 only on success.
+
+    scripts/fetch kettle counter
+    scripts/fetch skillet --direct --plan-only
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import rclpy
+from action_msgs.msg import GoalStatus
+from pregrasp_msgs.action import FetchObject
+from rclpy.action import ActionClient
+from rclpy.node import Node
+
+STATUS = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",
+          GoalStatus.STATUS_CANCELED: "CANCELED"}
+
+
+def send_fetch(node: Node, goal: FetchObject.Goal, *, timeout_s: float = 900.0,
+               server_timeout_s: float = 30.0, out=sys.stderr) -> tuple[int, FetchObject.Result]:
+    """Send `goal` to /fetch_object, print feedback to `out`, return (status, result).
+    Ctrl-C cancels the goal and waits for it to end."""
+    client = ActionClient(node, FetchObject, "/fetch_object")
+    if not client.wait_for_server(timeout_sec=server_timeout_s):
+        raise RuntimeError("no /fetch_object action server: start the graph with scripts/start")
+
+    last_stage = [""]
+
+    def on_feedback(msg) -> None:
+        fb = msg.feedback
+        if out.isatty():
+            bar = "#" * int(30 * fb.progress)
+            print(f"\r[{bar:30s}] {100 * fb.progress:5.1f}% {fb.stage:10s} "
+                  f"{fb.message[:60]:60s}", end="", file=out, flush=True)
+        elif fb.stage != last_stage[0]:  # a log, not a terminal: one line per stage
+            print(f"{100 * fb.progress:5.1f}% {fb.stage}: {fb.message}", file=out, flush=True)
+        last_stage[0] = fb.stage
+
+    send = client.send_goal_async(goal, feedback_callback=on_feedback)
+    rclpy.spin_until_future_complete(node, send, timeout_sec=30.0)
+    handle = send.result()
+    if handle is None or not handle.accepted:
+        raise RuntimeError("the orchestrator rejected the goal (another fetch is running?)")
+    done = handle.get_result_async()
+    deadline = time.monotonic() + timeout_s
+    try:
+        while not done.done() and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+    except KeyboardInterrupt:
+        print("\ncanceling...", file=out)
+        handle.cancel_goal_async()
+        rclpy.spin_until_future_complete(node, done, timeout_sec=10.0)
+    print(file=out)
+    if not done.done():
+        handle.cancel_goal_async()
+        raise RuntimeError(f"no result within {timeout_s:.0f} s; the goal was canceled")
+    response = done.result()
+    return response.status, response.result
+
+
+def format_result(status: int, r: FetchObject.Result) -> str:
+    lines = [f"status: {STATUS.get(status, status)}  success: {r.success}"]
+    if not r.success:
+        lines.append(f"error {r.error_code} in stage '{r.failed_stage}': {r.error_message}")
+    lines.append(f"theta_i = {math.degrees(r.theta_initial_rad):.1f} deg, "
+                 f"theta_t = {math.degrees(r.theta_target_rad):.1f} deg, rotation used: "
+                 f"{r.rotation_used}, fell back to direct grasp: {r.rotation_fell_back}")
+    for t in r.timings:
+        lines.append(f"  {t.stage:10s} planning {t.planning_time_s:6.2f} s   "
+                     f"execution {t.execution_time_s:6.2f} s")
+    if r.success:
+        lines.append(f"transport path cost: {r.transport_path_cost:.4f} rad/N")
+    lines.append(f"recording: {r.mcap_path or '(no recorder running)'}")
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("object", help="object in the graph's scene, e.g. kettle")
+    parser.add_argument("destination", nargs="?", default="",
+                        help="destination in the scene (default: the scene's)")
+    parser.add_argument("--direct", action="store_true",
+                        help="the paper's baseline: no pre-grasp rotation")
+    parser.add_argument("--plan-only", action="store_true", help="plan but do not move")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--planning-timeout", type=float, default=0.0,
+                        help="s per planning stage (0 = default 60)")
+    args = parser.parse_args()
+    goal = FetchObject.Goal(object_name=args.object, destination=args.destination,
+                            method="direct" if args.direct else "pregrasp",
+                            plan_only=args.plan_only, seed=args.seed,
+                            planning_timeout_s=args.planning_timeout)
+    rclpy.init()
+    node = Node("fetch_client")
+    try:
+        status, result = send_fetch(node, goal)
+    except RuntimeError as err:
+        print(f"fetch: {err}", file=sys.stderr)
+        return 1
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(format_result(status, result))
+    return 0 if result.success else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
