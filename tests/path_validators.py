@@ -1,0 +1,629 @@
+"""Independent validators of planned paths: test-side code that shares NO code with the planners.
+
+Nothing here imports ``pregrasp_planner``. Robot data comes from ``wam_sim.models`` (URDF text,
+limits, frame names, the allowed-pair table) and the world from ``wam_sim.scene``. Collision
+checking uses pinocchio's own stack (``buildGeomFromUrdfString`` + coal, the FCL successor), not
+the planner's python-fcl checker; capsules arrive from the URDF as a cylinder plus two spheres.
+
+Every check returns a list of human-readable violation strings (empty = valid) naming the point
+(``point 3`` or ``point 3+0.40`` = 40 % of the way from point 3 to point 4), the joint or shapes,
+and the offending value. Conventions: SI units, rad; paths are (n, 7) arm joint arrays.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from typing import Iterable, Mapping, Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+from scipy.spatial import ConvexHull
+
+from wam_sim.models import ALLOWED_COLLISION_PAIRS, GRASP_FRAME, HAND_BASE_FRAME, WamModel
+from wam_sim.scene import Scene
+
+Preshape = str | Mapping[str, float]  # a name of wam.hand_preshapes, or finger angles [rad]
+
+#: Links from this joint's child on (wrist, hand) may touch a caged or held object: they hold it.
+WRIST_JOINT = "wam_j5"
+#: A resting or held object may sink this far into its support (or a destination surface) before
+#: it counts as a collision: its frame is exactly on the top at rest, so a zero-margin test
+#: would flag mere touching.
+SUPPORT_SINK_TOL_M = 2e-3
+_TWO_PI = 2.0 * math.pi
+
+
+def wrap(a: float | np.ndarray) -> float | np.ndarray:
+    """Angle(s) wrapped into [-pi, pi) [rad]."""
+    return np.mod(np.asarray(a, dtype=float) + math.pi, _TWO_PI) - math.pi
+
+
+def _loc(i: int, s: float) -> str:
+    return f"point {i}" if s < 1e-9 else f"point {i}+{s:.2f}"
+
+
+def _as_path(path: np.ndarray, finite: bool = True) -> np.ndarray:
+    p = np.asarray(path, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 7 or len(p) == 0:
+        raise ValueError(f"a path is an (n, 7) array with n >= 1, got shape {p.shape}")
+    if finite and not np.all(np.isfinite(p)):
+        raise ValueError("the path has non-finite values (check_limits names them)")
+    return p
+
+
+def _interpolate(path: np.ndarray, resolution_rad: float, thetas: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray | None, list[str]]:
+    """Samples every <= resolution_rad (max-norm, joints and pivot angle) along the polyline.
+
+    Returns (Q (m, 7), thetas (m,) or None, location strings)."""
+    Q: list[np.ndarray] = []
+    T: list[float] = []
+    locs: list[str] = []
+    th = np.zeros(len(path)) if thetas is None else np.asarray(thetas, dtype=float)
+    for i in range(len(path) - 1):
+        dq = path[i + 1] - path[i]
+        dth = float(wrap(th[i + 1] - th[i]))
+        n = max(1, math.ceil(max(float(np.max(np.abs(dq))), abs(dth)) / resolution_rad))
+        for k in range(n):
+            Q.append(path[i] + (k / n) * dq)
+            T.append(th[i] + (k / n) * dth)
+            locs.append(_loc(i, k / n))
+    Q.append(path[-1])
+    T.append(float(th[-1]))
+    locs.append(_loc(len(path) - 1, 0.0))
+    return np.array(Q), (np.array(T) if thetas is not None else None), locs
+
+
+def _group_runs(hits: Sequence[dict[str, float | None]], locs: Sequence[str]) -> list[str]:
+    """One message per run of consecutive samples sharing a key: 'key from A to B (n samples;
+    worst v at C)', v being the largest value of the run (None: no value to report)."""
+    out: list[str] = []
+    open_runs: dict[str, list] = {}  # key -> [start, last, count, worst value, worst index]
+
+    def close(key: str) -> None:
+        start, last, count, value, at = open_runs.pop(key)
+        where = f"at {locs[start]}" if count == 1 else f"from {locs[start]} to {locs[last]}"
+        extra = "" if value is None else f"; worst {value:.4f} at {locs[at]}"
+        out.append(f"{key} {where} ({count} sample{'s' * (count > 1)}{extra})")
+
+    for j, sample in enumerate(list(hits) + [{}]):
+        for key in [k for k in open_runs if k not in sample]:
+            close(key)
+        for key, value in sample.items():
+            run = open_runs.setdefault(key, [j, j, 0, value, j])
+            run[1], run[2] = j, run[2] + 1
+            if value is not None and run[3] is not None and value > run[3]:
+                run[3], run[4] = value, j
+    return out
+
+
+# --------------------------------------------------------------------------- limits, steps
+
+def check_limits(path: np.ndarray, wam: WamModel, tol_rad: float = 1e-9) -> list[str]:
+    """Every point finite and within ``wam.q_lower``..``wam.q_upper`` (+- tol_rad)."""
+    p = _as_path(path, finite=False)
+    out = []
+    for i, q in enumerate(p):
+        for j, name in enumerate(wam.arm_joint_names):
+            lo, hi, v = float(wam.q_lower[j]), float(wam.q_upper[j]), float(q[j])
+            if not math.isfinite(v):
+                out.append(f"point {i}: {name} is not finite ({v})")
+            elif v < lo - tol_rad:
+                out.append(f"point {i}: {name} = {v:.4f} rad below its lower limit {lo:.4f} rad")
+            elif v > hi + tol_rad:
+                out.append(f"point {i}: {name} = {v:.4f} rad above its upper limit {hi:.4f} rad")
+    return out
+
+
+def check_continuity(path: np.ndarray, max_step_rad: float = 0.05,
+                     joint_names: Sequence[str] | None = None) -> list[str]:
+    """Max-norm joint step between consecutive points <= max_step_rad [rad]."""
+    p = _as_path(path, finite=False)
+    names = list(joint_names) if joint_names else [f"joint {j + 1}" for j in range(7)]
+    out = []
+    for i, step in enumerate(np.abs(np.diff(p, axis=0))):
+        j = int(np.argmax(step))
+        if not step[j] <= max_step_rad:  # also catches NaN
+            out.append(f"point {i}->{i + 1}: step {step[j]:.4f} rad on {names[j]} exceeds the "
+                       f"maximum {max_step_rad:.4f} rad")
+    return out
+
+
+# --------------------------------------------------------------------------- collision world
+
+def _urdf_tree(urdf: str) -> tuple[dict[str, str], dict[str, list[str]]]:
+    """(parent link of every child link, collision element names of every link in file order)."""
+    root = ET.fromstring(urdf)
+    parent = {j.find("child").get("link"): j.find("parent").get("link")
+              for j in root.iter("joint")}
+    names = {ln.get("name"): [c.get("name", "") for c in ln.findall("collision")]
+             for ln in root.iter("link")}
+    return parent, names
+
+
+def _geometry(kind: str, dims: Sequence[float]) -> coal.CollisionGeometry:
+    if kind == "box":
+        return coal.Box(*dims)
+    if kind == "cylinder":
+        return coal.Cylinder(dims[0], dims[1])
+    if kind == "capsule":
+        return coal.Capsule(dims[0], dims[1])
+    if kind == "sphere":
+        return coal.Sphere(dims[0])
+    raise ValueError(f"unknown primitive kind {kind!r}")
+
+
+def _strip_part(name: str) -> str:
+    # A URDF capsule is a cylinder + two end spheres: report them as one shape.
+    for suffix in ("_end_a", "_end_b"):
+        if name.endswith(suffix):
+            return name[: -len(suffix)]
+    return name
+
+
+class CollisionWorld:
+    """pinocchio GeometryModel of arm + hand (full model, fingers at a preshape), furniture and
+    objects, with the collision pairs of one query mode.
+
+    ``moving_object``: ``object_name`` is moved per sample (turning on its pivot, or held); it is
+    then checked against the world (its support and the destination surfaces replaced by copies
+    lowered by SUPPORT_SINK_TOL_M) and against the arm links before the wrist.
+    ``hand_may_touch``: links from the wrist on are not checked against ``object_name``.
+    """
+
+    def __init__(self, wam: WamModel, scene: Scene, preshape: Preshape = "open",
+                 object_name: str | None = None, moving_object: bool = False,
+                 hand_may_touch: bool = True) -> None:
+        self.wam, self.scene, self.preshape = wam, scene, preshape
+        self.model = wam.full_model
+        self.data = self.model.createData()
+        self.grasp_fid = self.model.getFrameId(GRASP_FRAME)
+        if object_name is not None and object_name not in scene.objects:
+            raise KeyError(f"unknown object {object_name!r}; scene has {sorted(scene.objects)}")
+        self.object_name = object_name
+        gm = pin.buildGeomFromUrdfString(self.model, wam.urdf, pin.COLLISION)
+        parent, coll_names = _urdf_tree(wam.urdf)
+        self.link_of: dict[int, str] = {}
+        self.names: list[str] = []
+        for gid, go in enumerate(gm.geometryObjects):
+            link = self.model.frames[go.parentFrame].name
+            # pinocchio names a link's shapes <link>_<i> in file order; show the URDF names.
+            tail = go.name.rsplit("_", 1)[-1]
+            idx = int(tail) if tail.isdigit() else -1
+            urdf_names = coll_names.get(link, [])
+            label = urdf_names[idx] if 0 <= idx < len(urdf_names) and urdf_names[idx] else go.name
+            self.link_of[gid] = link
+            self.names.append(f"robot/{_strip_part(label)}")
+        robot = list(range(len(self.names)))
+        self.robot_ids = robot
+        wrist = ET.fromstring(wam.urdf).find(f".//joint[@name='{WRIST_JOINT}']/child")
+        wrist_link = wrist.get("link")
+        self.near_hand = {g for g in robot if self._descends(self.link_of[g], wrist_link, parent)}
+        self.hand_ids = [g for g in robot
+                         if self._descends(self.link_of[g], HAND_BASE_FRAME, parent)]
+
+        def add(name: str, geom: coal.CollisionGeometry, T: np.ndarray) -> int:
+            gid = gm.addGeometryObject(pin.GeometryObject(name, 0, 0, pin.SE3(T), geom))
+            self.names.append(name)
+            return gid
+
+        furniture = {b.name: add(f"furniture/{b.name}", coal.Box(*b.size_xyz_m), b.T_world_box)
+                     for b in scene.furniture}
+        static_objects: list[int] = []
+        # Shapes of object_name: (geometry id, T_object_prim), re-placed by place().
+        self.moving: list[tuple[int, np.ndarray]] = []
+        for name, obj in scene.objects.items():
+            T0 = obj.T_world_object(obj.theta_initial_rad)
+            for prim in obj.geometry:
+                gid = add(f"{name}/{prim.name}", _geometry(prim.kind, prim.dims),
+                          T0 @ prim.T_object_prim)
+                if name == object_name:
+                    self.moving.append((gid, np.asarray(prim.T_object_prim)))
+                else:
+                    static_objects.append(gid)
+        target = [g for g, _ in self.moving]
+        pairs: set[tuple[int, int]] = set()
+        for r in robot:
+            pairs.update((r, w) for w in list(furniture.values()) + static_objects)
+            if not (hand_may_touch and r in self.near_hand):
+                pairs.update((r, t) for t in target)
+        if moving_object and object_name is not None:
+            # Surfaces the object may rest on: its support and every destination surface. The
+            # object is checked against copies lowered by SUPPORT_SINK_TOL_M, so standing on
+            # them is fine and sinking into them (or hitting their sides) is not.
+            surfaces = {scene.objects[object_name].support} | {
+                d.surface for d in scene.destinations.values()}
+            world = static_objects + [g for n, g in furniture.items() if n not in surfaces]
+            for box in scene.furniture:
+                if box.name in surfaces:
+                    T = np.array(box.T_world_box)
+                    T[2, 3] -= SUPPORT_SINK_TOL_M
+                    world.append(add(f"furniture/{box.name}", coal.Box(*box.size_xyz_m), T))
+            for t in target:
+                pairs.update((t, w) for w in world)
+                pairs.update((r, t) for r in robot if r not in self.near_hand)
+        for a in robot:  # self pairs: non-adjacent, not allowed
+            for b in robot:
+                if a < b and not self._may_touch(self.link_of[a], self.link_of[b], parent,
+                                                 coll_names):
+                    pairs.add((a, b))
+        for a, b in sorted(pairs):
+            gm.addCollisionPair(pin.CollisionPair(a, b))
+        self.gm = gm
+        self.gd = pin.GeometryData(gm)
+        self.pairs = [(cp.first, cp.second) for cp in gm.collisionPairs]
+
+    @staticmethod
+    def _descends(link: str, ancestor: str, parent: dict[str, str]) -> bool:
+        while link is not None:
+            if link == ancestor:
+                return True
+            link = parent.get(link)
+        return False
+
+    @staticmethod
+    def _may_touch(a: str, b: str, parent: dict[str, str], coll: dict[str, list[str]]) -> bool:
+        """Same link, allowed pair, or adjacent in the URDF tree (joined through links that
+        carry no collision geometry, e.g. wam_link7 -> wam_flange -> wam_ft_sensor)."""
+        if a == b or frozenset((a, b)) in ALLOWED_COLLISION_PAIRS:
+            return True
+        for x, y in ((a, b), (b, a)):
+            p = parent.get(x)
+            while p is not None:
+                if p == y:
+                    return True
+                if coll.get(p):
+                    break
+                p = parent.get(p)
+        return False
+
+    def place(self, q_arm: np.ndarray, T_world_object: np.ndarray | None = None,
+              T_grasp_object: np.ndarray | None = None) -> np.ndarray:
+        """FK at q_arm (7, rad) with the fingers at the preshape; moves object_name to
+        T_world_object, or to the grasp frame @ T_grasp_object. Returns the object pose used."""
+        qf = self.wam.arm_q_to_full_q(q_arm, self.preshape)
+        pin.forwardKinematics(self.model, self.data, qf)
+        pin.updateFramePlacement(self.model, self.data, self.grasp_fid)
+        pin.updateGeometryPlacements(self.model, self.data, self.gm, self.gd)
+        if T_grasp_object is not None:
+            T_world_object = self.T_world_grasp() @ np.asarray(T_grasp_object, dtype=float)
+        if T_world_object is not None:
+            for gid, T_op in self.moving:
+                self.gd.oMg[gid] = pin.SE3(T_world_object @ T_op)
+        return T_world_object
+
+    def T_world_grasp(self) -> np.ndarray:
+        """Pose (4x4) of bh_grasp after :meth:`place`."""
+        return self.data.oMf[self.grasp_fid].homogeneous.copy()
+
+    def colliding_pairs(self) -> list[tuple[str, str]]:
+        """Names of the colliding shape pairs at the last :meth:`place`."""
+        pin.computeCollisions(self.gm, self.gd, False)
+        return sorted({(self.names[a], self.names[b])
+                       for k, (a, b) in enumerate(self.pairs)
+                       if self.gd.collisionResults[k].isCollision()})
+
+
+def check_collision_free(path: np.ndarray, wam: WamModel, scene: Scene, *,
+                         preshape: Preshape = "open", object_name: str | None = None,
+                         object_thetas: float | Sequence[float] | None = None,
+                         T_grasp_object: np.ndarray | None = None,
+                         hand_may_touch_object: bool = True,
+                         resolution_rad: float = 0.01) -> list[str]:
+    """Arm, hand and object collision-free along the path, sampled every resolution_rad.
+
+    ``object_thetas`` (scalar or one per point, rad): ``object_name`` stands on its pivot at
+    that yaw (rotation, or a reach after it); ``T_grasp_object`` (4x4): it is fixtured in the hand
+    (transport; the hand and wrist then always hold it). Other objects stay at their initial yaw.
+    """
+    p = _as_path(path)
+    if object_thetas is not None and T_grasp_object is not None:
+        raise ValueError("give object_thetas (object on its pivot) or T_grasp_object (held)")
+    if (object_thetas is not None or T_grasp_object is not None) and object_name is None:
+        raise ValueError("object_thetas / T_grasp_object need object_name")
+    thetas = None
+    if object_thetas is not None:
+        thetas = np.broadcast_to(np.asarray(object_thetas, dtype=float), (len(p),)).copy()
+    held = T_grasp_object is not None
+    world = CollisionWorld(wam, scene, preshape, object_name,
+                           moving_object=thetas is not None or held,
+                           hand_may_touch=hand_may_touch_object or held)
+    obj = scene.objects[object_name] if object_name else None
+    Q, TH, locs = _interpolate(p, resolution_rad, thetas)
+    hits = []
+    for k, q in enumerate(Q):
+        T_wo = obj.T_world_object(float(TH[k])) if TH is not None else None
+        world.place(q, T_wo, T_grasp_object if held else None)
+        hits.append({f"collision {a} <-> {b}": None for a, b in world.colliding_pairs()})
+    return _group_runs(hits, locs)
+
+
+def collision_free_at(world: CollisionWorld, q: np.ndarray) -> bool:
+    """Single-configuration verdict with a prepared world (objects static)."""
+    world.place(q)
+    return not pin.computeCollisions(world.gm, world.gd, True)
+
+
+# --------------------------------------------------------------------------- caging
+
+def _transform3s(T: np.ndarray) -> coal.Transform3s:
+    return coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
+
+
+class CageTest:
+    """Independent caging test of one hand preshape (Diankov-style, for a pivoting object).
+
+    The cage is the cross-section the palm and the curled fingers enclose, in the plane through
+    ``bh_grasp`` normal to its x axis (the F1/F2 spread axis; the fingers close in y-z). Its
+    polygon is the 2-D convex hull of the finger skeletons projected on that plane: the origin of
+    every link frame from each ``bh_finger{k}_tip`` up to ``bh_base`` (knuckles and joints) and
+    the tip itself, taken from full-model FK. A handle is *in the cage* when its axis segment
+    pierces that plane inside the polygon.
+    """
+
+    def __init__(self, world: CollisionWorld) -> None:
+        self.world = world
+        model, data = world.model, world.model.createData()
+        pin.framesForwardKinematics(model, data,
+                                    world.wam.arm_q_to_full_q(world.wam.q_home, world.preshape))
+        T_grasp_world = np.linalg.inv(data.oMf[world.grasp_fid].homogeneous)
+        parent, _ = _urdf_tree(world.wam.urdf)
+        points = []
+        tips = [f"bh_finger{k}_tip" for k in (1, 2, 3) if model.existFrame(f"bh_finger{k}_tip")]
+        if not tips:
+            raise RuntimeError("no bh_finger{k}_tip frames: cannot build the cage")
+        for tip in tips:
+            link = tip
+            while link is not None and link != HAND_BASE_FRAME:
+                p = T_grasp_world @ data.oMf[model.getFrameId(link)].homogeneous
+                points.append(p[1:3, 3])
+                link = parent.get(link)
+        self.polygon = np.array(points)
+        hull = ConvexHull(self.polygon)
+        self.equations = hull.equations  # unit normals: n . (y, z) + c <= 0 inside
+
+    def handle_offset(self, T_world_grasp: np.ndarray, T_world_handle: np.ndarray,
+                      kind: str, dims: Sequence[float]) -> float:
+        """How far [m] the handle axis pierces the cage plane outside the polygon (<= 0 = caged;
+        inf if the axis is parallel to the plane; the overshoot along the bar if it misses it)."""
+        T = np.linalg.inv(T_world_grasp) @ T_world_handle
+        if kind == "box":
+            ax = int(np.argmax(dims))
+            a, half = T[:3, ax], 0.5 * dims[ax]
+        elif kind in ("cylinder", "capsule"):
+            a, half = T[:3, 2], 0.5 * dims[1]
+        else:
+            a, half = T[:3, 2], 0.0
+        c = T[:3, 3]
+        if abs(a[0]) < 1e-6:
+            return math.inf
+        s = -c[0] / a[0]
+        if abs(s) > half:
+            return abs(s) - half + 1e-3  # the bar ends before it reaches the fingers' plane
+        p = c + s * a
+        return float(np.max(self.equations[:, :2] @ p[1:3] + self.equations[:, 2]))
+
+    def hand_distances(self, prims: Iterable[tuple[object, np.ndarray]]) -> np.ndarray:
+        """Signed distances [m] (hand shape x primitive) for prims (Primitive, T_world_prim),
+        hand at the last ``world.place``; negative = penetration."""
+        gm, gd = self.world.gm, self.world.gd
+        hand = [(gm.geometryObjects[g].geometry, _transform3s(gd.oMg[g].homogeneous))
+                for g in self.world.hand_ids]
+        out = []
+        for prim, T in prims:
+            geom, tf = _geometry(prim.kind, prim.dims), _transform3s(T)
+            out.append([coal.distance(hg, htf, geom, tf, coal.DistanceRequest(),
+                                      coal.DistanceResult()) for hg, htf in hand])
+        return np.array(out)
+
+
+def check_rotation(path: np.ndarray, object_thetas: Sequence[float], wam: WamModel, scene: Scene,
+                   object_name: str, theta_i: float, theta_t: float, *,
+                   preshape: Preshape = "cage",
+                   tol_rad: float = 1e-3, resolution_rad: float = 0.01,
+                   max_theta_step_rad: float = 0.1, backtrack_tol_rad: float = 0.01,
+                   penetration_tol_m: float = 1e-3, cage_test_points: int = 8,
+                   max_escape_rad: float = 0.6, escape_step_m: float = 0.002) -> list[str]:
+    """The path turns object_name from theta_i to theta_t while the hand cages its handle.
+
+    Checks: thetas start/end at theta_i/theta_t (wrapped, +- tol_rad); every step
+    <= max_theta_step_rad and none against the net direction by more than backtrack_tol_rad;
+    at every sample (resolution_rad) the handle axis pierces the cage (:class:`CageTest`) and
+    no palm/finger shape penetrates the object by more than penetration_tol_m; at
+    cage_test_points samples, turning the object (hand fixed) by up to +-max_escape_rad, in steps
+    that move the handle <= escape_step_m, a new palm/finger contact appears before the handle
+    leaves the cage, in both directions.
+    """
+    p = _as_path(path)
+    th = np.asarray(object_thetas, dtype=float).reshape(-1)
+    if len(th) != len(p):
+        return [f"object_thetas has {len(th)} values for {len(p)} path points"]
+    out = []
+    for label, value, want in (("starts", th[0], theta_i), ("ends", th[-1], theta_t)):
+        err = abs(float(wrap(value - want)))
+        if not err <= tol_rad:
+            out.append(f"rotation {label} at theta {float(wrap(value)):.4f} rad, expected "
+                       f"{float(wrap(want)):.4f} rad (error {err:.4f} > {tol_rad:.4f} rad)")
+    steps = wrap(np.diff(th))
+    # The path's net travel sets the direction (a planner may go the long way round); only a
+    # path that comes back to where it started falls back to the short way theta_i -> theta_t.
+    net = float(np.sum(steps))
+    direction = float(np.sign(net) if abs(net) > 1e-6
+                      else np.sign(wrap(theta_t - theta_i)) or 1.0)
+    for i, d in enumerate(steps):
+        if abs(d) > max_theta_step_rad:
+            out.append(f"point {i}->{i + 1}: object theta step {d:+.4f} rad exceeds "
+                       f"{max_theta_step_rad:.4f} rad")
+        elif d * direction < -backtrack_tol_rad:
+            out.append(f"point {i}->{i + 1}: object theta turns back by {d:+.4f} rad")
+    obj = scene.objects[object_name]
+    handle = obj.handle_primitive
+    world = CollisionWorld(wam, scene, preshape, object_name, moving_object=True)
+    cage = CageTest(world)
+    Q, TH, locs = _interpolate(p, resolution_rad, th)
+    hits: list[dict[str, float | None]] = []
+    caged = np.zeros(len(Q), dtype=bool)
+    for k, (q, theta) in enumerate(zip(Q, TH)):
+        T_wo = world.place(q, obj.T_world_object(float(theta)))
+        T_wg = world.T_world_grasp()
+        hit: dict[str, float | None] = {}
+        off = cage.handle_offset(T_wg, T_wo @ handle.T_object_prim, handle.kind, handle.dims)
+        caged[k] = off <= 0.0
+        if not caged[k]:
+            hit[f"handle '{handle.name}' not caged: its axis passes outside the palm/finger "
+                "cage [m]"] = off
+        dist = cage.hand_distances([(pr, T_wo @ pr.T_object_prim) for pr in obj.geometry])
+        for (pi, gi) in zip(*np.nonzero(dist < -penetration_tol_m)):
+            hit[f"{world.names[world.hand_ids[gi]]} penetrates {object_name}/"
+                f"{obj.geometry[pi].name} [m]"] = float(-dist[pi, gi])
+        hits.append(hit)
+    out += _group_runs(hits, locs)
+    candidates = np.nonzero(caged)[0]
+    if len(candidates):
+        picks = candidates[np.unique(np.linspace(0, len(candidates) - 1,
+                                                 min(cage_test_points, len(candidates))).round()
+                                     .astype(int))]
+        for k in picks:
+            out += _escape_test(world, cage, obj, Q[k], float(TH[k]), locs[k], max_escape_rad,
+                                escape_step_m)
+    return out
+
+
+def _escape_test(world: CollisionWorld, cage: CageTest, obj: object, q: np.ndarray,
+                 theta: float, loc: str, max_escape_rad: float, escape_step_m: float) -> list[str]:
+    """Diankov's caging check for a pivoting object: turn it with the hand fixed; a new
+    palm/finger contact must appear before the handle leaves the cage, both ways."""
+    handle = obj.handle_primitive
+    T_wo = world.place(q, obj.T_world_object(theta))
+    T_wg = world.T_world_grasp()
+
+    def distances(T: np.ndarray) -> np.ndarray:
+        return cage.hand_distances([(pr, T @ pr.T_object_prim) for pr in obj.geometry])
+
+    d0 = np.minimum(distances(T_wo), 0.0)
+    centre = (T_wo @ handle.T_object_prim)[:2, 3]
+    radius = max(float(np.linalg.norm(centre - np.asarray(obj.pivot_xy_world))), 1e-3)
+    step = min(0.01, escape_step_m / radius)
+    out = []
+    for sign in (1.0, -1.0):
+        for delta in np.arange(step, max_escape_rad + 1e-12, step):
+            T = obj.T_world_object(theta + sign * delta)
+            if np.any(distances(T) < d0 - 1e-4):
+                break  # blocked by the hand: caged this way
+            if cage.handle_offset(T_wg, T @ handle.T_object_prim, handle.kind, handle.dims) > 0:
+                out.append(f"{loc}: the handle escapes the cage when the object turns "
+                           f"{sign * delta:+.3f} rad (hand fixed) without touching the hand")
+                break
+        else:
+            out.append(f"{loc}: turning the object {sign * max_escape_rad:+.2f} rad (hand fixed) "
+                       "never meets the hand")
+    return out
+
+
+# --------------------------------------------------------------------------- transport
+
+def check_transport(path: np.ndarray, wam: WamModel, scene: Scene, object_name: str,
+                    T_grasp_object: np.ndarray, destination: str, tol_rad: float, *,
+                    resolution_rad: float = 0.01, region_tol_m: float = 1e-3,
+                    region_tol_rad: float = 1e-3, theta_start: float | None = None,
+                    start_tol_m: float = 5e-3) -> list[str]:
+    """Held object upright within tol_rad at every sample and, at the last point, inside
+    ``scene.destinations[destination].region`` (+- region_tol_m / region_tol_rad per
+    coordinate). Object pose = FK(bh_grasp) @ T_grasp_object. With ``theta_start``, the first
+    point must also hold the object where it stands (at that yaw on its pivot, +- start_tol_m)."""
+    p = _as_path(path)
+    if destination not in scene.destinations:
+        return [f"unknown destination {destination!r}; scene has {sorted(scene.destinations)}"]
+    model = wam.full_model
+    data = model.createData()
+    fid = model.getFrameId(GRASP_FRAME)
+    T_go = np.asarray(T_grasp_object, dtype=float)
+
+    def object_pose(q: np.ndarray) -> np.ndarray:
+        pin.forwardKinematics(model, data, wam.arm_q_to_full_q(q, "closed"))
+        return pin.updateFramePlacement(model, data, fid).homogeneous @ T_go
+
+    Q, _, locs = _interpolate(p, resolution_rad)
+    hits = []
+    for q in Q:
+        z = object_pose(q)[:3, 2]
+        tilt = math.acos(max(-1.0, min(1.0, float(z @ np.array([0.0, 0.0, 1.0])))))
+        hits.append({f"{object_name} tilt [rad] exceeds the tolerance {tol_rad:.4f} rad": tilt}
+                    if tilt > tol_rad + 1e-9 else {})
+    out = _group_runs(hits, locs)
+    T_end = object_pose(p[-1])
+    d = np.asarray(scene.destinations[destination].region.distance(T_end), dtype=float)
+    names = ("x", "y", "z", "roll", "pitch", "yaw")
+    bad = [f"{n} {v:+.4f} {'m' if i < 3 else 'rad'}" for i, (n, v) in enumerate(zip(names, d))
+           if abs(v) > (region_tol_m if i < 3 else region_tol_rad)]
+    if bad:
+        out.append(f"point {len(p) - 1}: final {object_name} pose at "
+                   f"{np.round(T_end[:3, 3], 4).tolist()} is outside destination "
+                   f"'{destination}': " + ", ".join(bad) + " beyond the region")
+    if theta_start is not None:
+        T_rest = scene.objects[object_name].T_world_object(theta_start)
+        err = float(np.linalg.norm(object_pose(p[0])[:3, 3] - T_rest[:3, 3]))
+        if err > start_tol_m:
+            out.append(f"point 0: the grasp holds {object_name} {err:.4f} m away from where it "
+                       f"stands (theta {theta_start:.4f} rad)")
+    return out
+
+
+# --------------------------------------------------------------------------- whole plan
+
+def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
+                  destination: str | None = None, theta_i: float | None = None,
+                  theta_t: float | None = None, rotation_path: np.ndarray | None = None,
+                  rotation_thetas: Sequence[float] | None = None,
+                  reach_path: np.ndarray | None = None, transport_path: np.ndarray | None = None,
+                  T_grasp_object: np.ndarray | None = None, tol_rad: float | None = None,
+                  max_step_rad: float = 0.05, junction_tol_rad: float = 1e-3) -> list[str]:
+    """Every check for a pipeline result given as plain arrays; messages prefixed by stage.
+
+    Stages (each optional): rotation (cage preshape, object turning theta_i -> theta_t), reach
+    (open hand, object standing at theta_t, or theta_i without a rotation), transport (closed
+    hand, object held by T_grasp_object, ending in ``destination``; tol_rad defaults to the
+    object's upright tolerance). Consecutive stages must meet within junction_tol_rad.
+    """
+    obj = scene.objects[object_name]
+    theta_i = obj.theta_initial_rad if theta_i is None else theta_i
+    standing = theta_i if rotation_path is None else (theta_t if theta_t is not None else theta_i)
+    out: list[str] = []
+
+    def add(stage: str, msgs: list[str]) -> None:
+        out.extend(f"{stage}: {m}" for m in msgs)
+
+    stages = []
+    if rotation_path is not None:
+        if rotation_thetas is None or theta_t is None:
+            raise ValueError("a rotation needs rotation_thetas and theta_t")
+        stages.append(("rotation", rotation_path))
+        add("rotation", check_collision_free(rotation_path, wam, scene, preshape="cage",
+                                             object_name=object_name,
+                                             object_thetas=rotation_thetas))
+        add("rotation", check_rotation(rotation_path, rotation_thetas, wam, scene, object_name,
+                                       theta_i, theta_t))
+    if reach_path is not None:
+        stages.append(("reach", reach_path))
+        add("reach", check_collision_free(reach_path, wam, scene, preshape="open",
+                                          object_name=object_name, object_thetas=standing))
+    if transport_path is not None:
+        if T_grasp_object is None or destination is None:
+            raise ValueError("a transport needs T_grasp_object and destination")
+        stages.append(("transport", transport_path))
+        add("transport", check_collision_free(transport_path, wam, scene, preshape="closed",
+                                              object_name=object_name,
+                                              T_grasp_object=T_grasp_object))
+        add("transport", check_transport(
+            transport_path, wam, scene, object_name, T_grasp_object, destination,
+            obj.upright_tolerance_rad if tol_rad is None else tol_rad, theta_start=standing))
+    for stage, path in stages:
+        add(stage, check_limits(path, wam) + check_continuity(path, max_step_rad,
+                                                               wam.arm_joint_names))
+    for (a, pa), (b, pb) in zip(stages, stages[1:]):
+        gap = float(np.max(np.abs(np.asarray(pa)[-1] - np.asarray(pb)[0])))
+        if gap > junction_tol_rad:
+            out.append(f"{a} -> {b}: {b} starts {gap:.4f} rad (max-norm) away from where {a} "
+                       "ends")
+    return out
