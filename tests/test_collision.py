@@ -131,3 +131,27 @@ def test_object_collides_with_other_furniture_but_not_its_support() -> None:
     T = kettle.T_world_object(kettle.theta_initial_rad).copy()
     T[:3, 3] = checker.scene.box("counter").T_world_box[:3, 3]
     assert checker.object_collides("kettle", T)
+
+
+def test_held_object_may_rest_on_its_support_but_not_dip_into_it() -> None:
+    checker = _checker()
+    q = checker.wam.q_home
+    data = checker.model.createData()
+    pin.framesForwardKinematics(checker.model, data, q)
+    T_world_grasp = data.oMf[checker.model.getFrameId("bh_grasp")].homogeneous
+    support = checker.scene.box(checker.scene.objects["kettle"].support)
+    cube = (("box", (0.1, 0.1, 0.1), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.05])).homogeneous),)
+
+    def held_at(T_world_object: np.ndarray) -> HeldObject:
+        return HeldObject("kettle", cube, np.linalg.inv(T_world_grasp) @ T_world_object,
+                          support_top_z_m=support.top_z)
+
+    resting = np.eye(4)
+    resting[:3, 3] = [support.T_world_box[0, 3], support.T_world_box[1, 3], support.top_z]
+    assert checker.is_valid(q, held=held_at(resting))
+    tilted = resting.copy()
+    tilted[:3, :3] = pin.utils.rpyToMatrix(0.35, 0.0, 0.0)  # 20 deg: an edge sinks ~1.7 cm
+    assert not checker.is_valid(q, held=held_at(tilted))
+    lifted = tilted.copy()
+    lifted[2, 3] += 0.05
+    assert checker.is_valid(q, held=held_at(lifted))

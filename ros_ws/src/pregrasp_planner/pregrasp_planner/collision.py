@@ -39,6 +39,8 @@ SELF_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("forearm", ("base", "shoulder")),
     ("upper_arm", ("base",)),
 )
+#: How far below its real top the support of a held object is checked [m] (see _held_collides).
+SUPPORT_CLEARANCE_M = 0.002
 #: Arm groups the held object is checked against (the hand holds it; the wrist is next to it).
 HELD_OBJECT_VS_ARM: tuple[str, ...] = ("base", "shoulder", "upper_arm", "forearm")
 
@@ -69,8 +71,8 @@ class HeldObject:
         name: scene object name (its world copy is left out of the checks while held).
         primitives: (kind, dims, T_object_shape) of each shape in the object frame.
         T_grasp_object: 4x4 pose of the object frame in the grasp frame ``bh_grasp``.
-        support_top_z_m: height of the surface it was lifted from; the object may touch that
-            surface (it rests on it at the start of transport) but not sink below it.
+        support_top_z_m: height of the surface it was lifted from [m] (informational; the
+            checker treats that surface as lowered by SUPPORT_CLEARANCE_M).
     """
 
     name: str
@@ -128,6 +130,7 @@ class CollisionChecker:
         self._world_objects: dict[str, list[tuple[fcl.CollisionObject, np.ndarray]]] = {}
         self._held_cache: dict[int, tuple] = {}
         self._furniture_probe: dict[str, list[fcl.CollisionObject]] = {}
+        self._support_probe: dict[str, fcl.CollisionObject] = {}
         self._build_world()
         self.set_hand_preshape(hand_preshape or wam.hand_preshape)
         self.checks = 0  # number of is_valid calls (benchmarks read it)
@@ -332,14 +335,11 @@ class CollisionChecker:
                        world: list[fcl.DynamicAABBTreeCollisionManager]) -> bool:
         manager = self._held_objects(held)
         support = self.scene.objects[held.name].support
-        # The object starts resting on its support: that one surface is handled as a half-space
-        # test (object frame origin = its lowest point at rest, see the scene format) instead of
-        # a contact query, so lifting off it is allowed and sinking into it is not.
-        T_world_object = self.data.oMf[self._grasp_frame_id].homogeneous @ held.T_grasp_object
-        if T_world_object[2, 3] < held.support_top_z_m - 1e-3:
-            box = self.scene.box(support)
-            if box.contains_xy(T_world_object[:2, 3], 0.0):
-                return True
+        # The object starts resting on its support, so the support is checked as a copy
+        # lowered by SUPPORT_CLEARANCE_M: resting on it and lifting off are allowed, a tilted
+        # rim dipping into it or the object hitting its edge are not.
+        if self._collide_object_manager(self._lowered_support(support), manager):
+            return True
         for owner, m in self._world.items():
             if m not in world:
                 continue
@@ -350,6 +350,16 @@ class CollisionChecker:
             elif self._managers_collide(m, manager):
                 return True
         return self._managers_collide(self._union[HELD_OBJECT_VS_ARM], manager)
+
+    def _lowered_support(self, name: str) -> fcl.CollisionObject:
+        cached = self._support_probe.get(name)
+        if cached is None:
+            box = self.scene.box(name)
+            T = np.array(box.T_world_box, dtype=float)
+            T[2, 3] -= SUPPORT_CLEARANCE_M
+            cached = fcl.CollisionObject(fcl.Box(*box.size_xyz_m), _tf(T))
+            self._support_probe[name] = cached
+        return cached
 
     def _furniture_except(self, name: str) -> list[fcl.CollisionObject]:
         cached = self._furniture_probe.get(name)
