@@ -1,0 +1,336 @@
+"""Reach planner (Section III-B): multi-goal RRTConnect to the selected q_t or to a grasp region.
+
+Paths are checked by the independent validators of ``tests/path_validators.py`` (pinocchio +
+coal, no planner code) and, densely, by a fresh ``CollisionChecker`` that shares no state with
+the planner's context.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from path_validators import check_collision_free, check_continuity, check_limits
+from pregrasp_planner import ompl_planning as op
+from pregrasp_planner import reach as reach_mod
+from pregrasp_planner.collision import CollisionChecker
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.path import resample
+from pregrasp_planner.reach import ReachConfig, plan_reach
+from pregrasp_planner.transition import select_transition
+from wam_sim.scene import load_scene
+
+SCENE, OBJECT = "kettle_counter", "kettle"
+FAST = ReachConfig(time_limit_s=10.0)
+
+
+@pytest.fixture(scope="module")
+def ctx() -> PlanningContext:
+    return PlanningContext.from_scene(SCENE)
+
+
+@pytest.fixture(scope="module")
+def selection(ctx):
+    return select_transition(ctx, OBJECT, ctx.scene.objects[OBJECT].theta_initial_rad)
+
+
+@pytest.fixture(scope="module")
+def reach(ctx, selection):
+    return plan_reach(ctx, ctx.wam.q_home, goals=selection.target_configurations,
+                      object_name=OBJECT, object_theta_rad=selection.theta_target_rad,
+                      config=FAST, seed=0)
+
+
+def _fresh_checker_violations(ctx, path: np.ndarray, theta: float) -> list[int]:
+    scene = load_scene(SCENE)
+    checker = CollisionChecker(ctx.wam, scene, "open")
+    checker.set_object_pose(OBJECT, scene.objects[OBJECT].T_world_object(theta))
+    dense = resample(path, 0.01)
+    return [k for k, q in enumerate(dense) if not checker.is_valid(q, hand_may_touch=(OBJECT,))]
+
+
+def _independent_violations(ctx, path: np.ndarray, theta: float) -> list[str]:
+    scene = load_scene(SCENE)
+    return (check_limits(path, ctx.wam) + check_continuity(path, 0.05, ctx.wam.arm_joint_names)
+            + check_collision_free(path, ctx.wam, scene, preshape="open", object_name=OBJECT,
+                                   object_thetas=theta, resolution_rad=0.01))
+
+
+def _random_configurations(ctx, rng: np.random.Generator, n: int) -> np.ndarray:
+    return rng.uniform(ctx.wam.q_lower, ctx.wam.q_upper, (n, 7))
+
+
+def _colliding(ctx, theta: float, n: int, seed: int, shape: str = "") -> np.ndarray:
+    """n in-limit configurations in collision (with ``shape`` in the colliding pair)."""
+    scene = load_scene(SCENE)
+    checker = CollisionChecker(ctx.wam, scene, "open")
+    checker.set_object_pose(OBJECT, scene.objects[OBJECT].T_world_object(theta))
+    rng = np.random.default_rng(seed)
+    found = []
+    while len(found) < n:
+        for q in _random_configurations(ctx, rng, 200):
+            if not checker.is_valid(q, hand_may_touch=(OBJECT,)):
+                pair = checker.first_collision(q)
+                if pair and shape in " ".join(pair):
+                    found.append(q)
+                    if len(found) == n:
+                        break
+    return np.array(found)
+
+
+# ----------------------------------------------------------------------------- success
+
+def test_reaches_one_of_the_given_goals_exactly(ctx, selection, reach) -> None:
+    goals = selection.target_configurations
+    assert 0 <= reach.goal_index < len(goals)
+    assert np.array_equal(reach.path[-1], goals[reach.goal_index])
+    assert np.array_equal(reach.q_goal, goals[reach.goal_index])
+    assert np.array_equal(reach.path[0], ctx.wam.q_home)
+    assert reach.path.shape[1] == 7 and len(reach.path) >= 2
+    assert np.all(reach.path >= ctx.wam.q_lower) and np.all(reach.path <= ctx.wam.q_upper)
+    assert reach.planning_time_s < FAST.time_limit_s
+    assert reach.counts["goals"] == len(goals)
+
+
+def test_path_is_collision_free_by_independent_checks(ctx, selection, reach) -> None:
+    theta = selection.theta_target_rad
+    assert _independent_violations(ctx, reach.path, theta) == []
+    assert _fresh_checker_violations(ctx, reach.path, theta) == []
+
+
+def test_same_seed_same_path(ctx, selection, reach) -> None:
+    again = plan_reach(ctx, ctx.wam.q_home, goals=selection.target_configurations,
+                       object_name=OBJECT, object_theta_rad=selection.theta_target_rad,
+                       config=FAST, seed=0)
+    assert np.array_equal(again.path, reach.path) and again.goal_index == reach.goal_index
+
+
+def test_checker_state_is_restored(ctx, selection) -> None:
+    ctx.checker.set_hand_preshape("cage")
+    try:
+        goal = selection.target_configurations[:1]
+        result = plan_reach(ctx, ctx.wam.q_home, goals=goal, object_name=OBJECT,
+                            object_theta_rad=selection.theta_target_rad, config=FAST, seed=3)
+        assert result.goal_index == 0 and ctx.checker.hand_preshape == "cage"
+    finally:
+        ctx.checker.set_hand_preshape("open")
+
+
+def test_region_mode_reaches_a_grasp_in_a_grasp_region(ctx, selection) -> None:
+    theta = selection.theta_target_rad
+    result = plan_reach(ctx, ctx.wam.q_home, to_grasp_region=True, object_name=OBJECT,
+                        object_theta_rad=theta, config=FAST, seed=2)
+    assert result.goal_index == -1
+    assert np.array_equal(result.path[0], ctx.wam.q_home)
+    assert np.array_equal(result.path[-1], result.q_goal)
+    model = ctx.wam.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, result.q_goal)
+    T_world_grasp = data.oMf[model.getFrameId("bh_grasp")].homogeneous
+    obj = ctx.scene.objects[OBJECT]
+    T_object_grasp = np.linalg.inv(obj.T_world_object(theta)) @ T_world_grasp
+    assert any(region.contains(T_object_grasp, tol=1e-6) for region in obj.grasp_regions)
+    assert _independent_violations(ctx, result.path, theta) == []
+    assert _fresh_checker_violations(ctx, result.path, theta) == []
+
+
+def test_a_segment_that_grazes_an_obstacle_is_repaired_locally(ctx) -> None:
+    # Two valid configurations whose straight connection passes through the world, as a
+    # shortcut between two motion-check samples would: the repair re-plans just that segment.
+    theta = ctx.scene.objects[OBJECT].theta_initial_rad  # the checker's world between queries
+
+    def is_valid(q: np.ndarray) -> bool:
+        return ctx.checker.is_valid(q, hand_may_touch=(OBJECT,))
+
+    rng = np.random.default_rng(14)
+    lo, hi = ctx.wam.q_lower, ctx.wam.q_upper
+    while True:
+        a = rng.uniform(lo, hi)
+        if not is_valid(a):
+            continue
+        b = np.clip(a + rng.normal(0.0, 0.15, 7), lo, hi)
+        if not is_valid(b):
+            continue
+        mid = [is_valid(q) for q in resample(np.stack([a, b]), 0.01)[1:-1]]
+        if any(mid) and not all(mid):
+            break
+    counts: dict[str, int] = {}
+    fixed = reach_mod._verify_and_repair(ctx, np.stack([a, b]), is_valid, FAST, 0,
+                                         time.perf_counter() + 10.0, None, counts)
+    assert counts["repairs"] >= 1 and len(fixed) > 2
+    assert np.array_equal(fixed[0], a) and np.array_equal(fixed[-1], b)
+    assert all(is_valid(q) for q in resample(fixed, 0.002))
+    assert _fresh_checker_violations(ctx, fixed, theta) == []
+
+
+def test_start_already_at_a_goal(ctx, selection) -> None:
+    goals = selection.target_configurations
+    result = plan_reach(ctx, goals[2], goals=goals, object_name=OBJECT,
+                        object_theta_rad=selection.theta_target_rad, config=FAST)
+    assert result.goal_index == 2 and np.array_equal(result.q_goal, goals[2])
+    assert np.all(result.path == goals[2])
+
+
+def test_progress_is_reported(ctx, selection) -> None:
+    seen: list[tuple[float, str]] = []
+    plan_reach(ctx, ctx.wam.q_home, goals=selection.target_configurations, object_name=OBJECT,
+               object_theta_rad=selection.theta_target_rad, config=FAST, seed=0,
+               progress=lambda f, s: seen.append((f, s)))
+    fractions = [f for f, _ in seen]
+    assert fractions == sorted(fractions) and fractions[-1] == 1.0 and len(seen) >= 3
+
+
+# ----------------------------------------------------------------------------- failures
+
+def test_start_in_collision_names_the_shapes(ctx, selection) -> None:
+    q = _colliding(ctx, selection.theta_target_rad, 1, seed=5, shape="table_top")[0]
+    with pytest.raises(PlanningError) as err:
+        plan_reach(ctx, q, goals=selection.target_configurations, object_name=OBJECT,
+                   object_theta_rad=selection.theta_target_rad, config=FAST)
+    assert err.value.code == ErrorCode.START_IN_COLLISION and err.value.stage == "reach"
+    assert "table_top" in err.value.reason and "robot/" in err.value.reason
+
+
+def test_all_goals_in_collision(ctx, selection) -> None:
+    goals = _colliding(ctx, selection.theta_target_rad, 3, seed=6)
+    with pytest.raises(PlanningError) as err:
+        plan_reach(ctx, ctx.wam.q_home, goals=goals, object_name=OBJECT,
+                   object_theta_rad=selection.theta_target_rad, config=FAST)
+    assert err.value.code == ErrorCode.GOAL_IN_COLLISION
+    assert len(err.value.details) == 3 and all("collision" in d for d in err.value.details)
+
+
+def test_colliding_goals_are_skipped_and_indices_refer_to_the_callers_array(ctx, selection) -> None:
+    bad = _colliding(ctx, selection.theta_target_rad, 2, seed=7)
+    goals = np.concatenate([bad, selection.target_configurations[:3]])
+    result = plan_reach(ctx, ctx.wam.q_home, goals=goals, object_name=OBJECT,
+                        object_theta_rad=selection.theta_target_rad, config=FAST, seed=2)
+    assert result.goal_index >= 2 and np.array_equal(result.q_goal, goals[result.goal_index])
+    assert result.counts["goals"] == 3
+
+
+def test_start_out_of_limits_names_the_joint(ctx, selection) -> None:
+    q = ctx.wam.q_home.copy()
+    q[3] = ctx.wam.q_upper[3] + 0.1
+    with pytest.raises(PlanningError) as err:
+        plan_reach(ctx, q, goals=selection.target_configurations, object_name=OBJECT,
+                   object_theta_rad=selection.theta_target_rad, config=FAST)
+    assert err.value.code == ErrorCode.START_OUT_OF_LIMITS
+    assert "wam_j4" in err.value.reason and f"{q[3]:.6f}" in err.value.reason
+
+
+@pytest.mark.parametrize("case", ["nan_start", "nan_goal", "nan_theta", "no_goal", "both",
+                                  "bad_shape"])
+def test_malformed_input_is_invalid_goal(ctx, selection, case: str) -> None:
+    q, goals = ctx.wam.q_home.copy(), selection.target_configurations.copy()
+    kwargs = dict(goals=goals, object_theta_rad=selection.theta_target_rad)
+    if case == "nan_start":
+        q[2] = math.nan
+    elif case == "nan_goal":
+        goals[1, 4] = math.nan
+    elif case == "nan_theta":
+        kwargs["object_theta_rad"] = math.nan
+    elif case == "no_goal":
+        kwargs["goals"] = None
+    elif case == "both":
+        kwargs["to_grasp_region"] = True
+    elif case == "bad_shape":
+        kwargs["goals"] = goals[:, :6]
+    with pytest.raises(PlanningError) as err:
+        plan_reach(ctx, q, object_name=OBJECT, config=FAST, **kwargs)
+    assert err.value.code == ErrorCode.INVALID_GOAL
+
+
+def test_unknown_object_and_bad_config(ctx, selection) -> None:
+    with pytest.raises(PlanningError) as err:
+        plan_reach(ctx, ctx.wam.q_home, goals=selection.target_configurations,
+                   object_name="teapot", object_theta_rad=0.0)
+    assert err.value.code == ErrorCode.UNKNOWN_OBJECT
+    for bad in (dict(time_limit_s=0.0), dict(max_goals=0), dict(range_rad=-1.0),
+                dict(validity_resolution=0.5), dict(time_limit_s=math.nan)):
+        with pytest.raises(PlanningError) as err:
+            ReachConfig(**bad)
+        assert err.value.code == ErrorCode.INVALID_GOAL
+
+
+def test_region_without_ik_is_goal_unreachable(ctx) -> None:
+    # The kettle as presented: its handle faces away and no grasp has an IK solution
+    # (that is why the scene needs a pre-grasp rotation).
+    theta_i = ctx.scene.objects[OBJECT].theta_initial_rad
+    with pytest.raises(PlanningError) as err:
+        plan_reach(ctx, ctx.wam.q_home, to_grasp_region=True, object_name=OBJECT,
+                   object_theta_rad=theta_i, config=FAST)
+    assert err.value.code == ErrorCode.GOAL_UNREACHABLE
+
+
+def test_time_limit_without_a_path_is_timeout(ctx, selection) -> None:
+    with pytest.raises(PlanningError) as err:
+        plan_reach(ctx, ctx.wam.q_home, goals=selection.target_configurations,
+                   object_name=OBJECT, object_theta_rad=selection.theta_target_rad,
+                   config=ReachConfig(time_limit_s=1e-3))
+    assert err.value.code == ErrorCode.TIMEOUT and "time limit" in err.value.reason
+
+
+def test_cancel_before_and_during_planning(ctx, selection) -> None:
+    args = (ctx, ctx.wam.q_home)
+    kwargs = dict(goals=selection.target_configurations, object_name=OBJECT,
+                  object_theta_rad=selection.theta_target_rad, config=FAST)
+    with pytest.raises(PlanningCanceled):
+        plan_reach(*args, should_stop=lambda: True, **kwargs)
+    calls = []
+
+    def stop_later() -> bool:  # the first polls pass, then the planner is asked to stop
+        calls.append(1)
+        return len(calls) > 3
+
+    with pytest.raises(PlanningCanceled) as err:
+        plan_reach(*args, should_stop=stop_later, **kwargs)
+    assert err.value.code == ErrorCode.CANCELED and err.value.stage == "reach"
+
+
+def test_an_exception_in_the_validity_check_propagates(ctx, selection, monkeypatch) -> None:
+    real = ctx.checker.is_valid
+    calls = []
+
+    def flaky(q, **kwargs):
+        calls.append(1)
+        if len(calls) > 50:
+            raise ValueError("checker broke")
+        return real(q, **kwargs)
+
+    monkeypatch.setattr(ctx.checker, "is_valid", flaky)
+    with pytest.raises(ValueError, match="checker broke"):
+        plan_reach(ctx, ctx.wam.q_home, goals=selection.target_configurations,
+                   object_name=OBJECT, object_theta_rad=selection.theta_target_rad, config=FAST)
+
+
+# ----------------------------------------------------------------------------- OMPL helpers
+
+def test_ompl_helpers_round_trip_and_seeded_determinism(ctx) -> None:
+    space = op.joint_space(ctx.wam.q_lower, ctx.wam.q_upper)
+    q = np.array([0.1, -0.2, 0.3, 1.0, -0.5, 0.25, -1.5])
+    assert np.array_equal(op.from_state(op.to_state(space, q), 7), q)
+    ss, _ = op.simple_setup(space, lambda x: True, resolution=0.01, seed=1)
+    Q = np.stack([q, q + 0.1, q + 0.2])
+    assert np.array_equal(op.path_to_array(op.array_to_path(ss.getSpaceInformation(), Q), 7), Q)
+
+    def plan(seed: int) -> np.ndarray:
+        # A free space with a wall: an RRT path is random, so equal paths mean equal seeds.
+        ss, validity = op.simple_setup(space, lambda x: not (abs(x[0]) < 0.2 and x[1] < 1.0),
+                                       resolution=0.01, seed=seed)
+        ss.setStartState(op.to_state(space, np.full(7, 0.0) - np.eye(7)[0]))
+        si = ss.getSpaceInformation()
+        ss.setGoal(op.goal_states(si, space, [np.eye(7)[0], np.eye(7)[0] * 1.5]))
+        ss.setPlanner(op.rrt_connect(si, 0.3))
+        outcome = op.solve(ss, 5.0, validity=validity)
+        assert outcome.exact and not outcome.canceled and outcome.validity_checks > 0
+        return op.path_to_array(ss.getSolutionPath(), 7)
+
+    assert np.array_equal(plan(4), plan(4))
+    assert not np.array_equal(plan(4), plan(5))
+    with pytest.raises(ValueError):
+        op.joint_space([0.0, 1.0], [1.0, 0.5])
