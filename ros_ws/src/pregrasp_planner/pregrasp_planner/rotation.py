@@ -1,0 +1,542 @@
+"""Pre-grasp rotation with caging grasps (paper Section III-A; Diankov et al. 2008).
+
+Randomized A* over nodes (q, theta, k): arm configuration q [rad], object yaw theta [rad] about
+its pivot, and the index k of the caging grasp (:mod:`.caging`) the hand holds, so the hand is
+at ``T_world_object(theta) @ T_object_grasp[k]``.
+
+- Start nodes: every caging grasp at theta_i with a collision-free IK solution (the few nearest
+  ``q_reference`` per grasp), g = 0.
+- Successors: ``theta_samples`` steps of ``theta_step_deg`` +- ``theta_spread_deg`` (uniform)
+  toward the goal, never past it; for each, the current grasp and up to ``grasp_candidates - 1``
+  random grid neighbours of it; IK seeded at q, the nearest ``ik_solutions`` solutions tried in
+  order, the first one whose max joint step is <= ``max_joint_step_rad`` and whose motion is
+  valid is the child. If no step gives a child, the steps are halved (down to
+  ``min_theta_step_deg``). Plus ``regrasp_candidates`` in-place re-grasps: a neighbouring grasp
+  at the same theta (the hand slides/rolls within the cage while the object stands still).
+- Motion validity: q and theta interpolated together every ``interpolation_step_rad`` of joint
+  motion / ``interpolation_theta_deg`` of object turn; at every point the turning object does
+  not hit the world except its support, the arm and hand (cage preshape) hit neither the world
+  nor the object (the hand cages without penetrating), no self-collision, and the handle is
+  still caged: the handle point inside the cage volume and the hand within the caging region
+  grown by the hand perturbation the caging test verified.
+- Cost g: accumulated joint-space (L2) distance; heuristic h = heuristic_weight * |theta -
+  theta_goal|; a closed set on (theta in 1 deg bins, k, q in max_joint_step_rad cells).
+
+The search turns the shortest way by default; ``direction='both'`` retries the long way round
+(with its own expansion budget) if the shortest way exhausts its expansions. Object angles on the
+returned path are unwrapped (continuous) from theta_i, so the last one equals theta_t modulo 2 pi.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+import time
+import weakref
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Callable, Literal
+
+import numpy as np
+import pinocchio as pin
+
+from wam_sim.models import GRASP_FRAME
+from wam_sim.scene import ObjectModel
+from wam_sim.scene import geometry as geo
+
+from .caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
+    load_or_compute_caging_set
+from .collision import CollisionChecker
+from .context import PlanningContext
+from .errors import ErrorCode, PlanningCanceled, PlanningError
+
+if TYPE_CHECKING:  # reach imports OMPL; only plan_rotation needs it, at call time
+    from .reach import ReachConfig, ReachResult
+
+STAGE = "rotation"
+
+
+@dataclass(frozen=True)
+class RotationConfig:
+    """Settings of the caging-rotation search (see the module docstring for their roles).
+
+    Attributes:
+        max_expansions: node expansions before giving up; 200 is the paper's limit (Sec. V-A).
+        theta_step_deg, theta_spread_deg: object turn per step [deg], drawn uniformly from
+            step +- spread (clipped at the goal).
+        theta_samples: theta steps drawn per expansion.
+        min_theta_step_deg: when no sampled step gives a valid child, the steps are halved
+            and redrawn, down to this turn [deg] (needed near wrist singularities).
+        grasp_candidates: caging grasps tried per theta step (the current one + neighbours).
+        regrasp_candidates: neighbouring grasps tried per expansion with the object still
+            (the hand re-grasps within the cage); 0 disables.
+        ik_solutions: nearest IK solutions tried per grasp pose.
+        max_joint_step_rad: largest max-norm joint change between nodes [rad].
+        heuristic_weight: h per rad of remaining turn [rad of joint motion per rad]. Turning
+            these objects by 1 rad takes 1.0-1.7 rad of joint-space (L2) motion (kettle,
+            skillet), up to ~2.5 next to a wrist singularity (watering can). 4.0 over-estimates
+            that on purpose: a greedy, weighted A* dives toward the goal and backtracks locally,
+            which is what fits the paper's 200 expansions (1.3, the "true" ratio, runs out of
+            expansions on the watering can; 4.0 succeeded on every seed tried, paths ~10-20 %
+            longer than with 2.0).
+        closed_theta_deg, closed_q_rad: closed-set cells: a node whose (theta bin [deg], grasp,
+            q cell [rad]) was expanded is skipped.
+        interpolation_step_rad, interpolation_theta_deg: collision-check resolution along an
+            edge: max-norm joint motion [rad] / object turn [deg] between checked points.
+        start_solutions_per_grasp: IK solutions per caging grasp kept as start (and goal
+            feasibility) candidates, nearest to the reference configuration first.
+        direction: 'shortest' or 'both' (module docstring).
+        ik_free_step_rad: the IK solver's J3 sweep step [rad].
+        caging: the caging-set precomputation settings.
+    """
+
+    max_expansions: int = 200
+    theta_step_deg: float = 7.5
+    theta_spread_deg: float = 2.5
+    theta_samples: int = 2
+    min_theta_step_deg: float = 1.0
+    grasp_candidates: int = 3
+    regrasp_candidates: int = 1
+    ik_solutions: int = 3
+    max_joint_step_rad: float = 0.35
+    heuristic_weight: float = 4.0
+    interpolation_step_rad: float = 0.05
+    interpolation_theta_deg: float = 1.0
+    start_solutions_per_grasp: int = 3
+    closed_theta_deg: float = 1.0
+    closed_q_rad: float = 0.35
+    direction: Literal["shortest", "both"] = "shortest"
+    ik_free_step_rad: float = 0.1
+    caging: CagingConfig = field(default_factory=CagingConfig)
+
+    def __post_init__(self) -> None:
+        for name, (lo, hi) in _LIMITS.items():
+            v = getattr(self, name)
+            integral = isinstance(getattr(RotationConfig, name), int)
+            ok = (isinstance(v, int) if integral else isinstance(v, (int, float))) \
+                and not isinstance(v, bool) and math.isfinite(v) and lo <= v <= hi
+            if not ok:
+                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                                    f"{name} must be in [{lo}, {hi}], got {v!r}")
+        for ok, message in (
+                (self.theta_spread_deg < self.theta_step_deg
+                 and self.min_theta_step_deg <= self.theta_step_deg,
+                 "theta_spread_deg and min_theta_step_deg must be below theta_step_deg"),
+                (self.direction in ("shortest", "both"), "direction must be 'shortest' or 'both'"),
+                (isinstance(self.caging, CagingConfig), "caging must be a CagingConfig")):
+            if not ok:
+                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, f"{message}; got {self!r}")
+
+
+#: Allowed [min, max] of every numeric RotationConfig field (integers where the default is).
+_LIMITS: dict[str, tuple[float, float]] = {
+    "max_expansions": (1, 1_000_000), "theta_step_deg": (0.1, 45.0),
+    "theta_spread_deg": (0.0, 45.0), "theta_samples": (1, 20),
+    "min_theta_step_deg": (0.01, 45.0), "grasp_candidates": (1, 50),
+    "regrasp_candidates": (0, 50), "ik_solutions": (1, 50), "max_joint_step_rad": (0.01, 3.0),
+    "heuristic_weight": (0.0, 100.0), "interpolation_step_rad": (1e-3, 0.5),
+    "interpolation_theta_deg": (0.01, 10.0), "start_solutions_per_grasp": (1, 100),
+    "ik_free_step_rad": (0.01, 1.0), "closed_theta_deg": (0.01, 45.0),
+    "closed_q_rad": (0.01, 10.0),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class RotationResult:
+    """A caging rotation.
+
+    Attributes:
+        path: (n, 7) arm configurations [rad], n >= 1: the search's nodes and every point
+            between them that was checked, so consecutive points differ by at most
+            ``interpolation_step_rad`` (max-norm) and ``interpolation_theta_deg`` of turn.
+        object_thetas: (n,) object yaw at every point [rad], unwrapped: [0] = theta_i,
+            [-1] = theta_t (mod 2 pi), monotonic.
+        grasp_indices: (n,) caging grasp (index into ``caging_set``) the hand is at, exactly on
+            the nodes; between nodes the hand moves from one grasp to the next, and the point
+            carries the earlier one.
+        T_object_grasp: (n, 4, 4) those grasps' poses in the object frame.
+        waypoint_indices: rows of ``path`` that are search nodes (edges between them are at
+            most ``max_joint_step_rad``).
+        expansions: nodes expanded.
+        planning_time_s: wall clock [s], caging set and start search included.
+        start_configurations: (m, 7) every collision-free caging configuration at theta_i that
+            seeded the search; ``path[0]`` is one of them (``start_index``).
+        start_index: row of ``start_configurations`` the path starts from.
+        caging_set: the object's caging grasps.
+    """
+
+    path: np.ndarray
+    object_thetas: np.ndarray
+    grasp_indices: np.ndarray
+    T_object_grasp: np.ndarray
+    waypoint_indices: np.ndarray
+    expansions: int
+    planning_time_s: float
+    start_configurations: np.ndarray
+    start_index: int
+    caging_set: CagingSet
+
+
+@dataclass
+class _Node:
+    q: np.ndarray
+    theta: float
+    k: int
+    g: float
+    parent: "_Node | None"
+
+
+class _RotationWorld:
+    """Per-context state: a cage-preshape checker of our own (the shared one stays 'open'),
+    a pinocchio Data for the hand pose, and the caging sets by object name."""
+
+    def __init__(self, ctx: PlanningContext) -> None:
+        self.checker = CollisionChecker(ctx.wam, ctx.scene, CAGE_PRESHAPE)
+        self.model = ctx.wam.model
+        self.data = self.model.createData()
+        self.grasp_id = self.model.getFrameId(GRASP_FRAME)
+        self.caging_sets: dict[tuple[str, CagingConfig], CagingSet] = {}
+
+    def caging_set(self, ctx: PlanningContext, obj: ObjectModel, cfg: CagingConfig) -> CagingSet:
+        key = (obj.name, cfg)
+        if key not in self.caging_sets:
+            self.caging_sets[key] = load_or_compute_caging_set(ctx.wam, obj, cfg)
+        return self.caging_sets[key]
+
+    def T_world_grasp(self, q: np.ndarray) -> np.ndarray:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.grasp_id].homogeneous
+
+
+_WORLDS: "weakref.WeakKeyDictionary[PlanningContext, _RotationWorld]" = \
+    weakref.WeakKeyDictionary()
+
+
+def _world(ctx: PlanningContext) -> _RotationWorld:
+    w = _WORLDS.get(ctx)
+    if w is None:
+        w = _RotationWorld(ctx)
+        _WORLDS[ctx] = w
+    return w
+
+
+class _Search:
+    """One direction of the randomized A* (module docstring)."""
+
+    def __init__(self, ctx: PlanningContext, obj: ObjectModel, cs: CagingSet,
+                 config: RotationConfig, world: _RotationWorld) -> None:
+        self.ctx, self.obj, self.cs, self.cfg, self.w = ctx, obj, cs, config, world
+        self.region = obj.caging_region
+        self.tol = np.array([config.caging.hand_offset_m] * 3
+                            + [math.radians(config.caging.hand_tilt_deg)] * 3) + 1e-9
+        self.volume = cs.cage_volume
+
+    # ---------------------------------------------------------------- validity
+    def state_valid(self, q: np.ndarray, theta: float) -> bool:
+        """Object at theta free of the world but its support; arm + caging hand free of the
+        world and the object; handle still caged by the hand at q."""
+        chk = self.w.checker
+        T_wo = self.obj.T_world_object(theta)
+        T_og = geo.invert_pose(T_wo) @ self.w.T_world_grasp(q)
+        if np.any(np.abs(self.region.distance(T_og)) > self.tol):
+            return False
+        p = handle_point(self.obj, T_og)
+        if not self.volume.contains((geo.invert_pose(T_og) @ np.append(p, 1.0))[:3]):
+            return False
+        if chk.object_collides(self.obj.name, T_wo, ignore_support=True):
+            return False
+        return chk.is_valid(q)
+
+    def motion_valid(self, q0: np.ndarray, th0: float, q1: np.ndarray, th1: float) -> bool:
+        """Every interpolated (q, theta) after the start is valid, far end first (cheap
+        rejection), then the rest in order."""
+        n = self.segments(q0, th0, q1, th1)
+        order = [n] + list(range(1, n))
+        return all(self.state_valid(q0 + (i / n) * (q1 - q0), th0 + (i / n) * (th1 - th0))
+                   for i in order)
+
+    def segments(self, q0: np.ndarray, th0: float, q1: np.ndarray, th1: float) -> int:
+        """Number of interpolation intervals of an edge (the checked points are its ends)."""
+        cfg = self.cfg
+        n = max(float(np.max(np.abs(q1 - q0))) / cfg.interpolation_step_rad,
+                abs(th1 - th0) / math.radians(cfg.interpolation_theta_deg))
+        return max(1, math.ceil(n - 1e-9))
+
+    def pose(self, theta: float, k: int) -> np.ndarray:
+        return self.obj.T_world_object(theta) @ self.cs.T_object_grasp[k]
+
+    def configurations(self, theta: float, k: int, q_seed: np.ndarray, count: int
+                       ) -> np.ndarray:
+        """Up to ``count`` valid IK solutions for grasp k at theta, nearest to q_seed first."""
+        T = self.pose(theta, k)
+        if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
+            return np.zeros((0, 7))
+        sols = self.ctx.ik.solve(T, q_seed=q_seed, free_step_rad=self.cfg.ik_free_step_rad)
+        kept = []
+        for q in sols:
+            if self.state_valid(q, theta):
+                kept.append(q)
+                if len(kept) >= count:
+                    break
+        return np.array(kept).reshape(-1, 7)
+
+    # ---------------------------------------------------------------- search
+    def run(self, starts: list[tuple[np.ndarray, int]], theta_i: float, theta_goal: float,
+            rng: np.random.Generator, should_stop: Callable[[], bool] | None,
+            progress: Callable[[float, str], None] | None) -> tuple[_Node | None, int, float]:
+        """A* from the start nodes; (goal node or None, expansions, best theta reached)."""
+        cfg = self.cfg
+        sign = 1.0 if theta_goal >= theta_i else -1.0
+        total = abs(theta_goal - theta_i)
+        open_list: list[tuple[float, int, _Node]] = []
+        counter = 0
+
+        def push(node: _Node) -> None:
+            nonlocal counter
+            f = node.g + cfg.heuristic_weight * abs(theta_goal - node.theta)
+            heapq.heappush(open_list, (f, counter, node))
+            counter += 1
+
+        for q, k in starts:
+            push(_Node(q, theta_i, k, 0.0, None))
+        closed: set[tuple] = set()
+        expansions = 0
+        best = theta_i
+        while open_list:
+            _, _, node = heapq.heappop(open_list)
+            if node.theta == theta_goal:
+                return node, expansions, theta_goal
+            key = (round(math.degrees(node.theta) / cfg.closed_theta_deg), node.k,
+                   tuple(np.floor(node.q / cfg.closed_q_rad).astype(int)))
+            if key in closed:
+                continue
+            if expansions >= cfg.max_expansions:
+                break
+            if should_stop is not None and should_stop():
+                raise PlanningCanceled(STAGE)
+            closed.add(key)
+            expansions += 1
+            if abs(node.theta - theta_i) > abs(best - theta_i):
+                best = node.theta
+            for child in self.successors(node, theta_goal, sign, rng):
+                push(child)
+            if progress is not None:
+                done = abs(best - theta_i) / total if total > 0 else 1.0
+                progress(min(done, 1.0), f"expansion {expansions}/{cfg.max_expansions}: "
+                                         f"theta {math.degrees(best):.1f} deg")
+        return None, expansions, best
+
+    def successors(self, node: _Node, theta_goal: float, sign: float,
+                   rng: np.random.Generator) -> list[_Node]:
+        cfg = self.cfg
+        out = []
+        remaining = abs(theta_goal - node.theta)
+        neighbours = self.cs.neighbours(node.k)
+        n_extra = min(cfg.grasp_candidates - 1, len(neighbours))
+        scale = 1.0
+        # Near a wrist singularity a full step needs more than max_joint_step_rad: halve the
+        # step (down to min_theta_step_deg) until some child is found.
+        while not out:
+            for _ in range(cfg.theta_samples):
+                step = scale * math.radians(rng.uniform(cfg.theta_step_deg - cfg.theta_spread_deg,
+                                                        cfg.theta_step_deg + cfg.theta_spread_deg))
+                theta = theta_goal if step >= remaining else node.theta + sign * step
+                ks = [node.k] + list(rng.choice(neighbours, size=n_extra, replace=False)
+                                     if n_extra else [])
+                for k in ks:
+                    child = self.child(node, theta, int(k))
+                    if child is not None:
+                        out.append(child)
+            scale *= 0.5
+            if scale * (cfg.theta_step_deg + cfg.theta_spread_deg) < cfg.min_theta_step_deg:
+                break
+        # Re-grasp in place: slide/roll the hand to a neighbouring caging grasp with the
+        # object still, which lets the arm walk away from a joint limit it is turning into.
+        for k in (rng.choice(neighbours, size=min(cfg.regrasp_candidates, len(neighbours)),
+                             replace=False) if cfg.regrasp_candidates else []):
+            child = self.child(node, node.theta, int(k))
+            if child is not None:
+                out.append(child)
+        return out
+
+    def child(self, node: _Node, theta: float, k: int) -> _Node | None:
+        T = self.pose(theta, k)
+        if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
+            return None
+        sols = self.ctx.ik.solve(T, q_seed=node.q, free_step_rad=self.cfg.ik_free_step_rad,
+                                 max_solutions=self.cfg.ik_solutions)
+        for q in sols:
+            if float(np.max(np.abs(q - node.q))) > self.cfg.max_joint_step_rad:
+                continue
+            if self.motion_valid(node.q, node.theta, q, theta):
+                return _Node(q, theta, k, node.g + float(np.linalg.norm(q - node.q)), node)
+        return None
+
+
+def _check_theta(name: str, value: float) -> float:
+    v = float(value) if isinstance(value, (int, float)) else math.nan
+    if not math.isfinite(v):
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, f"{name} must be finite, got {value}")
+    return v
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
+                         theta_t: float, *, config: RotationConfig | None = None,
+                         seed: int = 0, q_reference: np.ndarray | None = None,
+                         should_stop: Callable[[], bool] | None = None,
+                         progress: Callable[[float, str], None] | None = None
+                         ) -> RotationResult:
+    """Turn ``object_name`` about its pivot from theta_i to theta_t [rad] with caging grasps.
+
+    Args:
+        q_reference: (7,) configuration [rad] the start configurations should be near (the
+            arm's current one: it shortens the approach); default ``ctx.wam.q_home``.
+        seed: seeds the random theta steps and neighbour picks (deterministic per seed).
+        should_stop: polled every expansion; True raises ``PlanningCanceled``.
+        progress: called with (fraction of the turn done, text) after every expansion.
+    Raises:
+        PlanningError: INVALID_GOAL (non-finite angle or bad q_reference, or the object collides
+            with the world at theta_i/theta_t), UNKNOWN_OBJECT, NOT_CAGEABLE (no caging grasp,
+            or none with a collision-free configuration at theta_i / at theta_t: the reason says
+            which), EXPANSIONS_EXHAUSTED (reason and details give the best theta reached),
+            CANCELED.
+    """
+    start_time = time.perf_counter()
+    config = config or RotationConfig()
+    theta_i = _check_theta("theta_i", theta_i)
+    theta_t = _check_theta("theta_t", theta_t)
+    obj = ctx.object(object_name, STAGE)
+    q_ref = ctx.wam.q_home if q_reference is None else np.asarray(q_reference, dtype=float)
+    if q_ref.shape != (7,) or not np.all(np.isfinite(q_ref)):
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"q_reference must be 7 finite joint angles, got {q_reference!r}")
+    world = _world(ctx)
+    cs = world.caging_set(ctx, obj, config.caging)
+    if len(cs) == 0:
+        raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
+                            f"no caging grasp on the handle of {object_name!r} passes the caging "
+                            f"test ({cs.num_candidates} candidates)")
+    search = _Search(ctx, obj, cs, config, world)
+    for label, th in (("theta_i", theta_i), ("theta_t", theta_t)):
+        if world.checker.object_collides(object_name, obj.T_world_object(th)):
+            raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                                f"{object_name!r} collides with the world at {label} = "
+                                f"{math.degrees(th):.1f} deg")
+    starts, start_qs = [], []
+    for k in range(len(cs)):
+        for q in search.configurations(theta_i, k, q_ref, config.start_solutions_per_grasp):
+            starts.append((q, k))
+            start_qs.append(q)
+    if not starts:
+        raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
+                            f"no collision-free caging configuration at theta_i = "
+                            f"{math.degrees(theta_i):.1f} deg ({len(cs)} caging grasps)")
+    # Nearest to the reference first: equal f values pop in push order.
+    order = np.argsort([np.linalg.norm(q - q_ref) for q, _ in starts], kind="stable")
+    starts = [starts[i] for i in order]
+    start_qs = np.array([start_qs[i] for i in order])
+    delta = _wrap(theta_t - theta_i)
+    if abs(delta) > 1e-12 and not any(
+            len(search.configurations(theta_t, k, q_ref, 1)) for k in range(len(cs))):
+        raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
+                            f"no collision-free caging configuration at theta_t = "
+                            f"{math.degrees(theta_t):.1f} deg ({len(cs)} caging grasps)")
+    goals = [theta_i + delta]
+    if config.direction == "both" and abs(delta) > 1e-12:
+        goals.append(theta_i + delta - math.copysign(2.0 * math.pi, delta))
+    rng = np.random.default_rng(seed)
+    expansions, details = 0, []
+    goal_node = None
+    for goal in goals:
+        if abs(goal - theta_i) <= 1e-12:
+            goal_node = _Node(starts[0][0], theta_i, starts[0][1], 0.0, None)
+            break
+        goal_node, n, best = search.run(starts, theta_i, goal, rng, should_stop, progress)
+        expansions += n
+        if goal_node is not None:
+            break
+        details.append(f"turning {math.degrees(goal - theta_i):+.1f} deg: {n} expansions, "
+                       f"best theta {math.degrees(best):.1f} deg "
+                       f"({math.degrees(abs(best - theta_i)):.1f} of "
+                       f"{math.degrees(abs(goal - theta_i)):.1f} deg)")
+    if goal_node is None:
+        raise PlanningError(STAGE, ErrorCode.EXPANSIONS_EXHAUSTED,
+                            f"no caging rotation of {object_name!r} from "
+                            f"{math.degrees(theta_i):.1f} to {math.degrees(theta_t):.1f} deg "
+                            f"within {config.max_expansions} expansions; {details[-1]}",
+                            tuple(details))
+    path, thetas, ks, waypoints = _densify(search, goal_node)
+    start_index = int(np.flatnonzero(np.all(start_qs == path[0], axis=1))[0])
+    return RotationResult(path, thetas, ks, cs.T_object_grasp[ks], waypoints, expansions,
+                          time.perf_counter() - start_time, start_qs, start_index, cs)
+
+
+def _densify(search: _Search, goal: _Node) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                     np.ndarray]:
+    """(path, thetas, grasp indices, node rows): the nodes and every point checked between
+    them, so the output is exactly the polyline that was validated."""
+    nodes = []
+    while goal is not None:
+        nodes.append(goal)
+        goal = goal.parent
+    nodes.reverse()
+    Q, TH, K, W = [nodes[0].q], [nodes[0].theta], [nodes[0].k], [0]
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        n = search.segments(a.q, a.theta, b.q, b.theta)
+        for i in range(1, n):
+            Q.append(a.q + (i / n) * (b.q - a.q))
+            TH.append(a.theta + (i / n) * (b.theta - a.theta))
+            K.append(a.k)
+        Q.append(b.q)  # nodes exactly, not re-interpolated
+        TH.append(b.theta)
+        K.append(b.k)
+        W.append(len(Q) - 1)
+    return np.array(Q), np.array(TH), np.array(K, dtype=int), np.array(W)
+
+@dataclass(frozen=True, eq=False)
+class RotationPlan:
+    """Approach + caging rotation (what :func:`plan_rotation` returns).
+
+    Attributes:
+        approach_path: (m, 7) reach from the current joints to ``rotation_path[0]`` [rad],
+            hand 'open' (it closes to 'cage' at the end).
+        rotation_path: (n, 7) the caging rotation [rad], hand 'cage'.
+        object_thetas: (n,) object yaw along ``rotation_path`` [rad] (unwrapped).
+        rotation: the full :class:`RotationResult`; approach: the reach's ``ReachResult``.
+        planning_time_s: wall clock of both [s].
+    """
+
+    approach_path: np.ndarray
+    rotation_path: np.ndarray
+    object_thetas: np.ndarray
+    rotation: RotationResult
+    approach: "ReachResult"
+    planning_time_s: float
+
+
+def plan_rotation(ctx: PlanningContext, object_name: str, theta_i: float, theta_t: float,
+                  q_current: np.ndarray, *, config: RotationConfig | None = None,
+                  reach_config: "ReachConfig | None" = None, seed: int = 0,
+                  should_stop: Callable[[], bool] | None = None,
+                  progress: Callable[[float, str], None] | None = None) -> RotationPlan:
+    """Caging rotation from theta_i to theta_t [rad] whose start configurations are picked
+    near ``q_current`` (7, rad), then the approach reach from ``q_current`` to the start the
+    rotation used (:func:`pregrasp_planner.reach.plan_reach`, object at theta_i).
+
+    Raises the rotation's ``PlanningError`` (stage 'rotation') or the reach's (stage 'reach').
+    """
+    from .reach import ReachConfig, plan_reach
+
+    t0 = time.perf_counter()
+    q_current = np.asarray(q_current, dtype=float)
+    rotation = plan_caging_rotation(ctx, object_name, theta_i, theta_t, config=config, seed=seed,
+                                    q_reference=q_current, should_stop=should_stop,
+                                    progress=progress)
+    approach = plan_reach(ctx, q_current, goals=rotation.path[:1], object_name=object_name,
+                          object_theta_rad=float(theta_i),
+                          config=reach_config or ReachConfig(), seed=seed,
+                          should_stop=should_stop, progress=progress)
+    return RotationPlan(np.asarray(approach.path), rotation.path, rotation.object_thetas,
+                        rotation, approach, time.perf_counter() - t0)

@@ -1,0 +1,221 @@
+"""Caging rotation (randomized A*): success to the selected theta_t, independent validation,
+determinism and typed failures."""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import path_validators as pv
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.rotation import (RotationConfig, RotationResult, plan_caging_rotation,
+                                       plan_rotation)
+from pregrasp_planner.transition import select_transition
+from wam_sim.models import GRASP_FRAME
+from wam_sim.scene import load_scene
+
+#: A kettle presentation the caging set can reach (the scene's 15 deg, handle turned away, is
+#: out of reach for caging and power grasps alike; see test_kettle_default_presentation).
+KETTLE_CAGEABLE_THETA = math.radians(60.0)
+
+
+@pytest.fixture(autouse=True)
+def _cache_dir(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch):
+    monkeypatch.setenv("PREGRASP_CACHE_DIR", str(tmp_path_factory.getbasetemp() / "caging"))
+
+
+@pytest.fixture(scope="module")
+def ctxs() -> dict[str, PlanningContext]:
+    return {name: PlanningContext.from_scene(name)
+            for name in ("skillet_counter", "kettle_counter")}
+
+
+def _validate(ctx: PlanningContext, result: RotationResult, object_name: str, theta_i: float,
+              theta_t: float) -> None:
+    """Everything about a rotation path, with checkers that share nothing with the planner."""
+    scene = load_scene(ctx.scene.name)  # fresh scene, fresh (coal) checkers
+    path, th = result.path, result.object_thetas
+    assert path.shape == (len(th), 7) and len(path) >= 2
+    assert th[0] == theta_i
+    assert abs(pv.wrap(th[-1] - theta_t)) < 1e-9
+    assert np.all(np.diff(th) * np.sign(th[-1] - th[0]) >= 0.0)  # monotonic turn
+    cfg = RotationConfig()
+    nodes = path[result.waypoint_indices]
+    assert result.waypoint_indices[0] == 0 and result.waypoint_indices[-1] == len(path) - 1
+    assert np.max(np.abs(np.diff(nodes, axis=0))) <= cfg.max_joint_step_rad + 1e-12
+    assert pv.check_limits(path, ctx.wam) == []
+    assert pv.check_continuity(path, cfg.interpolation_step_rad + 1e-9) == []
+    assert pv.check_rotation(path, th, ctx.wam, scene, object_name, theta_i, theta_t,
+                             preshape="cage") == []
+    # Stricter than caging needs: the cage-preshape hand does not touch the object at all.
+    assert pv.check_collision_free(path, ctx.wam, scene, preshape="cage",
+                                   object_name=object_name, object_thetas=th,
+                                   hand_may_touch_object=False) == []
+    # At every search node the hand is exactly at its caging grasp on the turned object.
+    obj = scene.objects[object_name]
+    data = ctx.wam.model.createData()
+    fid = ctx.wam.model.getFrameId(GRASP_FRAME)
+    for i in result.waypoint_indices:
+        pin.framesForwardKinematics(ctx.wam.model, data, path[i])
+        expected = obj.T_world_object(th[i]) @ result.caging_set.T_object_grasp[
+            result.grasp_indices[i]]
+        np.testing.assert_allclose(data.oMf[fid].homogeneous, expected, atol=1e-6)
+    assert any(np.array_equal(path[0], q) for q in result.start_configurations)
+    np.testing.assert_array_equal(result.start_configurations[result.start_index], path[0])
+
+
+def test_skillet_rotates_to_the_selected_orientation(ctxs) -> None:
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    theta_t = select_transition(ctx, "skillet", theta_i).theta_target_rad
+    assert abs(pv.wrap(theta_t - theta_i)) > math.radians(20)  # a real turn
+    result = plan_caging_rotation(ctx, "skillet", theta_i, theta_t, seed=0)
+    _validate(ctx, result, "skillet", theta_i, theta_t)
+    assert 1 <= result.expansions <= 200 and result.planning_time_s > 0
+    assert ctx.checker.hand_preshape == "open"  # the shared checker was not touched
+
+
+def test_kettle_default_presentation(ctxs) -> None:
+    """The scene's kettle handle (15 deg) faces away: if no caging grasp reaches it, the failure
+    is typed and names theta_i; if the scene is ever made cageable, it must succeed."""
+    ctx = ctxs["kettle_counter"]
+    theta_i = ctx.scene.objects["kettle"].theta_initial_rad
+    theta_t = select_transition(ctx, "kettle", theta_i).theta_target_rad
+    try:
+        result = plan_caging_rotation(ctx, "kettle", theta_i, theta_t, seed=0)
+    except PlanningError as err:
+        assert err.code == ErrorCode.NOT_CAGEABLE and "theta_i" in err.reason
+    else:
+        _validate(ctx, result, "kettle", theta_i, theta_t)
+
+
+def test_kettle_rotates_from_a_cageable_presentation(ctxs) -> None:
+    ctx = ctxs["kettle_counter"]
+    theta_t = select_transition(ctx, "kettle", KETTLE_CAGEABLE_THETA).theta_target_rad
+    result = plan_caging_rotation(ctx, "kettle", KETTLE_CAGEABLE_THETA, theta_t, seed=1)
+    _validate(ctx, result, "kettle", KETTLE_CAGEABLE_THETA, theta_t)
+
+
+def test_deterministic_for_a_seed(ctxs) -> None:
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    a = plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.8, seed=3)
+    b = plan_caging_rotation(PlanningContext.from_scene("skillet_counter"), "skillet", theta_i,
+                             theta_i + 0.8, seed=3)
+    np.testing.assert_array_equal(a.path, b.path)
+    np.testing.assert_array_equal(a.object_thetas, b.object_thetas)
+    np.testing.assert_array_equal(a.grasp_indices, b.grasp_indices)
+    assert a.expansions == b.expansions
+
+
+def test_reference_configuration_picks_the_start(ctxs) -> None:
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    r = plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.3, seed=0)
+    far = r.start_configurations[-1]
+    r2 = plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.3, seed=0, q_reference=far)
+    np.testing.assert_array_equal(r2.start_configurations[0], far)
+
+
+def test_no_turn_is_a_single_caging_configuration(ctxs) -> None:
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    r = plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 2 * math.pi, seed=0)
+    assert r.path.shape == (1, 7) and r.expansions == 0 and r.object_thetas[0] == theta_i
+
+
+def test_not_cageable_when_the_object_is_out_of_reach() -> None:
+    scene = load_scene("skillet_counter")
+    obj = scene.objects["skillet"]
+    far = dataclasses.replace(obj, pivot_xy_world=np.array([2.5, -0.05]))
+    ctx = PlanningContext.from_scene(dataclasses.replace(scene, objects={"skillet": far}))
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "skillet", obj.theta_initial_rad, 0.5)
+    assert info.value.code == ErrorCode.NOT_CAGEABLE and "theta_i" in info.value.reason
+
+
+def test_not_cageable_at_the_target(ctxs) -> None:
+    # Kettle handle turned away from the robot (15 deg): no caging configuration there.
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctxs["kettle_counter"], "kettle", KETTLE_CAGEABLE_THETA,
+                             math.radians(15.0))
+    assert info.value.code == ErrorCode.NOT_CAGEABLE and "theta_t" in info.value.reason
+
+
+@pytest.mark.parametrize("direction", ["shortest", "both"])
+def test_expansions_exhausted_for_a_large_turn(ctxs, direction: str) -> None:
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    cfg = RotationConfig(max_expansions=1, direction=direction)
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "skillet", theta_i, theta_i + math.radians(60), config=cfg)
+    err = info.value
+    assert err.code == ErrorCode.EXPANSIONS_EXHAUSTED and "best theta" in err.reason
+    assert len(err.details) == (2 if direction == "both" else 1)
+
+
+@pytest.mark.parametrize("theta_i,theta_t", [(math.nan, 0.0), (0.0, math.inf), ("x", 0.0)])
+def test_invalid_angles(ctxs, theta_i, theta_t) -> None:
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctxs["skillet_counter"], "skillet", theta_i, theta_t)
+    assert info.value.code == ErrorCode.INVALID_GOAL
+
+
+@pytest.mark.parametrize("bad", [dict(max_expansions=0), dict(theta_step_deg=math.nan),
+                                 dict(theta_spread_deg=20.0), dict(max_joint_step_rad=-1.0),
+                                 dict(direction="sideways"), dict(heuristic_weight=math.inf)])
+def test_bad_config_is_a_typed_error(bad) -> None:
+    with pytest.raises(PlanningError) as info:
+        RotationConfig(**bad)
+    assert info.value.code == ErrorCode.INVALID_GOAL
+
+
+def test_unknown_object_and_bad_reference(ctxs) -> None:
+    ctx = ctxs["skillet_counter"]
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "teapot", 0.0, 1.0)
+    assert info.value.code == ErrorCode.UNKNOWN_OBJECT
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "skillet", 0.0, 1.0, q_reference=np.zeros(6))
+    assert info.value.code == ErrorCode.INVALID_GOAL
+
+
+def test_cancel_and_progress(ctxs) -> None:
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    with pytest.raises(PlanningCanceled):
+        plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 1.0, should_stop=lambda: True)
+    seen: list[float] = []
+    plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.6,
+                         progress=lambda f, text: seen.append(f))
+    assert seen and all(0.0 <= f <= 1.0 for f in seen) and seen == sorted(seen)
+
+
+def test_plan_rotation_approaches_the_first_caging_grasp(ctxs) -> None:
+    from pregrasp_planner.reach import ReachConfig
+
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    q0 = ctx.wam.q_home
+    plan = plan_rotation(ctx, "skillet", theta_i, theta_i + 0.5, q0, seed=0,
+                         reach_config=ReachConfig(time_limit_s=20.0))
+    np.testing.assert_allclose(plan.approach_path[0], q0, atol=1e-9)
+    np.testing.assert_allclose(plan.approach_path[-1], plan.rotation_path[0], atol=1e-9)
+    scene = load_scene("skillet_counter")
+    assert pv.check_collision_free(plan.approach_path, ctx.wam, scene, preshape="open",
+                                   object_name="skillet", object_thetas=theta_i) == []
+    assert plan.object_thetas[0] == theta_i and len(plan.object_thetas) == len(plan.rotation_path)
+
+
+def test_watering_can_turns_past_a_wrist_singularity() -> None:
+    """190 -> 240 deg passes close to q6 = 0 (the wrist singularity): the step halving and the
+    greedy heuristic get through within the paper's 200 expansions."""
+    ctx = PlanningContext.from_scene("watering_can_plant")
+    theta_i, theta_t = math.radians(190.0), math.radians(240.0)
+    result = plan_caging_rotation(ctx, "watering_can", theta_i, theta_t, seed=0)
+    assert result.expansions <= 200
+    _validate(ctx, result, "watering_can", theta_i, theta_t)
