@@ -145,7 +145,8 @@ def test_destinations_have_a_free_placement(name: str) -> None:
 
 @pytest.mark.parametrize("name", FOUR_SCENES)
 def test_handles_reachable_in_some_orientations_only(name: str) -> None:
-    """The paper's interesting case: the handle is far at theta_i, near at other theta."""
+    """The paper's interesting case: the handle is far at some theta and near at others, and
+    it is not presented at its nearest (a rotation can bring it closer)."""
     scene = load_scene(name)
     shoulder = _shoulder(scene)
     for obj in scene.objects.values():
@@ -156,8 +157,7 @@ def test_handles_reachable_in_some_orientations_only(name: str) -> None:
                 for t in np.radians(np.arange(0, 360, 10))]
         at_initial = np.linalg.norm((obj.T_world_object_initial @ grip)[:3] - shoulder)
         assert min(dist) < 0.45 and max(dist) > 0.68
-        assert at_initial > np.linalg.norm(pivot - shoulder) + 0.1   # handle faces away
-        assert at_initial >= max(dist) - 0.05
+        assert at_initial > min(dist) + 0.1
 
 
 def test_scene_is_immutable() -> None:

@@ -7,8 +7,9 @@
 #
 # Layout (world = herb_base here): HERB faces +x; its right shoulder (J1/J2) is at
 # (0.079, -0.189, 0.915). The dining table is in front, the kitchen counter on the right.
-# The kettle is presented with its handle turned away from the robot (theta_i = 15 deg), where
-# a direct grasp would need the hand behind the kettle, ~0.95 m from the shoulder.
+# The kettle is presented with its handle turned away to the left (theta_i = 60 deg): a few
+# direct grasps exist, with poor payload margins; with the handle straight away (15 deg) nothing
+# can grasp or even cage it, so no pre-grasp rotation could start there either.
 version: 1
 name: kettle_counter
 description: "Fig. 3(c): kettle from the dining table to the kitchen counter."
@@ -37,7 +38,7 @@ objects:
     mass_kg: 1.3
     support: table_top
     pivot_xy_world: [0.62, -0.20]    # body axis; 0.54 m in front of the right shoulder
-    theta_initial_deg: 15            # world yaw of the object frame (+x = toward the handle)
+    theta_initial_deg: 60            # world yaw of the object frame (+x = toward the handle)
     upright_tolerance_deg: 6         # paper, Sec. V-A
     handle: handle
     handle_axis: vertical

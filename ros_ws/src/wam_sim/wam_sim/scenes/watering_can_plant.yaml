@@ -5,9 +5,10 @@
 # Layout: here HERB does not stand at the world origin. Its base is at (2.0, 1.0) facing world
 # +y (yaw 90 deg), so in the robot's own frame: the counter is in front (front edge 0.35 m
 # ahead, wall behind it), the plant on a stand to the right. Right shoulder in the world:
-# (2.189, 1.079, 0.915). The can is presented with its rear handle away from the robot
-# (theta_i = 100 deg world = 10 deg in the robot frame), its spout toward the robot; the hand
-# cannot get behind the handle there (the wall is 0.21 m behind it).
+# (2.189, 1.079, 0.915). The can is presented with its rear handle to the robot's left
+# (theta_i = 190 deg world = 100 deg in the robot frame). With the handle straight away
+# (100 deg world) the hand cannot get behind it (the wall is 0.21 m behind it) and cannot cage
+# it either, so no rotation could start there.
 version: 1
 name: watering_can_plant
 description: "Fig. 3(d): watering can from the kitchen counter to a potted plant on a stand."
@@ -34,7 +35,7 @@ objects:
     mass_kg: 1.5
     support: counter
     pivot_xy_world: [2.05, 1.60]     # body centre; 0.53 m in front of the right shoulder
-    theta_initial_deg: 100           # world yaw of +x (toward the handle): away from the robot
+    theta_initial_deg: 190           # world yaw of +x (toward the handle): to the robot's left
     upright_tolerance_deg: 6         # paper, Sec. V-A
     handle: handle
     handle_axis: vertical
