@@ -13,7 +13,7 @@ stops as soon as the trees meet at any goal. Two kinds of goals:
   thread timing; instead a fixed budget of ``region_goal_samples`` poses is sampled up front
   from the seeded generator, so one seed gives one path.
 
-During the reach the hand is in its 'open' preshape and the object sits at ``object_theta_rad``;
+During the reach the hand is in its 'open' preshape (configurable) and the object sits at ``object_theta_rad``;
 the wrist and hand may touch the object being grasped (they close around its handle), nothing
 else may touch anything. After simplification, the path is checked again every
 ``verify_step_rad``; a segment that fails (it grazed an obstacle between two motion-check
@@ -64,6 +64,8 @@ class ReachConfig:
         output_step_rad: the returned path is resampled so that consecutive waypoints are at
             most this far apart [rad] (a dense path, as the trajectory tools and the path
             validators expect); 0 returns the simplified polyline's vertices only.
+        hand_preshape: the hand's shape during the reach: 'open' to grasp, 'cage' for the
+            approach to a caging grasp (the hand is pre-shaped before it moves).
     """
 
     time_limit_s: float = 60.0
@@ -76,6 +78,7 @@ class ReachConfig:
     limit_tolerance_rad: float = 1e-6
     ik_free_step_rad: float = 0.1
     output_step_rad: float = 0.05
+    hand_preshape: str = "open"
 
     def __post_init__(self) -> None:
         def number(x: object, lo: float, hi: float, lo_open: bool = True) -> bool:
@@ -98,6 +101,8 @@ class ReachConfig:
              "in [0, 0.1]"),
             ("ik_free_step_rad", number(self.ik_free_step_rad, 0.0, 1.0), "in (0, 1]"),
             ("output_step_rad", number(self.output_step_rad, 0.0, 10.0, False), ">= 0"),
+            ("hand_preshape", self.hand_preshape in ("open", "cage", "closed"),
+             "'open', 'cage' or 'closed'"),
         ]
         for name, ok, what in checks:
             if not ok:
@@ -370,8 +375,8 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
         return checker.is_valid(q, hand_may_touch=(object_name,))
 
     try:
-        if previous_preshape != "open":
-            checker.set_hand_preshape("open")
+        if previous_preshape != config.hand_preshape:
+            checker.set_hand_preshape(config.hand_preshape)
         checker.set_object_pose(object_name, obj.T_world_object(theta))
         if not is_valid(q_start):
             raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
@@ -401,7 +406,7 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
             _check(progress, should_stop, 0.9, "verifying the path")
             Q = _verify_and_repair(ctx, Q, is_valid, config, seed, deadline, should_stop, counts)
     finally:
-        if previous_preshape != "open":
+        if checker.hand_preshape != previous_preshape:
             checker.set_hand_preshape(previous_preshape)
         # Leave the checker's world as the scene presents it (as transition selection does).
         checker.set_object_pose(object_name, obj.T_world_object_initial)

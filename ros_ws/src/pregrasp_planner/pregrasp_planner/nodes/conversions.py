@@ -91,3 +91,22 @@ def trajectory_positions(msg: JointTrajectory, joint_names: Sequence[str],
                             f"trajectory joints {list(msg.joint_names)}; expected {list(joint_names)}")
     order = [list(msg.joint_names).index(n) for n in joint_names]
     return np.array([[p.positions[i] for i in order] for p in msg.points]).reshape(-1, len(order))
+
+
+def timed_trajectory(path: np.ndarray, wam, joint_names: Sequence[str]) -> tuple[JointTrajectory, np.ndarray]:
+    """Time-parameterize a joint path within the WAM's velocity/acceleration limits and
+    return (JointTrajectory, sample positions (m, 7))."""
+    from ..path import time_parameterize  # toppra import is slow; only planner nodes need it
+
+    timed = time_parameterize(path, wam.v_max_rad_s, wam.a_max_rad_s2)
+    return (trajectory_msg(joint_names, timed.times_s, timed.positions, timed.velocities),
+            timed.positions)
+
+
+def values_along(path: np.ndarray, values: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """Interpolate per-waypoint `values` (e.g. object angles) of `path` at trajectory
+    `samples` by normalized joint-space arc length (the timed samples follow the path)."""
+    def arc(P: np.ndarray) -> np.ndarray:
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+        return s / s[-1] if s[-1] > 0 else np.zeros(len(P))
+    return np.interp(arc(samples), arc(path), values)

@@ -375,7 +375,7 @@ class _Run:
                                     f"{err.reason}; and no configuration grasps the object at "
                                     "theta_i for the direct fallback") from None
             return fallback, theta_i
-        t_a = await self.execute("approach", rot.approach, "open", object_name, E.COUPLING_FREE)
+        t_a = await self.execute("approach", rot.approach, "cage", object_name, E.COUPLING_FREE)
         self.publish("approach", 0, trajectory=rot.approach, theta=theta_i, execution_s=t_a)
         t_r = await self.execute("rotation", rot.rotation, "cage", object_name, E.COUPLING_CAGED)
         self.timing("rotation", rot.planning_time_s, t_a + t_r)

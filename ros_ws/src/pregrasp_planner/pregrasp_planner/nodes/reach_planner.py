@@ -1,0 +1,53 @@
+"""Node `reach_planner`: action /plan_reach (pregrasp_msgs/action/PlanReach), an adapter over
+`pregrasp_planner.reach.plan_reach`; the path is time-parameterized for execution.
+
+    python -m pregrasp_planner.nodes.reach_planner --ros-args -p scene:=kettle_counter
+"""
+from __future__ import annotations
+
+import sys
+import time
+from typing import Any, Callable
+
+from pregrasp_msgs.action import PlanReach
+from pregrasp_msgs.msg import JointConfiguration
+
+from ..reach import ReachConfig, plan_reach
+from .conversions import joint_state_to_q, msgs_to_configurations, timed_trajectory
+from .planner_server import PlannerServer, run_node
+
+
+class ReachPlannerNode(PlannerServer):
+    action_type = PlanReach
+    action_name = "/plan_reach"
+    stage = "reach"
+
+    def __init__(self) -> None:
+        super().__init__("reach_planner")
+
+    def make_feedback(self, fraction: float, status: str) -> Any:
+        return PlanReach.Feedback(elapsed_s=time.monotonic() - self._t0, status=status)
+
+    def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
+             should_stop: Callable[[], bool]) -> None:
+        self._t0 = time.monotonic()
+        names = self.ctx.wam.arm_joint_names
+        q_start = joint_state_to_q(goal.start, names, self.stage)
+        goals = msgs_to_configurations(goal.goal_configurations, len(names), self.stage)
+        config = ReachConfig(time_limit_s=goal.time_limit_s or ReachConfig.time_limit_s)
+        reach = plan_reach(self.ctx, q_start, goals=goals if len(goals) else None,
+                           object_name=goal.object_name, object_theta_rad=goal.object_theta_rad,
+                           to_grasp_region=not len(goals), config=config, seed=goal.seed,
+                           should_stop=should_stop, progress=feedback)
+        result.trajectory, _ = timed_trajectory(reach.path, self.ctx.wam, names)
+        result.goal_index = int(reach.goal_index)
+        result.reached = JointConfiguration(positions=[float(v) for v in reach.q_goal])
+        result.planning_time_s = float(reach.planning_time_s)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ReachPlannerNode, args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
