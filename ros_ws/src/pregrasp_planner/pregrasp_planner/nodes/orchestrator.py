@@ -44,8 +44,9 @@ DEFAULT_PLANNING_TIMEOUT_S = 60.0
 DEFAULT_EXECUTION_TIMEOUT_S = 120.0
 SERVICE_TIMEOUT_S = 5.0
 # Progress (0..1) at the start of each stage, for the feedback bar.
-PROGRESS = {"selection": 0.0, "rotation": 0.15, "approach": 0.25, "reach": 0.45,
-            "grasp": 0.6, "transport": 0.65, "release": 0.95}
+# The approach to the first caging grasp reports as part of the rotation stage.
+PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "transport": 0.65,
+            "release": 0.95}
 
 
 class OrchestratorNode(Node):
@@ -266,7 +267,8 @@ class _Run:
             if trajectory is not None and trajectory.points:
                 self.q_now = trajectory_positions(trajectory, ARM_JOINTS, stage)[-1]
             return 0.0
-        self.feedback(stage, f"executing {stage} ({duration:.1f} s)")
+        self.feedback("rotation" if stage == "approach" else stage,
+                      f"executing {stage} ({duration:.1f} s)")
         goal = ExecuteTrajectory.Goal(trajectory=trajectory or JointTrajectory(),
                                       hand_preshape=hand, object_name=object_name,
                                       coupling=coupling)
