@@ -17,9 +17,9 @@ from rclpy.task import Future
 class GraphClient:
     """Send goals and collect topic messages from tests."""
 
-    def __init__(self, name: str = "graph_test_client") -> None:
+    def __init__(self, name: str = "graph_test_client", domain_id: int | None = None) -> None:
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -111,3 +111,13 @@ class GraphClient:
         self._in_executor(lambda: self.node.create_subscription(msg_type, topic,
                                                                 received.append, qos))
         return received
+
+    def call_service(self, srv_type: Any, name: str, request: Any, timeout_s: float = 10.0) -> Any:
+        client = self._in_executor(lambda: self.node.create_client(srv_type, name))
+        deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():
+            if time.monotonic() > deadline:
+                raise AssertionError(f"service {name} not available")
+            time.sleep(0.05)
+        future = self._in_executor(lambda: client.call_async(request))
+        return self.wait_future(future, timeout_s, name)

@@ -45,6 +45,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -126,9 +127,26 @@ class WamSimNode(Node):
             self, ExecuteTrajectory, "/wam/execute_trajectory", self._execute,
             callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
             cancel_callback=self._on_cancel)
+        self.create_service(Trigger, "/wam_sim/reset", self._on_reset,
+                            callback_group=ReentrantCallbackGroup())
         self.get_logger().info(
             f"wam_sim ready: scene {self._scene.name!r}, {rate_hz:g} Hz, objects "
             f"{sorted(self._state.objects)}, q = {np.round(self._state.q, 4).tolist()}")
+
+    def _on_reset(self, _request: Trigger.Request, response: Trigger.Response
+                  ) -> Trigger.Response:
+        """Put the arm, hand and every object back where the simulator started (refused while
+        a trajectory executes)."""
+        with self._lock:
+            if self._busy:
+                response.success = False
+                response.message = "a trajectory is executing; cancel it before resetting"
+                return response
+            self._state = build_sim_state(*self._reset_args)
+        response.success = True
+        response.message = "arm, hand and objects reset to the initial state"
+        self.get_logger().info(response.message)
+        return response
 
     # ------------------------------------------------------------------ start-up
 
@@ -168,6 +186,7 @@ class WamSimNode(Node):
             q_init = check_configuration([float(v) for v in q0], arm_limits(wam))
         except ValueError as e:
             raise ConfigError(f"parameter initial_configuration: {e}") from None
+        self._reset_args = (wam, scene, q_init)  # /wam_sim/reset rebuilds the initial state
         return build_sim_state(wam, scene, q_init), scene, wam.urdf, float(rate)
 
     # ------------------------------------------------------------------ publishing

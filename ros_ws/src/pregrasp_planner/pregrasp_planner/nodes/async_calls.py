@@ -20,6 +20,7 @@ from ..errors import ErrorCode, PlanningError
 
 POLL_PERIOD_S = 0.05
 SERVER_GONE_GRACE_S = 2.0
+CHILD_STOP_WAIT_S = 1.0  # after canceling a child goal, wait this long for it to end
 
 
 class ParentCanceled(Exception):
@@ -89,7 +90,9 @@ class AsyncCalls:
         when the goal is rejected or the server does not answer."""
         await self.wait_for_server(client, 5.0, stage, name)
         send = client.send_goal_async(goal, feedback_callback=feedback)
-        child = await self.wait(send, 10.0, stage, f"{name} (goal acceptance)", is_canceled)
+        # Not cancelable while the answer is pending: a goal canceled now would still be
+        # accepted and run unsupervised. Acceptance takes milliseconds.
+        child = await self.wait(send, 10.0, stage, f"{name} (goal acceptance)")
         if not child.accepted:
             raise PlanningError(stage, ErrorCode.BUSY,
                                 f"{name} rejected the goal (busy with another goal)")
@@ -99,6 +102,11 @@ class AsyncCalls:
                                        server_ready=client.server_is_ready)
         except (ParentCanceled, PlanningError):
             child.cancel_goal_async()
+            # Give the child a moment to end, so the next goal does not find it still busy.
+            deadline = time.monotonic() + CHILD_STOP_WAIT_S
+            while not result_future.done() and time.monotonic() < deadline \
+                    and client.server_is_ready():
+                await self.sleep(POLL_PERIOD_S)
             raise
         return response.result
 

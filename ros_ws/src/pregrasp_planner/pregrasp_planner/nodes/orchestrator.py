@@ -43,6 +43,7 @@ ARM_JOINTS = tuple(f"wam_j{i}" for i in range(1, 8))
 DEFAULT_PLANNING_TIMEOUT_S = 60.0
 DEFAULT_EXECUTION_TIMEOUT_S = 120.0
 SERVICE_TIMEOUT_S = 5.0
+STATE_WAIT_S = 5.0  # how long a fetch waits for the first /joint_states and /objects
 # Progress (0..1) at the start of each stage, for the feedback bar.
 # The approach to the first caging grasp reports as part of the rotation stage.
 PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "transport": 0.65,
@@ -301,6 +302,15 @@ class _Run:
                 raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
                                     f"no /objects state for {object_name!r}: is wam_sim running?")
             return float(node.scene.objects[object_name].theta_initial_rad)
+        # The planners place the object on its scene pivot; refuse to plan for an object that
+        # a previous fetch has carried elsewhere instead of planning against a ghost.
+        pivot = node.scene.objects[object_name].pivot_xy_world
+        offset = math.hypot(state.pose.position.x - pivot[0], state.pose.position.y - pivot[1])
+        if offset > 0.01 or state.coupling != "free":
+            raise PlanningError("goal", ErrorCode.INVALID_GOAL,
+                                f"{object_name!r} is not on its pivot in the scene ({offset:.3f} m "
+                                f"away, {state.coupling}): it was moved by an earlier fetch; "
+                                "reset the simulator (service /wam_sim/reset) first")
         return float(state.theta_rad)
 
     # -- the sequence
@@ -308,6 +318,11 @@ class _Run:
                     seed: int) -> None:
         E = ExecuteTrajectory.Goal
         self.plan_only = plan_only
+        if not plan_only:  # right after start-up the simulator may not be discovered yet
+            for _ in range(int(STATE_WAIT_S / 0.1)):
+                if self.node._joint_state is not None and object_name in self.node._objects:
+                    break
+                await self.node._calls.sleep(0.1)
         theta_i = self.current_state(object_name)
         r = self.result
         r.theta_initial_rad = r.theta_target_rad = theta_i

@@ -81,10 +81,10 @@ class Graph:
         import rclpy
         from rclpy.node import Node
 
-        owns_context = not rclpy.ok()
-        if owns_context:
-            rclpy.init()
-        probe = Node("graph_probe")
+        # A context of its own, in the graph's domain (which may differ from this process's).
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=int(self.env.get("ROS_DOMAIN_ID", "0")))
+        probe = Node("graph_probe", context=context)
         try:
             wanted = {s.ready_service: s.name for s in self.nodes}
             deadline = time.monotonic() + timeout_s
@@ -109,8 +109,7 @@ class Graph:
                 time.sleep(0.2)
         finally:
             probe.destroy_node()
-            if owns_context:
-                rclpy.try_shutdown()
+            rclpy.try_shutdown(context=context)
 
     def stop(self, grace_s: float = 5.0) -> None:
         """SIGINT every node, wait up to grace_s, then SIGKILL what is left."""

@@ -1,0 +1,271 @@
+"""End to end: the whole node graph in separate processes, FetchObject on every scene, the
+run's recording, and faults and bad input (each followed by a successful fetch)."""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from action_msgs.msg import GoalStatus
+from pregrasp_msgs.action import FetchObject, PlanReach, PlanTransport
+from pregrasp_msgs.msg import ErrorCode
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from graph_client import GraphClient
+from graph_utils import ros_env
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.nodes.supervisor import NODES, Graph
+from pregrasp_planner.pipeline import plan_fetch
+from wam_sim.scene import available_scenes
+
+pytestmark = pytest.mark.graph
+FETCH = "/fetch_object"
+
+
+def _start_graph(scene: str, tmp: Path, domain_id: int | None = None) -> Graph:
+    env = ros_env() if domain_id is None else ros_env({"ROS_DOMAIN_ID": str(domain_id)})
+    graph = Graph(scene, tmp / "logs", env=env,
+                  extra_args={"recorder": ["-p", f"output_dir:={tmp / 'runs'}"]})
+    graph.start()
+    try:
+        graph.wait_ready(timeout_s=90.0)
+    except Exception:
+        graph.stop()
+        raise
+    return graph
+
+
+@pytest.fixture(scope="module")
+def client():
+    c = GraphClient()
+    yield c
+    c.close()
+
+
+def _fetch(client: GraphClient, timeout_s: float = 300.0, feedback=None, **fields):
+    goal = FetchObject.Goal(**fields)
+    client.wait_for_server(FetchObject, FETCH, 30.0)
+    return client.call(FetchObject, FETCH, goal, timeout_s, feedback)
+
+
+@pytest.mark.parametrize("scene", available_scenes())
+def test_fetch_on_every_scene_matches_the_library(scene, client, tmp_path) -> None:
+    ctx = PlanningContext.from_scene(scene)
+    obj = ctx.scene.default_task.object
+    graph = _start_graph(scene, tmp_path)
+    try:
+        for method in ("pregrasp", "direct"):
+            expected = plan_fetch(ctx, obj, method=method, seed=3)
+            status, result = _fetch(client, object_name=obj, method=method, seed=3,
+                                    plan_only=True)
+            assert result.success == expected.success, (method, result.error_message,
+                                                        expected.failure)
+            if expected.success:
+                assert status == GoalStatus.STATUS_SUCCEEDED
+                assert result.rotation_used == expected.rotation_used
+                assert math.isclose(result.theta_target_rad, expected.theta_target_rad,
+                                    abs_tol=1e-9)
+            else:
+                assert status == GoalStatus.STATUS_ABORTED
+                assert result.failed_stage == expected.failure.stage
+                assert result.error_code == int(expected.failure.code)
+    finally:
+        graph.stop()
+
+
+@pytest.fixture(scope="module")
+def kettle_graph(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("kettle_graph")
+    graph = _start_graph("kettle_counter", tmp)
+    yield graph, tmp
+    graph.stop()
+
+
+def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) -> None:
+    graph, tmp = kettle_graph
+    joints = client.subscribe(JointState, "/joint_states")
+    feedback: list = []
+    status, result = _fetch(client, feedback=feedback, object_name="kettle", seed=3)
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+    assert result.success and result.mcap_path
+    stages = {f.stage for f in feedback}
+    assert {"selection", "reach", "transport"} <= stages
+    positions = np.array([m.position[:7] for m in joints])
+    assert np.ptp(positions, axis=0).max() > 0.3, "the arm did not move"
+    from mcap.reader import make_reader
+    deadline = time.monotonic() + 10.0
+    while not Path(result.mcap_path).exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    with open(result.mcap_path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    topics = {c.topic for c in summary.channels.values()}
+    assert {"/joint_states", "/scene_markers", "/fetch_object/stage_results",
+            "/robot_description"} <= topics
+    counts = summary.statistics.channel_message_counts
+    by_topic = {summary.channels[cid].topic: n for cid, n in counts.items()}
+    assert by_topic["/joint_states"] > 50
+    assert by_topic["/fetch_object/stage_results"] >= 4  # selection, reach, transport, fetch
+    # The kettle now stands on the counter: a new fetch is refused until the world is reset.
+    status, again = _fetch(client, object_name="kettle", plan_only=True)
+    assert status == GoalStatus.STATUS_ABORTED and "/wam_sim/reset" in again.error_message
+    _plan_only_ok(client)
+
+
+def _reset(client: GraphClient) -> None:
+    response = client.call_service(Trigger, "/wam_sim/reset", Trigger.Request())
+    assert response.success, response.message
+
+
+def _plan_only_ok(client: GraphClient) -> None:
+    _reset(client)
+    status, result = _fetch(client, object_name="kettle", plan_only=True, seed=3)
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+
+
+BAD_GOALS = [
+    (dict(object_name="teapot"), ErrorCode.UNKNOWN_OBJECT, "unknown object 'teapot'"),
+    (dict(object_name=""), ErrorCode.UNKNOWN_OBJECT, "unknown object ''"),
+    (dict(object_name="kettle", destination="roof"), ErrorCode.UNKNOWN_DESTINATION,
+     "unknown destination 'roof'"),
+    (dict(object_name="kettle", method="sideways"), ErrorCode.INVALID_GOAL, "method must be"),
+    (dict(object_name="kettle", planning_timeout_s=math.nan), ErrorCode.INVALID_GOAL,
+     "planning_timeout_s must be a finite number"),
+    (dict(object_name="kettle", execution_timeout_s=math.inf), ErrorCode.INVALID_GOAL,
+     "execution_timeout_s must be a finite number"),
+    (dict(object_name="kettle", planning_timeout_s=-1.0), ErrorCode.INVALID_GOAL,
+     "planning_timeout_s must be a finite number >= 0"),
+]
+
+
+@pytest.mark.parametrize("fields, code, text", BAD_GOALS)
+def test_bad_goals_get_specific_errors(kettle_graph, client, fields, code, text) -> None:
+    status, result = _fetch(client, **fields)
+    assert status == GoalStatus.STATUS_ABORTED
+    assert result.error_code == code and text in result.error_message
+    _plan_only_ok(client)
+
+
+def test_planner_goals_are_validated_too(kettle_graph, client) -> None:
+    bad_start = JointState(name=["wam_j1"], position=[0.0, 1.0])
+    status, result = client.call(PlanReach, "/plan_reach",
+                                 PlanReach.Goal(start=bad_start, object_name="kettle"), 30.0)
+    assert status == GoalStatus.STATUS_ABORTED
+    assert result.error_code == ErrorCode.INVALID_JOINTS and "equal lengths" in result.error_message
+    home = JointState(name=[f"wam_j{i}" for i in range(1, 8)], position=[0.0] * 7)
+    status, result = client.call(PlanTransport, "/plan_transport", PlanTransport.Goal(
+        start=home, object_name="kettle", upright_tolerance_rad=2.0), 30.0)
+    assert status == GoalStatus.STATUS_ABORTED
+    assert result.error_code == ErrorCode.INVALID_GOAL
+    _plan_only_ok(client)
+
+
+def test_second_goal_while_busy_is_rejected(kettle_graph, client) -> None:
+    _reset(client)
+    first = client.send_goal(FetchObject, FETCH, FetchObject.Goal(object_name="kettle", seed=1))
+    assert first.accepted
+    second = client.send_goal(FetchObject, FETCH, FetchObject.Goal(object_name="kettle"))
+    assert not second.accepted
+    client.cancel(first)
+    status, _ = client.result(first, 60.0)
+    assert status == GoalStatus.STATUS_CANCELED
+    _plan_only_ok(client)
+
+
+def test_cancel_right_after_sending(kettle_graph, client) -> None:
+    _reset(client)
+    handle = client.send_goal(FetchObject, FETCH, FetchObject.Goal(object_name="kettle"))
+    client.cancel(handle)
+    status, result = client.result(handle, 60.0)
+    assert status == GoalStatus.STATUS_CANCELED and result.error_code == ErrorCode.CANCELED
+    _plan_only_ok(client)
+
+
+@pytest.mark.parametrize("stage", ["selection", "reach", "transport"])
+def test_cancel_during_a_stage_stops_within_half_a_second(kettle_graph, client, stage) -> None:
+    _reset(client)
+    feedback: list = []
+    handle = client.send_goal(FetchObject, FETCH, FetchObject.Goal(object_name="kettle", seed=3),
+                              feedback)
+    deadline = time.monotonic() + 120.0
+    while not any(f.stage == stage for f in feedback):
+        assert time.monotonic() < deadline, f"stage {stage} never reached"
+        time.sleep(0.02)
+    t0 = time.monotonic()
+    client.cancel(handle)
+    status, result = client.result(handle, 30.0)
+    assert status == GoalStatus.STATUS_CANCELED, result.error_message
+    assert time.monotonic() - t0 < 1.5  # cancel round trip + 0.5 s to stop
+    _plan_only_ok(client)
+
+
+def test_an_unreadable_scene_file_is_reported_at_start_up(tmp_path) -> None:
+    bad = tmp_path / "broken.yaml"
+    bad.write_text("objects: [unclosed\n")
+    spec = [n for n in NODES if n.name == "orchestrator"]
+    graph = Graph(str(bad), tmp_path / "logs", nodes=spec, env=ros_env())
+    graph.start()
+    proc = graph.procs["orchestrator"]
+    proc.wait(timeout=30)
+    assert proc.returncode == 2
+    assert "broken.yaml" in graph.log_tail("orchestrator")
+
+
+def _other_domain() -> int:
+    """A domain of its own for tests that break their graph, away from kettle_graph's."""
+    return (int(os.environ.get("ROS_DOMAIN_ID", "1")) + 50) % 100 + 1
+
+
+@pytest.fixture
+def own_client():
+    c = GraphClient("graph_fault_client", domain_id=_other_domain())
+    yield c
+    c.close()
+
+
+def test_a_planner_killed_mid_goal_aborts_the_fetch(own_client, tmp_path) -> None:
+    client = own_client
+    graph = _start_graph("kettle_counter", tmp_path, _other_domain())
+    try:
+        feedback: list = []
+        client.wait_for_server(FetchObject, FETCH, 30.0)
+        handle = client.send_goal(FetchObject, FETCH,
+                                  FetchObject.Goal(object_name="kettle", seed=3), feedback)
+        deadline = time.monotonic() + 60.0
+        # The first per-orientation report: the selector is mid-goal (it takes ~1 s).
+        while not any(f.stage == "selection" and "theta" in f.message for f in feedback):
+            assert time.monotonic() < deadline
+            time.sleep(0.005)
+        os.killpg(graph.procs["transition_selector"].pid, signal.SIGKILL)
+        status, result = client.result(handle, 90.0)
+        assert status == GoalStatus.STATUS_ABORTED
+        assert result.failed_stage == "selection"
+        assert result.error_code in (ErrorCode.NODE_UNAVAILABLE, ErrorCode.TIMEOUT)
+    finally:
+        graph.stop()
+
+
+def test_the_simulator_killed_mid_execution_aborts_the_fetch(own_client, tmp_path) -> None:
+    client = own_client
+    graph = _start_graph("kettle_counter", tmp_path, _other_domain())
+    try:
+        feedback: list = []
+        client.wait_for_server(FetchObject, FETCH, 30.0)
+        handle = client.send_goal(FetchObject, FETCH,
+                                  FetchObject.Goal(object_name="kettle", seed=3), feedback)
+        deadline = time.monotonic() + 120.0
+        while not any(f.message.startswith("executing") for f in feedback):
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        os.killpg(graph.procs["wam_sim"].pid, signal.SIGKILL)
+        status, result = client.result(handle, 90.0)
+        assert status == GoalStatus.STATUS_ABORTED
+        assert result.error_code in (ErrorCode.NODE_UNAVAILABLE, ErrorCode.TIMEOUT)
+        assert "server disappeared" in result.error_message or "did not answer" in \
+            result.error_message
+    finally:
+        graph.stop()
