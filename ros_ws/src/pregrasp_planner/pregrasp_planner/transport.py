@@ -1,0 +1,571 @@
+"""Constrained post-grasp transport (paper Section III-C): carry the held object upright.
+
+From the grasp configuration, with the object fixtured to the hand, to a configuration that puts
+the object in the destination region, its tilt (roll and pitch; yaw is free) within the
+tolerance along the whole path; the held object is collision-checked too (hand 'closed').
+
+Planner: CBiRRT (Berenson et al. 2009, :mod:`.upright_constraint`) with the TSR-distance-like
+constraint ``f(q) = max(0, tilt(q) - tol (1 - margin))``: zero on the whole allowed set, so the
+projection (damped Gauss-Newton with the analytic Jacobian) only moves what is outside it.
+
+1. Lift: a straight vertical segment (``lift_height_m``, orientation held), so that the search
+   starts with the object clear of its support instead of scraping along it.
+2. Goals: object poses sampled in the destination TSR (upright by construction), grasp poses
+   ``T_world_object @ inv(T_grasp_object)``, IK, kept if valid with the held object; those in the
+   start's IK branch first, nearest first. The goal tree's roots are the goals raised by
+   ``place_height_m``: the path ends with a short vertical descent onto the destination.
+3. Greedy carry: constrained walks up from the start, across at carry height and down to the
+   roots (often a complete path at once); else CBiRRT, seeded with the greedy walk, sampling
+   comfortable upright configurations over the route as well as uniform ones; then shortcuts.
+4. Verify: every segment is re-sampled at ``check_step_rad``; each sample must be valid and
+   within ``tol``. A failing path is discarded and planning repeats, so the RESULT satisfies it.
+
+Why not OMPL's ``ProjectedStateSpace`` (tried first, RRTConnect with this constraint as a Python
+``ob.Constraint``): its interpolation walks a discrete geodesic to each random sample (up to
+~10 rad, a Python projection every 0.05 rad) and returns the start state if that walk fails, so
+on the skillet scenes >95 % of the time went into constraint callbacks (~200 000 in 10 s for 29
+tree states) and most queries hit the 60 s limit. CBiRRT keeps every step it reached, and a
+numpy Generator makes it deterministic per seed without OMPL's process-wide seed.
+"""
+from __future__ import annotations
+
+import math
+import time
+import weakref
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from .collision import CollisionChecker, HeldObject
+from .context import PlanningContext
+from .errors import ErrorCode, PlanningCanceled, PlanningError
+from .upright_constraint import (ConstrainedSteer, UprightConstraint, cbirrt, shortcut,
+                                 tilt_of_pose)
+
+__all__ = ["STAGE", "TransportConfig", "TransportResult", "plan_transport", "held_object",
+           "transport_checker", "vertical_lift"]
+
+STAGE = "transport"
+Valid = Callable[[np.ndarray], bool]
+_CHECKERS: "weakref.WeakKeyDictionary[PlanningContext, CollisionChecker]" = \
+    weakref.WeakKeyDictionary()
+_YAWS = np.linspace(-math.pi, math.pi, 12, endpoint=False)  # object yaws tried for carry poses
+
+
+@dataclass(frozen=True)
+class TransportConfig:
+    """Settings of transport planning (lengths m, angles rad, times s).
+
+    Attributes:
+        time_limit_s: wall-clock budget of the whole query.
+        tolerance_rad: allowed object tilt, in (0, pi/2); None = the object's
+            ``upright_tolerance_rad`` (the paper: 6 deg kettle, 10 deg pan).
+        goal_samples: object poses sampled in the destination region.
+        max_goals: valid goal configurations (the goal tree's roots).
+        ik_free_step_rad: J3 sweep step of the goal and carry IK.
+        lift_height_m / place_height_m: straight vertical lift at the start / descent at the
+            end (0 disables); lift_step_m: Cartesian step of the lift.
+        max_step_rad: CBiRRT step and largest joint step (max-norm) between output points.
+        edge_check_rad: validity-check spacing along each step while planning; the default
+            (= max_step_rad) checks step ends only, the final check catches what it misses.
+        check_step_rad: spacing (max-norm) of the final dense verification.
+        margin: fraction of tol that projection keeps free (tol_inner = tol (1 - margin)).
+        shortcut_iterations: constrained shortcut attempts on the path (0 = none).
+        greedy_carry: try the greedy lift-carry-lower walk before CBiRRT.
+        task_space_bias: probability that CBiRRT samples a comfortable upright configuration
+            over the route instead of a uniform joint configuration.
+        carry_clearance_m: greedy carry height above the higher end of the transport.
+        carry_height_m / carry_margin_m: how far above the higher end / beside the ends the
+            task-space samples may lie.
+        max_attempts: planning attempts when a path fails the final verification.
+    """
+
+    time_limit_s: float = 60.0
+    tolerance_rad: float | None = None
+    goal_samples: int = 60
+    max_goals: int = 40
+    ik_free_step_rad: float = 0.2
+    lift_height_m: float = 0.05
+    place_height_m: float = 0.05
+    lift_step_m: float = 0.005
+    max_step_rad: float = 0.05
+    edge_check_rad: float = 0.05
+    check_step_rad: float = 0.01
+    margin: float = 0.15
+    shortcut_iterations: int = 30
+    greedy_carry: bool = True
+    task_space_bias: float = 0.5
+    carry_clearance_m: float = 0.05
+    carry_height_m: float = 0.3
+    carry_margin_m: float = 0.15
+    max_attempts: int = 3
+
+    def __post_init__(self) -> None:
+        def within(x: float, lo: float, hi: float, open_lo: bool = False) -> bool:
+            return (isinstance(x, (int, float)) and math.isfinite(x)
+                    and (x > lo if open_lo else x >= lo) and x <= hi)
+
+        def count(x: int, lo: int) -> bool:
+            return isinstance(x, int) and not isinstance(x, bool) and lo <= x <= 100_000
+
+        checks = [
+            (within(self.time_limit_s, 0.0, 1e6, True), "time_limit_s must be positive"),
+            (self.tolerance_rad is None or (within(self.tolerance_rad, 0.0, 0.5 * math.pi, True)
+                                            and self.tolerance_rad < 0.5 * math.pi),
+             "tolerance_rad must be in (0, pi/2) rad"),
+            (count(self.goal_samples, 1), "goal_samples must be an integer >= 1"),
+            (count(self.max_goals, 1), "max_goals must be an integer >= 1"),
+            (within(self.ik_free_step_rad, 0.0, 1.0, True), "ik_free_step_rad must be in (0, 1]"),
+            (within(self.lift_height_m, 0.0, 0.5), "lift_height_m must be in [0, 0.5] m"),
+            (within(self.place_height_m, 0.0, 0.5), "place_height_m must be in [0, 0.5] m"),
+            (within(self.lift_step_m, 0.0, 0.05, True), "lift_step_m must be in (0, 0.05] m"),
+            (within(self.max_step_rad, 0.0, 0.5, True), "max_step_rad must be in (0, 0.5]"),
+            (within(self.edge_check_rad, 0.0, self.max_step_rad, True),
+             "edge_check_rad must be in (0, max_step_rad]"),
+            (within(self.check_step_rad, 0.0, self.max_step_rad, True),
+             "check_step_rad must be in (0, max_step_rad]"),
+            (within(self.margin, 0.0, 1.0, True) and self.margin < 1.0,
+             "margin must be in (0, 1)"),
+            (count(self.shortcut_iterations, 0), "shortcut_iterations must be an integer >= 0"),
+            (isinstance(self.greedy_carry, bool), "greedy_carry must be a bool"),
+            (within(self.task_space_bias, 0.0, 1.0), "task_space_bias must be in [0, 1]"),
+            (within(self.carry_clearance_m, 0.0, 1.0), "carry_clearance_m must be in [0, 1] m"),
+            (within(self.carry_height_m, 0.0, 1.0), "carry_height_m must be in [0, 1] m"),
+            (within(self.carry_margin_m, 0.0, 1.0), "carry_margin_m must be in [0, 1] m"),
+            (count(self.max_attempts, 1), "max_attempts must be an integer >= 1"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, message + f"; got {self}")
+
+
+@dataclass(frozen=True, eq=False)
+class TransportResult:
+    """A transport path.
+
+    Attributes:
+        path: (n, 7) joint path [rad]: row 0 = q_grasp, steps <= max_step_rad (max-norm).
+        T_grasp_object: 4x4 pose of the held object in the grasp frame.
+        q_goal: (7,) last configuration [rad].
+        T_world_object_goal: 4x4 object pose at q_goal (inside the destination region).
+        planning_time_s: wall clock [s].
+        max_tilt_rad: largest object tilt over the densely re-sampled path [rad].
+        lift_points: leading rows of ``path`` that are the vertical lift (q_grasp included).
+        counts: work done ('goals', 'ik_solutions', 'greedy_carry', 'attempts',
+            'collision_checks', 'projected_steps').
+    """
+
+    path: np.ndarray
+    T_grasp_object: np.ndarray
+    q_goal: np.ndarray
+    T_world_object_goal: np.ndarray
+    planning_time_s: float
+    max_tilt_rad: float
+    lift_points: int = 1
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+def transport_checker(ctx: PlanningContext) -> CollisionChecker:
+    """A checker with the hand 'closed' (it holds the object), one per context (cached), so
+    the shared ``ctx.checker``'s preshape is left alone."""
+    checker = _CHECKERS.get(ctx)
+    if checker is None:
+        checker = _CHECKERS[ctx] = CollisionChecker(ctx.wam, ctx.scene, "closed")
+    return checker
+
+
+def _grasp_pose(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
+    pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
+    return data.oMf[model.getFrameId("bh_grasp")].homogeneous.copy()
+
+
+def held_object(ctx: PlanningContext, object_name: str, q_grasp: np.ndarray,
+                T_world_object: np.ndarray) -> HeldObject:
+    """The object fixtured in the hand at q_grasp, its pose then being T_world_object (4x4):
+    ``T_grasp_object = inv(T_world_grasp(q_grasp)) @ T_world_object``."""
+    obj = ctx.object(object_name, STAGE)
+    T_world_grasp = _grasp_pose(ctx.wam.model, ctx.wam.model.createData(), q_grasp)
+    T_grasp_object = np.linalg.inv(T_world_grasp) @ np.asarray(T_world_object, dtype=float)
+    prims = tuple((p.kind, tuple(p.dims), np.asarray(p.T_object_prim)) for p in obj.geometry)
+    return HeldObject(obj.name, prims, T_grasp_object, ctx.scene.box(obj.support).top_z)
+
+
+def _track(model: pin.Model, data: pin.Data, fid: int, q: np.ndarray, target: pin.SE3,
+           lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
+    """Damped least-squares IK from q to the grasp-frame pose ``target``; a joint whose step
+    would leave its limits is frozen and the step recomputed (the redundancy works around it).
+    None if it does not converge to 1e-7."""
+    q = q.copy()
+    for _ in range(20):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        err = pin.log6(data.oMf[fid].actInv(target)).vector  # in the grasp frame
+        if np.linalg.norm(err) < 1e-7:
+            return q
+        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)
+        free = np.ones(len(q), dtype=bool)
+        for _ in range(3):
+            Jf = J * free
+            dq = Jf.T @ np.linalg.solve(Jf @ Jf.T + 1e-8 * np.eye(6), err)
+            out = free & ((q + dq < lo) | (q + dq > hi))
+            if not out.any():
+                break
+            free &= ~out
+        q = np.clip(q + dq, lo, hi)
+    return None
+
+
+def vertical_lift(ctx: PlanningContext, q: np.ndarray, height_m: float, step_m: float,
+                  is_valid: Valid, max_step_rad: float) -> np.ndarray:
+    """Joint path (k, 7) from q raising the grasp frame straight up by up to ``height_m``,
+    orientation held (Cartesian steps <= ``step_m``, halved where a joint would move more than
+    ``max_step_rad``). Stops early (possibly k = 1) where the IK fails, the step falls below
+    0.5 mm (e.g. a wrist limit), or a point is invalid."""
+    model, data = ctx.wam.model, ctx.wam.model.createData()
+    fid = model.getFrameId("bh_grasp")
+    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
+    q = np.array(q, dtype=float)
+    T0 = _grasp_pose(model, data, q)
+    path, z, dz = [q.copy()], 0.0, step_m
+    while z < height_m - 1e-9 and dz >= 5e-4:
+        dz = min(dz, height_m - z)
+        target = pin.SE3(T0[:3, :3], T0[:3, 3] + np.array([0.0, 0.0, z + dz]))
+        qk = _track(model, data, fid, q, target, lo, hi)
+        if qk is None or float(np.max(np.abs(qk - q))) > max_step_rad:
+            dz *= 0.5
+            continue
+        if not is_valid(qk):
+            break
+        q, z, dz = qk, z + dz, min(step_m, 2.0 * dz)
+        path.append(q.copy())
+    return np.array(path)
+
+
+def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
+                   object_theta_rad: float, destination: str = "", *,
+                   config: TransportConfig | None = None, seed: int = 0,
+                   T_world_object: np.ndarray | None = None,
+                   should_stop: Callable[[], bool] | None = None,
+                   progress: Callable[[float, str], None] | None = None) -> TransportResult:
+    """Plan a path carrying ``object_name`` upright from q_grasp into ``destination``.
+
+    Args:
+        q_grasp: (7,) grasp configuration [rad]; the hand holds the object there.
+        object_theta_rad: yaw of the object on its pivot at grasp time [rad].
+        destination: scene destination name ('' = the scene's default task's).
+        T_world_object: the object's pose at grasp time (4x4) when it is not on its pivot at
+            ``object_theta_rad`` (e.g. a measured pose); its tilt must be within tolerance.
+        seed: seeds goal sampling and the planner; a query that finishes within its time limit
+            is repeatable for a seed.
+        should_stop: polled while planning; True raises ``PlanningCanceled``.
+        progress: called with (fraction 0..1, status text) between phases.
+    Raises:
+        PlanningError: UNKNOWN_OBJECT / UNKNOWN_DESTINATION (valid names listed), INVALID_GOAL
+            (tolerance not in (0, pi/2), start tilted beyond it), INVALID_JOINTS,
+            START_OUT_OF_LIMITS, START_IN_COLLISION, GOAL_UNREACHABLE (no IK solution in the
+            destination), GOAL_IN_COLLISION (all collide), PLANNING_FAILED (time limit).
+    """
+    t0 = time.perf_counter()
+    config = config or TransportConfig()
+    obj = ctx.object(object_name, STAGE)
+    dest = ctx.destination(destination, STAGE)
+    tol = obj.upright_tolerance_rad if config.tolerance_rad is None else config.tolerance_rad
+    if not (math.isfinite(tol) and 0.0 < tol < 0.5 * math.pi):
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"upright tolerance must be in (0, pi/2) rad, got {tol}")
+    q_grasp = np.asarray(q_grasp, dtype=float).reshape(-1)
+    if q_grasp.shape != (7,) or not np.all(np.isfinite(q_grasp)):
+        raise PlanningError(STAGE, ErrorCode.INVALID_JOINTS,
+                            f"q_grasp must be 7 finite joint angles, got {q_grasp.tolist()}")
+    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
+    if np.any(q_grasp < lo - 1e-6) or np.any(q_grasp > hi + 1e-6):
+        raise PlanningError(STAGE, ErrorCode.START_OUT_OF_LIMITS,
+                            f"q_grasp {np.round(q_grasp, 4).tolist()} is outside the joint limits")
+    q_grasp = np.clip(q_grasp, lo, hi)  # encoder rounding
+    T_wo = obj.T_world_object(object_theta_rad) if T_world_object is None else \
+        np.asarray(T_world_object, dtype=float)
+    if tilt_of_pose(T_wo) > tol:
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"the object is tilted {math.degrees(tilt_of_pose(T_wo)):.2f} deg at "
+                            f"the start, beyond the tolerance {math.degrees(tol):.2f} deg")
+    held = held_object(ctx, object_name, q_grasp, T_wo)
+    checker = transport_checker(ctx)
+    checks0 = checker.checks
+    upright = UprightConstraint(ctx.wam, held.T_grasp_object, tol, config.margin)
+
+    def valid(q: np.ndarray) -> bool:
+        return checker.is_valid(q, held=held, hand_may_touch=())
+
+    if not valid(q_grasp):
+        raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
+                            f"the grasp configuration collides with the object held: "
+                            f"{checker.first_collision(q_grasp, held=held)}")
+    canceled = [False]
+
+    def stop() -> bool:
+        if not canceled[0] and should_stop is not None and should_stop():
+            canceled[0] = True
+        return canceled[0] or time.perf_counter() - t0 > config.time_limit_s
+
+    def report(fraction: float, text: str) -> None:
+        if stop() and canceled[0]:
+            raise PlanningCanceled(STAGE)
+        if progress is not None:
+            progress(fraction, text)
+
+    counts: dict[str, int] = {}
+    lift = vertical_lift(ctx, q_grasp, config.lift_height_m, config.lift_step_m, valid,
+                         config.max_step_rad)
+    report(0.05, f"lifted by {len(lift) - 1} steps")
+    goals = _goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts)
+    steer = ConstrainedSteer(upright, valid, config.max_step_rad, config.edge_check_rad)
+    roots = _raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad)
+    report(0.15, f"{len(goals)} goal configurations")
+    chain, chain_done = _carry_chain(ctx, held, steer, lift[-1], roots, config) \
+        if config.greedy_carry else (lift[-1:], False)
+    counts["greedy_carry"] = int(chain_done)
+    report(0.25, "greedy carry " + ("reached the destination" if chain_done else "stopped"))
+    sampler = _carry_sampler(ctx, held, valid, lift[-1], roots, config) \
+        if config.task_space_bias > 0.0 else None
+    last = [time.perf_counter()]
+
+    def on_iteration(iteration: int, n_start: int, n_goal: int) -> None:
+        if progress is not None and time.perf_counter() - last[0] > 0.5:
+            last[0] = time.perf_counter()
+            progress(min(0.8, 0.25 + 0.55 * (last[0] - t0) / config.time_limit_s),
+                     f"CBiRRT iteration {iteration}: trees of {n_start} + {n_goal} nodes")
+
+    for attempt in range(config.max_attempts):
+        counts["attempts"] = attempt + 1
+        rng = np.random.default_rng([seed, attempt])
+        planned = chain if chain_done and attempt == 0 else \
+            cbirrt(steer, lift[-1], roots, rng, stop, sample=sampler, start_path=chain,
+                   on_iteration=on_iteration)
+        report(0.8, "path found" if planned is not None else "no path")
+        if planned is None:
+            break
+        planned = shortcut(steer, planned, rng, config.shortcut_iterations, stop)
+        report(0.9, f"shortcut to {len(planned)} points")
+        k = int(np.argmin(np.max(np.abs(roots - planned[-1]), axis=1)))
+        tail = goals[k:k + 1] if np.any(roots[k] != goals[k]) else goals[:0]  # the descent
+        checked = _densify(np.vstack([lift, planned[1:], tail]), upright, valid,
+                           config.max_step_rad, config.check_step_rad)
+        if checked is not None:
+            path, worst = checked
+            T_goal = _grasp_pose(ctx.wam.model, upright.data, path[-1]) @ held.T_grasp_object
+            counts["collision_checks"] = checker.checks - checks0
+            counts["projected_steps"] = steer.steps
+            report(1.0, f"path of {len(path)} points, max tilt {math.degrees(worst):.2f} deg")
+            return TransportResult(path, held.T_grasp_object, path[-1].copy(), T_goal,
+                                   time.perf_counter() - t0, worst, len(lift), counts)
+        report(0.5, f"attempt {attempt + 1}: the path failed dense verification; replanning")
+    elapsed = time.perf_counter() - t0
+    raise PlanningError(STAGE, ErrorCode.PLANNING_FAILED,
+                        f"no upright path for {object_name!r} to {dest.name!r} within "
+                        f"{elapsed:.1f} s (limit {config.time_limit_s:.1f} s; "
+                        f"{counts['attempts']} attempt(s), {len(goals)} goal configurations)")
+
+
+def _densify(path: np.ndarray, upright: UprightConstraint, valid: Valid,
+             max_step: float, check_step: float) -> tuple[np.ndarray, float] | None:
+    """Output points <= max_step apart (inserted points projected); every check_step sample
+    of every segment valid and within tol. (path, max tilt) or None if a sample fails."""
+    out = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / max_step - 1e-9)))
+        for k in range(1, n + 1):
+            q = b if k == n else upright.project(a + (b - a) * (k / n))
+            if q is None:
+                return None
+            out.append(q)
+    out_arr, worst = np.array(out), upright.tilt(path[0])
+    for a, b in zip(out_arr[:-1], out_arr[1:]):
+        span = float(np.max(np.abs(b - a)))
+        if span > max_step + 1e-9:
+            return None
+        m = max(1, int(math.ceil(span / check_step - 1e-9)))
+        for s in np.arange(1, m + 1) / m:
+            q = a + (b - a) * s
+            tilt = upright.tilt(q)
+            worst = max(worst, tilt)
+            if tilt > upright.tolerance_rad or not valid(q):
+                return None
+    return out_arr, worst
+
+
+def _elbow_stretch_rad(ctx: PlanningContext) -> float:
+    """q4 of the largest shoulder-wrist distance: |p_w|^2 = K + A cos q4 + B sin q4 (ik.py)."""
+    (_, _, _), (_, _, _), (a3, _, d3), (a4, _, _), (_, _, d5), _, _ = ctx.ik.params.dh
+    return math.atan2(2.0 * (a3 * d5 - d3 * a4), 2.0 * (a3 * a4 + d3 * d5))
+
+
+def _branch(ctx: PlanningContext, Q: np.ndarray) -> np.ndarray:
+    """IK branch (k, 3) of configurations (k, 7): shoulder (q2 >= 0), elbow (q4 beyond full
+    stretch), wrist (q6 >= 0). Changing branch means passing a singularity."""
+    return np.stack([Q[:, 1] >= 0.0, Q[:, 3] >= _elbow_stretch_rad(ctx), Q[:, 5] >= 0.0],
+                    axis=1)
+
+
+def _goal_configurations(ctx: PlanningContext, dest, held: HeldObject, valid: Valid,
+                         q_start: np.ndarray, config: TransportConfig, seed: int,
+                         counts: dict[str, int]) -> np.ndarray:
+    """Valid IK solutions for object poses sampled in the destination region (at most
+    ``max_goals``): the start's IK branch first, nearest to q_start first; typed errors when
+    there are none."""
+    rng = np.random.default_rng(seed)
+    poses = dest.region.sample(rng, config.goal_samples) @ np.linalg.inv(held.T_grasp_object)
+    solutions = ctx.ik.solve_batch(poses, free_step_rad=config.ik_free_step_rad)
+    Q = np.concatenate([np.zeros((0, 7))] + [s for s in solutions if len(s)])
+    counts["ik_solutions"] = len(Q)
+    if len(Q) == 0:
+        raise PlanningError(STAGE, ErrorCode.GOAL_UNREACHABLE,
+                            f"no IK solution puts {held.name!r} anywhere in destination "
+                            f"{dest.name!r} ({config.goal_samples} sampled poses)")
+    # Crossing a branch boundary with the object upright is a narrow passage, and the goals
+    # nearest in joint space are often across one.
+    flips = np.sum(_branch(ctx, Q) != _branch(ctx, q_start[None]), axis=1)
+    Q = Q[np.lexsort((np.linalg.norm(Q - q_start, axis=1), flips))]
+    kept = []
+    for q in Q:
+        if valid(q):
+            kept.append(q)
+            if len(kept) == config.max_goals:
+                break
+    if not kept:
+        raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
+                            f"all {len(Q)} IK solutions putting {held.name!r} in destination "
+                            f"{dest.name!r} collide")
+    counts["goals"] = len(kept)
+    return np.array(kept)
+
+
+def _raised_goals(ctx: PlanningContext, steer: ConstrainedSteer, goals: np.ndarray,
+                  height_m: float, free_step_rad: float) -> np.ndarray:
+    """Goal tree roots (k, 7): each goal with the grasp frame raised ``height_m`` (the IK
+    solution at the goal's own J3, its continuous neighbour) when that and the joint segment
+    down to the goal (a near-straight vertical descent over a few cm) are valid; else the goal."""
+    if height_m <= 0.0:
+        return goals.copy()
+    model, data = ctx.wam.model, ctx.wam.model.createData()
+    T = np.array([_grasp_pose(model, data, g) for g in goals])
+    T[:, 2, 3] += height_m
+    roots = goals.copy()
+    for i, (g, sols) in enumerate(zip(goals, ctx.ik.solve_batch(
+            T, free_step_rad=free_step_rad, q_seeds=goals))):
+        if len(sols) and float(np.max(np.abs(sols[0] - g))) <= 0.5 \
+                and steer.upright.satisfied(sols[0]) and steer.edge_valid(g, sols[0]):
+            roots[i] = sols[0]
+    return roots
+
+
+def _upright_poses(xyz: np.ndarray, yaws: np.ndarray) -> np.ndarray:
+    """Object poses (len(yaws), 4, 4) upright at position xyz (3,) with the given yaws."""
+    T = np.repeat(np.eye(4)[None], len(yaws), axis=0)
+    T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = (np.cos(yaws), -np.sin(yaws),
+                                                      np.sin(yaws), np.cos(yaws))
+    T[:, :3, 3] = xyz
+    return T
+
+
+def _object_positions(ctx: PlanningContext, held: HeldObject, Q: np.ndarray) -> np.ndarray:
+    model, data = ctx.wam.model, ctx.wam.model.createData()
+    return np.array([(_grasp_pose(model, data, q) @ held.T_grasp_object)[:3, 3] for q in Q])
+
+
+def _carry_chain(ctx: PlanningContext, held: HeldObject, steer: ConstrainedSteer,
+                 q_start: np.ndarray, roots: np.ndarray,
+                 config: TransportConfig) -> tuple[np.ndarray, bool]:
+    """Greedy lift-carry-lower: constrained walks through IK solutions for the object upright
+    at waypoints straight up from the start (every 5 cm) to ``carry_clearance_m`` above the
+    higher end, then across towards the destination (every 10 cm), then to the nearest roots.
+    Per waypoint (12 yaws) the 3 solutions nearest to the previous one (short walks) and the 2
+    most comfortable (largest joint-limit margin: a way out of a wrist-limit corner) are tried.
+    Returns (walk (k, 7) from q_start, whether it reached a root)."""
+    ends = _object_positions(ctx, held, np.vstack([q_start, roots]))
+    p0, p1 = ends[0], ends[1:].mean(axis=0)
+    height = max(p0[2], p1[2]) + config.carry_clearance_m
+    n_up = max(1, int(math.ceil((height - p0[2]) / 0.05)))
+    n_over = max(1, int(math.ceil(float(np.linalg.norm(p1[:2] - p0[:2])) / 0.1)))
+    waypoints = [np.array([*p0[:2], p0[2] + (height - p0[2]) * k / n_up])
+                 for k in range(1, n_up + 1)]
+    waypoints += [np.array([*(p0[:2] + (p1[:2] - p0[:2]) * k / n_over), height])
+                  for k in range(1, n_over + 1)]
+    T_object_grasp = np.linalg.inv(held.T_grasp_object)
+    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
+    path, q = [q_start], q_start
+    for xyz in waypoints:
+        sols = np.concatenate([np.zeros((0, 7))] + ctx.ik.solve_batch(
+            _upright_poses(xyz, _YAWS) @ T_object_grasp, free_step_rad=config.ik_free_step_rad))
+        margin = np.min(np.minimum(sols - lo, hi - sols), axis=1)
+        tries = list(np.argsort(np.linalg.norm(sols - q, axis=1))[:3])
+        tries += [k for k in np.argsort(-margin)[:2] if k not in tries]
+        for k in tries:
+            seg = steer.connect(q, sols[k], 400)
+            if seg is not None:
+                path += list(seg)
+                q = sols[k]
+                break
+        else:
+            return np.array(path), False
+    for k in np.argsort(np.linalg.norm(roots - q, axis=1))[:5]:
+        seg = steer.connect(q, roots[k], 400)
+        if seg is not None:
+            return np.array(path + list(seg)), True
+    return np.array(path), False
+
+
+def _carry_sampler(ctx: PlanningContext, held: HeldObject, valid: Valid, q_start: np.ndarray,
+                   roots: np.ndarray, config: TransportConfig):
+    """Sampler ``sample(rng) -> (7,) | None`` for :func:`cbirrt`.
+
+    Uniform joint samples mostly put the hand under a surface or into a joint-limit corner
+    (the transport's ends tend to sit at a wrist limit: the payload metric likes them there).
+    This returns first "milestones": the most comfortable (largest joint-limit margin) valid IK
+    solution in the start's branch for the object upright 0.5 and 1 x ``carry_height_m`` above
+    the higher end, over the start, the midpoint and the destination (best 2 of 12 yaws each);
+    then, with probability ``task_space_bias``, the most comfortable IK solution (start's or
+    goals' branch) for a random upright pose in the box over both ends; else None (uniform)."""
+    ends = _object_positions(ctx, held, np.vstack([q_start, roots]))
+    box_lo = np.array([*(ends[:, :2].min(axis=0) - config.carry_margin_m), ends[:, 2].min()])
+    box_hi = np.array([*(ends[:, :2].max(axis=0) + config.carry_margin_m),
+                       ends[:, 2].max() + config.carry_height_m])
+    T_object_grasp = np.linalg.inv(held.T_grasp_object)
+    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
+    start_branch = _branch(ctx, q_start[None])
+    goal_branches = np.unique(_branch(ctx, roots), axis=0)
+
+    def comfortable(xyz: np.ndarray, yaws: np.ndarray, branches: np.ndarray,
+                    check: bool, keep: int) -> list[np.ndarray]:
+        sols = np.concatenate([np.zeros((0, 7))] + ctx.ik.solve_batch(
+            _upright_poses(xyz, yaws) @ T_object_grasp, free_step_rad=config.ik_free_step_rad))
+        in_branch = np.any(np.all(_branch(ctx, sols)[:, None] == branches[None], axis=2), axis=1)
+        sols = sols[in_branch]
+        margin = np.min(np.minimum(sols - lo, hi - sols), axis=1)
+        best: list[np.ndarray] = []
+        for k in np.argsort(-margin, kind="stable"):
+            if len(best) == keep:
+                break
+            if not check or valid(sols[k]):
+                best.append(sols[k])
+        return best
+
+    queue: list[np.ndarray] = []
+    top = ends[:, 2].max()
+    for xy in (ends[0, :2], 0.5 * (ends[0, :2] + ends[1:, :2].mean(axis=0)),
+               ends[1:, :2].mean(axis=0)):
+        for dz in (0.5 * config.carry_height_m, config.carry_height_m):
+            queue += comfortable(np.array([*xy, top + dz]), _YAWS, start_branch, True, 2)
+
+    def sample(rng: np.random.Generator) -> np.ndarray | None:
+        if queue:
+            return queue.pop(0)
+        if rng.random() >= config.task_space_bias:
+            return None
+        branches = start_branch if rng.random() < 0.5 else goal_branches
+        found = comfortable(rng.uniform(box_lo, box_hi), rng.uniform(-math.pi, math.pi, 1),
+                            branches, False, 1)
+        return found[0] if found else None
+
+    return sample
