@@ -69,3 +69,8 @@ class PlanningCanceled(PlanningError):
 
     def __reduce__(self):
         return (type(self), (self.stage, self.reason))
+
+
+#: Reach failures after which a planner may retry with more goals (the few cheapest goals can
+#: all be hard to reach; see pipeline.plan_fetch and the orchestrator).
+REACH_RETRY_CODES = (ErrorCode.PLANNING_FAILED, ErrorCode.TIMEOUT, ErrorCode.GOAL_IN_COLLISION)

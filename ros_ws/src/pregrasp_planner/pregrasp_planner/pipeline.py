@@ -20,7 +20,7 @@ from typing import Callable, Literal
 import numpy as np
 
 from .context import PlanningContext
-from .errors import ErrorCode, PlanningError
+from .errors import REACH_RETRY_CODES, ErrorCode, PlanningError
 from .path import PathEvaluation, evaluate_path
 from .reach import ReachConfig, plan_reach
 from .rotation import RotationConfig, plan_caging_rotation
@@ -70,6 +70,7 @@ class FetchPlan:
         transport_evaluation: path cost of the transport (Section V-A), when planned.
         rotation_failure: why the rotation failed when it fell back.
         T_grasp_object: pose of the held object in the grasp frame during transport.
+        reach_widened: the reach to q_t failed and succeeded to all configurations at theta.
     """
 
     object_name: str
@@ -86,6 +87,7 @@ class FetchPlan:
     selection: SelectionResult | None = None
     transport_evaluation: PathEvaluation | None = None
     T_grasp_object: np.ndarray | None = None
+    reach_widened: bool = False
 
     def stage(self, name: str) -> StagePlan | None:
         return next((s for s in self.stages if s.name == name), None)
@@ -93,6 +95,15 @@ class FetchPlan:
     def time_of(self, *names: str) -> float:
         """Planning time [s] spent in the named stages."""
         return float(sum(s.planning_time_s for s in self.stages if s.name in names))
+
+
+def _all_configurations(selection: SelectionResult | None, theta_rad: float) -> np.ndarray:
+    """Every feasible configuration of the selection at `theta_rad` (cheapest first)."""
+    if selection is not None:
+        for c in selection.candidates:
+            if abs(_wrap(c.theta_rad - theta_rad)) < 1e-9:
+                return c.configurations
+    return np.zeros((0, 7))
 
 
 def direct_configurations(selection: SelectionResult, theta_rad: float) -> np.ndarray:
@@ -131,7 +142,7 @@ def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
     start = time.perf_counter()
     stages: list[StagePlan] = []
     state = dict(theta_t=theta_i, rotation_used=False, fell_back=False, rotation_failure=None,
-                 selection=None)
+                 selection=None, reach_widened=False)
 
     def report(stage: str):
         return None if progress is None else (lambda f, text: progress(stage, f, text))
@@ -141,7 +152,8 @@ def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
         return FetchPlan(object_name, method, success, theta_i, state["theta_t"],
                          state["rotation_used"], state["fell_back"], tuple(stages),
                          time.perf_counter() - start, failure, state["rotation_failure"],
-                         state["selection"], evaluation, T_grasp_object)
+                         state["selection"], evaluation, T_grasp_object,
+                         state["reach_widened"])
 
     try:
         goals = None
@@ -165,10 +177,22 @@ def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
                         raise PlanningError("rotation", err.code,
                                             f"{err.reason}; no configuration grasps the object "
                                             "at theta_i for the direct fallback") from err
-        reach = plan_reach(ctx, q, goals=goals, object_name=object_name,
-                           object_theta_rad=state["theta_t"], to_grasp_region=goals is None,
-                           config=config.reach, seed=seed, should_stop=should_stop,
-                           progress=report("reach"))
+        try:
+            reach = plan_reach(ctx, q, goals=goals, object_name=object_name,
+                               object_theta_rad=state["theta_t"], to_grasp_region=goals is None,
+                               config=config.reach, seed=seed, should_stop=should_stop,
+                               progress=report("reach"))
+        except PlanningError as err:
+            # The few low-cost goals q_t can all sit in hard-to-reach corners; rather than
+            # give up where a direct grasp would succeed, widen to every feasible
+            # configuration at that orientation (our addition to the paper's procedure).
+            wider = _all_configurations(state["selection"], state["theta_t"])
+            if err.code not in REACH_RETRY_CODES or goals is None or len(wider) <= len(goals):
+                raise
+            state["reach_widened"] = True
+            reach = plan_reach(ctx, q, goals=wider, object_name=object_name,
+                               object_theta_rad=state["theta_t"], config=config.reach,
+                               seed=seed, should_stop=should_stop, progress=report("reach"))
         stages.append(StagePlan("reach", reach.path, reach.planning_time_s))
         transport = plan_transport(ctx, reach.q_goal, object_name, state["theta_t"],
                                    destination, config=config.transport, seed=seed,
@@ -190,7 +214,8 @@ def _rotate(ctx: PlanningContext, object_name: str, theta_i: float, theta_t: flo
     # The hand takes its cage shape before it moves, so the approach ends in a caging grasp.
     approach = plan_reach(ctx, q, goals=rotation.path[:1], object_name=object_name,
                           object_theta_rad=theta_i,
-                          config=dataclasses.replace(config.reach, hand_preshape="cage"), seed=seed,
+                          config=dataclasses.replace(config.reach, hand_preshape="cage"),
+                          seed=seed,
                           should_stop=should_stop, progress=report("approach"))
     stages.append(StagePlan("approach", approach.path, approach.planning_time_s))
     stages.append(StagePlan("rotation", rotation.path, rotation.planning_time_s,

@@ -34,7 +34,7 @@ from trajectory_msgs.msg import JointTrajectory
 from wam_sim.models import Q_HOME_RAD
 from wam_sim.scene import SceneError, default_scene_name, load_scene
 
-from ..errors import ErrorCode, PlanningError
+from ..errors import REACH_RETRY_CODES, ErrorCode, PlanningError
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
 from .conversions import trajectory_positions
 from .planner_server import ConfigError, run_node
@@ -326,7 +326,7 @@ class _Run:
         theta_i = self.current_state(object_name)
         r = self.result
         r.theta_initial_rad = r.theta_target_rad = theta_i
-        theta_grasp, goals = theta_i, []
+        theta_grasp, goals, sel = theta_i, [], None
         if method == "pregrasp":
             self.feedback("selection", "selecting the transition orientation")
             sel = await self.plan("selection", SelectTransition.Goal(
@@ -339,10 +339,22 @@ class _Run:
             if abs(_wrap(sel.theta_target_rad - theta_i)) > 1e-6:
                 goals, theta_grasp = await self._rotate(object_name, theta_i, sel, seed)
         self.feedback("reach", "planning the reach")
-        reach = await self.plan("reach", PlanReach.Goal(
-            start=self.start_state(), goal_configurations=goals, object_name=object_name,
-            object_theta_rad=theta_grasp, time_limit_s=self.plan_timeout, seed=seed),
-            lambda fb: fb.status)
+
+        async def reach_to(goal_configurations: list) -> Any:
+            return await self.plan("reach", PlanReach.Goal(
+                start=self.start_state(), goal_configurations=goal_configurations,
+                object_name=object_name, object_theta_rad=theta_grasp,
+                time_limit_s=self.plan_timeout, seed=seed), lambda fb: fb.status)
+
+        try:
+            reach = await reach_to(goals)
+        except PlanningError as err:
+            # As pipeline.plan_fetch: widen q_t to every feasible configuration at theta.
+            wider = _candidate_configurations(sel, theta_grasp) if goals else []
+            if err.code not in REACH_RETRY_CODES or len(wider) <= len(goals):
+                raise
+            self.feedback("reach", f"no path to q_t; trying all {len(wider)} configurations")
+            reach = await reach_to(wider)
         t_exec = await self.execute("reach", reach.trajectory, "open", object_name,
                                     E.COUPLING_FREE)
         self.timing("reach", reach.planning_time_s, t_exec)
@@ -402,6 +414,14 @@ class _Run:
         r.rotation_used = True
         r.theta_target_rad = sel.theta_target_rad
         return list(sel.target_configurations), sel.theta_target_rad
+
+
+def _candidate_configurations(sel: Any, theta: float) -> list:
+    """Every feasible configuration of the selection result at orientation `theta`."""
+    for c in sel.candidates:
+        if abs(_wrap(c.theta_rad - theta)) < 1e-9:
+            return list(c.configurations)
+    return []
 
 
 def _direct_configurations(sel: Any, theta_i: float) -> list:
