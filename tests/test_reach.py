@@ -258,12 +258,11 @@ def test_unknown_object_and_bad_config(ctx, selection) -> None:
 
 
 def test_region_without_ik_is_goal_unreachable(ctx) -> None:
-    # The kettle as presented: its handle faces away and no grasp has an IK solution
-    # (that is why the scene needs a pre-grasp rotation).
-    theta_i = ctx.scene.objects[OBJECT].theta_initial_rad
+    # The kettle with its handle straight away from the robot (theta = 0): no grasp in its
+    # regions has an IK solution (transition selection reports N = 0 there too).
     with pytest.raises(PlanningError) as err:
         plan_reach(ctx, ctx.wam.q_home, to_grasp_region=True, object_name=OBJECT,
-                   object_theta_rad=theta_i, config=FAST)
+                   object_theta_rad=0.0, config=FAST)
     assert err.value.code == ErrorCode.GOAL_UNREACHABLE
 
 
