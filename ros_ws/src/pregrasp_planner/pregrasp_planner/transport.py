@@ -38,11 +38,13 @@ from typing import Callable
 import numpy as np
 import pinocchio as pin
 
+from wam_sim.scene.model import Destination
+
 from .collision import CollisionChecker, HeldObject
 from .context import PlanningContext
 from .errors import ErrorCode, PlanningCanceled, PlanningError
 from .upright_constraint import (ConstrainedSteer, UprightConstraint, cbirrt, shortcut,
-                                 tilt_of_pose)
+                                 tilt_of_pose, verified_path, vertical_lift)
 
 __all__ = ["STAGE", "TransportConfig", "TransportResult", "plan_transport", "held_object",
            "transport_checker", "vertical_lift"]
@@ -110,35 +112,35 @@ class TransportConfig:
         def count(x: int, lo: int) -> bool:
             return isinstance(x, int) and not isinstance(x, bool) and lo <= x <= 100_000
 
-        checks = [
-            (within(self.time_limit_s, 0.0, 1e6, True), "time_limit_s must be positive"),
-            (self.tolerance_rad is None or (within(self.tolerance_rad, 0.0, 0.5 * math.pi, True)
-                                            and self.tolerance_rad < 0.5 * math.pi),
-             "tolerance_rad must be in (0, pi/2) rad"),
-            (count(self.goal_samples, 1), "goal_samples must be an integer >= 1"),
-            (count(self.max_goals, 1), "max_goals must be an integer >= 1"),
-            (within(self.ik_free_step_rad, 0.0, 1.0, True), "ik_free_step_rad must be in (0, 1]"),
-            (within(self.lift_height_m, 0.0, 0.5), "lift_height_m must be in [0, 0.5] m"),
-            (within(self.place_height_m, 0.0, 0.5), "place_height_m must be in [0, 0.5] m"),
-            (within(self.lift_step_m, 0.0, 0.05, True), "lift_step_m must be in (0, 0.05] m"),
-            (within(self.max_step_rad, 0.0, 0.5, True), "max_step_rad must be in (0, 0.5]"),
-            (within(self.edge_check_rad, 0.0, self.max_step_rad, True),
-             "edge_check_rad must be in (0, max_step_rad]"),
-            (within(self.check_step_rad, 0.0, self.max_step_rad, True),
-             "check_step_rad must be in (0, max_step_rad]"),
-            (within(self.margin, 0.0, 1.0, True) and self.margin < 1.0,
-             "margin must be in (0, 1)"),
-            (count(self.shortcut_iterations, 0), "shortcut_iterations must be an integer >= 0"),
-            (isinstance(self.greedy_carry, bool), "greedy_carry must be a bool"),
-            (within(self.task_space_bias, 0.0, 1.0), "task_space_bias must be in [0, 1]"),
-            (within(self.carry_clearance_m, 0.0, 1.0), "carry_clearance_m must be in [0, 1] m"),
-            (within(self.carry_height_m, 0.0, 1.0), "carry_height_m must be in [0, 1] m"),
-            (within(self.carry_margin_m, 0.0, 1.0), "carry_margin_m must be in [0, 1] m"),
-            (count(self.max_attempts, 1), "max_attempts must be an integer >= 1"),
+        rules = [
+            ("time_limit_s", within(self.time_limit_s, 0.0, 1e6, True), "positive"),
+            ("tolerance_rad", self.tolerance_rad is None or (
+                within(self.tolerance_rad, 0.0, 0.5 * math.pi, True)
+                and self.tolerance_rad < 0.5 * math.pi), "in (0, pi/2) rad or None"),
+            ("goal_samples", count(self.goal_samples, 1), "an integer >= 1"),
+            ("max_goals", count(self.max_goals, 1), "an integer >= 1"),
+            ("ik_free_step_rad", within(self.ik_free_step_rad, 0.0, 1.0, True), "in (0, 1]"),
+            ("lift_height_m", within(self.lift_height_m, 0.0, 0.5), "in [0, 0.5] m"),
+            ("place_height_m", within(self.place_height_m, 0.0, 0.5), "in [0, 0.5] m"),
+            ("lift_step_m", within(self.lift_step_m, 0.0, 0.05, True), "in (0, 0.05] m"),
+            ("max_step_rad", within(self.max_step_rad, 0.0, 0.5, True), "in (0, 0.5] rad"),
+            ("edge_check_rad", within(self.edge_check_rad, 0.0, self.max_step_rad, True),
+             "in (0, max_step_rad]"),
+            ("check_step_rad", within(self.check_step_rad, 0.0, self.max_step_rad, True),
+             "in (0, max_step_rad]"),
+            ("margin", within(self.margin, 0.0, 1.0, True) and self.margin < 1.0, "in (0, 1)"),
+            ("shortcut_iterations", count(self.shortcut_iterations, 0), "an integer >= 0"),
+            ("greedy_carry", isinstance(self.greedy_carry, bool), "a bool"),
+            ("task_space_bias", within(self.task_space_bias, 0.0, 1.0), "in [0, 1]"),
+            ("carry_clearance_m", within(self.carry_clearance_m, 0.0, 1.0), "in [0, 1] m"),
+            ("carry_height_m", within(self.carry_height_m, 0.0, 1.0), "in [0, 1] m"),
+            ("carry_margin_m", within(self.carry_margin_m, 0.0, 1.0), "in [0, 1] m"),
+            ("max_attempts", count(self.max_attempts, 1), "an integer >= 1"),
         ]
-        for ok, message in checks:
+        for name, ok, requirement in rules:
             if not ok:
-                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, message + f"; got {self}")
+                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                                    f"{name} must be {requirement}, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -153,8 +155,8 @@ class TransportResult:
         planning_time_s: wall clock [s].
         max_tilt_rad: largest object tilt over the densely re-sampled path [rad].
         lift_points: leading rows of ``path`` that are the vertical lift (q_grasp included).
-        counts: work done ('goals', 'ik_solutions', 'greedy_carry', 'attempts',
-            'collision_checks', 'projected_steps').
+        counts: work done ('goals', 'ik_solutions', 'greedy_carry' (1 if the greedy walk was
+            the path), 'attempts', 'repairs', 'collision_checks', 'projected_steps').
     """
 
     path: np.ndarray
@@ -192,57 +194,6 @@ def held_object(ctx: PlanningContext, object_name: str, q_grasp: np.ndarray,
     return HeldObject(obj.name, prims, T_grasp_object, ctx.scene.box(obj.support).top_z)
 
 
-def _track(model: pin.Model, data: pin.Data, fid: int, q: np.ndarray, target: pin.SE3,
-           lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
-    """Damped least-squares IK from q to the grasp-frame pose ``target``; a joint whose step
-    would leave its limits is frozen and the step recomputed (the redundancy works around it).
-    None if it does not converge to 1e-7."""
-    q = q.copy()
-    for _ in range(20):
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        err = pin.log6(data.oMf[fid].actInv(target)).vector  # in the grasp frame
-        if np.linalg.norm(err) < 1e-7:
-            return q
-        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)
-        free = np.ones(len(q), dtype=bool)
-        for _ in range(3):
-            Jf = J * free
-            dq = Jf.T @ np.linalg.solve(Jf @ Jf.T + 1e-8 * np.eye(6), err)
-            out = free & ((q + dq < lo) | (q + dq > hi))
-            if not out.any():
-                break
-            free &= ~out
-        q = np.clip(q + dq, lo, hi)
-    return None
-
-
-def vertical_lift(ctx: PlanningContext, q: np.ndarray, height_m: float, step_m: float,
-                  is_valid: Valid, max_step_rad: float) -> np.ndarray:
-    """Joint path (k, 7) from q raising the grasp frame straight up by up to ``height_m``,
-    orientation held (Cartesian steps <= ``step_m``, halved where a joint would move more than
-    ``max_step_rad``). Stops early (possibly k = 1) where the IK fails, the step falls below
-    0.5 mm (e.g. a wrist limit), or a point is invalid."""
-    model, data = ctx.wam.model, ctx.wam.model.createData()
-    fid = model.getFrameId("bh_grasp")
-    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
-    q = np.array(q, dtype=float)
-    T0 = _grasp_pose(model, data, q)
-    path, z, dz = [q.copy()], 0.0, step_m
-    while z < height_m - 1e-9 and dz >= 5e-4:
-        dz = min(dz, height_m - z)
-        target = pin.SE3(T0[:3, :3], T0[:3, 3] + np.array([0.0, 0.0, z + dz]))
-        qk = _track(model, data, fid, q, target, lo, hi)
-        if qk is None or float(np.max(np.abs(qk - q))) > max_step_rad:
-            dz *= 0.5
-            continue
-        if not is_valid(qk):
-            break
-        q, z, dz = qk, z + dz, min(step_m, 2.0 * dz)
-        path.append(q.copy())
-    return np.array(path)
-
-
 def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
                    object_theta_rad: float, destination: str = "", *,
                    config: TransportConfig | None = None, seed: int = 0,
@@ -259,8 +210,8 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
             ``object_theta_rad`` (e.g. a measured pose); its tilt must be within tolerance.
         seed: seeds goal sampling and the planner; a query that finishes within its time limit
             is repeatable for a seed.
-        should_stop: polled while planning; True raises ``PlanningCanceled``.
-        progress: called with (fraction 0..1, status text) between phases.
+        should_stop: polled (every <= 50 ms) while planning; True raises ``PlanningCanceled``.
+        progress: called with (fraction 0..1 non-decreasing, status text) between phases.
     Raises:
         PlanningError: UNKNOWN_OBJECT / UNKNOWN_DESTINATION (valid names listed), INVALID_GOAL
             (tolerance not in (0, pi/2), start tilted beyond it), INVALID_JOINTS,
@@ -302,21 +253,27 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
         raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
                             f"the grasp configuration collides with the object held: "
                             f"{checker.first_collision(q_grasp, held=held)}")
-    canceled = [False]
+    canceled, next_poll = [False], [t0]
 
     def stop() -> bool:
-        if not canceled[0] and should_stop is not None and should_stop():
-            canceled[0] = True
-        return canceled[0] or time.perf_counter() - t0 > config.time_limit_s
+        now = time.perf_counter()
+        # should_stop may be costly (an action server's cancel check): poll it every 50 ms.
+        if should_stop is not None and not canceled[0] and now >= next_poll[0]:
+            next_poll[0] = now + 0.05
+            canceled[0] = bool(should_stop())
+        return canceled[0] or now - t0 > config.time_limit_s
+
+    high = [0.0]  # progress never goes back, even when an attempt is repeated
 
     def report(fraction: float, text: str) -> None:
         if stop() and canceled[0]:
             raise PlanningCanceled(STAGE)
+        high[0] = max(high[0], fraction)
         if progress is not None:
-            progress(fraction, text)
+            progress(high[0], text)
 
-    counts: dict[str, int] = {}
-    lift = vertical_lift(ctx, q_grasp, config.lift_height_m, config.lift_step_m, valid,
+    counts: dict[str, int] = {"attempts": 0}
+    lift = vertical_lift(ctx.wam, q_grasp, config.lift_height_m, config.lift_step_m, valid,
                          config.max_step_rad)
     report(0.05, f"lifted by {len(lift) - 1} steps")
     goals = _goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts)
@@ -334,10 +291,13 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
     def on_iteration(iteration: int, n_start: int, n_goal: int) -> None:
         if progress is not None and time.perf_counter() - last[0] > 0.5:
             last[0] = time.perf_counter()
-            progress(min(0.8, 0.25 + 0.55 * (last[0] - t0) / config.time_limit_s),
-                     f"CBiRRT iteration {iteration}: trees of {n_start} + {n_goal} nodes")
+            high[0] = max(high[0], min(0.8, 0.25 + 0.55 * (last[0] - t0) / config.time_limit_s))
+            progress(high[0], f"CBiRRT iteration {iteration}: trees of {n_start} + {n_goal} "
+                              f"nodes")
 
     for attempt in range(config.max_attempts):
+        if stop():  # the time limit (a cancel raises in report)
+            break
         counts["attempts"] = attempt + 1
         rng = np.random.default_rng([seed, attempt])
         planned = chain if chain_done and attempt == 0 else \
@@ -350,49 +310,25 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
         report(0.9, f"shortcut to {len(planned)} points")
         k = int(np.argmin(np.max(np.abs(roots - planned[-1]), axis=1)))
         tail = goals[k:k + 1] if np.any(roots[k] != goals[k]) else goals[:0]  # the descent
-        checked = _densify(np.vstack([lift, planned[1:], tail]), upright, valid,
-                           config.max_step_rad, config.check_step_rad)
+        checked = verified_path(np.vstack([lift, planned[1:], tail]), upright, valid,
+                                config.max_step_rad, config.check_step_rad, rng, stop)
         if checked is not None:
-            path, worst = checked
+            path, worst, repairs = checked
+            counts["repairs"] = counts.get("repairs", 0) + repairs
+            n = min(len(lift), len(path))  # a repair may have replaced part of the lift
+            n_lift = int(np.cumprod(np.all(path[:n] == lift[:n], axis=1)).sum())
             T_goal = _grasp_pose(ctx.wam.model, upright.data, path[-1]) @ held.T_grasp_object
             counts["collision_checks"] = checker.checks - checks0
             counts["projected_steps"] = steer.steps
             report(1.0, f"path of {len(path)} points, max tilt {math.degrees(worst):.2f} deg")
             return TransportResult(path, held.T_grasp_object, path[-1].copy(), T_goal,
-                                   time.perf_counter() - t0, worst, len(lift), counts)
-        report(0.5, f"attempt {attempt + 1}: the path failed dense verification; replanning")
+                                   time.perf_counter() - t0, worst, n_lift, counts)
+        report(0.25, f"attempt {attempt + 1}: the path failed dense verification; replanning")
     elapsed = time.perf_counter() - t0
     raise PlanningError(STAGE, ErrorCode.PLANNING_FAILED,
                         f"no upright path for {object_name!r} to {dest.name!r} within "
                         f"{elapsed:.1f} s (limit {config.time_limit_s:.1f} s; "
                         f"{counts['attempts']} attempt(s), {len(goals)} goal configurations)")
-
-
-def _densify(path: np.ndarray, upright: UprightConstraint, valid: Valid,
-             max_step: float, check_step: float) -> tuple[np.ndarray, float] | None:
-    """Output points <= max_step apart (inserted points projected); every check_step sample
-    of every segment valid and within tol. (path, max tilt) or None if a sample fails."""
-    out = [path[0]]
-    for a, b in zip(path[:-1], path[1:]):
-        n = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / max_step - 1e-9)))
-        for k in range(1, n + 1):
-            q = b if k == n else upright.project(a + (b - a) * (k / n))
-            if q is None:
-                return None
-            out.append(q)
-    out_arr, worst = np.array(out), upright.tilt(path[0])
-    for a, b in zip(out_arr[:-1], out_arr[1:]):
-        span = float(np.max(np.abs(b - a)))
-        if span > max_step + 1e-9:
-            return None
-        m = max(1, int(math.ceil(span / check_step - 1e-9)))
-        for s in np.arange(1, m + 1) / m:
-            q = a + (b - a) * s
-            tilt = upright.tilt(q)
-            worst = max(worst, tilt)
-            if tilt > upright.tolerance_rad or not valid(q):
-                return None
-    return out_arr, worst
 
 
 def _elbow_stretch_rad(ctx: PlanningContext) -> float:
@@ -408,8 +344,8 @@ def _branch(ctx: PlanningContext, Q: np.ndarray) -> np.ndarray:
                     axis=1)
 
 
-def _goal_configurations(ctx: PlanningContext, dest, held: HeldObject, valid: Valid,
-                         q_start: np.ndarray, config: TransportConfig, seed: int,
+def _goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObject,
+                         valid: Valid, q_start: np.ndarray, config: TransportConfig, seed: int,
                          counts: dict[str, int]) -> np.ndarray:
     """Valid IK solutions for object poses sampled in the destination region (at most
     ``max_goals``): the start's IK branch first, nearest to q_start first; typed errors when

@@ -21,11 +21,16 @@ joint-space segments between them stay within ``tol`` too.
 
 The planner (:func:`cbirrt`, :func:`shortcut`, :class:`ConstrainedSteer`) is Berenson et al.'s
 CBiRRT (ICRA 2009): a bidirectional RRT whose extensions are sequences of short joint steps,
-each projected onto the set by damped Gauss-Newton on f and validity-checked.
+each projected onto the set by damped Gauss-Newton on f and validity-checked. Projection leaves
+out joints that would cross a limit, because the grasp configurations the payload metric picks
+often sit at a wrist limit. :func:`verified_path` densifies and checks a result and repairs
+grazes locally; :func:`vertical_lift` is the straight lift (orientation held) at either end.
 """
 from __future__ import annotations
 
 import math
+import time
+from typing import Callable, Iterator
 
 import numpy as np
 import pinocchio as pin
@@ -33,10 +38,12 @@ from numpy.typing import NDArray
 
 from wam_sim.models import WamModel
 
-__all__ = ["UprightConstraint", "tilt_of_pose", "ConstrainedSteer", "cbirrt", "shortcut"]
+__all__ = ["UprightConstraint", "tilt_of_pose", "ConstrainedSteer", "cbirrt", "shortcut",
+           "verified_path", "vertical_lift"]
 
 FloatArray = NDArray[np.float64]
-_EZ = np.array([0.0, 0.0, 1.0])
+Valid = Callable[[np.ndarray], bool]
+Stop = Callable[[], bool]
 
 
 def tilt_of_pose(T_world_object: np.ndarray) -> float:
@@ -155,7 +162,7 @@ class ConstrainedSteer:
         is_valid: collision test of one configuration (7,) -> bool.
     """
 
-    def __init__(self, upright: UprightConstraint, is_valid, step_rad: float,
+    def __init__(self, upright: UprightConstraint, is_valid: Valid, step_rad: float,
                  edge_check_rad: float) -> None:
         self.upright, self.is_valid = upright, is_valid
         self.step_rad, self.edge_check_rad = float(step_rad), float(edge_check_rad)
@@ -166,7 +173,7 @@ class ConstrainedSteer:
         n = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / self.edge_check_rad - 1e-9)))
         return all(self.is_valid(a + (b - a) * (k / n)) for k in range(n, 0, -1))
 
-    def walk(self, q_from: np.ndarray, q_to: np.ndarray, max_steps: int):
+    def walk(self, q_from: np.ndarray, q_to: np.ndarray, max_steps: int) -> Iterator[FloatArray]:
         """Yield the points of a constrained walk from q_from toward q_to (q_from excluded),
         stopping when a projection fails, jumps, makes no progress or hits a collision.
         Reaching q_to is yielding a point equal to it (q_to must then lie in the set)."""
@@ -232,9 +239,10 @@ class _Tree:
 
 
 def cbirrt(steer: ConstrainedSteer, q_start: np.ndarray, goals: np.ndarray,
-           rng: np.random.Generator, stop, max_extend_steps: int = 400,
-           range_steps: int = 400, sample=None, start_path: np.ndarray | None = None,
-           on_iteration=None) -> FloatArray | None:
+           rng: np.random.Generator, stop: Stop, max_extend_steps: int = 400,
+           sample: Callable[[np.random.Generator], np.ndarray | None] | None = None,
+           start_path: np.ndarray | None = None,
+           on_iteration: Callable[[int, int, int], None] | None = None) -> FloatArray | None:
     """Bidirectional RRT on the upright set (Berenson et al. 2009, CBiRRT).
 
     Each iteration samples a configuration in the joint limits, projects it onto the set, walks
@@ -275,7 +283,7 @@ def cbirrt(steer: ConstrainedSteer, q_start: np.ndarray, goals: np.ndarray,
         if target is None:
             continue
         i = a.nearest(target)
-        for q in steer.walk(a.Q[i], target, range_steps):
+        for q in steer.walk(a.Q[i], target, max_extend_steps):
             i = a.add(q, i)
         q_a = a.Q[i].copy()
         j = b.nearest(q_a)
@@ -290,7 +298,7 @@ def cbirrt(steer: ConstrainedSteer, q_start: np.ndarray, goals: np.ndarray,
 
 
 def shortcut(steer: ConstrainedSteer, path: np.ndarray, rng: np.random.Generator,
-             iterations: int, stop, max_extend_steps: int = 400) -> FloatArray:
+             iterations: int, stop: Stop, max_extend_steps: int = 400) -> FloatArray:
     """Random constrained shortcuts: replace path[i..j] by a constrained walk from path[i] to
     path[j] when that walk exists and is shorter (joint-space length). Ends unchanged."""
     path = np.array(path, dtype=float)
@@ -311,3 +319,113 @@ def shortcut(steer: ConstrainedSteer, path: np.ndarray, rng: np.random.Generator
         if new < old - 1e-6:
             path = np.vstack([path[:i + 1], seg, path[j + 1:]])
     return path
+
+
+# ================================================== motions that keep the grasp upright
+def _track(model: pin.Model, data: pin.Data, fid: int, q: np.ndarray, target: pin.SE3,
+           lo: np.ndarray, hi: np.ndarray) -> FloatArray | None:
+    """Damped least-squares IK from q to the grasp-frame pose ``target``; a joint whose step
+    would leave its limits is frozen and the step recomputed (the redundancy works around it).
+    None if it does not converge to 1e-7."""
+    q = q.copy()
+    for _ in range(20):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        err = pin.log6(data.oMf[fid].actInv(target)).vector  # in the grasp frame
+        if np.linalg.norm(err) < 1e-7:
+            return q
+        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL)
+        free = np.ones(len(q), dtype=bool)
+        for _ in range(3):
+            Jf = J * free
+            dq = Jf.T @ np.linalg.solve(Jf @ Jf.T + 1e-8 * np.eye(6), err)
+            out = free & ((q + dq < lo) | (q + dq > hi))
+            if not out.any():
+                break
+            free &= ~out
+        q = np.clip(q + dq, lo, hi)
+    return None
+
+
+def vertical_lift(wam: WamModel, q: np.ndarray, height_m: float, step_m: float,
+                  is_valid: Valid, max_step_rad: float) -> FloatArray:
+    """Joint path (k, 7) from q raising the grasp frame straight up by up to ``height_m``,
+    orientation held (Cartesian steps <= ``step_m``, halved where a joint would move more than
+    ``max_step_rad``). Stops early (possibly k = 1) where the IK fails, the step falls below
+    0.5 mm (e.g. a wrist limit), or a point is invalid."""
+    model, data = wam.model, wam.model.createData()
+    fid = model.getFrameId(WamModel.GRASP_FRAME)
+    lo, hi = np.asarray(wam.q_lower), np.asarray(wam.q_upper)
+    q = np.array(q, dtype=float)
+    pin.framesForwardKinematics(model, data, q)
+    T0 = data.oMf[fid].homogeneous.copy()
+    path, z, dz = [q.copy()], 0.0, step_m
+    while z < height_m - 1e-9 and dz >= 5e-4:
+        dz = min(dz, height_m - z)
+        target = pin.SE3(T0[:3, :3], T0[:3, 3] + np.array([0.0, 0.0, z + dz]))
+        qk = _track(model, data, fid, q, target, lo, hi)
+        if qk is None or float(np.max(np.abs(qk - q))) > max_step_rad:
+            dz *= 0.5
+            continue
+        if not is_valid(qk):
+            break
+        q, z, dz = qk, z + dz, min(step_m, 2.0 * dz)
+        path.append(q.copy())
+    return np.array(path)
+
+
+def _densify(path: np.ndarray, upright: UprightConstraint, valid: Valid, max_step: float,
+             check_step: float) -> tuple[FloatArray, float, int | None] | None:
+    """Output points <= max_step apart (inserted points projected), then every check_step
+    sample of every segment checked: valid and within tol. Returns (points, max tilt, index i
+    of the first failing segment points[i] -> points[i + 1] or None), or None if an inserted
+    point cannot be projected."""
+    out = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / max_step - 1e-9)))
+        for k in range(1, n + 1):
+            q = b if k == n else upright.project(a + (b - a) * (k / n))
+            if q is None:
+                return None
+            out.append(q)
+    points, worst = np.array(out), upright.tilt(path[0])
+    for i, (a, b) in enumerate(zip(points[:-1], points[1:])):
+        span = float(np.max(np.abs(b - a)))
+        m = max(1, int(math.ceil(span / check_step - 1e-9)))
+        for s in np.arange(1, m + 1) / m:
+            q = a + (b - a) * s
+            tilt = upright.tilt(q)
+            if span > max_step + 1e-9 or tilt > upright.tolerance_rad or not valid(q):
+                return points, worst, i
+            worst = max(worst, tilt)
+    return points, worst, None
+
+
+def verified_path(path: np.ndarray, upright: UprightConstraint, valid: Valid, max_step: float,
+                  check_step: float, rng: np.random.Generator, stop: Stop, max_repairs: int = 5,
+                  repair_time_s: float = 2.0) -> tuple[FloatArray, float, int] | None:
+    """The path densified to steps <= max_step [rad] (inserted points projected) with every
+    check_step sample of every segment valid and within tol. A failing segment (a graze
+    between the planner's step checks) is repaired by a local CBiRRT checked every check_step,
+    between the points two before and after it, sampling within 0.3 rad of them (at most
+    ``max_repairs`` times, ``repair_time_s`` each). Returns (points, max tilt [rad], repairs),
+    or None."""
+    fine = ConstrainedSteer(upright, valid, max_step, check_step)
+    for repairs in range(max_repairs + 1):
+        checked = _densify(path, upright, valid, max_step, check_step)
+        if checked is None:
+            return None
+        points, worst, bad = checked
+        if bad is None:
+            return points, worst, repairs
+        i, j = max(0, bad - 2), min(len(points) - 1, bad + 3)
+        lo = np.minimum(points[i], points[j]) - 0.3
+        hi = np.maximum(points[i], points[j]) + 0.3
+        deadline = time.perf_counter() + repair_time_s
+        local = cbirrt(fine, points[i], points[j][None], rng,
+                       lambda: stop() or time.perf_counter() > deadline,
+                       sample=lambda r: upright.project(r.uniform(lo, hi)))
+        if local is None:
+            return None
+        path = np.vstack([points[:i], local, points[j + 1:]])
+    return None

@@ -1,0 +1,259 @@
+"""Constrained transport (paper Section III-C): upright constraint, CBiRRT planner, typed failures.
+
+Paths are checked independently of the planner: tilt from pinocchio FK directly, limits,
+continuity and collisions (held object, closed hand) with ``tests/path_validators.py`` (coal,
+no planner code) and with a fresh python-fcl checker.
+
+Start configurations: the selection's target configurations come in shoulder "twins"
+(q1 +- pi, -q2, q3 +- pi: the same arm pose, the same payload cost). In the skillet scenes the
+first target is the twin with J1 near its +2.6 rad limit, from which carrying the pan to the
+destination means passing the shoulder singularity (q2 = 0) with the pan held upright: a
+narrow passage (5-50 s here). These tests take the first target with >= 1 rad of J1 room,
+from which transport takes well under a second; see the report for the numbers.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import path_validators as pv
+from pregrasp_planner.collision import CollisionChecker
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.transition import select_transition
+from pregrasp_planner.transport import (TransportConfig, held_object, plan_transport,
+                                        transport_checker)
+from pregrasp_planner.upright_constraint import UprightConstraint
+from wam_sim.models import GRASP_FRAME
+from wam_sim.scene.model import Destination, TaskSpaceRegion
+
+SCENES = ("kettle_counter", "skillet_counter", "skillet_cabinet")
+DENSE_RAD = 0.005  # tilt re-sampling step of the tests [rad], finer than the planner's 0.01
+
+
+class Setup:
+    """A scene's context, object, grasp configuration and its object yaw."""
+
+    def __init__(self, scene: str) -> None:
+        self.ctx = PlanningContext.from_scene(scene)
+        task = self.ctx.scene.default_task
+        self.obj = self.ctx.scene.objects[task.object]
+        self.destination = task.destination
+        sel = select_transition(self.ctx, self.obj.name, self.obj.theta_initial_rad)
+        lo, hi = self.ctx.wam.q_lower[0], self.ctx.wam.q_upper[0]
+        self.q_grasp = next(q for q in sel.target_configurations
+                            if min(q[0] - lo, hi - q[0]) >= 1.0)
+        self.theta = sel.theta_target_rad
+
+    def plan(self, **kwargs):
+        return plan_transport(self.ctx, self.q_grasp, self.obj.name, self.theta, **kwargs)
+
+
+@pytest.fixture(scope="module")
+def setups() -> dict[str, Setup]:
+    return {}
+
+
+def get(setups: dict[str, Setup], scene: str) -> Setup:
+    if scene not in setups:
+        setups[scene] = Setup(scene)
+    return setups[scene]
+
+
+def fk_grasp(wam, q: np.ndarray) -> np.ndarray:
+    model = wam.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
+    return data.oMf[model.getFrameId(GRASP_FRAME)].homogeneous.copy()
+
+
+def max_tilt_dense(wam, path: np.ndarray, T_grasp_object: np.ndarray) -> float:
+    """Largest angle [rad] between the object's z axis and world z, every DENSE_RAD."""
+    worst = 0.0
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, math.ceil(float(np.max(np.abs(b - a))) / DENSE_RAD))
+        for s in np.arange(n + 1) / n:
+            z = (fk_grasp(wam, a + s * (b - a)) @ T_grasp_object)[:3, 2]
+            worst = max(worst, math.acos(max(-1.0, min(1.0, z[2]))))
+    return worst
+
+
+# ----------------------------------------------------------------------------- constraint
+
+def test_tilt_gradient_matches_finite_differences(setups):
+    s = get(setups, "kettle_counter")
+    held = held_object(s.ctx, s.obj.name, s.q_grasp, s.obj.T_world_object(s.theta))
+    up = UprightConstraint(s.ctx.wam, held.T_grasp_object, s.obj.upright_tolerance_rad)
+    rng = np.random.default_rng(3)
+    h = 1e-6
+    for q in rng.uniform(s.ctx.wam.q_lower, s.ctx.wam.q_upper, size=(20, 7)):
+        tilt, grad = up.tilt_and_gradient(q)
+        assert tilt == pytest.approx(up.tilt(q), abs=1e-12)
+        fd = np.array([(up.tilt(q + h * e) - up.tilt(q - h * e)) / (2 * h) for e in np.eye(7)])
+        np.testing.assert_allclose(grad, fd, atol=1e-6)
+        f, J = up.excess_and_jacobian(q)
+        if f > 0.0:  # outside the inner tolerance the excess has the tilt's gradient
+            np.testing.assert_allclose(J, fd, atol=1e-6)
+        else:
+            assert not J.any()
+
+
+def test_projection_lands_inside_the_tolerance_and_limits(setups):
+    s = get(setups, "skillet_counter")
+    held = held_object(s.ctx, s.obj.name, s.q_grasp, s.obj.T_world_object(s.theta))
+    up = UprightConstraint(s.ctx.wam, held.T_grasp_object, s.obj.upright_tolerance_rad)
+    rng = np.random.default_rng(4)
+    projected = 0
+    for q in rng.uniform(s.ctx.wam.q_lower, s.ctx.wam.q_upper, size=(40, 7)):
+        p = up.project(q, max_iterations=30)
+        if p is None:
+            continue
+        projected += 1
+        assert up.tilt(p) <= up.tolerance_inner_rad + 1e-8
+        assert np.all(p >= s.ctx.wam.q_lower) and np.all(p <= s.ctx.wam.q_upper)
+    assert projected >= 30
+    assert np.array_equal(up.project(s.q_grasp), s.q_grasp)  # inside: unchanged
+
+
+# ----------------------------------------------------------------------------- paths
+
+@pytest.mark.parametrize("scene", SCENES)
+def test_transport_path_is_upright_collision_free_and_ends_in_the_region(setups, scene):
+    s = get(setups, scene)
+    tol = s.obj.upright_tolerance_rad
+    fractions = []
+    r = s.plan(seed=0, progress=lambda f, text: fractions.append(f))
+    wam, path = s.ctx.wam, r.path
+    assert path.shape[1] == 7 and len(path) >= 2
+    assert np.array_equal(path[0], s.q_grasp)
+    assert np.array_equal(path[-1], r.q_goal)
+    # The grasp holds the object where it stands.
+    np.testing.assert_allclose(fk_grasp(wam, s.q_grasp) @ r.T_grasp_object,
+                               s.obj.T_world_object(s.theta), atol=1e-9)
+    # Upright everywhere (own FK), and the planner's own figure agrees.
+    worst = max_tilt_dense(wam, path, r.T_grasp_object)
+    assert worst <= tol + 1e-9, f"tilt {math.degrees(worst):.3f} deg > {math.degrees(tol)} deg"
+    assert r.max_tilt_rad <= tol
+    # In the destination region at the end.
+    T_end = fk_grasp(wam, path[-1]) @ r.T_grasp_object
+    np.testing.assert_allclose(T_end, r.T_world_object_goal, atol=1e-9)
+    region = s.ctx.scene.destinations[s.destination].region
+    assert np.all(np.abs(region.distance(T_end)) <= 1e-4), region.distance(T_end)
+    # Lift: the first rows raise the object straight up.
+    lift = np.array([fk_grasp(wam, q) @ r.T_grasp_object for q in path[:r.lift_points]])
+    assert r.lift_points >= 2
+    np.testing.assert_allclose(lift[:, :2, 3], lift[:1, :2, 3].repeat(len(lift), 0), atol=1e-6)
+    assert np.all(np.diff(lift[:, 2, 3]) > 0.0)
+    # Independent checks: limits, steps, collisions (coal) and the transport validator.
+    assert pv.check_limits(path, wam) == []
+    assert pv.check_continuity(path, max_step_rad=0.05 + 1e-9) == []
+    assert pv.check_collision_free(path, wam, s.ctx.scene, preshape="closed",
+                                   object_name=s.obj.name, T_grasp_object=r.T_grasp_object) == []
+    assert pv.check_transport(path, wam, s.ctx.scene, s.obj.name, r.T_grasp_object,
+                              s.destination, tol, theta_start=s.theta) == []
+    # A fresh python-fcl checker (not the planner's cached one) at every 0.01 rad.
+    fresh = CollisionChecker(wam, s.ctx.scene, "closed")
+    held = held_object(s.ctx, s.obj.name, s.q_grasp, s.obj.T_world_object(s.theta))
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, math.ceil(float(np.max(np.abs(b - a))) / 0.01))
+        for t in np.arange(n + 1) / n:
+            assert fresh.is_valid(a + t * (b - a), held=held)
+    assert fractions and fractions[-1] == 1.0 and fractions == sorted(fractions)
+
+
+def test_transport_is_deterministic_per_seed(setups):
+    s = get(setups, "skillet_counter")  # here the greedy carry stops and CBiRRT runs
+    a, b = s.plan(seed=5), s.plan(seed=5)
+    assert a.counts["greedy_carry"] == 0
+    np.testing.assert_array_equal(a.path, b.path)
+    np.testing.assert_array_equal(a.T_grasp_object, b.T_grasp_object)
+
+
+def test_shared_checker_preshape_is_left_alone(setups):
+    s = get(setups, "kettle_counter")
+    before = s.ctx.checker.hand_preshape
+    s.plan(seed=1)
+    assert s.ctx.checker.hand_preshape == before
+    assert transport_checker(s.ctx).hand_preshape == "closed"
+    assert transport_checker(s.ctx) is transport_checker(s.ctx)
+
+
+# ----------------------------------------------------------------------------- failures
+
+def test_unknown_destination_lists_the_valid_ones(setups):
+    s = get(setups, "kettle_counter")
+    with pytest.raises(PlanningError) as err:
+        s.plan(destination="moon")
+    assert err.value.code == ErrorCode.UNKNOWN_DESTINATION and err.value.stage == "transport"
+    assert "counter" in err.value.reason
+
+
+@pytest.mark.parametrize("tol", [0.0, -0.1, math.pi / 2, math.radians(95.0), math.nan])
+def test_tolerance_outside_zero_to_ninety_degrees_is_rejected(tol):
+    with pytest.raises(PlanningError) as err:
+        TransportConfig(tolerance_rad=tol)
+    assert err.value.code == ErrorCode.INVALID_GOAL and err.value.stage == "transport"
+
+
+def test_bad_starts_are_typed(setups):
+    s = get(setups, "kettle_counter")
+    T = s.obj.T_world_object(s.theta)
+    tilted = T @ np.array([[1, 0, 0, 0], [0, math.cos(0.3), -math.sin(0.3), 0],
+                           [0, math.sin(0.3), math.cos(0.3), 0], [0, 0, 0, 1.0]])
+    with pytest.raises(PlanningError) as err:
+        s.plan(T_world_object=tilted)
+    assert err.value.code == ErrorCode.INVALID_GOAL and "tilted" in err.value.reason
+    sunk = T.copy()
+    sunk[2, 3] -= 0.05  # the held object 5 cm into its support
+    with pytest.raises(PlanningError) as err:
+        s.plan(T_world_object=sunk)
+    assert err.value.code == ErrorCode.START_IN_COLLISION
+    q_out = s.q_grasp.copy()
+    q_out[3] = s.ctx.wam.q_upper[3] + 0.1
+    with pytest.raises(PlanningError) as err:
+        plan_transport(s.ctx, q_out, s.obj.name, s.theta)
+    assert err.value.code == ErrorCode.START_OUT_OF_LIMITS
+
+
+def _moved_destination(s: Setup, dxyz) -> PlanningContext:
+    dest = s.ctx.scene.destinations[s.destination]
+    T0 = np.array(dest.region.T0_w)
+    T0[:3, 3] += dxyz
+    region = TaskSpaceRegion(T0, dest.region.Tw_e, dest.region.bounds, dest.region.name)
+    scene = dataclasses.replace(s.ctx.scene, destinations={
+        s.destination: Destination(dest.name, region, dest.surface)})
+    return PlanningContext.from_scene(scene)
+
+
+def test_destination_out_of_reach_is_goal_unreachable(setups):
+    s = get(setups, "kettle_counter")
+    ctx = _moved_destination(s, [3.0, 0.0, 0.0])
+    with pytest.raises(PlanningError) as err:
+        plan_transport(ctx, s.q_grasp, s.obj.name, s.theta)
+    assert err.value.code == ErrorCode.GOAL_UNREACHABLE
+
+
+def test_destination_inside_the_counter_is_goal_in_collision(setups):
+    s = get(setups, "kettle_counter")
+    ctx = _moved_destination(s, [0.0, 0.0, -0.15])
+    with pytest.raises(PlanningError) as err:
+        plan_transport(ctx, s.q_grasp, s.obj.name, s.theta)
+    assert err.value.code == ErrorCode.GOAL_IN_COLLISION
+
+
+def test_time_limit_and_cancel(setups):
+    s = get(setups, "skillet_cabinet")
+    with pytest.raises(PlanningError) as err:
+        s.plan(config=TransportConfig(time_limit_s=1e-3))
+    assert err.value.code == ErrorCode.PLANNING_FAILED and "limit" in err.value.reason
+    with pytest.raises(PlanningCanceled) as err:
+        s.plan(should_stop=lambda: True)
+    assert err.value.code == ErrorCode.CANCELED
+    deadline = time.perf_counter() + 0.3  # a cancel while CBiRRT runs
+    with pytest.raises(PlanningCanceled):
+        s.plan(seed=2, should_stop=lambda: time.perf_counter() > deadline)
