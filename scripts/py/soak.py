@@ -20,6 +20,7 @@ from std_srvs.srv import Trigger
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 from graph_client import GraphClient  # noqa: E402
 from pregrasp_planner.nodes.supervisor import Graph  # noqa: E402
+from wam_sim.scene import load_scene  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 TERMINAL = {GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_CANCELED}
@@ -50,11 +51,11 @@ def main() -> int:
     failures: list[str] = []
     try:
         graph.wait_ready()
-        objects = ["kettle"] if args.scene == "kettle_counter" else None
+        object_name = load_scene(args.scene).default_task.object
         baseline: dict[str, tuple[float, int]] = {}
         for i in range(args.fetches):
             client.call_service(Trigger, "/wam_sim/reset", Trigger.Request())
-            goal = FetchObject.Goal(object_name=(objects or ["kettle"])[0],
+            goal = FetchObject.Goal(object_name=object_name,
                                     method=rng.choice(["pregrasp", "direct"]),
                                     plan_only=rng.random() < 0.5, seed=rng.randrange(1000))
             handle = client.send_goal(FetchObject, "/fetch_object", goal)
