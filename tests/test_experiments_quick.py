@@ -1,0 +1,199 @@
+"""scripts/experiments --quick and scripts/report on real planning runs (issue 6).
+
+One quick run (2 scenes x the quick orientations x 1 seed x both methods, 2 processes, short
+time limits) into a temporary results file, then the issue's invariants on its records:
+direct success => pregrasp success (a pregrasp time-out is allowed and reported), the skillet's
+median pregrasp transport cost <= direct's, every successful plan passed the independent
+validators; a second identical run adds nothing (resume); the report builds its files from the
+quick results. The file-format helpers (torn lines, keys) are checked without planning.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO_ROOT / "scripts" / "py"))
+import experiments_lib as lib  # noqa: E402
+
+SCENES = ("skillet_counter", "kettle_counter")
+RUN_TIMEOUT_S = 420.0
+
+
+def _script(name: str, *args: Any, timeout: float = RUN_TIMEOUT_S
+            ) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(REPO_ROOT / "scripts" / name), *map(str, args)], cwd=REPO_ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _lines(path: Path) -> list[dict[str, Any]]:
+    return [json.loads(ln) for ln in path.read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    out = tmp_path_factory.mktemp("quick")
+    results = out / "quick.jsonl"
+    args = ("--quick", "--scenes", *SCENES, "--jobs", 2, "--results", results)
+    t0 = time.monotonic()
+    first = _script("experiments", *args)
+    first_s = time.monotonic() - t0
+    assert first.returncode == 0, first.stderr[-3000:]
+    after_first = results.read_text()
+    second = _script("experiments", *args, timeout=120)
+    records = _lines(results)
+    trials = [r for r in records if r["type"] == "trial"]
+    print(f"quick run: {len(trials)} trials in {first_s:.0f} s")
+    for t in trials:
+        print(f"  {t['scene']:16s} {t['theta_deg']:5.0f} {t['method']:8s} "
+              f"success={t['success']} valid={t['valid']} time={t['planning_time_s']} "
+              f"cost={(t.get('transport') or {}).get('cost')} failure={t['failure']}")
+    return {"dir": out, "results": results, "first": first, "second": second,
+            "after_first": after_first, "records": records, "trials": trials}
+
+
+@pytest.mark.slow
+def test_quick_run_records_every_trial_with_its_settings(quick) -> None:
+    headers = [r for r in quick["records"] if r["type"] == "header"]
+    assert len(headers) == 1
+    h = headers[0]
+    assert h["experiment"]["quick"] and h["experiment"]["seeds"] == 1
+    assert h["code"]["commit"] and isinstance(h["code"]["dirty"], bool)
+    assert h["settings"]["pipeline"]["selection"]["theta_step_deg"] == 10.0
+    assert h["settings"]["pipeline"]["rotation"]["max_expansions"] == 200
+    assert h["settings_hash"] == lib.settings_hash(h["settings"])
+    trials = quick["trials"]
+    thetas = h["experiment"]["thetas_deg"]
+    expected = {(s, t, m) for s in SCENES for t in thetas for m in lib.METHODS}
+    assert {(t["scene"], t["theta_deg"], t["method"]) for t in trials} == expected
+    assert len(trials) == len(expected)
+    assert not [t for t in trials if t.get("internal_error")], "internal errors in the run"
+    for t in trials:
+        assert t["settings_hash"] == h["settings_hash"]
+        assert t["success"] == (t["failure"] is None)
+        if t["success"]:
+            assert t["transport"]["cost"] > 0 and len(t["transport"]["costs_along"]) == \
+                len(t["transport"]["arc_length_rad"]) >= 2
+            assert t["time_offline_s"] == pytest.approx(
+                t["planning_time_s"] - t["selection_time_s"], abs=1e-3)
+    # The same seed for both methods of a problem.
+    seeds = {}
+    for t in trials:
+        seeds.setdefault((t["scene"], t["theta_deg"]), set()).add(t["plan_seed"])
+    assert all(len(s) == 1 for s in seeds.values())
+    assert any(t["success"] for t in trials), "nothing succeeded: the quick run checks nothing"
+
+
+@pytest.mark.slow
+def test_direct_success_implies_pregrasp_success(quick) -> None:
+    by = {(t["scene"], t["theta_deg"], t["seed"], t["method"]): t for t in quick["trials"]}
+    timeouts, broken = [], []
+    for (scene, theta, seed, method), t in by.items():
+        if method == "direct" and t["success"]:
+            p = by[(scene, theta, seed, "pregrasp")]
+            if not p["success"]:
+                (timeouts if p["timed_out"] else broken).append((scene, theta, p["failure"]))
+    if timeouts:
+        warnings.warn(f"pregrasp timed out where direct grasping succeeded: {timeouts}")
+    assert not broken, f"pregrasp failed (not a time-out) where direct succeeded: {broken}"
+
+
+@pytest.mark.slow
+def test_skillet_pregrasp_transport_cost_median_not_above_direct(quick) -> None:
+    ok = [t for t in quick["trials"] if t["scene"] == "skillet_counter" and t["success"]]
+    direct = [t["transport"]["cost"] for t in ok if t["method"] == "direct"]
+    pregrasp = [t["transport"]["cost"] for t in ok if t["method"] == "pregrasp"]
+    if not direct or not pregrasp:
+        pytest.skip(f"skillet_counter successes: direct {len(direct)}, pregrasp "
+                    f"{len(pregrasp)}; the cost invariant needs both")
+    assert statistics.median(pregrasp) <= statistics.median(direct), (pregrasp, direct)
+
+
+@pytest.mark.slow
+def test_every_successful_plan_passed_the_validators(quick) -> None:
+    bad = [(t["scene"], t["theta_deg"], t["method"], t["violations"][:3])
+           for t in quick["trials"] if t["success"] and t["valid"] is not True]
+    assert not bad
+
+
+@pytest.mark.slow
+def test_a_second_run_resumes_with_nothing_to_do(quick) -> None:
+    assert quick["second"].returncode == 0, quick["second"].stderr[-2000:]
+    assert quick["results"].read_text() == quick["after_first"]
+    assert " 0 to run" in quick["second"].stderr
+
+
+@pytest.mark.slow
+def test_report_builds_its_page_and_figures_from_the_quick_results(quick) -> None:
+    out = quick["dir"] / "report"
+    result = _script("report", "--results", quick["results"], "--out-dir", out, timeout=180)
+    assert result.returncode == 0, result.stderr[-3000:]
+    for name in ("fig4_success.png", "fig5_transport_cost.png", "fig6_cost_along_path.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    page = (out / "README.md").read_text()
+    assert "QUICK RUN" in page.split("## Provenance")[0]  # prominent: before everything else
+    for section in ("Fig. 4", "Fig. 5", "Fig. 6", "Table I", "Invariants", "41 s",
+                    "Chang, Zeglin, Pollard 2008"):
+        assert section in page, section
+
+
+# --------------------------------------------------------------------------- no planning
+
+def test_reader_ignores_a_torn_line_and_appending_terminates_it(tmp_path: Path) -> None:
+    path = tmp_path / "r.jsonl"
+    record = {"type": "trial", "scene": "s", "theta_deg": 10.0, "method": "direct", "seed": 0,
+              "settings_hash": "h"}
+    path.write_text(json.dumps({"type": "header", "settings_hash": "h"}) + "\n"
+                    + json.dumps(record) + "\n" + '{"type": "trial", "sce')
+    headers, trials = lib.read_results(path)
+    assert len(headers) == 1 and trials == [record]
+    with lib.open_for_append(path) as fh:
+        lib.append_record(fh, dict(record, seed=1))
+    headers, trials = lib.read_results(path)
+    assert [t["seed"] for t in trials] == [0, 1]
+    assert lib.done_keys(trials) == {lib.trial_key("s", 10.0, "direct", k, "h") for k in (0, 1)}
+    assert lib.Trial("s", 10.0, "direct", 0).key("other") not in lib.done_keys(trials)
+
+
+def test_settings_hash_follows_the_settings_and_the_grid_is_seed_major() -> None:
+    assert lib.settings_hash(lib.settings_of(None)) == lib.settings_hash(lib.settings_of(None))
+    assert lib.settings_hash(lib.settings_of(None)) != lib.settings_hash(lib.settings_of(20.0))
+    g = lib.grid(["a", "b"], [0, 370], ["direct", "pregrasp"], 2)
+    assert len(g) == 16 and g[0].seed == 0 and g[-1].seed == 1 and g[1].theta_deg == 0.0
+    assert {t.theta_deg for t in g} == {0.0, 10.0}
+    assert g[0].plan_seed == g[1].plan_seed != g[2].plan_seed
+
+
+def test_an_interrupted_run_leaves_a_valid_file(tmp_path: Path) -> None:
+    """Ctrl-C (SIGINT to the process group) while a trial runs (each takes ~10 s): exit 130,
+    whole lines only."""
+    results = tmp_path / "r.jsonl"
+    proc = subprocess.Popen([str(REPO_ROOT / "scripts" / "experiments"), "--scenes",
+                             "kettle_counter", "--thetas-deg", "30", "60", "--methods", "direct",
+                             "--seeds", "1", "--jobs", "1", "--time-limit-s", "5",
+                             "--results", str(results)], cwd=REPO_ROOT, text=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            start_new_session=True)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and proc.poll() is None:
+        if results.exists() and results.read_text().count("\n") >= 1:  # the header is written
+            break
+        time.sleep(0.2)
+    time.sleep(1.0)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err[-2000:]
+    text = results.read_text()
+    assert text.endswith("\n")
+    records = [json.loads(ln) for ln in text.splitlines()]
+    assert records[0]["type"] == "header"
