@@ -124,7 +124,7 @@ def check_continuity(path: np.ndarray, max_step_rad: float = 0.05,
     out = []
     for i, step in enumerate(np.abs(np.diff(p, axis=0))):
         j = int(np.argmax(step))
-        if not step[j] <= max_step_rad:  # also catches NaN
+        if not step[j] <= max_step_rad + 1e-9:  # 1e-9: float round-off; also catches NaN
             out.append(f"point {i}->{i + 1}: step {step[j]:.4f} rad on {names[j]} exceeds the "
                        f"maximum {max_step_rad:.4f} rad")
     return out

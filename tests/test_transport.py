@@ -250,7 +250,7 @@ def test_time_limit_and_cancel(setups):
     s = get(setups, "skillet_cabinet")
     with pytest.raises(PlanningError) as err:
         s.plan(config=TransportConfig(time_limit_s=1e-3))
-    assert err.value.code == ErrorCode.PLANNING_FAILED and "limit" in err.value.reason
+    assert err.value.code == ErrorCode.TIMEOUT and "limit" in err.value.reason
     with pytest.raises(PlanningCanceled) as err:
         s.plan(should_stop=lambda: True)
     assert err.value.code == ErrorCode.CANCELED

@@ -325,7 +325,10 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
                                    time.perf_counter() - t0, worst, n_lift, counts)
         report(0.25, f"attempt {attempt + 1}: the path failed dense verification; replanning")
     elapsed = time.perf_counter() - t0
-    raise PlanningError(STAGE, ErrorCode.PLANNING_FAILED,
+    # Out of time is TIMEOUT (a bigger budget may help); giving up earlier is PLANNING_FAILED.
+    code = ErrorCode.TIMEOUT if elapsed >= 0.95 * config.time_limit_s else \
+        ErrorCode.PLANNING_FAILED
+    raise PlanningError(STAGE, code,
                         f"no upright path for {object_name!r} to {dest.name!r} within "
                         f"{elapsed:.1f} s (limit {config.time_limit_s:.1f} s; "
                         f"{counts['attempts']} attempt(s), {len(goals)} goal configurations)")
