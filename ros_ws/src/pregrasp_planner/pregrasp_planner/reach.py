@@ -34,6 +34,7 @@ from . import ompl_planning as op
 from .context import PlanningContext
 from .errors import ErrorCode, PlanningCanceled, PlanningError
 from .path import resample
+from .transport import held_object, transport_checker
 
 __all__ = ["ReachConfig", "ReachResult", "plan_reach", "sample_region_goals", "STAGE"]
 
@@ -204,6 +205,19 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
                             f"all {len(Q)} IK solutions for the grasp regions of "
                             f"{object_name!r} collide")
     Q = Q[valid]
+    # A region goal is a grasp only if the hand can close there holding the object (without
+    # this, the baseline reached grasps whose closed fingers hit the table and failed at the
+    # start of transport).
+    closed = transport_checker(ctx)
+    T_world_object = obj.T_world_object(theta_rad)
+    holdable = np.array([closed.is_valid(q, held=held_object(ctx, object_name, q, T_world_object))
+                         for q in Q])
+    counts["not_holdable"] = int(np.count_nonzero(~holdable))
+    if not np.any(holdable):
+        raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
+                            f"none of the {len(Q)} collision-free grasps of {object_name!r} "
+                            "leaves room to close the hand")
+    Q = Q[holdable]
     if len(Q) > config.max_goals:  # a seeded subset, in the original order
         Q = Q[np.sort(rng.choice(len(Q), config.max_goals, replace=False))]
     return Q
