@@ -7,6 +7,7 @@ import os
 import signal
 import time
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 import pytest
@@ -227,45 +228,44 @@ def own_client():
     c.close()
 
 
-def test_a_planner_killed_mid_goal_aborts_the_fetch(own_client, tmp_path) -> None:
-    client = own_client
+def _kill_mid_fetch(client: GraphClient, tmp_path: Path, node: str,
+                    reached: Callable[[list], bool], wait_s: float,
+                    poll_s: float) -> FetchObject.Result:
+    """Start a graph of its own, send a kettle fetch, SIGKILL ``node`` as soon as
+    ``reached(feedback)`` (within ``wait_s``), check that the fetch aborts with
+    NODE_UNAVAILABLE or TIMEOUT and return its result (the graph is stopped either way)."""
     graph = _start_graph("kettle_counter", tmp_path, _other_domain())
     try:
         feedback: list = []
         client.wait_for_server(FetchObject, FETCH, 30.0)
         handle = client.send_goal(FetchObject, FETCH,
                                   FetchObject.Goal(object_name="kettle", seed=3), feedback)
-        deadline = time.monotonic() + 60.0
-        # The first per-orientation report: the selector is mid-goal (it takes ~1 s).
-        while not any(f.stage == "selection" and "theta" in f.message for f in feedback):
+        deadline = time.monotonic() + wait_s
+        while not reached(feedback):
             assert time.monotonic() < deadline
-            time.sleep(0.005)
-        os.killpg(graph.procs["transition_selector"].pid, signal.SIGKILL)
+            time.sleep(poll_s)
+        os.killpg(graph.procs[node].pid, signal.SIGKILL)
         status, result = client.result(handle, 90.0)
         assert status == GoalStatus.STATUS_ABORTED
-        assert result.failed_stage == "selection"
         assert result.error_code in (ErrorCode.NODE_UNAVAILABLE, ErrorCode.TIMEOUT)
+        return result
     finally:
         graph.stop()
+
+
+def test_a_planner_killed_mid_goal_aborts_the_fetch(own_client, tmp_path) -> None:
+    # The first per-orientation report: the selector is mid-goal (it takes ~1 s).
+    result = _kill_mid_fetch(
+        own_client, tmp_path, "transition_selector",
+        lambda feedback: any(f.stage == "selection" and "theta" in f.message for f in feedback),
+        wait_s=60.0, poll_s=0.005)
+    assert result.failed_stage == "selection"
 
 
 def test_the_simulator_killed_mid_execution_aborts_the_fetch(own_client, tmp_path) -> None:
-    client = own_client
-    graph = _start_graph("kettle_counter", tmp_path, _other_domain())
-    try:
-        feedback: list = []
-        client.wait_for_server(FetchObject, FETCH, 30.0)
-        handle = client.send_goal(FetchObject, FETCH,
-                                  FetchObject.Goal(object_name="kettle", seed=3), feedback)
-        deadline = time.monotonic() + 120.0
-        while not any(f.message.startswith("executing") for f in feedback):
-            assert time.monotonic() < deadline
-            time.sleep(0.01)
-        os.killpg(graph.procs["wam_sim"].pid, signal.SIGKILL)
-        status, result = client.result(handle, 90.0)
-        assert status == GoalStatus.STATUS_ABORTED
-        assert result.error_code in (ErrorCode.NODE_UNAVAILABLE, ErrorCode.TIMEOUT)
-        assert "server disappeared" in result.error_message or "did not answer" in \
-            result.error_message
-    finally:
-        graph.stop()
+    result = _kill_mid_fetch(
+        own_client, tmp_path, "wam_sim",
+        lambda feedback: any(f.message.startswith("executing") for f in feedback),
+        wait_s=120.0, poll_s=0.01)
+    assert "server disappeared" in result.error_message or "did not answer" in \
+        result.error_message

@@ -45,6 +45,7 @@ from wam_sim.scene import geometry as geo
 from .caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
     load_or_compute_caging_set
 from .collision import CollisionChecker
+from .config_checks import check_fields, in_range, is_int_in
 from .context import PlanningContext
 from .errors import ErrorCode, PlanningCanceled, PlanningError
 
@@ -108,22 +109,19 @@ class RotationConfig:
     caging: CagingConfig = field(default_factory=CagingConfig)
 
     def __post_init__(self) -> None:
-        for name, (lo, hi) in _LIMITS.items():
-            v = getattr(self, name)
-            integral = isinstance(getattr(RotationConfig, name), int)
-            ok = (isinstance(v, int) if integral else isinstance(v, (int, float))) \
-                and not isinstance(v, bool) and math.isfinite(v) and lo <= v <= hi
-            if not ok:
-                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
-                                    f"{name} must be in [{lo}, {hi}], got {v!r}")
-        for ok, message in (
-                (self.theta_spread_deg < self.theta_step_deg
-                 and self.min_theta_step_deg <= self.theta_step_deg,
-                 "theta_spread_deg and min_theta_step_deg must be below theta_step_deg"),
-                (self.direction in ("shortest", "both"), "direction must be 'shortest' or 'both'"),
-                (isinstance(self.caging, CagingConfig), "caging must be a CagingConfig")):
-            if not ok:
-                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, f"{message}; got {self!r}")
+        check_fields(STAGE, self, [
+            (name, is_int_in(getattr(self, name), lo, hi), f"an integer in [{lo}, {hi}]")
+            if isinstance(getattr(RotationConfig, name), int)  # integers where the default is
+            else (name, in_range(getattr(self, name), lo, hi), f"in [{lo}, {hi}]")
+            for name, (lo, hi) in _LIMITS.items()])
+        check_fields(STAGE, self, [  # the numbers are valid now
+            ("theta_spread_deg", self.theta_spread_deg < self.theta_step_deg,
+             f"below theta_step_deg ({self.theta_step_deg!r})"),
+            ("min_theta_step_deg", self.min_theta_step_deg <= self.theta_step_deg,
+             f"at most theta_step_deg ({self.theta_step_deg!r})"),
+            ("direction", self.direction in ("shortest", "both"), "'shortest' or 'both'"),
+            ("caging", isinstance(self.caging, CagingConfig), "a CagingConfig"),
+        ])
 
 
 #: Allowed [min, max] of every numeric RotationConfig field (integers where the default is).

@@ -41,6 +41,7 @@ import pinocchio as pin
 from wam_sim.scene.model import Destination
 
 from .collision import CollisionChecker, HeldObject
+from .config_checks import check_fields, in_range, is_int_in
 from .context import PlanningContext
 from .errors import ErrorCode, PlanningCanceled, PlanningError
 from .upright_constraint import (ConstrainedSteer, UprightConstraint, cbirrt, shortcut,
@@ -105,42 +106,34 @@ class TransportConfig:
     max_attempts: int = 3
 
     def __post_init__(self) -> None:
-        def within(x: float, lo: float, hi: float, open_lo: bool = False) -> bool:
-            return (isinstance(x, (int, float)) and math.isfinite(x)
-                    and (x > lo if open_lo else x >= lo) and x <= hi)
-
-        def count(x: int, lo: int) -> bool:
-            return isinstance(x, int) and not isinstance(x, bool) and lo <= x <= 100_000
-
-        rules = [
-            ("time_limit_s", within(self.time_limit_s, 0.0, 1e6, True), "positive"),
-            ("tolerance_rad", self.tolerance_rad is None or (
-                within(self.tolerance_rad, 0.0, 0.5 * math.pi, True)
-                and self.tolerance_rad < 0.5 * math.pi), "in (0, pi/2) rad or None"),
-            ("goal_samples", count(self.goal_samples, 1), "an integer >= 1"),
-            ("max_goals", count(self.max_goals, 1), "an integer >= 1"),
-            ("ik_free_step_rad", within(self.ik_free_step_rad, 0.0, 1.0, True), "in (0, 1]"),
-            ("lift_height_m", within(self.lift_height_m, 0.0, 0.5), "in [0, 0.5] m"),
-            ("place_height_m", within(self.place_height_m, 0.0, 0.5), "in [0, 0.5] m"),
-            ("lift_step_m", within(self.lift_step_m, 0.0, 0.05, True), "in (0, 0.05] m"),
-            ("max_step_rad", within(self.max_step_rad, 0.0, 0.5, True), "in (0, 0.5] rad"),
-            ("edge_check_rad", within(self.edge_check_rad, 0.0, self.max_step_rad, True),
+        check_fields(STAGE, self, [
+            ("time_limit_s", in_range(self.time_limit_s, 0.0, 1e6, lo_open=True), "positive"),
+            ("tolerance_rad", self.tolerance_rad is None or in_range(
+                self.tolerance_rad, 0.0, 0.5 * math.pi, lo_open=True, hi_open=True),
+             "in (0, pi/2) rad or None"),
+            ("goal_samples", is_int_in(self.goal_samples, 1, 100_000), "an integer >= 1"),
+            ("max_goals", is_int_in(self.max_goals, 1, 100_000), "an integer >= 1"),
+            ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.0, 1.0, lo_open=True),
+             "in (0, 1]"),
+            ("lift_height_m", in_range(self.lift_height_m, 0.0, 0.5), "in [0, 0.5] m"),
+            ("place_height_m", in_range(self.place_height_m, 0.0, 0.5), "in [0, 0.5] m"),
+            ("lift_step_m", in_range(self.lift_step_m, 0.0, 0.05, lo_open=True), "in (0, 0.05] m"),
+            ("max_step_rad", in_range(self.max_step_rad, 0.0, 0.5, lo_open=True),
+             "in (0, 0.5] rad"),
+            ("edge_check_rad", in_range(self.edge_check_rad, 0.0, self.max_step_rad, lo_open=True),
              "in (0, max_step_rad]"),
-            ("check_step_rad", within(self.check_step_rad, 0.0, self.max_step_rad, True),
+            ("check_step_rad", in_range(self.check_step_rad, 0.0, self.max_step_rad, lo_open=True),
              "in (0, max_step_rad]"),
-            ("margin", within(self.margin, 0.0, 1.0, True) and self.margin < 1.0, "in (0, 1)"),
-            ("shortcut_iterations", count(self.shortcut_iterations, 0), "an integer >= 0"),
+            ("margin", in_range(self.margin, 0.0, 1.0, lo_open=True, hi_open=True), "in (0, 1)"),
+            ("shortcut_iterations", is_int_in(self.shortcut_iterations, 0, 100_000),
+             "an integer >= 0"),
             ("greedy_carry", isinstance(self.greedy_carry, bool), "a bool"),
-            ("task_space_bias", within(self.task_space_bias, 0.0, 1.0), "in [0, 1]"),
-            ("carry_clearance_m", within(self.carry_clearance_m, 0.0, 1.0), "in [0, 1] m"),
-            ("carry_height_m", within(self.carry_height_m, 0.0, 1.0), "in [0, 1] m"),
-            ("carry_margin_m", within(self.carry_margin_m, 0.0, 1.0), "in [0, 1] m"),
-            ("max_attempts", count(self.max_attempts, 1), "an integer >= 1"),
-        ]
-        for name, ok, requirement in rules:
-            if not ok:
-                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
-                                    f"{name} must be {requirement}, got {getattr(self, name)!r}")
+            ("task_space_bias", in_range(self.task_space_bias, 0.0, 1.0), "in [0, 1]"),
+            ("carry_clearance_m", in_range(self.carry_clearance_m, 0.0, 1.0), "in [0, 1] m"),
+            ("carry_height_m", in_range(self.carry_height_m, 0.0, 1.0), "in [0, 1] m"),
+            ("carry_margin_m", in_range(self.carry_margin_m, 0.0, 1.0), "in [0, 1] m"),
+            ("max_attempts", is_int_in(self.max_attempts, 1, 100_000), "an integer >= 1"),
+        ])
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,6 +10,7 @@ from pregrasp_msgs.msg import JointConfiguration
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
+from ..config_checks import finite_vector
 from ..errors import ErrorCode, PlanningError
 
 
@@ -50,16 +51,8 @@ def configurations_to_msgs(Q: np.ndarray) -> list[JointConfiguration]:
 def msgs_to_configurations(msgs: Iterable[JointConfiguration], dof: int,
                            stage: str) -> np.ndarray:
     """JointConfiguration messages to (k, dof) [rad], validating length and finiteness."""
-    rows = []
-    for i, m in enumerate(msgs):
-        q = np.asarray(m.positions, dtype=float)
-        if q.shape != (dof,):
-            raise PlanningError(stage, ErrorCode.INVALID_GOAL,
-                                f"goal configuration {i} has {q.size} values, expected {dof}")
-        if not np.all(np.isfinite(q)):
-            raise PlanningError(stage, ErrorCode.INVALID_GOAL,
-                                f"goal configuration {i} has non-finite values")
-        rows.append(q)
+    rows = [finite_vector(m.positions, f"goal configuration {i}", dof, stage)
+            for i, m in enumerate(msgs)]
     return np.array(rows).reshape(-1, dof)
 
 
