@@ -41,6 +41,9 @@ from wam_sim.tools.msg_yaml import message_to_yaml, set_message_fields  # noqa: 
 pytestmark = pytest.mark.graph
 
 ACTION, ACTION_TYPE = "/select_transition", "pregrasp_msgs/action/SelectTransition"
+# A domain of its own: `action list` must show exactly this module's server, not the endpoints
+# that DDS discovery still remembers from a graph another test module just stopped.
+DOMAIN_ID = (int(os.environ.get("ROS_DOMAIN_ID", "1")) + 25) % 100 + 1
 DESCRIPTION = "<robot name='wam'/>"
 
 
@@ -55,7 +58,7 @@ class Graph:
 
     def __init__(self) -> None:
         self.context = Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
         self.node = rclpy.create_node("cli_test_graph", context=self.context)
         self.stop = threading.Event()
         self.cancel_seen = threading.Event()
@@ -125,7 +128,7 @@ def cli_command(*args: str, launcher: bool = False) -> list[str]:
 
 
 def cli_env() -> dict[str, str]:
-    env = ros_env()
+    env = ros_env({"ROS_DOMAIN_ID": str(DOMAIN_ID)})
     env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
     return env
 

@@ -79,6 +79,8 @@ def main() -> int:
                   f"{max(r for r, _ in usage.values()):6.1f} MiB", flush=True)
         for name, (rss, threads) in usage.items():
             rss0, threads0 = baseline.get(name, (rss, threads))
+            print(f"soak: {name:20s} RSS {rss0:6.1f} -> {rss:6.1f} MiB after fetch "
+                  f"{min(5, args.fetches)}, threads {threads0} -> {threads}")
             if rss - rss0 > args.rss_growth_mib or threads - threads0 > args.thread_growth:
                 failures.append(f"{name}: RSS {rss0:.0f} -> {rss:.0f} MiB, threads "
                                 f"{threads0} -> {threads}")

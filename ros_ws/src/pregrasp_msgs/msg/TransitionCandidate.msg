@@ -6,3 +6,5 @@ float64 score                     # s(theta) = percentile cost / N; +inf when in
 JointConfiguration[] configurations  # every feasible configuration at theta (may be empty)
 float64[] costs_per_newton        # c(q) = 1/p(q) of each configuration, 1/N, same order
 string infeasible_reason          # empty when N > 0; otherwise why theta has no configuration
+int32 dropped_for_carry           # collision-free configurations not counted in N for their J1
+                                  # travel to the destination (SelectTransition.destination)

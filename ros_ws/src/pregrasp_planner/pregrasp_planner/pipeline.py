@@ -159,6 +159,7 @@ def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
         goals = None
         if method == "pregrasp":
             selection = select_transition(ctx, object_name, theta_i, config.selection,
+                                          destination=destination,
                                           progress=report("selection"), should_stop=should_stop)
             state["selection"] = selection
             stages.append(StagePlan("selection", np.zeros((0, 7)), selection.planning_time_s))

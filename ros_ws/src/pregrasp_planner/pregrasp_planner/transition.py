@@ -6,6 +6,11 @@ IK for each, keep the collision-free solutions and cost them with the payload me
 summary score of an orientation is s(theta) = percentile(c(theta), t) / N(theta) (Eq. 4); the
 target is theta_t = argmin s (Eq. 5) and the goal configurations q_t are those with cost at or
 below that percentile.
+
+Our addition (only when a destination is given): a configuration whose base joint must turn
+more than ``carry_travel_slack_rad`` further than the orientation's best to reach the
+destination (see :mod:`.carry_travel`) is not counted as feasible: it is grasp-able but the
+transport from it is a long swing the upright planner rarely finds in time.
 """
 from __future__ import annotations
 
@@ -16,6 +21,8 @@ from typing import Callable, Literal
 
 import numpy as np
 
+from .carry_travel import DestinationSolutions, destination_solutions, j1_travel_rad
+from .config_checks import check_fields, in_range, is_int_in
 from .context import PlanningContext
 from .errors import ErrorCode, PlanningCanceled, PlanningError
 
@@ -33,6 +40,9 @@ class SelectionConfig:
         percentile: threshold percentile t in (0, 100].
         method: "pregrasp" samples every theta; "direct" evaluates only theta_i.
         ik_free_step_rad: step of the IK solver's free-joint (J3) sweep [rad].
+        carry_travel_slack_rad: with a destination, keep the configurations whose J1 travel
+            to the destination is at most the orientation's least travel plus this [rad]
+            (inf keeps all, the paper's selection).
     """
 
     theta_step_deg: float = 10.0
@@ -40,23 +50,22 @@ class SelectionConfig:
     percentile: float = 10.0
     method: Literal["pregrasp", "direct"] = "pregrasp"
     ik_free_step_rad: float = 0.1
+    carry_travel_slack_rad: float = 1.0
 
     def __post_init__(self) -> None:
-        checks = [
-            (math.isfinite(self.theta_step_deg) and 0.0 < self.theta_step_deg <= 360.0,
-             f"theta_step_deg must be in (0, 360], got {self.theta_step_deg}"),
-            (isinstance(self.grasps_per_region, int) and 1 <= self.grasps_per_region <= 1000,
-             f"grasps_per_region must be an integer in [1, 1000], got {self.grasps_per_region}"),
-            (math.isfinite(self.percentile) and 0.0 < self.percentile <= 100.0,
-             f"percentile must be in (0, 100], got {self.percentile}"),
-            (self.method in ("pregrasp", "direct"),
-             f"method must be 'pregrasp' or 'direct', got {self.method!r}"),
-            (math.isfinite(self.ik_free_step_rad) and 0.0 < self.ik_free_step_rad <= 1.0,
-             f"ik_free_step_rad must be in (0, 1], got {self.ik_free_step_rad}"),
-        ]
-        for ok, message in checks:
-            if not ok:
-                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, message)
+        check_fields(STAGE, self, [
+            ("theta_step_deg", in_range(self.theta_step_deg, 0.0, 360.0, lo_open=True),
+             "in (0, 360]"),
+            ("grasps_per_region", is_int_in(self.grasps_per_region, 1, 1000),
+             "an integer in [1, 1000]"),
+            ("percentile", in_range(self.percentile, 0.0, 100.0, lo_open=True), "in (0, 100]"),
+            ("method", self.method in ("pregrasp", "direct"), "'pregrasp' or 'direct'"),
+            ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.0, 1.0, lo_open=True),
+             "in (0, 1]"),
+            ("carry_travel_slack_rad",
+             in_range(self.carry_travel_slack_rad, 0.0, math.inf, allow_inf=True),
+             ">= 0 (inf allowed)"),
+        ])
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,6 +81,8 @@ class Candidate:
         score: s = percentile_cost / N; inf when N = 0.
         infeasible_reason: why N = 0 ('' when feasible).
         ik_solutions: IK solutions found before collision filtering.
+        dropped_for_carry: collision-free configurations left out for their J1 travel to the
+            destination (0 without a destination).
     """
 
     theta_rad: float
@@ -82,6 +93,7 @@ class Candidate:
     score: float
     infeasible_reason: str = ""
     ik_solutions: int = 0
+    dropped_for_carry: int = 0
 
     @property
     def num_configurations(self) -> int:
@@ -135,8 +147,10 @@ def grasp_poses(ctx: PlanningContext, object_name: str, theta_rad: float,
 
 
 def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: float,
-                         config: SelectionConfig, counts: dict[str, int]) -> Candidate:
-    """Sample grasps, IK, collision filter and cost at one orientation (Section IV-B)."""
+                         config: SelectionConfig, counts: dict[str, int],
+                         carry: DestinationSolutions | None = None) -> Candidate:
+    """Sample grasps, IK, collision filter and cost at one orientation (Section IV-B); with
+    ``carry`` (per-grasp destination solutions) also the J1-travel filter."""
     obj = ctx.object(object_name, STAGE)
     checker = ctx.checker
     empty = np.zeros((0, 7))
@@ -167,7 +181,15 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
     counts["collision_checks"] = counts.get("collision_checks", 0) + n_ik
     if not kept:
         return infeasible(f"all {n_ik} IK solutions collide", n_ik)
-    Q = np.array(kept)
+    Q, grasp_of = np.array(kept), np.array(grasp_of)
+    dropped = 0
+    if carry is not None and math.isfinite(config.carry_travel_slack_rad):
+        travel = j1_travel_rad(Q, grasp_of, carry)
+        if np.isfinite(travel).any():  # else nothing to compare with: keep them all
+            near = travel <= travel.min() + config.carry_travel_slack_rad
+            dropped = int(np.sum(~near))
+            Q, grasp_of = Q[near], grasp_of[near]
+    counts["dropped_for_carry"] = counts.get("dropped_for_carry", 0) + dropped
     costs = ctx.payload.costs(Q)
     counts["cost_evaluations"] = counts.get("cost_evaluations", 0) + len(Q)
     finite = np.isfinite(costs)
@@ -175,18 +197,21 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
         else math.inf
     score = percentile_cost / len(Q)
     order = np.argsort(costs, kind="stable")
-    return Candidate(theta_rad, Q[order], costs[order], np.array(grasp_of)[order],
-                     percentile_cost, score, "", n_ik)
+    return Candidate(theta_rad, Q[order], costs[order], grasp_of[order],
+                     percentile_cost, score, "", n_ik, dropped)
 
 
 def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad: float,
                       config: SelectionConfig | None = None, *,
+                      destination: str | None = None,
                       progress: Callable[[float, str], None] | None = None,
                       should_stop: Callable[[], bool] | None = None) -> SelectionResult:
     """Choose theta_t and q_t(theta_t) for grasping `object_name` (Section IV).
 
     Args:
         theta_initial_rad: the presented orientation theta_i [rad].
+        destination: where the object will be carried ('' = the scene's default); enables
+            the J1-travel filter (module docstring). None: the paper's selection.
         progress: called with (fraction 0..1, status text) after every orientation.
         should_stop: polled between orientations; True raises `PlanningCanceled`.
     Raises:
@@ -203,11 +228,18 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
               else sample_thetas(theta_initial_rad, config.theta_step_deg))
     counts: dict[str, int] = {}
     candidates = []
+    carry = None
+    if destination is not None:
+        ctx.destination(destination, STAGE)  # an unknown name fails before any work
+        carry = destination_solutions(ctx, object_name, destination,
+                                      grasp_poses(ctx, object_name, 0.0, config.grasps_per_region),
+                                      0.0)
     try:
         for i, theta in enumerate(thetas):
             if should_stop is not None and should_stop():
                 raise PlanningCanceled(STAGE)
-            candidates.append(evaluate_orientation(ctx, object_name, float(theta), config, counts))
+            candidates.append(evaluate_orientation(ctx, object_name, float(theta), config, counts,
+                                                   carry))
             if progress is not None:
                 c = candidates[-1]
                 progress((i + 1) / len(thetas),

@@ -331,7 +331,7 @@ class _Run:
             self.feedback("selection", "selecting the transition orientation")
             sel = await self.plan("selection", SelectTransition.Goal(
                 object_name=object_name, theta_initial_rad=theta_i, method="pregrasp",
-                seed=seed), lambda fb: fb.status)
+                seed=seed, destination=destination), lambda fb: fb.status)
             self.timing("selection", sel.planning_time_s)
             self.publish("selection", 0, theta=sel.theta_target_rad,
                          planning_s=sel.planning_time_s)

@@ -34,9 +34,11 @@ class TransitionSelectorNode(PlannerServer):
             theta_step_deg=goal.theta_step_deg or SelectionConfig.theta_step_deg,
             grasps_per_region=goal.grasps_per_region or SelectionConfig.grasps_per_region,
             percentile=goal.percentile or SelectionConfig.percentile,
-            method=goal.method or "pregrasp")
+            method=goal.method or "pregrasp",
+            carry_travel_slack_rad=_slack(goal.carry_travel_slack_rad))
         selection = select_transition(self.ctx, goal.object_name, goal.theta_initial_rad,
-                                      config, progress=feedback, should_stop=should_stop)
+                                      config, destination=goal.destination,
+                                      progress=feedback, should_stop=should_stop)
         result.theta_target_rad = float(selection.theta_target_rad)
         result.target_configurations = configurations_to_msgs(selection.target_configurations)
         result.target_costs_per_newton = [float(c) for c in selection.target_costs]
@@ -44,12 +46,21 @@ class TransitionSelectorNode(PlannerServer):
         result.planning_time_s = float(selection.planning_time_s)
 
 
+def _slack(value: float) -> float:
+    """Goal field -> SelectionConfig.carry_travel_slack_rad: 0 = default, negative = off (NaN
+    passes through for the config to reject with its message)."""
+    if value == 0.0:
+        return SelectionConfig.carry_travel_slack_rad
+    return math.inf if value < 0.0 else float(value)
+
+
 def _candidate_msg(c: Any) -> TransitionCandidate:
     return TransitionCandidate(
         theta_rad=float(c.theta_rad), num_configurations=int(c.num_configurations),
         percentile_cost_per_newton=float(c.percentile_cost), score=float(c.score),
         configurations=configurations_to_msgs(c.configurations),
-        costs_per_newton=[float(v) for v in c.costs], infeasible_reason=c.infeasible_reason)
+        costs_per_newton=[float(v) for v in c.costs], infeasible_reason=c.infeasible_reason,
+        dropped_for_carry=int(c.dropped_for_carry))
 
 
 def main(args: list[str] | None = None) -> int:

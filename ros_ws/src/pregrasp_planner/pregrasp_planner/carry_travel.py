@@ -1,0 +1,69 @@
+"""How far the base joint J1 must turn to carry the object from a grasp to its destination.
+
+Why this exists: the WAM reaches most grasp poses in two shoulder families, a "main" one and
+its twin with J1 turned by about pi and J2 negated. Both are fine for grasping, and the payload
+metric cannot tell them apart, but from a twin the destination is often only reachable by
+swinging J1 through 4 rad with the object held upright behind the arm: on the skillet scenes the
+transport planner timed out (60 s) from every such grasp and took ~0.3 s from the main family.
+J1 cannot wrap (its range is +-2.6 rad), and leaving the shoulder branch with the object upright
+passes a singularity, so the J1 travel to the nearest destination IK solution in the same
+shoulder branch is a cheap, purely kinematic predictor of a long, hard transport.
+
+Grasps are fixed in the object frame, so the destination solutions of each grasp do not depend
+on the object's orientation: selection computes them once per query.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .context import PlanningContext
+
+__all__ = ["DestinationSolutions", "destination_solutions", "j1_travel_rad"]
+
+
+@dataclass(frozen=True, eq=False)
+class DestinationSolutions:
+    """Per grasp index: the IK solutions (k_g, 7) [rad] that hold the object upright on a grid
+    of the destination region (collision is not checked: this is a kinematic estimate)."""
+
+    configurations: tuple[np.ndarray, ...]
+
+
+def destination_solutions(ctx: PlanningContext, object_name: str, destination: str,
+                          T_world_grasp: np.ndarray, theta_rad: float, *,
+                          samples_per_axis: int = 3, ik_free_step_rad: float = 0.2
+                          ) -> DestinationSolutions:
+    """IK solutions putting the object in ``destination`` ('' = the scene's) for each grasp.
+
+    Args:
+        T_world_grasp: (g, 4, 4) grasp-frame poses with the object at ``theta_rad`` [rad]
+            (the grasp set; only their pose relative to the object matters).
+        samples_per_axis: grid count on every non-degenerate coordinate of the region.
+    """
+    obj = ctx.object(object_name, "selection")
+    dest = ctx.destination(destination, "selection")
+    T_world_object = obj.T_world_object(theta_rad)
+    D = dest.region.grid(samples_per_axis)  # object poses, upright by construction
+    per_grasp = []
+    for T in np.asarray(T_world_grasp, dtype=float):
+        T_object_grasp = np.linalg.inv(T_world_object) @ T
+        sols = ctx.ik.solve_batch(D @ T_object_grasp, free_step_rad=ik_free_step_rad)
+        per_grasp.append(np.concatenate([np.zeros((0, 7))] + [s for s in sols if len(s)]))
+    return DestinationSolutions(tuple(per_grasp))
+
+
+def j1_travel_rad(Q: np.ndarray, grasp_indices: np.ndarray,
+                  solutions: DestinationSolutions) -> np.ndarray:
+    """(n,) least |J1 change| [rad] from each grasp configuration Q[i] (n, 7) to a destination
+    solution of its grasp ``grasp_indices[i]`` in the same shoulder branch (sign of J2, J2 = 0
+    counted as >= 0); inf if there is none."""
+    travel = np.full(len(Q), math.inf)
+    for i, (q, g) in enumerate(zip(np.asarray(Q, dtype=float), np.asarray(grasp_indices))):
+        D = solutions.configurations[g]
+        same = (D[:, 1] >= 0.0) == (q[1] >= 0.0)
+        if np.any(same):
+            travel[i] = float(np.min(np.abs(D[same, 0] - q[0])))
+    return travel

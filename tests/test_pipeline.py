@@ -1,0 +1,104 @@
+"""The whole fetch plan (pregrasp_planner.pipeline.plan_fetch), checked with the independent
+path validators (tests/path_validators.py via the experiment runner's whole-plan check)."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.pipeline import PipelineConfig, direct_configurations, plan_fetch
+from pregrasp_planner.rotation import RotationConfig
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts" / "py"))
+from experiments_lib import validate_fetch_plan  # noqa: E402
+
+SCENE, OBJECT = "kettle_counter", "kettle"
+
+
+@pytest.fixture(scope="module")
+def ctx() -> PlanningContext:
+    return PlanningContext.from_scene(SCENE)
+
+
+@pytest.fixture(scope="module")
+def pregrasp(ctx):
+    return plan_fetch(ctx, OBJECT, seed=3)
+
+
+def test_pregrasp_plan_rotates_and_passes_the_validators(ctx, pregrasp) -> None:
+    plan = pregrasp
+    assert plan.success, plan.failure
+    assert [s.name for s in plan.stages] == ["selection", "approach", "rotation", "reach",
+                                             "transport"]
+    assert plan.rotation_used and not plan.rotation_fell_back
+    assert plan.theta_target_rad == pytest.approx(plan.selection.theta_target_rad)
+    assert abs(plan.theta_target_rad - plan.theta_initial_rad) > math.radians(5)
+    assert validate_fetch_plan(SCENE, plan) == []
+    # The reach ends in one of the selection's q_t(theta_t) (the goals it was given).
+    q_grasp = plan.stage("reach").path[-1]
+    assert np.min(np.max(np.abs(plan.selection.target_configurations - q_grasp), axis=1)) < 1e-6
+    ev = plan.transport_evaluation
+    assert ev is not None and ev.cost > 0 and ev.min_payload_n > 0
+    assert plan.planning_time_s >= plan.time_of("selection", "approach", "rotation", "reach",
+                                                "transport")
+
+
+def test_same_seed_same_plan(ctx, pregrasp) -> None:
+    again = plan_fetch(ctx, OBJECT, seed=3)
+    assert again.success
+    for a, b in zip(pregrasp.stages, again.stages):
+        assert a.name == b.name and np.array_equal(a.path, b.path)
+
+
+def test_rotation_failure_falls_back_to_a_direct_grasp_at_theta_i(ctx) -> None:
+    # One expansion cannot turn the kettle 50 deg: the rotation fails, as in the paper's
+    # fallback the reach goes to q_t(theta_i) of the same selection.
+    config = PipelineConfig(rotation=RotationConfig(max_expansions=1))
+    plan = plan_fetch(ctx, OBJECT, config=config, seed=3)
+    assert plan.rotation_fell_back and not plan.rotation_used
+    assert plan.rotation_failure is not None and plan.rotation_failure.stage == "rotation"
+    assert plan.theta_target_rad == plan.theta_initial_rad
+    assert plan.stage("rotation") is None and plan.stage("approach") is None
+    assert plan.success, plan.failure
+    fallback_goals = direct_configurations(plan.selection, plan.theta_initial_rad)
+    q_grasp = plan.stage("reach").path[-1]
+    assert np.min(np.max(np.abs(fallback_goals - q_grasp), axis=1)) < 1e-6
+    assert validate_fetch_plan(SCENE, plan) == []
+
+
+def test_direct_plan_grasps_the_region_at_theta_i(ctx) -> None:
+    plan = plan_fetch(ctx, OBJECT, method="direct", seed=1)
+    assert plan.success, plan.failure
+    assert [s.name for s in plan.stages] == ["reach", "transport"]
+    assert plan.selection is None and not plan.rotation_used
+    assert validate_fetch_plan(SCENE, plan) == []
+
+
+def test_failures_are_reported_with_their_stage(ctx) -> None:
+    # The handle away from the robot: no grasp in the region is collision-free and
+    # reachable, so the plan fails at the reach with a code and reason (not an exception).
+    config = PipelineConfig(reach=dataclasses.replace(PipelineConfig().reach, time_limit_s=5.0))
+    plan = plan_fetch(ctx, OBJECT, method="direct", theta_initial_rad=math.radians(300),
+                      config=config)
+    assert not plan.success and plan.failure is not None
+    assert plan.failure.stage == "reach" and plan.failure.code in (
+        ErrorCode.GOAL_IN_COLLISION, ErrorCode.GOAL_UNREACHABLE, ErrorCode.TIMEOUT)
+
+
+@pytest.mark.parametrize("kwargs, code", [
+    (dict(method="sideways"), ErrorCode.INVALID_GOAL),
+    (dict(destination="attic"), ErrorCode.UNKNOWN_DESTINATION),
+])
+def test_bad_arguments_raise_typed_errors(ctx, kwargs, code) -> None:
+    with pytest.raises(PlanningError) as info:
+        plan_fetch(ctx, OBJECT, **kwargs)
+    assert info.value.code == code
+    with pytest.raises(PlanningError) as info:
+        plan_fetch(ctx, "teapot")
+    assert info.value.code == ErrorCode.UNKNOWN_OBJECT and "kettle" in str(info.value)
