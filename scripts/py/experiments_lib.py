@@ -294,6 +294,7 @@ def _plan_and_validate(trial: Trial) -> dict[str, Any]:
         "failure": failure, "timed_out": bool(timed_out),
         "failed_stage_time_s": _num(failed_time) if failure else None,
         "rotation_used": plan.rotation_used, "rotation_fell_back": plan.rotation_fell_back,
+        "reach_widened": plan.reach_widened,
         "rotation_failure": _error(plan.rotation_failure),
         "theta_t_deg": _num(math.degrees(plan.theta_target_rad) % 360.0),
         "theta_t_selected_deg": (None if selection is None else

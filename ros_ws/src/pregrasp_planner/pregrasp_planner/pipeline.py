@@ -70,7 +70,7 @@ class FetchPlan:
         transport_evaluation: path cost of the transport (Section V-A), when planned.
         rotation_failure: why the rotation failed when it fell back.
         T_grasp_object: pose of the held object in the grasp frame during transport.
-        reach_widened: the reach to q_t failed and succeeded to all configurations at theta.
+        reach_widened: the reach to q_t failed and was retried to the whole grasp region.
     """
 
     object_name: str
@@ -95,15 +95,6 @@ class FetchPlan:
     def time_of(self, *names: str) -> float:
         """Planning time [s] spent in the named stages."""
         return float(sum(s.planning_time_s for s in self.stages if s.name in names))
-
-
-def _all_configurations(selection: SelectionResult | None, theta_rad: float) -> np.ndarray:
-    """Every feasible configuration of the selection at `theta_rad` (cheapest first)."""
-    if selection is not None:
-        for c in selection.candidates:
-            if abs(_wrap(c.theta_rad - theta_rad)) < 1e-9:
-                return c.configurations
-    return np.zeros((0, 7))
 
 
 def direct_configurations(selection: SelectionResult, theta_rad: float) -> np.ndarray:
@@ -184,14 +175,15 @@ def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
                                config=config.reach, seed=seed, should_stop=should_stop,
                                progress=report("reach"))
         except PlanningError as err:
-            # The few low-cost goals q_t can all sit in hard-to-reach corners; rather than
-            # give up where a direct grasp would succeed, widen to every feasible
-            # configuration at that orientation (our addition to the paper's procedure).
-            wider = _all_configurations(state["selection"], state["theta_t"])
-            if err.code not in REACH_RETRY_CODES or goals is None or len(wider) <= len(goals):
+            # The few low-cost goals q_t (a grid of 3 grasps per region) can all sit in
+            # hard-to-reach corners; rather than give up where a direct grasp would succeed,
+            # retry with the direct method's goals at that orientation: IK over the whole
+            # grasp region (our addition to the paper's procedure, so that pre-grasp planning
+            # never does worse than the baseline for want of goals).
+            if err.code not in REACH_RETRY_CODES or goals is None:
                 raise
             state["reach_widened"] = True
-            reach = plan_reach(ctx, q, goals=wider, object_name=object_name,
+            reach = plan_reach(ctx, q, object_name=object_name, to_grasp_region=True,
                                object_theta_rad=state["theta_t"], config=config.reach,
                                seed=seed, should_stop=should_stop, progress=report("reach"))
         stages.append(StagePlan("reach", reach.path, reach.planning_time_s))

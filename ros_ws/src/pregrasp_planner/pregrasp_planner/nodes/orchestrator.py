@@ -349,12 +349,13 @@ class _Run:
         try:
             reach = await reach_to(goals)
         except PlanningError as err:
-            # As pipeline.plan_fetch: widen q_t to every feasible configuration at theta.
-            wider = _candidate_configurations(sel, theta_grasp) if goals else []
-            if err.code not in REACH_RETRY_CODES or len(wider) <= len(goals):
+            # As pipeline.plan_fetch: retry with the whole grasp region at theta (no goal
+            # configurations = the direct method's region goals).
+            if err.code not in REACH_RETRY_CODES or not goals:
                 raise
-            self.feedback("reach", f"no path to q_t; trying all {len(wider)} configurations")
-            reach = await reach_to(wider)
+            self.feedback("reach", f"no path to q_t ({err.code.name}); trying the whole "
+                                   "grasp region")
+            reach = await reach_to([])
         t_exec = await self.execute("reach", reach.trajectory, "open", object_name,
                                     E.COUPLING_FREE)
         self.timing("reach", reach.planning_time_s, t_exec)
@@ -414,14 +415,6 @@ class _Run:
         r.rotation_used = True
         r.theta_target_rad = sel.theta_target_rad
         return list(sel.target_configurations), sel.theta_target_rad
-
-
-def _candidate_configurations(sel: Any, theta: float) -> list:
-    """Every feasible configuration of the selection result at orientation `theta`."""
-    for c in sel.candidates:
-        if abs(_wrap(c.theta_rad - theta)) < 1e-9:
-            return list(c.configurations)
-    return []
 
 
 def _direct_configurations(sel: Any, theta_i: float) -> list:
