@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import os
 import signal
+import subprocess
 import time
 from pathlib import Path
 from typing import Callable
@@ -13,12 +14,14 @@ import numpy as np
 import pytest
 from action_msgs.msg import GoalStatus
 from pregrasp_msgs.action import FetchObject, PlanReach, PlanTransport
-from pregrasp_msgs.msg import ErrorCode
+from pregrasp_msgs.msg import ErrorCode, StageResult
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from graph_client import GraphClient
-from graph_utils import ros_env
+from graph_utils import REPO_ROOT, ros_env, wait_until
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.nodes.supervisor import NODES, Graph
 from pregrasp_planner.pipeline import plan_fetch
@@ -26,6 +29,7 @@ from wam_sim.scene import available_scenes
 
 pytestmark = pytest.mark.graph
 FETCH = "/fetch_object"
+STAGE_RESULTS = "/fetch_object/stage_results"
 
 
 def _start_graph(scene: str, tmp: Path, domain_id: int | None = None) -> Graph:
@@ -111,10 +115,59 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     by_topic = {summary.channels[cid].topic: n for cid, n in counts.items()}
     assert by_topic["/joint_states"] > 50
     assert by_topic["/fetch_object/stage_results"] >= 4  # selection, reach, transport, fetch
+    # Decoded by mcap_ros2 (not our reader): every moving stage's trajectory is in the file,
+    # and the joint states cover the run from the first stage result to the last.
+    from mcap_ros2.reader import read_ros2_messages
+    stage_msgs = list(read_ros2_messages(result.mcap_path,
+                                         topics=["/fetch_object/stage_results"]))
+    planned = {m.ros_msg.stage for m in stage_msgs if m.ros_msg.trajectory.points}
+    moving = {"reach", "transport"} | ({"approach", "rotation"} if result.rotation_used else set())
+    assert moving <= planned, planned
+    js_times = [m.log_time_ns for m in read_ros2_messages(result.mcap_path,
+                                                           topics=["/joint_states"])]
+    assert min(js_times) <= stage_msgs[0].log_time_ns
+    assert max(js_times) >= stage_msgs[-1].log_time_ns - int(0.1e9)
     # The kettle now stands on the counter: a new fetch is refused until the world is reset.
     status, again = _fetch(client, object_name="kettle", plan_only=True)
     assert status == GoalStatus.STATUS_ABORTED and "/wam_sim/reset" in again.error_message
     _plan_only_ok(client)
+
+
+def test_replay_republishes_the_fetchs_own_recording(kettle_graph, client) -> None:
+    _reset(client)
+    status, result = _fetch(client, object_name="kettle", plan_only=True, seed=3)
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+    path = Path(result.mcap_path)
+    wait_until(lambda: path.exists() and _finalized(path), 10.0, what="the recording")
+    from mcap.reader import make_reader
+    with open(path, "rb") as f:
+        recorded = [m.data for _, _, m in make_reader(f).iter_messages(topics=[STAGE_RESULTS])]
+    assert len(recorded) >= 4
+    # Replayed into a domain of its own, so that only the replay can be what is heard.
+    domain = _other_domain()
+    listener = GraphClient("replay_listener", domain_id=domain)
+    try:
+        heard = listener.subscribe(StageResult, STAGE_RESULTS,
+                                   QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        replay = subprocess.run(
+            [str(REPO_ROOT / "scripts" / "replay"), str(path), "--topics", STAGE_RESULTS,
+             "--rate", "4", "--wait-for-subscribers", "20"],
+            env=ros_env({"ROS_DOMAIN_ID": str(domain)}), capture_output=True, text=True,
+            timeout=120)
+        assert replay.returncode == 0, replay.stderr
+        wait_until(lambda: len(heard) >= len(recorded), 10.0, what="the replayed messages")
+        # Compared as messages: CDR alignment padding is not part of the content (the
+        # orchestrator's serializer leaves it uninitialised, the replay forwards it as is).
+        assert heard == [deserialize_message(d, StageResult) for d in recorded]
+    finally:
+        listener.close()
+
+
+def _finalized(path: Path) -> bool:
+    """True once the recorder has written the MCAP footer (the file ends in the magic)."""
+    with open(path, "rb") as f:
+        f.seek(-8, os.SEEK_END)
+        return f.read(8) == b"\x89MCAP0\r\n"
 
 
 def _reset(client: GraphClient) -> None:
