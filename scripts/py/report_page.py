@@ -3,6 +3,7 @@ our numbers beside the paper's (Chang, Srinivasa, Pollard 2010) and Chang, Zegli
 2008, every number taken from the results."""
 from __future__ import annotations
 
+import datetime
 import math
 import statistics
 import time
@@ -62,6 +63,37 @@ def _banner(res: rl.Results) -> list[str]:
     return []
 
 
+def _stamp(text: str | None) -> datetime.datetime | None:
+    try:
+        return datetime.datetime.strptime(str(text), "%Y-%m-%dT%H:%M:%S%z")
+    except ValueError:
+        return None
+
+
+def _duration(res: rl.Results) -> str:
+    """How long the runs took: wall clock of each run (its header's start to its last
+    trial), summed over resumed runs, and the trials' own summed wall time."""
+    starts = [_stamp(h.get("started_at")) for h in res.headers]
+    ends = [_stamp(t.get("finished_at")) for t in res.trials]
+    ends = sorted(e for e in ends if e is not None)
+    spans = []
+    for i, start in enumerate(starts):
+        if start is None:
+            continue
+        nxt = next((s for s in starts[i + 1:] if s is not None and s > start), None)
+        mine = [e for e in ends if e >= start and (nxt is None or e < nxt)]
+        if mine:
+            spans.append((mine[-1] - start).total_seconds())
+    trial_s = sum(float(t.get("wall_time_s") or 0.0) for t in res.trials)
+    if not spans:
+        return "- Duration: unknown (no timestamps in the results file)."
+    wall = sum(spans)
+    return (f"- Duration: {wall / 3600:.2f} h of wall clock over {len(spans)} run(s) for "
+            f"{len(res.trials)} trials ({len(res.trials) / (wall / 3600):.0f} trials per "
+            f"hour); the trials themselves took {trial_s / 3600:.2f} h summed over the worker "
+            "processes.")
+
+
 def _provenance(res: rl.Results) -> list[str]:
     from wam_sim.scene import load_scene
 
@@ -97,6 +129,7 @@ def _provenance(res: rl.Results) -> list[str]:
         f"({res.headers[-1].get('environment', {}).get('cpu_count') if res.headers else '?'} "
         f"cores, {exp.get('jobs')} worker processes); median 1-min load average during the "
         f"trials {_f(statistics.median(loads) if loads else math.nan, '.1f')}.",
+        _duration(res),
         f"- Regenerate: `scripts/report --results {_rel(res.path)}"
         + (f" --settings-hash {res.settings_hash}`" if res.other_hashes else "`")
         + (f"; the file also holds {sum(res.other_hashes.values())} trials of other settings "
@@ -281,6 +314,7 @@ def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
                  and (t.get("failure") or {}).get("code_name") == "START_IN_COLLISION")
     n_direct = len(res.of(method="direct"))
     timeouts = sum(1 for t in res.trials if t.get("timed_out"))
+    widened = sum(1 for t in res.of(method="pregrasp") if t.get("reach_widened"))
     return [
         "### Why the numbers differ", "",
         "- **Planners and hardware.** The paper planned with OpenRAVE's RRTs on 2010 "
@@ -302,9 +336,18 @@ def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
         "ranges of Fig. 4 shift, widen or narrow accordingly.",
         "- **Direct grasping baseline.** As in the paper it targets the whole grasp region "
         "(sampled poses, every IK solution, no cost filter) and plans the transport from the "
-        "configuration the RRT reached. A region grasp that is collision-free with the open "
-        "hand can collide once the fingers close, which fails the transport at its start: "
-        f"{closed} of {n_direct} direct trials here.",
+        "configuration the RRT reached. One filter is ours: a region goal counts only if the "
+        "hand can close there holding the object (an earlier run without it failed a third of "
+        "the direct trials at the start of transport, closed fingers in the table top); "
+        f"{closed} of {n_direct} direct trials here failed that way.",
+        "- **Two additions to the pre-grasp pipeline** (both ours, not the paper's): "
+        "selection does not count a grasp configuration whose base joint must swing more "
+        "than 1 rad further than the orientation's best to reach the destination (the WAM's "
+        "shoulder twin of a grasp has the same payload cost but needs ~4 rad of J1 with the "
+        "object upright; the transport timed out from those), and a reach to q_t that fails "
+        "is retried once to the whole grasp region at that orientation (the baseline's "
+        f"goals): {widened} pregrasp trials here used that retry. The direct baseline has "
+        "neither, so part of the difference in transport success and time comes from them.",
         "- **Time-outs and seeds.** The paper does not say how many trials it ran per "
         "orientation; we run several seeds and report rates. A pregrasp failure where direct "
         "grasping succeeded is listed under Invariants, with whether it was a time-out.",
