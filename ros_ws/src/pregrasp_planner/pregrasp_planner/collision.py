@@ -63,6 +63,13 @@ def _tf(T: np.ndarray) -> fcl.Transform:
     return fcl.Transform(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
 
 
+def _place(obj: fcl.CollisionObject, T: np.ndarray) -> None:
+    """Move ``obj`` to pose T (4x4). Half the cost of ``setTransform(Transform(R, t))`` (1.8
+    vs 3.6 us in python-fcl 0.7), and this runs for every shape in every check."""
+    obj.setRotation(T[:3, :3])
+    obj.setTranslation(T[:3, 3])
+
+
 @dataclass(frozen=True)
 class HeldObject:
     """An object fixtured in the hand.
@@ -164,7 +171,7 @@ class CollisionChecker:
         if name not in self._world_objects:
             raise KeyError(f"unknown object {name!r}; scene has {sorted(self._world_objects)}")
         for obj, T_op in self._world_objects[name]:
-            obj.setTransform(_tf(T_world_object @ T_op))
+            _place(obj, T_world_object @ T_op)
         self._world[name].update()
 
     def object_collides(self, name: str, T_world_object: np.ndarray,
@@ -246,7 +253,7 @@ class CollisionChecker:
         frames = np.array([oMf[f].homogeneous for f in self._unique_frames])
         poses = frames[self._frame_index] @ self._T_frame_shape
         for obj, T in zip(self._arm_objects, poses):
-            obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+            _place(obj, T)
         for manager in self._arm_managers:
             manager.update()
 
@@ -273,7 +280,7 @@ class CollisionChecker:
         """True if the hand alone, with its grasp frame at ``T_world_grasp`` (4x4), hits the
         world. Cheap pre-check for grasp poses: if it is True, no IK solution can be valid."""
         for T_grasp_shape, obj in self._hand_shapes:
-            obj.setTransform(_tf(T_world_grasp @ T_grasp_shape))
+            _place(obj, T_world_grasp @ T_grasp_shape)
         self._hand_manager.update()
         return any(self._managers_collide(m, self._hand_manager)
                    for m in self._world_managers(ignore_objects))
@@ -327,7 +334,7 @@ class CollisionChecker:
             self._held_cache = {key: cached}  # one held object at a time
         _, objs, manager = cached
         for obj, T_op in objs:
-            obj.setTransform(_tf(T_world_object @ T_op))
+            _place(obj, T_world_object @ T_op)
         manager.update()
         return manager
 
