@@ -266,3 +266,24 @@ def test_timing_rejects_malformed_input() -> None:
         with pytest.raises(PlanningError) as err:
             time_parameterize(*args)
         assert err.value.code == ErrorCode.INVALID_TRAJECTORY and err.value.stage == "timing"
+
+
+def test_a_path_along_a_joint_limit_is_timed_within_it() -> None:
+    # J6 runs along its upper limit for three waypoints while J1 and J5 move: the spline
+    # through them bulges past the limit (a transport did this in a soak run: the simulator
+    # rejected J6 = 1.6006 rad); with the limits given, no sample leaves them.
+    lo, hi = np.asarray(WAM.q_lower), np.asarray(WAM.q_upper)
+    rng = np.random.default_rng(0)
+    P = np.repeat(np.asarray(WAM.q_home, dtype=float)[None], 5, axis=0)
+    P[:, 5] = [hi[5] - 0.4, hi[5], hi[5], hi[5], hi[5] - 0.4]
+    P[:, 0] += 0.25 * np.arange(5) + rng.uniform(-0.1, 0.1, 5)
+    P[:, 4] += rng.uniform(-0.3, 0.3, 5)
+    free = time_parameterize(P, V_MAX, A_MAX)
+    assert free.positions[:, 5].max() > hi[5] + 1e-3  # the overshoot this test is about
+    tp = time_parameterize(P, V_MAX, A_MAX, q_lower=lo, q_upper=hi)
+    assert np.all(tp.positions >= lo) and np.all(tp.positions <= hi)
+    R = resample(P, 1e-3)  # still follows the path, within the timing limits
+    assert max(np.min(np.linalg.norm(R - q, axis=1)) for q in tp.positions) < 0.01
+    _check_timing(tp, P)
+    with pytest.raises(PlanningError, match="q_upper must be 7 numbers"):
+        time_parameterize(P, V_MAX, A_MAX, q_upper=hi[:3])

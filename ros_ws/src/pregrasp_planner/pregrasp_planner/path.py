@@ -17,6 +17,7 @@ logged and ``TimedPath.method`` says which one was used.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -175,7 +176,8 @@ def _within_limits(v: FloatArray, a: FloatArray, v_max: FloatArray, a_max: Float
 
 def time_parameterize(path: ArrayLike, v_max: ArrayLike, a_max: ArrayLike, *,
                       sample_period_s: float = 0.02, waypoint_step_rad: float = 0.05,
-                      grid_step_rad: float = 0.002) -> TimedPath:
+                      grid_step_rad: float = 0.002, q_lower: ArrayLike | None = None,
+                      q_upper: ArrayLike | None = None) -> TimedPath:
     """Time-optimal rest-to-rest timing of a joint path under velocity and acceleration limits.
 
     Args:
@@ -187,6 +189,9 @@ def time_parameterize(path: ArrayLike, v_max: ArrayLike, a_max: ArrayLike, *,
             fine step keeps the spline within a few mrad of the polyline at its corners.
         grid_step_rad: TOPP-RA grid spacing along the path [rad] (the limits hold at grid
             points; a fine grid keeps the samples in between within them).
+        q_lower / q_upper: (dof,) joint position limits [rad]: samples are clipped onto them.
+            The spline through a path that runs along a limit overshoots it by up to a mrad
+            (seen: J6 at 1.6006 rad for a 1.6 rad limit, which the simulator rejects).
     Returns:
         A :class:`TimedPath`; a one-point, t = 0 path if the path has no length.
     Raises:
@@ -204,13 +209,34 @@ def time_parameterize(path: ArrayLike, v_max: ArrayLike, a_max: ArrayLike, *,
     if len(P) == 1:
         z = np.zeros((1, dof))
         return TimedPath(np.zeros(1), P.copy(), z, z.copy(), "static")
+    lo = np.full(dof, -np.inf) if q_lower is None else _as_bound(q_lower, "q_lower", dof)
+    hi = np.full(dof, np.inf) if q_upper is None else _as_bound(q_upper, "q_upper", dof)
+    timed = _timed(P, v_max, a_max, sample_period_s, waypoint_step_rad, grid_step_rad)
+    # The spline through waypoints that run along a position limit bulges past it (by up to a
+    # few mrad). Pull the inner waypoints of an offending joint in by 1.5 x the overshoot and
+    # time again, so the timing stays consistent; a clip is only the last resort.
+    fit = P.copy()
+    for _ in range(3):
+        over_hi = np.max(timed.positions - hi, axis=0)
+        over_lo = np.max(lo - timed.positions, axis=0)
+        if np.all(over_hi <= 0.0) and np.all(over_lo <= 0.0):
+            return timed
+        inner_lo = lo + 1.5 * np.maximum(over_lo, 0.0)
+        inner_hi = hi - 1.5 * np.maximum(over_hi, 0.0)
+        fit[1:-1] = np.clip(fit[1:-1], inner_lo, inner_hi)  # the ends stay exact
+        timed = _timed(fit, v_max, a_max, sample_period_s, waypoint_step_rad, grid_step_rad)
+    return dataclasses.replace(timed, positions=np.clip(timed.positions, lo, hi))
+
+
+def _timed(P: FloatArray, v_max: FloatArray, a_max: FloatArray, period: float,
+           waypoint_step: float, grid_step: float) -> TimedPath:
+    """TOPP-RA timing of P, or the trapezoidal fallback (logged) when it fails."""
     timed, reason = None, ""
     # TOPP-RA enforces the limits at its grid points only; between them (at sharp spline
     # corners) the samples can overshoot slightly, so a second pass plans with 5 % margin.
     for scale in (1.0, 0.95):
         try:
-            timed = _toppra(P, scale * v_max, scale * a_max, sample_period_s, waypoint_step_rad,
-                            grid_step_rad)
+            timed = _toppra(P, scale * v_max, scale * a_max, period, waypoint_step, grid_step)
             reason = "" if timed is not None else "toppra found no parameterization"
         except Exception as exc:  # toppra raises assorted numerical errors; the fallback is safe
             timed, reason = None, f"toppra raised {type(exc).__name__}: {exc}"
@@ -218,12 +244,18 @@ def time_parameterize(path: ArrayLike, v_max: ArrayLike, a_max: ArrayLike, *,
                                                     v_max, a_max):
             timed, reason = None, "toppra's samples exceed the limits by more than 1 %"
         if timed is not None:
-            break
-    if timed is None:
-        _LOG.warning("time_parameterize: %s; falling back to per-segment trapezoidal timing "
-                     "(stops at each of the %d vertices)", reason, len(P))
-        timed = _trapezoidal(P, v_max, a_max, sample_period_s)
-    return timed
+            return timed
+    _LOG.warning("time_parameterize: %s; falling back to per-segment trapezoidal timing "
+                 "(stops at each of the %d vertices)", reason, len(P))
+    return _trapezoidal(P, v_max, a_max, period)
+
+
+def _as_bound(values: ArrayLike, name: str, dof: int) -> FloatArray:
+    b = np.asarray(values, dtype=float).reshape(-1)
+    if b.shape != (dof,) or np.any(np.isnan(b)):
+        raise PlanningError(STAGE, ErrorCode.INVALID_TRAJECTORY,
+                            f"{name} must be {dof} numbers, got {np.asarray(values).tolist()}")
+    return b
 
 
 def _toppra(P: FloatArray, v_max: FloatArray, a_max: FloatArray, period: float,

@@ -126,7 +126,9 @@ class WamSimNode(Node):
         self._server = ActionServer(
             self, ExecuteTrajectory, "/wam/execute_trajectory", self._execute,
             callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
-            cancel_callback=self._on_cancel)
+            cancel_callback=self._on_cancel,
+            # Finished goals hold their trajectories; rclpy keeps them 900 s by default.
+            result_timeout=60)
         self.create_service(Trigger, "/wam_sim/reset", self._on_reset,
                             callback_group=ReentrantCallbackGroup())
         self.get_logger().info(

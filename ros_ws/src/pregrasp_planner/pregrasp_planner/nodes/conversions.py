@@ -91,7 +91,8 @@ def timed_trajectory(path: np.ndarray, wam, joint_names: Sequence[str]) -> tuple
     return (JointTrajectory, sample positions (m, 7))."""
     from ..path import time_parameterize  # toppra import is slow; only planner nodes need it
 
-    timed = time_parameterize(path, wam.v_max_rad_s, wam.a_max_rad_s2)
+    timed = time_parameterize(path, wam.v_max_rad_s, wam.a_max_rad_s2,
+                              q_lower=wam.q_lower, q_upper=wam.q_upper)
     return (trajectory_msg(joint_names, timed.times_s, timed.positions, timed.velocities),
             timed.positions)
 

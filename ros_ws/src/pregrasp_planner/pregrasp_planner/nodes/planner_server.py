@@ -39,6 +39,11 @@ from ..errors import ErrorCode, PlanningCanceled, PlanningError
 EXIT_BAD_CONFIG = 2
 
 
+#: How long [s] a finished goal (its request and result, trajectories included) is kept for
+#: late result requests. rclpy's default is 900 s, i.e. ~75 goals' results during a busy soak;
+#: the orchestrator asks for each result at once.
+RESULT_TIMEOUT_S = 60
+
 class ConfigError(Exception):
     """A node parameter is invalid; the node exits with code 2 and this message."""
 
@@ -61,7 +66,8 @@ class PlannerServer(Node):
         self._server = ActionServer(
             self, self.action_type, self.action_name,
             execute_callback=self._execute, goal_callback=self._on_goal,
-            cancel_callback=self._on_cancel, callback_group=ReentrantCallbackGroup())
+            cancel_callback=self._on_cancel, callback_group=ReentrantCallbackGroup(),
+            result_timeout=RESULT_TIMEOUT_S)
         self.get_logger().info(f"{self.action_name} ready (scene {self.ctx.scene.name})")
 
     # Subclasses ----------------------------------------------------------------
