@@ -55,7 +55,10 @@ class ReachConfig:
         max_goals: at most this many goal configurations go to the planner (configuration goals:
             the first ones, i.e. the cheapest of a selection; region goals: a seeded subset).
         region_goal_samples: grasp poses sampled over the grasp regions in region mode.
-        range_rad: RRTConnect extension step [rad].
+        range_rad: RRTConnect extension step [rad]. 1.0 rather than 0.3: the reaches start far
+            from the object (home) and most of the space is free, so long extensions pay;
+            measured over 21 region reaches 1.9 -> 0.73 s median (watering can 10-15 -> 2-3 s)
+            and over 13 caging approaches 1.1 -> 0.55 s, same successes.
         validity_resolution: motion-check step as a fraction of the joint space's extent
             (~13.1 rad for the WAM: 0.004 checks every ~0.05 rad, up to ~5 cm at the hand).
             Coarse on purpose: the dense check at ``verify_step_rad`` catches what it misses
@@ -76,7 +79,7 @@ class ReachConfig:
     simplify: bool = True
     max_goals: int = 200
     region_goal_samples: int = 60
-    range_rad: float = 0.3
+    range_rad: float = 1.0
     validity_resolution: float = 0.004
     verify_step_rad: float = 0.005
     limit_tolerance_rad: float = 1e-6
