@@ -174,9 +174,10 @@ def test_settings_hash_follows_the_settings_and_the_grid_is_seed_major() -> None
     assert g[0].plan_seed == g[1].plan_seed != g[2].plan_seed
 
 
-def test_an_interrupted_run_leaves_a_valid_file(tmp_path: Path) -> None:
-    """Ctrl-C (SIGINT to the process group) while a trial runs (each takes ~10 s): exit 130,
-    whole lines only."""
+@pytest.mark.parametrize("how", ["ctrl-c", "kill"])
+def test_an_interrupted_run_leaves_a_valid_file(tmp_path: Path, how: str) -> None:
+    """Ctrl-C (SIGINT to the process group) or `kill` (SIGTERM to the runner's Python
+    process) while a trial runs (each takes ~10 s): exit 130, whole lines only."""
     results = tmp_path / "r.jsonl"
     proc = subprocess.Popen([str(REPO_ROOT / "scripts" / "experiments"), "--scenes",
                              "kettle_counter", "--thetas-deg", "30", "60", "--methods", "direct",
@@ -190,7 +191,13 @@ def test_an_interrupted_run_leaves_a_valid_file(tmp_path: Path) -> None:
             break
         time.sleep(0.2)
     time.sleep(1.0)
-    os.killpg(proc.pid, signal.SIGINT)
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        runner = subprocess.run(["pgrep", "-g", str(proc.pid), "-f", "scripts/py/experiments.py"],
+                                capture_output=True, text=True).stdout.split()
+        assert len(runner) == 1, runner
+        os.kill(int(runner[0]), signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err[-2000:]
     text = results.read_text()

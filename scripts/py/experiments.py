@@ -172,6 +172,10 @@ def header(args: argparse.Namespace, settings: dict, digest: str, todo: int) -> 
             "command": sys.argv}
 
 
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     settings = lib.settings_of(args.time_limit_s)
@@ -198,6 +202,10 @@ def main(argv: list[str] | None = None) -> int:
     commit = lib.code_version()["commit"]
     outcomes: Counter[tuple[str, bool]] = Counter()
     invalid = internal = 0
+    # SIGTERM (kill, a batch system's time limit) stops like Ctrl-C: the workers are
+    # terminated and the summary says how to resume. A run started in the background from a
+    # script ignores SIGINT (POSIX), so this is the signal that reaches it.
+    signal.signal(signal.SIGTERM, _interrupt)
     # 'spawn': every worker imports OMPL/pinocchio itself; nothing native crosses a fork.
     pool = mp.get_context("spawn").Pool(
         jobs, initializer=lib.init_worker,
@@ -211,7 +219,8 @@ def main(argv: list[str] | None = None) -> int:
             internal += int(bool(record.get("internal_error")))
         pool.close()
     except KeyboardInterrupt:
-        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the cleanup
+        for sig in (signal.SIGINT, signal.SIGTERM):  # a second one must not cut the cleanup
+            signal.signal(sig, signal.SIG_IGN)
         pool.terminate()
         bar.close()
         _say(f"interrupted: {sum(outcomes.values())} of {len(todo)} trials written to "
