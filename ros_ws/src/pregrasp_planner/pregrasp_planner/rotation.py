@@ -31,23 +31,16 @@ from __future__ import annotations
 import heapq
 import math
 import time
-import weakref
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Callable, Literal
 
 import numpy as np
-import pinocchio as pin
 
-from wam_sim.models import GRASP_FRAME
-from wam_sim.scene import ObjectModel
-from wam_sim.scene import geometry as geo
-
-from .caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
-    load_or_compute_caging_set
-from .collision import CollisionChecker
+from .caging import CagingConfig, CagingSet
 from .config_checks import check_fields, in_range, is_int_in
 from .context import PlanningContext
 from .errors import ErrorCode, PlanningCanceled, PlanningError
+from .rotation_steps import Node, RotationSteps, densify, rotation_world
 
 if TYPE_CHECKING:  # reach imports OMPL; only plan_rotation needs it, at call time
     from .reach import ReachConfig, ReachResult
@@ -173,128 +166,28 @@ class RotationResult:
     caging_set: CagingSet
 
 
-@dataclass
-class _Node:
-    q: np.ndarray
-    theta: float
-    k: int
-    g: float
-    parent: "_Node | None"
+class _Search(RotationSteps):
+    """One direction of the randomized A* (module docstring) over the states and steps of
+    :class:`.rotation_steps.RotationSteps`."""
 
-
-class _RotationWorld:
-    """Per-context state: a cage-preshape checker of our own (the shared one stays 'open'),
-    a pinocchio Data for the hand pose, and the caging sets by object name."""
-
-    def __init__(self, ctx: PlanningContext) -> None:
-        self.checker = CollisionChecker(ctx.wam, ctx.scene, CAGE_PRESHAPE)
-        self.model = ctx.wam.model
-        self.data = self.model.createData()
-        self.grasp_id = self.model.getFrameId(GRASP_FRAME)
-        self.caging_sets: dict[tuple[str, CagingConfig], CagingSet] = {}
-
-    def caging_set(self, ctx: PlanningContext, obj: ObjectModel, cfg: CagingConfig) -> CagingSet:
-        key = (obj.name, cfg)
-        if key not in self.caging_sets:
-            self.caging_sets[key] = load_or_compute_caging_set(ctx.wam, obj, cfg)
-        return self.caging_sets[key]
-
-    def T_world_grasp(self, q: np.ndarray) -> np.ndarray:
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.grasp_id].homogeneous
-
-
-_WORLDS: "weakref.WeakKeyDictionary[PlanningContext, _RotationWorld]" = \
-    weakref.WeakKeyDictionary()
-
-
-def _world(ctx: PlanningContext) -> _RotationWorld:
-    w = _WORLDS.get(ctx)
-    if w is None:
-        w = _RotationWorld(ctx)
-        _WORLDS[ctx] = w
-    return w
-
-
-class _Search:
-    """One direction of the randomized A* (module docstring)."""
-
-    def __init__(self, ctx: PlanningContext, obj: ObjectModel, cs: CagingSet,
-                 config: RotationConfig, world: _RotationWorld) -> None:
-        self.ctx, self.obj, self.cs, self.cfg, self.w = ctx, obj, cs, config, world
-        self.region = obj.caging_region
-        self.tol = np.array([config.caging.hand_offset_m] * 3
-                            + [math.radians(config.caging.hand_tilt_deg)] * 3) + 1e-9
-        self.volume = cs.cage_volume
-
-    # ---------------------------------------------------------------- validity
-    def state_valid(self, q: np.ndarray, theta: float) -> bool:
-        """Object at theta free of the world but its support; arm + caging hand free of the
-        world and the object; handle still caged by the hand at q."""
-        chk = self.w.checker
-        T_wo = self.obj.T_world_object(theta)
-        T_og = geo.invert_pose(T_wo) @ self.w.T_world_grasp(q)
-        if np.any(np.abs(self.region.distance(T_og)) > self.tol):
-            return False
-        p = handle_point(self.obj, T_og)
-        if not self.volume.contains((geo.invert_pose(T_og) @ np.append(p, 1.0))[:3]):
-            return False
-        if chk.object_collides(self.obj.name, T_wo, ignore_support=True):
-            return False
-        return chk.is_valid(q)
-
-    def motion_valid(self, q0: np.ndarray, th0: float, q1: np.ndarray, th1: float) -> bool:
-        """Every interpolated (q, theta) after the start is valid, far end first (cheap
-        rejection), then the rest in order."""
-        n = self.segments(q0, th0, q1, th1)
-        order = [n] + list(range(1, n))
-        return all(self.state_valid(q0 + (i / n) * (q1 - q0), th0 + (i / n) * (th1 - th0))
-                   for i in order)
-
-    def segments(self, q0: np.ndarray, th0: float, q1: np.ndarray, th1: float) -> int:
-        """Number of interpolation intervals of an edge (the checked points are its ends)."""
-        cfg = self.cfg
-        n = max(float(np.max(np.abs(q1 - q0))) / cfg.interpolation_step_rad,
-                abs(th1 - th0) / math.radians(cfg.interpolation_theta_deg))
-        return max(1, math.ceil(n - 1e-9))
-
-    def pose(self, theta: float, k: int) -> np.ndarray:
-        return self.obj.T_world_object(theta) @ self.cs.T_object_grasp[k]
-
-    def configurations(self, theta: float, k: int, q_seed: np.ndarray, count: int
-                       ) -> np.ndarray:
-        """Up to ``count`` valid IK solutions for grasp k at theta, nearest to q_seed first."""
-        T = self.pose(theta, k)
-        if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
-            return np.zeros((0, 7))
-        sols = self.ctx.ik.solve(T, q_seed=q_seed, free_step_rad=self.cfg.ik_free_step_rad)
-        kept = []
-        for q in sols:
-            if self.state_valid(q, theta):
-                kept.append(q)
-                if len(kept) >= count:
-                    break
-        return np.array(kept).reshape(-1, 7)
-
-    # ---------------------------------------------------------------- search
     def run(self, starts: list[tuple[np.ndarray, int]], theta_i: float, theta_goal: float,
             rng: np.random.Generator, should_stop: Callable[[], bool] | None,
-            progress: Callable[[float, str], None] | None) -> tuple[_Node | None, int, float]:
+            progress: Callable[[float, str], None] | None) -> tuple[Node | None, int, float]:
         """A* from the start nodes; (goal node or None, expansions, best theta reached)."""
         cfg = self.cfg
         sign = 1.0 if theta_goal >= theta_i else -1.0
         total = abs(theta_goal - theta_i)
-        open_list: list[tuple[float, int, _Node]] = []
+        open_list: list[tuple[float, int, Node]] = []
         counter = 0
 
-        def push(node: _Node) -> None:
+        def push(node: Node) -> None:
             nonlocal counter
             f = node.g + cfg.heuristic_weight * abs(theta_goal - node.theta)
             heapq.heappush(open_list, (f, counter, node))
             counter += 1
 
         for q, k in starts:
-            push(_Node(q, theta_i, k, 0.0, None))
+            push(Node(q, theta_i, k, 0.0, None))
         closed: set[tuple] = set()
         expansions = 0
         best = theta_i
@@ -321,52 +214,6 @@ class _Search:
                 progress(min(done, 1.0), f"expansion {expansions}/{cfg.max_expansions}: "
                                          f"theta {math.degrees(best):.1f} deg")
         return None, expansions, best
-
-    def successors(self, node: _Node, theta_goal: float, sign: float,
-                   rng: np.random.Generator) -> list[_Node]:
-        cfg = self.cfg
-        out = []
-        remaining = abs(theta_goal - node.theta)
-        neighbours = self.cs.neighbours(node.k)
-        n_extra = min(cfg.grasp_candidates - 1, len(neighbours))
-        scale = 1.0
-        # Near a wrist singularity a full step needs more than max_joint_step_rad: halve the
-        # step (down to min_theta_step_deg) until some child is found.
-        while not out:
-            for _ in range(cfg.theta_samples):
-                step = scale * math.radians(rng.uniform(cfg.theta_step_deg - cfg.theta_spread_deg,
-                                                        cfg.theta_step_deg + cfg.theta_spread_deg))
-                theta = theta_goal if step >= remaining else node.theta + sign * step
-                ks = [node.k] + list(rng.choice(neighbours, size=n_extra, replace=False)
-                                     if n_extra else [])
-                for k in ks:
-                    child = self.child(node, theta, int(k))
-                    if child is not None:
-                        out.append(child)
-            scale *= 0.5
-            if scale * (cfg.theta_step_deg + cfg.theta_spread_deg) < cfg.min_theta_step_deg:
-                break
-        # Re-grasp in place: slide/roll the hand to a neighbouring caging grasp with the
-        # object still, which lets the arm walk away from a joint limit it is turning into.
-        for k in (rng.choice(neighbours, size=min(cfg.regrasp_candidates, len(neighbours)),
-                             replace=False) if cfg.regrasp_candidates else []):
-            child = self.child(node, node.theta, int(k))
-            if child is not None:
-                out.append(child)
-        return out
-
-    def child(self, node: _Node, theta: float, k: int) -> _Node | None:
-        T = self.pose(theta, k)
-        if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
-            return None
-        sols = self.ctx.ik.solve(T, q_seed=node.q, free_step_rad=self.cfg.ik_free_step_rad,
-                                 max_solutions=self.cfg.ik_solutions)
-        for q in sols:
-            if float(np.max(np.abs(q - node.q))) > self.cfg.max_joint_step_rad:
-                continue
-            if self.motion_valid(node.q, node.theta, q, theta):
-                return _Node(q, theta, k, node.g + float(np.linalg.norm(q - node.q)), node)
-        return None
 
 
 def _check_theta(name: str, value: float) -> float:
@@ -410,7 +257,7 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
     if q_ref.shape != (7,) or not np.all(np.isfinite(q_ref)):
         raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
                             f"q_reference must be 7 finite joint angles, got {q_reference!r}")
-    world = _world(ctx)
+    world = rotation_world(ctx)
     cs = world.caging_set(ctx, obj, config.caging)
     if len(cs) == 0:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
@@ -422,19 +269,11 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
             raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
                                 f"{object_name!r} collides with the world at {label} = "
                                 f"{math.degrees(th):.1f} deg")
-    starts, start_qs = [], []
-    for k in range(len(cs)):
-        for q in search.configurations(theta_i, k, q_ref, config.start_solutions_per_grasp):
-            starts.append((q, k))
-            start_qs.append(q)
+    starts, start_qs = search.start_states(theta_i, q_ref, config.start_solutions_per_grasp)
     if not starts:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no collision-free caging configuration at theta_i = "
                             f"{math.degrees(theta_i):.1f} deg ({len(cs)} caging grasps)")
-    # Nearest to the reference first: equal f values pop in push order.
-    order = np.argsort([np.linalg.norm(q - q_ref) for q, _ in starts], kind="stable")
-    starts = [starts[i] for i in order]
-    start_qs = np.array([start_qs[i] for i in order])
     delta = _wrap(theta_t - theta_i)
     if abs(delta) > 1e-12 and not any(
             len(search.configurations(theta_t, k, q_ref, 1)) for k in range(len(cs))):
@@ -449,7 +288,7 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
     goal_node = None
     for goal in goals:
         if abs(goal - theta_i) <= 1e-12:
-            goal_node = _Node(starts[0][0], theta_i, starts[0][1], 0.0, None)
+            goal_node = Node(starts[0][0], theta_i, starts[0][1], 0.0, None)
             break
         goal_node, n, best = search.run(starts, theta_i, goal, rng, should_stop, progress)
         expansions += n
@@ -465,33 +304,11 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
                             f"{math.degrees(theta_i):.1f} to {math.degrees(theta_t):.1f} deg "
                             f"within {config.max_expansions} expansions; {details[-1]}",
                             tuple(details))
-    path, thetas, ks, waypoints = _densify(search, goal_node)
+    path, thetas, ks, waypoints = densify(search, goal_node)
     start_index = int(np.flatnonzero(np.all(start_qs == path[0], axis=1))[0])
     return RotationResult(path, thetas, ks, cs.T_object_grasp[ks], waypoints, expansions,
                           time.perf_counter() - start_time, start_qs, start_index, cs)
 
-
-def _densify(search: _Search, goal: _Node) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                     np.ndarray]:
-    """(path, thetas, grasp indices, node rows): the nodes and every point checked between
-    them, so the output is exactly the polyline that was validated."""
-    nodes = []
-    while goal is not None:
-        nodes.append(goal)
-        goal = goal.parent
-    nodes.reverse()
-    Q, TH, K, W = [nodes[0].q], [nodes[0].theta], [nodes[0].k], [0]
-    for a, b in zip(nodes[:-1], nodes[1:]):
-        n = search.segments(a.q, a.theta, b.q, b.theta)
-        for i in range(1, n):
-            Q.append(a.q + (i / n) * (b.q - a.q))
-            TH.append(a.theta + (i / n) * (b.theta - a.theta))
-            K.append(a.k)
-        Q.append(b.q)  # nodes exactly, not re-interpolated
-        TH.append(b.theta)
-        K.append(b.k)
-        W.append(len(Q) - 1)
-    return np.array(Q), np.array(TH), np.array(K, dtype=int), np.array(W)
 
 @dataclass(frozen=True, eq=False)
 class RotationPlan:

@@ -17,6 +17,7 @@ projection (damped Gauss-Newton with the analytic Jacobian) only moves what is o
 3. Greedy carry: constrained walks up from the start, across at carry height and down to the
    roots (often a complete path at once); else CBiRRT, seeded with the greedy walk, sampling
    comfortable upright configurations over the route as well as uniform ones; then shortcuts.
+   (The goals and the carry heuristics of steps 2-3 are in :mod:`.transport_goals`.)
 4. Verify: every segment is re-sampled at ``check_step_rad``; each sample must be valid and
    within ``tol``. A failing path is discarded and planning repeats, so the RESULT satisfies it.
 
@@ -36,25 +37,21 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-import pinocchio as pin
-
-from wam_sim.scene.model import Destination
 
 from .collision import CollisionChecker, HeldObject
 from .config_checks import check_fields, in_range, is_int_in
 from .context import PlanningContext
 from .errors import ErrorCode, PlanningCanceled, PlanningError
+from .transport_goals import (STAGE, carry_chain, carry_sampler, goal_configurations,
+                              grasp_pose, raised_goals)
 from .upright_constraint import (ConstrainedSteer, UprightConstraint, cbirrt, shortcut,
                                  tilt_of_pose, verified_path, vertical_lift)
 
 __all__ = ["STAGE", "TransportConfig", "TransportResult", "plan_transport", "held_object",
            "transport_checker", "vertical_lift"]
 
-STAGE = "transport"
-Valid = Callable[[np.ndarray], bool]
 _CHECKERS: "weakref.WeakKeyDictionary[PlanningContext, CollisionChecker]" = \
     weakref.WeakKeyDictionary()
-_YAWS = np.linspace(-math.pi, math.pi, 12, endpoint=False)  # object yaws tried for carry poses
 
 
 @dataclass(frozen=True)
@@ -171,17 +168,12 @@ def transport_checker(ctx: PlanningContext) -> CollisionChecker:
     return checker
 
 
-def _grasp_pose(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
-    pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
-    return data.oMf[model.getFrameId("bh_grasp")].homogeneous.copy()
-
-
 def held_object(ctx: PlanningContext, object_name: str, q_grasp: np.ndarray,
                 T_world_object: np.ndarray) -> HeldObject:
     """The object fixtured in the hand at q_grasp, its pose then being T_world_object (4x4):
     ``T_grasp_object = inv(T_world_grasp(q_grasp)) @ T_world_object``."""
     obj = ctx.object(object_name, STAGE)
-    T_world_grasp = _grasp_pose(ctx.wam.model, ctx.wam.model.createData(), q_grasp)
+    T_world_grasp = grasp_pose(ctx.wam.model, ctx.wam.model.createData(), q_grasp)
     T_grasp_object = np.linalg.inv(T_world_grasp) @ np.asarray(T_world_object, dtype=float)
     prims = tuple((p.kind, tuple(p.dims), np.asarray(p.T_object_prim)) for p in obj.geometry)
     return HeldObject(obj.name, prims, T_grasp_object, ctx.scene.box(obj.support).top_z)
@@ -269,15 +261,15 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
     lift = vertical_lift(ctx.wam, q_grasp, config.lift_height_m, config.lift_step_m, valid,
                          config.max_step_rad)
     report(0.05, f"lifted by {len(lift) - 1} steps")
-    goals = _goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts)
+    goals = goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts)
     steer = ConstrainedSteer(upright, valid, config.max_step_rad, config.edge_check_rad)
-    roots = _raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad)
+    roots = raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad)
     report(0.15, f"{len(goals)} goal configurations")
-    chain, chain_done = _carry_chain(ctx, held, steer, lift[-1], roots, config) \
+    chain, chain_done = carry_chain(ctx, held, steer, lift[-1], roots, config) \
         if config.greedy_carry else (lift[-1:], False)
     counts["greedy_carry"] = int(chain_done)
     report(0.25, "greedy carry " + ("reached the destination" if chain_done else "stopped"))
-    sampler = _carry_sampler(ctx, held, valid, lift[-1], roots, config) \
+    sampler = carry_sampler(ctx, held, valid, lift[-1], roots, config) \
         if config.task_space_bias > 0.0 else None
     last = [time.perf_counter()]
 
@@ -310,7 +302,7 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
             counts["repairs"] = counts.get("repairs", 0) + repairs
             n = min(len(lift), len(path))  # a repair may have replaced part of the lift
             n_lift = int(np.cumprod(np.all(path[:n] == lift[:n], axis=1)).sum())
-            T_goal = _grasp_pose(ctx.wam.model, upright.data, path[-1]) @ held.T_grasp_object
+            T_goal = grasp_pose(ctx.wam.model, upright.data, path[-1]) @ held.T_grasp_object
             counts["collision_checks"] = checker.checks - checks0
             counts["projected_steps"] = steer.steps
             report(1.0, f"path of {len(path)} points, max tilt {math.degrees(worst):.2f} deg")
@@ -325,179 +317,3 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
                         f"no upright path for {object_name!r} to {dest.name!r} within "
                         f"{elapsed:.1f} s (limit {config.time_limit_s:.1f} s; "
                         f"{counts['attempts']} attempt(s), {len(goals)} goal configurations)")
-
-
-def _elbow_stretch_rad(ctx: PlanningContext) -> float:
-    """q4 of the largest shoulder-wrist distance: |p_w|^2 = K + A cos q4 + B sin q4 (ik.py)."""
-    (_, _, _), (_, _, _), (a3, _, d3), (a4, _, _), (_, _, d5), _, _ = ctx.ik.params.dh
-    return math.atan2(2.0 * (a3 * d5 - d3 * a4), 2.0 * (a3 * a4 + d3 * d5))
-
-
-def _branch(ctx: PlanningContext, Q: np.ndarray) -> np.ndarray:
-    """IK branch (k, 3) of configurations (k, 7): shoulder (q2 >= 0), elbow (q4 beyond full
-    stretch), wrist (q6 >= 0). Changing branch means passing a singularity."""
-    return np.stack([Q[:, 1] >= 0.0, Q[:, 3] >= _elbow_stretch_rad(ctx), Q[:, 5] >= 0.0],
-                    axis=1)
-
-
-def _goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObject,
-                         valid: Valid, q_start: np.ndarray, config: TransportConfig, seed: int,
-                         counts: dict[str, int]) -> np.ndarray:
-    """Valid IK solutions for object poses sampled in the destination region (at most
-    ``max_goals``): the start's IK branch first, nearest to q_start first; typed errors when
-    there are none."""
-    rng = np.random.default_rng(seed)
-    poses = dest.region.sample(rng, config.goal_samples) @ np.linalg.inv(held.T_grasp_object)
-    solutions = ctx.ik.solve_batch(poses, free_step_rad=config.ik_free_step_rad)
-    Q = np.concatenate([np.zeros((0, 7))] + [s for s in solutions if len(s)])
-    counts["ik_solutions"] = len(Q)
-    if len(Q) == 0:
-        raise PlanningError(STAGE, ErrorCode.GOAL_UNREACHABLE,
-                            f"no IK solution puts {held.name!r} anywhere in destination "
-                            f"{dest.name!r} ({config.goal_samples} sampled poses)")
-    # Crossing a branch boundary with the object upright is a narrow passage, and the goals
-    # nearest in joint space are often across one.
-    flips = np.sum(_branch(ctx, Q) != _branch(ctx, q_start[None]), axis=1)
-    Q = Q[np.lexsort((np.linalg.norm(Q - q_start, axis=1), flips))]
-    kept = []
-    for q in Q:
-        if valid(q):
-            kept.append(q)
-            if len(kept) == config.max_goals:
-                break
-    if not kept:
-        raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
-                            f"all {len(Q)} IK solutions putting {held.name!r} in destination "
-                            f"{dest.name!r} collide")
-    counts["goals"] = len(kept)
-    return np.array(kept)
-
-
-def _raised_goals(ctx: PlanningContext, steer: ConstrainedSteer, goals: np.ndarray,
-                  height_m: float, free_step_rad: float) -> np.ndarray:
-    """Goal tree roots (k, 7): each goal with the grasp frame raised ``height_m`` (the IK
-    solution at the goal's own J3, its continuous neighbour) when that and the joint segment
-    down to the goal (a near-straight vertical descent over a few cm) are valid; else the goal."""
-    if height_m <= 0.0:
-        return goals.copy()
-    model, data = ctx.wam.model, ctx.wam.model.createData()
-    T = np.array([_grasp_pose(model, data, g) for g in goals])
-    T[:, 2, 3] += height_m
-    roots = goals.copy()
-    for i, (g, sols) in enumerate(zip(goals, ctx.ik.solve_batch(
-            T, free_step_rad=free_step_rad, q_seeds=goals))):
-        if len(sols) and float(np.max(np.abs(sols[0] - g))) <= 0.5 \
-                and steer.upright.satisfied(sols[0]) and steer.edge_valid(g, sols[0]):
-            roots[i] = sols[0]
-    return roots
-
-
-def _upright_poses(xyz: np.ndarray, yaws: np.ndarray) -> np.ndarray:
-    """Object poses (len(yaws), 4, 4) upright at position xyz (3,) with the given yaws."""
-    T = np.repeat(np.eye(4)[None], len(yaws), axis=0)
-    T[:, 0, 0], T[:, 0, 1], T[:, 1, 0], T[:, 1, 1] = (np.cos(yaws), -np.sin(yaws),
-                                                      np.sin(yaws), np.cos(yaws))
-    T[:, :3, 3] = xyz
-    return T
-
-
-def _object_positions(ctx: PlanningContext, held: HeldObject, Q: np.ndarray) -> np.ndarray:
-    model, data = ctx.wam.model, ctx.wam.model.createData()
-    return np.array([(_grasp_pose(model, data, q) @ held.T_grasp_object)[:3, 3] for q in Q])
-
-
-def _carry_chain(ctx: PlanningContext, held: HeldObject, steer: ConstrainedSteer,
-                 q_start: np.ndarray, roots: np.ndarray,
-                 config: TransportConfig) -> tuple[np.ndarray, bool]:
-    """Greedy lift-carry-lower: constrained walks through IK solutions for the object upright
-    at waypoints straight up from the start (every 5 cm) to ``carry_clearance_m`` above the
-    higher end, then across towards the destination (every 10 cm), then to the nearest roots.
-    Per waypoint (12 yaws) the 3 solutions nearest to the previous one (short walks) and the 2
-    most comfortable (largest joint-limit margin: a way out of a wrist-limit corner) are tried.
-    Returns (walk (k, 7) from q_start, whether it reached a root)."""
-    ends = _object_positions(ctx, held, np.vstack([q_start, roots]))
-    p0, p1 = ends[0], ends[1:].mean(axis=0)
-    height = max(p0[2], p1[2]) + config.carry_clearance_m
-    n_up = max(1, int(math.ceil((height - p0[2]) / 0.05)))
-    n_over = max(1, int(math.ceil(float(np.linalg.norm(p1[:2] - p0[:2])) / 0.1)))
-    waypoints = [np.array([*p0[:2], p0[2] + (height - p0[2]) * k / n_up])
-                 for k in range(1, n_up + 1)]
-    waypoints += [np.array([*(p0[:2] + (p1[:2] - p0[:2]) * k / n_over), height])
-                  for k in range(1, n_over + 1)]
-    T_object_grasp = np.linalg.inv(held.T_grasp_object)
-    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
-    path, q = [q_start], q_start
-    for xyz in waypoints:
-        sols = np.concatenate([np.zeros((0, 7))] + ctx.ik.solve_batch(
-            _upright_poses(xyz, _YAWS) @ T_object_grasp, free_step_rad=config.ik_free_step_rad))
-        margin = np.min(np.minimum(sols - lo, hi - sols), axis=1)
-        tries = list(np.argsort(np.linalg.norm(sols - q, axis=1))[:3])
-        tries += [k for k in np.argsort(-margin)[:2] if k not in tries]
-        for k in tries:
-            seg = steer.connect(q, sols[k], 400)
-            if seg is not None:
-                path += list(seg)
-                q = sols[k]
-                break
-        else:
-            return np.array(path), False
-    for k in np.argsort(np.linalg.norm(roots - q, axis=1))[:5]:
-        seg = steer.connect(q, roots[k], 400)
-        if seg is not None:
-            return np.array(path + list(seg)), True
-    return np.array(path), False
-
-
-def _carry_sampler(ctx: PlanningContext, held: HeldObject, valid: Valid, q_start: np.ndarray,
-                   roots: np.ndarray, config: TransportConfig):
-    """Sampler ``sample(rng) -> (7,) | None`` for :func:`cbirrt`.
-
-    Uniform joint samples mostly put the hand under a surface or into a joint-limit corner
-    (the transport's ends tend to sit at a wrist limit: the payload metric likes them there).
-    This returns first "milestones": the most comfortable (largest joint-limit margin) valid IK
-    solution in the start's branch for the object upright 0.5 and 1 x ``carry_height_m`` above
-    the higher end, over the start, the midpoint and the destination (best 2 of 12 yaws each);
-    then, with probability ``task_space_bias``, the most comfortable IK solution (start's or
-    goals' branch) for a random upright pose in the box over both ends; else None (uniform)."""
-    ends = _object_positions(ctx, held, np.vstack([q_start, roots]))
-    box_lo = np.array([*(ends[:, :2].min(axis=0) - config.carry_margin_m), ends[:, 2].min()])
-    box_hi = np.array([*(ends[:, :2].max(axis=0) + config.carry_margin_m),
-                       ends[:, 2].max() + config.carry_height_m])
-    T_object_grasp = np.linalg.inv(held.T_grasp_object)
-    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
-    start_branch = _branch(ctx, q_start[None])
-    goal_branches = np.unique(_branch(ctx, roots), axis=0)
-
-    def comfortable(xyz: np.ndarray, yaws: np.ndarray, branches: np.ndarray,
-                    check: bool, keep: int) -> list[np.ndarray]:
-        sols = np.concatenate([np.zeros((0, 7))] + ctx.ik.solve_batch(
-            _upright_poses(xyz, yaws) @ T_object_grasp, free_step_rad=config.ik_free_step_rad))
-        in_branch = np.any(np.all(_branch(ctx, sols)[:, None] == branches[None], axis=2), axis=1)
-        sols = sols[in_branch]
-        margin = np.min(np.minimum(sols - lo, hi - sols), axis=1)
-        best: list[np.ndarray] = []
-        for k in np.argsort(-margin, kind="stable"):
-            if len(best) == keep:
-                break
-            if not check or valid(sols[k]):
-                best.append(sols[k])
-        return best
-
-    queue: list[np.ndarray] = []
-    top = ends[:, 2].max()
-    for xy in (ends[0, :2], 0.5 * (ends[0, :2] + ends[1:, :2].mean(axis=0)),
-               ends[1:, :2].mean(axis=0)):
-        for dz in (0.5 * config.carry_height_m, config.carry_height_m):
-            queue += comfortable(np.array([*xy, top + dz]), _YAWS, start_branch, True, 2)
-
-    def sample(rng: np.random.Generator) -> np.ndarray | None:
-        if queue:
-            return queue.pop(0)
-        if rng.random() >= config.task_space_bias:
-            return None
-        branches = start_branch if rng.random() < 0.5 else goal_branches
-        found = comfortable(rng.uniform(box_lo, box_hi), rng.uniform(-math.pi, math.pi, 1),
-                            branches, False, 1)
-        return found[0] if found else None
-
-    return sample

@@ -1,0 +1,236 @@
+"""The states and steps the caging rotation (:mod:`.rotation`) searches: its graph, not the search.
+
+A state is (q, theta, k): arm configuration q [rad], object yaw theta [rad] about its pivot and
+the caging grasp k (:mod:`.caging`) the hand is at. This module holds which states and steps
+are valid and which steps follow a node; :mod:`.rotation` holds the randomized A* over them, its
+settings and the public queries (the module docstring there describes the whole algorithm).
+
+- :class:`RotationWorld`, :func:`rotation_world`: per-context cage-preshape checker, hand pose
+  and caging sets.
+- :class:`RotationSteps`: state validity (handle caged, object and arm collision-free), edge
+  interpolation and validity, IK candidates for a grasp at theta, the start states, and the
+  successors of a node (theta steps, neighbouring grasps, in-place re-grasps).
+- :class:`Node`, :func:`densify`: search nodes, and a node chain as the exact polyline that was
+  validated.
+
+:mod:`.rotation` imports this module; this one does not import it at run time
+(``RotationConfig`` is an annotation only).
+"""
+from __future__ import annotations
+
+import math
+import weakref
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from wam_sim.models import GRASP_FRAME
+from wam_sim.scene import ObjectModel
+from wam_sim.scene import geometry as geo
+
+from .caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
+    load_or_compute_caging_set
+from .collision import CollisionChecker
+from .context import PlanningContext
+
+if TYPE_CHECKING:  # rotation imports this module
+    from .rotation import RotationConfig
+
+__all__ = ["Node", "RotationWorld", "rotation_world", "RotationSteps", "densify"]
+
+
+@dataclass
+class Node:
+    """A search node: state (q, theta, k), cost g from the start, parent (None at a start)."""
+
+    q: np.ndarray
+    theta: float
+    k: int
+    g: float
+    parent: "Node | None"
+
+
+class RotationWorld:
+    """Per-context state: a cage-preshape checker of our own (the shared one stays 'open'),
+    a pinocchio Data for the hand pose, and the caging sets by object name."""
+
+    def __init__(self, ctx: PlanningContext) -> None:
+        self.checker = CollisionChecker(ctx.wam, ctx.scene, CAGE_PRESHAPE)
+        self.model = ctx.wam.model
+        self.data = self.model.createData()
+        self.grasp_id = self.model.getFrameId(GRASP_FRAME)
+        self.caging_sets: dict[tuple[str, CagingConfig], CagingSet] = {}
+
+    def caging_set(self, ctx: PlanningContext, obj: ObjectModel, cfg: CagingConfig) -> CagingSet:
+        key = (obj.name, cfg)
+        if key not in self.caging_sets:
+            self.caging_sets[key] = load_or_compute_caging_set(ctx.wam, obj, cfg)
+        return self.caging_sets[key]
+
+    def T_world_grasp(self, q: np.ndarray) -> np.ndarray:
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.grasp_id].homogeneous
+
+
+_WORLDS: "weakref.WeakKeyDictionary[PlanningContext, RotationWorld]" = \
+    weakref.WeakKeyDictionary()
+
+
+def rotation_world(ctx: PlanningContext) -> RotationWorld:
+    """The context's :class:`RotationWorld` (made on first use, kept while the context lives)."""
+    w = _WORLDS.get(ctx)
+    if w is None:
+        w = RotationWorld(ctx)
+        _WORLDS[ctx] = w
+    return w
+
+
+class RotationSteps:
+    """One rotation query's states and steps: validity of caged states and of the interpolated
+    motions between them, IK candidates, start states and successors (module docstring of
+    :mod:`.rotation`)."""
+
+    def __init__(self, ctx: PlanningContext, obj: ObjectModel, cs: CagingSet,
+                 config: RotationConfig, world: RotationWorld) -> None:
+        self.ctx, self.obj, self.cs, self.cfg, self.w = ctx, obj, cs, config, world
+        self.region = obj.caging_region
+        self.tol = np.array([config.caging.hand_offset_m] * 3
+                            + [math.radians(config.caging.hand_tilt_deg)] * 3) + 1e-9
+        self.volume = cs.cage_volume
+
+    def state_valid(self, q: np.ndarray, theta: float) -> bool:
+        """Object at theta free of the world but its support; arm + caging hand free of the
+        world and the object; handle still caged by the hand at q."""
+        chk = self.w.checker
+        T_wo = self.obj.T_world_object(theta)
+        T_og = geo.invert_pose(T_wo) @ self.w.T_world_grasp(q)
+        if np.any(np.abs(self.region.distance(T_og)) > self.tol):
+            return False
+        p = handle_point(self.obj, T_og)
+        if not self.volume.contains((geo.invert_pose(T_og) @ np.append(p, 1.0))[:3]):
+            return False
+        if chk.object_collides(self.obj.name, T_wo, ignore_support=True):
+            return False
+        return chk.is_valid(q)
+
+    def motion_valid(self, q0: np.ndarray, th0: float, q1: np.ndarray, th1: float) -> bool:
+        """Every interpolated (q, theta) after the start is valid, far end first (cheap
+        rejection), then the rest in order."""
+        n = self.segments(q0, th0, q1, th1)
+        order = [n] + list(range(1, n))
+        return all(self.state_valid(q0 + (i / n) * (q1 - q0), th0 + (i / n) * (th1 - th0))
+                   for i in order)
+
+    def segments(self, q0: np.ndarray, th0: float, q1: np.ndarray, th1: float) -> int:
+        """Number of interpolation intervals of an edge (the checked points are its ends)."""
+        cfg = self.cfg
+        n = max(float(np.max(np.abs(q1 - q0))) / cfg.interpolation_step_rad,
+                abs(th1 - th0) / math.radians(cfg.interpolation_theta_deg))
+        return max(1, math.ceil(n - 1e-9))
+
+    def pose(self, theta: float, k: int) -> np.ndarray:
+        return self.obj.T_world_object(theta) @ self.cs.T_object_grasp[k]
+
+    def configurations(self, theta: float, k: int, q_seed: np.ndarray, count: int
+                       ) -> np.ndarray:
+        """Up to ``count`` valid IK solutions for grasp k at theta, nearest to q_seed first."""
+        T = self.pose(theta, k)
+        if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
+            return np.zeros((0, 7))
+        sols = self.ctx.ik.solve(T, q_seed=q_seed, free_step_rad=self.cfg.ik_free_step_rad)
+        kept = []
+        for q in sols:
+            if self.state_valid(q, theta):
+                kept.append(q)
+                if len(kept) >= count:
+                    break
+        return np.array(kept).reshape(-1, 7)
+
+    def start_states(self, theta: float, q_reference: np.ndarray, per_grasp: int
+                     ) -> tuple[list[tuple[np.ndarray, int]], np.ndarray]:
+        """Start nodes' (q, k) at theta: every caging grasp's valid IK solutions (``per_grasp``
+        nearest q_reference), nearest to q_reference first, and their q as an (m, 7) array."""
+        starts, start_qs = [], []
+        for k in range(len(self.cs)):
+            for q in self.configurations(theta, k, q_reference, per_grasp):
+                starts.append((q, k))
+                start_qs.append(q)
+        # Nearest to the reference first: equal f values pop in push order.
+        order = np.argsort([np.linalg.norm(q - q_reference) for q, _ in starts], kind="stable")
+        return [starts[i] for i in order], np.array([start_qs[i] for i in order])
+
+    def successors(self, node: Node, theta_goal: float, sign: float,
+                   rng: np.random.Generator) -> list[Node]:
+        """The children of node toward theta_goal (turning by sign): theta steps with the
+        current and neighbouring grasps, then in-place re-grasps (module docstring of
+        :mod:`.rotation`, 'Successors')."""
+        cfg = self.cfg
+        out = []
+        remaining = abs(theta_goal - node.theta)
+        neighbours = self.cs.neighbours(node.k)
+        n_extra = min(cfg.grasp_candidates - 1, len(neighbours))
+        scale = 1.0
+        # Near a wrist singularity a full step needs more than max_joint_step_rad: halve the
+        # step (down to min_theta_step_deg) until some child is found.
+        while not out:
+            for _ in range(cfg.theta_samples):
+                step = scale * math.radians(rng.uniform(cfg.theta_step_deg - cfg.theta_spread_deg,
+                                                        cfg.theta_step_deg + cfg.theta_spread_deg))
+                theta = theta_goal if step >= remaining else node.theta + sign * step
+                ks = [node.k] + list(rng.choice(neighbours, size=n_extra, replace=False)
+                                     if n_extra else [])
+                for k in ks:
+                    child = self.child(node, theta, int(k))
+                    if child is not None:
+                        out.append(child)
+            scale *= 0.5
+            if scale * (cfg.theta_step_deg + cfg.theta_spread_deg) < cfg.min_theta_step_deg:
+                break
+        # Re-grasp in place: slide/roll the hand to a neighbouring caging grasp with the
+        # object still, which lets the arm walk away from a joint limit it is turning into.
+        for k in (rng.choice(neighbours, size=min(cfg.regrasp_candidates, len(neighbours)),
+                             replace=False) if cfg.regrasp_candidates else []):
+            child = self.child(node, node.theta, int(k))
+            if child is not None:
+                out.append(child)
+        return out
+
+    def child(self, node: Node, theta: float, k: int) -> Node | None:
+        """The first of the nearest IK solutions for grasp k at theta within
+        ``max_joint_step_rad`` of node whose motion from it is valid, as a child; else None."""
+        T = self.pose(theta, k)
+        if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
+            return None
+        sols = self.ctx.ik.solve(T, q_seed=node.q, free_step_rad=self.cfg.ik_free_step_rad,
+                                 max_solutions=self.cfg.ik_solutions)
+        for q in sols:
+            if float(np.max(np.abs(q - node.q))) > self.cfg.max_joint_step_rad:
+                continue
+            if self.motion_valid(node.q, node.theta, q, theta):
+                return Node(q, theta, k, node.g + float(np.linalg.norm(q - node.q)), node)
+        return None
+
+
+def densify(motion: RotationSteps, goal: Node) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                      np.ndarray]:
+    """(path, thetas, grasp indices, node rows): the nodes and every point checked between
+    them, so the output is exactly the polyline that was validated."""
+    nodes = []
+    while goal is not None:
+        nodes.append(goal)
+        goal = goal.parent
+    nodes.reverse()
+    Q, TH, K, W = [nodes[0].q], [nodes[0].theta], [nodes[0].k], [0]
+    for a, b in zip(nodes[:-1], nodes[1:]):
+        n = motion.segments(a.q, a.theta, b.q, b.theta)
+        for i in range(1, n):
+            Q.append(a.q + (i / n) * (b.q - a.q))
+            TH.append(a.theta + (i / n) * (b.theta - a.theta))
+            K.append(a.k)
+        Q.append(b.q)  # nodes exactly, not re-interpolated
+        TH.append(b.theta)
+        K.append(b.k)
+        W.append(len(Q) - 1)
+    return np.array(Q), np.array(TH), np.array(K, dtype=int), np.array(W)
