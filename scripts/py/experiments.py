@@ -29,12 +29,15 @@ from typing import Any, Iterator, TextIO
 
 import experiments_lib as lib
 
-#: --quick: orientations [deg], one seed and this RRT time limit [s]. The orientations are
-#: picked from a measured run (seed 0, 60 s limits) so that a quick run both exercises failures
-#: and checks the invariants: on skillet_counter direct grasping fails at 30 and 300 deg while
-#: pre-grasp rotation succeeds, and both succeed at 330 deg (the cost comparison needs that);
-#: on kettle_counter both succeed at 30 deg and both fail within a second at 300 and 330 deg.
-QUICK_THETAS_DEG = (30.0, 300.0, 330.0)
+#: --quick: orientations [deg], one seed and this RRT time limit [s]. Spread 120 deg apart,
+#: and checked against the seed-0 run with 60 s limits (settings 14772243ddc3) so that a quick
+#: run exercises failures and successes of both methods: on skillet_counter direct grasping
+#: succeeds at 20 and 260 deg within 8 s (transport costs 0.10, 0.20 rad/N; pregrasp 0.04,
+#: 0.05) and times out at 140 deg, where pregrasp succeeds; on kettle_counter both succeed at
+#: 140 deg, direct fails in < 1 s at 20 and 260 deg. (The earlier 30/300/330 left one direct
+#: success on skillet_counter once the reach got faster, at an orientation where its grasp is
+#: as good as the selected one, 0.0437 vs 0.0446 rad/N: a median of one sample.)
+QUICK_THETAS_DEG = (20.0, 140.0, 260.0)
 QUICK_TIME_LIMIT_S = 20.0
 
 
