@@ -71,6 +71,6 @@ class PlanningCanceled(PlanningError):
         return (type(self), (self.stage, self.reason))
 
 
-#: Reach failures after which a planner may retry with more goals (the few cheapest goals can
-#: all be hard to reach; see pipeline.plan_fetch and the orchestrator).
+#: Reach failures after which the reach to q_t is retried to the whole grasp region (the few
+#: cheapest goals can all be hard to reach; see pipeline.plan_fetch and the orchestrator).
 REACH_RETRY_CODES = (ErrorCode.PLANNING_FAILED, ErrorCode.TIMEOUT, ErrorCode.GOAL_IN_COLLISION)
