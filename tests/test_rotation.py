@@ -158,6 +158,48 @@ def test_expansions_exhausted_for_a_large_turn(ctxs, direction: str) -> None:
     assert len(err.details) == (2 if direction == "both" else 1)
 
 
+def test_a_grazing_edge_is_dropped_and_the_search_goes_on(ctxs, monkeypatch) -> None:
+    """The dense check is lazy: an edge that fails it kills its node (and every path through
+    it), and the search finds another way. Here the first three edges out of a start that the
+    search checks are declared grazing."""
+    from pregrasp_planner import rotation_steps
+
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    theta_t = theta_i + math.radians(40)
+    free = plan_caging_rotation(ctx, "skillet", theta_i, theta_t, seed=1)
+    rejected: list[np.ndarray] = []
+    real = rotation_steps.RotationSteps.edge_verified
+
+    def edge_verified(self, a, b) -> bool:
+        if a.parent is None and len(rejected) < 3:
+            rejected.append(b.q.copy())
+            return False
+        return real(self, a, b)
+
+    monkeypatch.setattr(rotation_steps.RotationSteps, "edge_verified", edge_verified)
+    result = plan_caging_rotation(ctx, "skillet", theta_i, theta_t, seed=1)
+    _validate(ctx, result, "skillet", theta_i, theta_t)
+    assert len(rejected) == 3
+    assert any(np.array_equal(free.path[free.waypoint_indices[1]], q) for q in rejected)
+    nodes = result.path[result.waypoint_indices]
+    for q in rejected:
+        assert not np.any(np.all(nodes == q, axis=1))
+
+
+def test_every_edge_failing_the_dense_check_is_a_typed_failure(ctxs, monkeypatch) -> None:
+    from pregrasp_planner import rotation_steps
+
+    monkeypatch.setattr(rotation_steps.RotationSteps, "edge_verified", lambda self, a, b: False)
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "skillet", theta_i, theta_i + math.radians(40),
+                             config=RotationConfig(max_expansions=20))
+    assert info.value.code == ErrorCode.EXPANSIONS_EXHAUSTED
+    assert "edges failed the dense check" in info.value.reason
+
+
 @pytest.mark.parametrize("theta_i,theta_t", [(math.nan, 0.0), (0.0, math.inf), ("x", 0.0)])
 def test_invalid_angles(ctxs, theta_i, theta_t) -> None:
     with pytest.raises(PlanningError) as info:

@@ -41,6 +41,9 @@ SELF_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = (
 )
 #: How far below its real top the support of a held object is checked [m] (see _held_collides).
 SUPPORT_CLEARANCE_M = 0.002
+#: Arm-to-furniture distance under which a path sample counts as skimming [m] (see
+#: :meth:`CollisionChecker.arm_near_furniture` and :mod:`.dense_check`).
+NEAR_FURNITURE_M = 0.003
 #: Arm groups the held object is checked against (the hand holds it; the wrist is next to it).
 HELD_OBJECT_VS_ARM: tuple[str, ...] = ("base", "shoulder", "upper_arm", "forearm")
 
@@ -153,6 +156,13 @@ class CollisionChecker:
         manager.registerObjects(furniture)
         manager.setup()
         self._world["furniture"] = manager
+        # The same boxes grown by NEAR_FURNITURE_M on every side: touching them means "within
+        # about that distance" (a little more at box corners, which grow square).
+        grown = [fcl.CollisionObject(fcl.Box(*(np.asarray(b.size_xyz_m) + 2 * NEAR_FURNITURE_M)),
+                                     _tf(b.T_world_box)) for b in self.scene.furniture]
+        self._grown_furniture = fcl.DynamicAABBTreeCollisionManager()
+        self._grown_furniture.registerObjects(grown)
+        self._grown_furniture.setup()
         for name, obj in self.scene.objects.items():
             shapes = []
             for prim in obj.geometry:
@@ -319,6 +329,12 @@ class CollisionChecker:
         if held is not None and self._held_collides(held, world):
             return False
         return True
+
+    def arm_near_furniture(self) -> bool:
+        """True if the arm and hand, where the last :meth:`is_valid` call placed them, are
+        within about ``NEAR_FURNITURE_M`` of furniture (touching or not): one cheap query that
+        tells a path check where to look closer."""
+        return self._managers_collide(self._grown_furniture, self._arm_all)
 
     def _held_objects(self, held: HeldObject) -> fcl.DynamicAABBTreeCollisionManager:
         T_world_object = self.data.oMf[self._grasp_frame_id].homogeneous @ held.T_grasp_object

@@ -32,6 +32,7 @@ from ompl import geometric as og
 from . import ompl_planning as op
 from .config_checks import check_fields, finite_vector, in_range, is_int_in
 from .context import PlanningContext
+from .dense_check import REFINE, segment_clear, segment_samples
 from .errors import ErrorCode, PlanningCanceled, PlanningError
 from .path import resample
 from .transport import held_object, transport_checker
@@ -240,38 +241,43 @@ def _configuration_goals(ctx: PlanningContext, goals: ArrayLike, object_name: st
     return np.clip(G[idx], ctx.wam.q_lower, ctx.wam.q_upper), idx
 
 
-def _first_bad_segment(is_valid: Callable[[FloatArray], bool], path: FloatArray,
-                       step: float, first: int = 0) -> int:
+def _first_bad_segment(is_valid: Callable[[FloatArray], bool], near: Callable[[], bool],
+                       path: FloatArray, step: float, first: int = 0) -> int:
     """Index i >= first of the first segment path[i] -> path[i + 1] with an invalid
-    configuration when sampled every ``step`` [rad]; -1 if none."""
+    configuration when sampled every ``step`` [rad] (and finer where it skims furniture,
+    :func:`.dense_check.segment_clear`); -1 if none."""
     for i in range(first, len(path) - 1):
-        if not all(is_valid(q) for q in resample(path[i:i + 2], step)[1:]):
+        a, d = path[i], path[i + 1] - path[i]
+        n = segment_samples(float(np.linalg.norm(d)), step)
+        if not segment_clear(lambda s: is_valid(a + s * d), near, n):
             return i
     return -1
 
 
 def _verify_and_repair(ctx: PlanningContext, Q: FloatArray, is_valid: Callable[[FloatArray], bool],
+                       near: Callable[[], bool],
                        config: ReachConfig, seed: int, deadline: float,
                        should_stop: Callable[[], bool] | None,
                        counts: dict[str, int]) -> FloatArray:
-    """Check the path every ``verify_step_rad``. Motion checks sample every ~0.02 rad, so a
-    straight shortcut can graze an obstacle between two samples (seen: a fingertip 8 mrad deep
-    into a table top); such a segment is re-planned locally, between its two valid end
-    points, with motion checks denser than the verification, and spliced in."""
+    """Check the path every ``verify_step_rad``, and ``REFINE`` times finer where it skims
+    furniture (:mod:`.dense_check`). Motion checks sample every ~0.05 rad, so a straight
+    shortcut can graze an obstacle between two samples (seen: a fingertip 8 mrad deep into a
+    table top); such a segment is re-planned locally, between its two valid end points, with
+    motion checks denser than the finest verification, and spliced in."""
     extent = float(np.linalg.norm(ctx.wam.q_upper - ctx.wam.q_lower))  # OMPL's, for the WAM
     i = 0
     for attempt in range(_MAX_REPAIRS + 1):
-        i = _first_bad_segment(is_valid, Q, config.verify_step_rad, i)  # earlier ones passed
+        i = _first_bad_segment(is_valid, near, Q, config.verify_step_rad, i)  # earlier ones passed
         if i < 0:
             return Q
         if attempt == _MAX_REPAIRS:
             break
         counts["repairs"] = counts.get("repairs", 0) + 1
-        # Motion checks finer than the verification step (and finer again at every further
-        # repair), else the local planner may return the same grazing segment; short
+        # Motion checks finer than the refined verification step (and finer again at every
+        # further repair), else the local planner may return the same grazing segment; short
         # extensions keep the local trees near the segment (the detour is small).
         length = float(np.linalg.norm(Q[i + 1] - Q[i]))
-        step = config.verify_step_rad / 2.0 ** (attempt + 1)
+        step = config.verify_step_rad / REFINE / 2.0 ** attempt
         local = _rrt(ctx, Q[i], Q[i + 1][None], is_valid, config, step / extent,
                      seed + attempt + 1, deadline, should_stop, None, counts,
                      range_rad=float(np.clip(length / 4.0, 0.02, config.range_rad)))
@@ -400,7 +406,8 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
                                     "the planner's path does not end at a goal state")
             Q[0], Q[-1] = q_start, G[k]
             _check(progress, should_stop, 0.9, "verifying the path")
-            Q = _verify_and_repair(ctx, Q, is_valid, config, seed, deadline, should_stop, counts)
+            Q = _verify_and_repair(ctx, Q, is_valid, checker.arm_near_furniture, config, seed,
+                                   deadline, should_stop, counts)
     finally:
         if checker.hand_preshape != previous_preshape:
             checker.set_hand_preshape(previous_preshape)

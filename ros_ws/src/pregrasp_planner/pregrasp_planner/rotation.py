@@ -19,6 +19,10 @@ at ``T_world_object(theta) @ T_object_grasp[k]``.
   nor the object (the hand cages without penetrating), no self-collision, and the handle is
   still caged: the handle point inside the cage volume and the hand within the caging region
   grown by the hand perturbation the caging test verified.
+- Final check (lazy): the edge into a node is collision-checked again every
+  ``verify_step_rad`` / ``verify_theta_deg`` (finer where the hand skims furniture) when the
+  node is expanded or reached as the goal; a failing edge kills its node and the search goes
+  on from the open list, so every returned edge passed it.
 - Cost g: accumulated joint-space (L2) distance; heuristic h = heuristic_weight * |theta -
   theta_goal|; a closed set on (theta in 1 deg bins, k, q in max_joint_step_rad cells).
 
@@ -75,6 +79,10 @@ class RotationConfig:
             q cell [rad]) was expanded is skipped.
         interpolation_step_rad, interpolation_theta_deg: collision-check resolution along an
             edge: max-norm joint motion [rad] / object turn [deg] between checked points.
+        verify_step_rad, verify_theta_deg: the same for the final dense collision check of the
+            path found (refined where the hand skims furniture, :mod:`.dense_check`); an edge
+            that fails it is dropped and the search goes on. At 0.05 rad alone, 3 of 103
+            experiment rotations had a fingertip graze the table between checked points.
         start_solutions_per_grasp: IK solutions per caging grasp kept as start (and goal
             feasibility) candidates, nearest to the reference configuration first.
         direction: 'shortest' or 'both' (module docstring).
@@ -94,6 +102,8 @@ class RotationConfig:
     heuristic_weight: float = 4.0
     interpolation_step_rad: float = 0.05
     interpolation_theta_deg: float = 1.0
+    verify_step_rad: float = 0.01
+    verify_theta_deg: float = 0.5
     start_solutions_per_grasp: int = 3
     closed_theta_deg: float = 1.0
     closed_q_rad: float = 0.35
@@ -124,7 +134,8 @@ _LIMITS: dict[str, tuple[float, float]] = {
     "min_theta_step_deg": (0.01, 45.0), "grasp_candidates": (1, 50),
     "regrasp_candidates": (0, 50), "ik_solutions": (1, 50), "max_joint_step_rad": (0.01, 3.0),
     "heuristic_weight": (0.0, 100.0), "interpolation_step_rad": (1e-3, 0.5),
-    "interpolation_theta_deg": (0.01, 10.0), "start_solutions_per_grasp": (1, 100),
+    "interpolation_theta_deg": (0.01, 10.0),
+    "verify_step_rad": (1e-4, 0.5), "verify_theta_deg": (0.001, 10.0), "start_solutions_per_grasp": (1, 100),
     "ik_free_step_rad": (0.01, 1.0), "closed_theta_deg": (0.01, 45.0),
     "closed_q_rad": (0.01, 10.0),
 }
@@ -170,6 +181,9 @@ class _Search(RotationSteps):
     """One direction of the randomized A* (module docstring) over the states and steps of
     :class:`.rotation_steps.RotationSteps`."""
 
+    #: Popped nodes whose edge from their parent failed the final dense check.
+    rejected_edges: int = 0
+
     def run(self, starts: list[tuple[np.ndarray, int]], theta_i: float, theta_goal: float,
             rng: np.random.Generator, should_stop: Callable[[], bool] | None,
             progress: Callable[[float, str], None] | None) -> tuple[Node | None, int, float]:
@@ -194,13 +208,21 @@ class _Search(RotationSteps):
         while open_list:
             _, _, node = heapq.heappop(open_list)
             if node.theta == theta_goal:
-                return node, expansions, theta_goal
+                if self.path_verified(node):
+                    return node, expansions, theta_goal
+                self.rejected_edges += 1
+                continue
             key = (round(math.degrees(node.theta) / cfg.closed_theta_deg), node.k,
                    tuple(np.floor(node.q / cfg.closed_q_rad).astype(int)))
             if key in closed:
                 continue
             if expansions >= cfg.max_expansions:
                 break
+            # Lazy: the edge into a node is checked densely only when the node is expanded
+            # (its parent's edge already was), so no work goes into subtrees of a grazing edge.
+            if not self.path_verified(node):
+                self.rejected_edges += 1
+                continue
             if should_stop is not None and should_stop():
                 raise PlanningCanceled(STAGE)
             closed.add(key)
@@ -297,7 +319,8 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
         details.append(f"turning {math.degrees(goal - theta_i):+.1f} deg: {n} expansions, "
                        f"best theta {math.degrees(best):.1f} deg "
                        f"({math.degrees(abs(best - theta_i)):.1f} of "
-                       f"{math.degrees(abs(goal - theta_i)):.1f} deg)")
+                       f"{math.degrees(abs(goal - theta_i)):.1f} deg; "
+                       f"{search.rejected_edges} edges failed the dense check)")
     if goal_node is None:
         raise PlanningError(STAGE, ErrorCode.EXPANSIONS_EXHAUSTED,
                             f"no caging rotation of {object_name!r} from "

@@ -34,6 +34,7 @@ from .caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
     load_or_compute_caging_set
 from .collision import CollisionChecker
 from .context import PlanningContext
+from .dense_check import segment_clear, segment_samples
 
 if TYPE_CHECKING:  # rotation imports this module
     from .rotation import RotationConfig
@@ -50,6 +51,10 @@ class Node:
     k: int
     g: float
     parent: "Node | None"
+    #: The edge from parent passed the final dense check (see RotationSteps.edge_verified).
+    verified: bool = False
+    #: The edge from parent failed it: no path through this node is returned.
+    dead: bool = False
 
 
 class RotationWorld:
@@ -111,9 +116,43 @@ class RotationSteps:
         p = handle_point(self.obj, T_og)
         if not self.volume.contains((geo.invert_pose(T_og) @ np.append(p, 1.0))[:3]):
             return False
-        if chk.object_collides(self.obj.name, T_wo, ignore_support=True):
+        return self.collision_free(q, theta)
+
+    def collision_free(self, q: np.ndarray, theta: float) -> bool:
+        """Object at theta free of the world but its support; arm and caging hand free of the
+        world and the object. Leaves the arm placed at q."""
+        chk = self.w.checker
+        if chk.object_collides(self.obj.name, self.obj.T_world_object(theta), ignore_support=True):
             return False
         return chk.is_valid(q)
+
+    def edge_verified(self, a: Node, b: Node) -> bool:
+        """The final dense check of edge a -> b, every ``verify_step_rad`` (max-norm) /
+        ``verify_theta_deg`` and finer where the hand skims furniture (:mod:`.dense_check`).
+        Collisions only: the caging conditions change smoothly and were checked at every
+        interpolation point; grazes of a fingertip on the table between them were not."""
+        cfg = self.cfg
+        dq, dth = b.q - a.q, b.theta - a.theta
+        n = segment_samples(max(float(np.max(np.abs(dq))) / cfg.verify_step_rad,
+                                abs(dth) / math.radians(cfg.verify_theta_deg)), 1.0)
+        return segment_clear(lambda s: self.collision_free(a.q + s * dq, a.theta + s * dth),
+                             self.w.checker.arm_near_furniture, n)
+
+    def path_verified(self, node: Node) -> bool:
+        """True if every edge from a start to node passes :meth:`edge_verified` (each edge is
+        checked once; a failing edge marks its node dead, and with it every path through it)."""
+        chain = []
+        while node.parent is not None and not node.verified:
+            if node.dead:
+                return False
+            chain.append(node)
+            node = node.parent
+        for child in reversed(chain):
+            if not self.edge_verified(child.parent, child):
+                child.dead = True
+                return False
+            child.verified = True
+        return True
 
     def motion_valid(self, q0: np.ndarray, th0: float, q1: np.ndarray, th1: float) -> bool:
         """Every interpolated (q, theta) after the start is valid, far end first (cheap
