@@ -81,7 +81,7 @@ class RotationConfig:
             edge: max-norm joint motion [rad] / object turn [deg] between checked points.
         verify_step_rad, verify_theta_deg: the same for the final dense collision check of the
             path found (refined where the hand skims furniture, :mod:`.dense_check`); an edge
-            that fails it is dropped and the search goes on. At 0.05 rad alone, 3 of 103
+            that fails it is dropped and the search goes on. At 0.05 rad alone, 3 of 76
             experiment rotations had a fingertip graze the table between checked points.
         start_solutions_per_grasp: IK solutions per caging grasp kept as start (and goal
             feasibility) candidates, nearest to the reference configuration first.
