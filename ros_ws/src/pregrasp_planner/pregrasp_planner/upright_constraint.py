@@ -38,6 +38,8 @@ from numpy.typing import NDArray
 
 from wam_sim.models import WamModel
 
+from .dense_check import REFINE, segment_clear, segment_samples
+
 __all__ = ["UprightConstraint", "tilt_of_pose", "ConstrainedSteer", "cbirrt", "shortcut",
            "verified_path", "vertical_lift"]
 
@@ -375,11 +377,13 @@ def vertical_lift(wam: WamModel, q: np.ndarray, height_m: float, step_m: float,
 
 
 def _densify(path: np.ndarray, upright: UprightConstraint, valid: Valid, max_step: float,
-             check_step: float) -> tuple[FloatArray, float, int | None] | None:
+             check_step: float, near: Callable[[], bool]
+             ) -> tuple[FloatArray, float, int | None] | None:
     """Output points <= max_step apart (inserted points projected), then every check_step
-    sample of every segment checked: valid and within tol. Returns (points, max tilt, index i
-    of the first failing segment points[i] -> points[i + 1] or None), or None if an inserted
-    point cannot be projected."""
+    sample of every segment checked, and ``REFINE`` times finer next to samples where
+    ``near()`` (:func:`.dense_check.segment_clear`): valid and within tol. Returns (points,
+    max tilt, index i of the first failing segment points[i] -> points[i + 1] or None), or
+    None if an inserted point cannot be projected."""
     out = [path[0]]
     for a, b in zip(path[:-1], path[1:]):
         n = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / max_step - 1e-9)))
@@ -391,28 +395,35 @@ def _densify(path: np.ndarray, upright: UprightConstraint, valid: Valid, max_ste
     points, worst = np.array(out), upright.tilt(path[0])
     for i, (a, b) in enumerate(zip(points[:-1], points[1:])):
         span = float(np.max(np.abs(b - a)))
-        m = max(1, int(math.ceil(span / check_step - 1e-9)))
-        for s in np.arange(1, m + 1) / m:
-            q = a + (b - a) * s
-            tilt = upright.tilt(q)
-            if span > max_step + 1e-9 or tilt > upright.tolerance_rad or not valid(q):
-                return points, worst, i
-            worst = max(worst, tilt)
+        if span > max_step + 1e-9:
+            return points, worst, i
+        tilts: list[float] = []
+
+        def valid_at(s: float, a: np.ndarray = a, d: np.ndarray = b - a) -> bool:
+            q = a + d * s
+            tilts.append(upright.tilt(q))
+            return tilts[-1] <= upright.tolerance_rad and valid(q)
+
+        if not segment_clear(valid_at, near, segment_samples(span, check_step)):
+            return points, worst, i
+        worst = max(worst, *tilts)
     return points, worst, None
 
 
 def verified_path(path: np.ndarray, upright: UprightConstraint, valid: Valid, max_step: float,
                   check_step: float, rng: np.random.Generator, stop: Stop, max_repairs: int = 5,
-                  repair_time_s: float = 2.0) -> tuple[FloatArray, float, int] | None:
+                  repair_time_s: float = 2.0, near: Callable[[], bool] = lambda: False
+                  ) -> tuple[FloatArray, float, int] | None:
     """The path densified to steps <= max_step [rad] (inserted points projected) with every
-    check_step sample of every segment valid and within tol. A failing segment (a graze
-    between the planner's step checks) is repaired by a local CBiRRT checked every check_step,
-    between the points two before and after it, sampling within 0.3 rad of them (at most
-    ``max_repairs`` times, ``repair_time_s`` each). Returns (points, max tilt [rad], repairs),
-    or None."""
-    fine = ConstrainedSteer(upright, valid, max_step, check_step)
+    check_step sample of every segment valid and within tol, and the samples next to those
+    where ``near()`` (called right after ``valid``: e.g. the arm close to furniture) checked
+    ``REFINE`` times finer. A failing segment (a graze between the planner's step checks) is
+    repaired by a local CBiRRT checked every check_step / REFINE, between the points two
+    before and after it, sampling within 0.3 rad of them (at most ``max_repairs`` times,
+    ``repair_time_s`` each). Returns (points, max tilt [rad], repairs), or None."""
+    fine = ConstrainedSteer(upright, valid, max_step, check_step / REFINE)
     for repairs in range(max_repairs + 1):
-        checked = _densify(path, upright, valid, max_step, check_step)
+        checked = _densify(path, upright, valid, max_step, check_step, near)
         if checked is None:
             return None
         points, worst, bad = checked
