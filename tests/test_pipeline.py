@@ -104,15 +104,25 @@ def test_bad_arguments_raise_typed_errors(ctx, kwargs, code) -> None:
     assert info.value.code == ErrorCode.UNKNOWN_OBJECT and "kettle" in str(info.value)
 
 
+@pytest.mark.parametrize("limit", [0.0, -1.0, math.nan, "10"])
+def test_bad_target_reach_time_limit(limit) -> None:
+    with pytest.raises(PlanningError) as info:
+        PipelineConfig(target_reach_time_limit_s=limit)
+    assert info.value.code == ErrorCode.INVALID_GOAL and "target_reach_time_limit_s" in str(info.value)
+
+
 def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx) -> None:
     # Presented at 180 deg the kettle cannot be rotated (fallback to q_t(theta_i)), and no
     # path to those few grid-grasp goals is found; the direct baseline's region goals at
     # theta_i are reachable, so the plan must not do worse than the baseline.
     reach = dataclasses.replace(PipelineConfig().reach, time_limit_s=30.0)
-    plan = plan_fetch(ctx, OBJECT, theta_initial_rad=math.pi, seed=0,
-                      config=PipelineConfig(reach=reach))
+    config = PipelineConfig(reach=reach, target_reach_time_limit_s=4.0)
+    plan = plan_fetch(ctx, OBJECT, theta_initial_rad=math.pi, seed=0, config=config)
     assert plan.rotation_fell_back and plan.reach_widened
     assert plan.success, plan.failure
+    # The failed first reach (time not in any returned stage) kept to its shorter limit.
+    unaccounted_s = plan.planning_time_s - sum(s.planning_time_s for s in plan.stages)
+    assert unaccounted_s < config.target_reach_time_limit_s + 2.0
     q_grasp = plan.stage("reach").path[-1]
     q_t = direct_configurations(plan.selection, math.pi)
     assert np.min(np.max(np.abs(q_t - q_grasp), axis=1)) > 1e-6  # not one of q_t

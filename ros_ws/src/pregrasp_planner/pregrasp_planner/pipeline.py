@@ -19,8 +19,9 @@ from typing import Callable, Literal
 
 import numpy as np
 
+from .config_checks import check_fields, in_range
 from .context import PlanningContext
-from .errors import REACH_RETRY_CODES, ErrorCode, PlanningError
+from .errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
 from .path import PathEvaluation, evaluate_path
 from .reach import ReachConfig, plan_reach
 from .rotation import RotationConfig, plan_caging_rotation
@@ -32,12 +33,23 @@ Method = Literal["pregrasp", "direct"]
 
 @dataclass(frozen=True)
 class PipelineConfig:
-    """Settings of every stage (defaults: the paper's, Section V-A)."""
+    """Settings of every stage (defaults: the paper's, Section V-A).
+
+    ``target_reach_time_limit_s`` [s] caps the reach to the selected grasp configurations
+    when a failure can still be retried to the whole grasp region (see
+    ``errors.TARGET_REACH_TIME_LIMIT_S``); the retry has ``reach.time_limit_s``.
+    """
 
     selection: SelectionConfig = field(default_factory=SelectionConfig)
     rotation: RotationConfig = field(default_factory=RotationConfig)
     reach: ReachConfig = field(default_factory=ReachConfig)
     transport: TransportConfig = field(default_factory=TransportConfig)
+    target_reach_time_limit_s: float = TARGET_REACH_TIME_LIMIT_S
+
+    def __post_init__(self) -> None:
+        check_fields("pipeline", self, [
+            ("target_reach_time_limit_s", in_range(self.target_reach_time_limit_s, 0.0, 3600.0,
+                                                   lo_open=True), "in (0, 3600]")])
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,17 +181,20 @@ def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
                         raise PlanningError("rotation", err.code,
                                             f"{err.reason}; no configuration grasps the object "
                                             "at theta_i for the direct fallback") from err
+        first_reach = config.reach if goals is None else dataclasses.replace(
+            config.reach, time_limit_s=min(config.reach.time_limit_s, config.target_reach_time_limit_s))
         try:
             reach = plan_reach(ctx, q, goals=goals, object_name=object_name,
                                object_theta_rad=state["theta_t"], to_grasp_region=goals is None,
-                               config=config.reach, seed=seed, should_stop=should_stop,
+                               config=first_reach, seed=seed, should_stop=should_stop,
                                progress=report("reach"))
         except PlanningError as err:
             # The few low-cost goals q_t (a grid of 3 grasps per region) can all sit in
             # hard-to-reach corners; rather than give up where a direct grasp would succeed,
             # retry with the direct method's goals at that orientation: IK over the whole
             # grasp region (our addition to the paper's procedure, so that pre-grasp planning
-            # never does worse than the baseline for want of goals).
+            # never does worse than the baseline for want of goals). The first try is short
+            # (target_reach_time_limit_s); the retry has the reach's whole time limit.
             if err.code not in REACH_RETRY_CODES or goals is None:
                 raise
             state["reach_widened"] = True

@@ -34,7 +34,7 @@ from trajectory_msgs.msg import JointTrajectory
 from wam_sim.models import Q_HOME_RAD
 from wam_sim.scene import SceneError, default_scene_name, load_scene
 
-from ..errors import REACH_RETRY_CODES, ErrorCode, PlanningError
+from ..errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
 from .conversions import trajectory_positions
 from .planner_server import ConfigError, run_node
@@ -344,7 +344,9 @@ class _Run:
             return await self.plan("reach", PlanReach.Goal(
                 start=self.start_state(), goal_configurations=goal_configurations,
                 object_name=object_name, object_theta_rad=theta_grasp,
-                time_limit_s=self.plan_timeout, seed=seed), lambda fb: fb.status)
+                time_limit_s=(min(self.plan_timeout, TARGET_REACH_TIME_LIMIT_S)
+                              if goal_configurations else self.plan_timeout),
+                seed=seed), lambda fb: fb.status)
 
         try:
             reach = await reach_to(goals)
