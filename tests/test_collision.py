@@ -4,12 +4,14 @@ from __future__ import annotations
 import dataclasses
 from itertools import combinations
 
+import fcl
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.collision import (SELF_GROUPS, SELF_QUERIES, CollisionChecker,
-                                        HeldObject)
+from pregrasp_planner.collision import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
+                                        SUPPORT_CLEARANCE_M, CollisionChecker, HeldObject,
+                                        make_geometry)
 from wam_sim.models import is_collision_allowed, load_wam
 from wam_sim.scene import available_scenes, load_scene
 from wam_sim.scene.model import Box
@@ -155,3 +157,69 @@ def test_held_object_may_rest_on_its_support_but_not_dip_into_it() -> None:
     lifted = tilted.copy()
     lifted[2, 3] += 0.05
     assert checker.is_valid(q, held=held_at(lifted))
+
+
+def _reference_is_valid(checker: CollisionChecker, q: np.ndarray,
+                        held: HeldObject | None = None) -> bool:
+    """The same question answered without culling: every shape placed and fcl's broadphase
+    managers for the arm (what first_collision uses); the held object by brute force over
+    every pair (its support lowered by SUPPORT_CLEARANCE_M, the arm groups away from the hand)."""
+    if checker.first_collision(q, ignore_objects=(held.name,) if held else ()) is not None:
+        return False  # (a held object's scene copy is not in the world)
+    if held is None:
+        return True
+    checker._place_arm(q)  # all arm shapes placed, FK in checker.data
+    T_world_grasp = checker.data.oMf[checker.model.getFrameId("bh_grasp")].homogeneous
+    T_wo = T_world_grasp @ held.T_grasp_object
+    held_objs = [fcl.CollisionObject(make_geometry(k, d), fcl.Transform(
+        (T_wo @ T)[:3, :3], (T_wo @ T)[:3, 3])) for k, d, T in held.primitives]
+    others = []
+    for box in checker.scene.furniture:
+        T = np.array(box.T_world_box)
+        if box.name == checker.scene.objects[held.name].support:
+            T[2, 3] -= SUPPORT_CLEARANCE_M
+        others.append(fcl.CollisionObject(fcl.Box(*box.size_xyz_m), fcl.Transform(T[:3, :3],
+                                                                                  T[:3, 3])))
+    others += [o for name, shapes in checker._world_objects.items() if name != held.name
+               for o, _ in shapes]
+    others += [o for g in HELD_OBJECT_VS_ARM for o in checker._groups[g].objects]
+    return not any(fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+                   for a in held_objs for b in others)
+
+
+def _edge_of_contact(checker: CollisionChecker, rng: np.random.Generator,
+                     n: int = 400) -> list[np.ndarray]:
+    """Random configurations, plus pairs bisected toward contact (12 steps) between a free
+    and a colliding one: where a check's details matter."""
+    wam = checker.wam
+    Q = list(rng.uniform(wam.q_lower, wam.q_upper, (n, 7)))
+    free = [q for q in Q if _reference_is_valid(checker, q)]
+    hit = [q for q in Q if not _reference_is_valid(checker, q)]
+    assert len(free) > 20 and len(hit) > 20
+    for a, b in zip(free[:40], hit[:40]):
+        for _ in range(12):
+            m = 0.5 * (a + b)
+            a, b = (m, b) if _reference_is_valid(checker, m) else (a, m)
+        Q += [a, b]
+    return Q
+
+
+@pytest.mark.parametrize("scene_name", available_scenes())
+def test_the_cpp_check_agrees_with_python_fcl(scene_name: str) -> None:
+    """is_valid (pinocchio + coal broadphase) must give python-fcl's verdict for every query
+    kind: plain, an object only the hand may touch, an ignored object, no self-collision, and
+    an object in the hand (also against a brute-force pairwise check)."""
+    checker = _checker(scene_name)
+    Q = _edge_of_contact(checker, np.random.default_rng(7))
+    obj = next(iter(checker.scene.objects.values()))
+    held = HeldObject(obj.name, tuple((p.kind, tuple(p.dims), p.T_object_prim)
+                                      for p in obj.geometry),
+                      np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.1], [0, 0, 0, 1.0]]),
+                      support_top_z_m=checker.scene.box(obj.support).top_z)
+    for kwargs in ({}, dict(hand_may_touch=(obj.name,)), dict(ignore_objects=(obj.name,)),
+                   dict(check_self=False), dict(held=held)):
+        disagree = [q for q in Q if checker.is_valid(q, **kwargs)
+                    != checker.is_valid_fcl(q, **kwargs)]
+        assert disagree == [], kwargs
+    assert [q for q in Q if checker.is_valid(q, held=held)
+            != _reference_is_valid(checker, q, held)] == []

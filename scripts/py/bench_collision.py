@@ -1,9 +1,12 @@
 """Benchmark the collision check (CollisionChecker.is_valid), the planners' hot path.
 
-Per scene: the median time per check over random configurations (repeated; the median of the
-repeats), for the checker as it is and, as a same-process baseline, with shape placement done
-the way python-fcl's examples do it (``setTransform(Transform(R, t))``), and their ratio. Both
-must give the same verdicts; the script fails if they do not.
+Per scene: the median time per check (the median of the repeats) over random configurations
+and over configurations at the edge of contact (bisected between a free and a colliding one,
+like the states planners spend their time on near a grasp), for the checker as it is
+(pinocchio + coal broadphase in C++, :mod:`pregrasp_planner.arm_geometry`) and, as a
+same-process baseline, the same question asked with python-fcl (``is_valid_fcl``: every shape
+placed from Python, then broadphase manager queries), and their ratio. Both must give the same
+verdicts; the script fails if they do not.
 """
 from __future__ import annotations
 
@@ -13,7 +16,6 @@ import sys
 import time
 from typing import Callable
 
-import fcl
 import numpy as np
 
 from pregrasp_planner import collision
@@ -21,8 +23,16 @@ from pregrasp_planner.context import PlanningContext
 from wam_sim.scene import available_scenes
 
 
-def _baseline_place(obj: fcl.CollisionObject, T: np.ndarray) -> None:
-    obj.setTransform(fcl.Transform(T[:3, :3], T[:3, 3]))
+def _edge_of_contact(check: Callable[[np.ndarray], bool], Q: np.ndarray) -> np.ndarray:
+    """Pairs (free, colliding) of Q bisected 10 times: both ends of each, near contact."""
+    free, hit = [q for q in Q if check(q)], [q for q in Q if not check(q)]
+    out = []
+    for a, b in zip(free, hit):
+        for _ in range(10):
+            m = 0.5 * (a + b)
+            a, b = (m, b) if check(m) else (a, m)
+        out += [a, b]
+    return np.array(out).reshape(-1, 7)
 
 
 def _per_check_us(check: Callable[[np.ndarray], bool], Q: np.ndarray,
@@ -44,29 +54,28 @@ def main() -> int:
     args = parser.parse_args()
     if args.configurations < 1 or args.repeats < 1:
         parser.error("--configurations and --repeats must be >= 1")
-    print(f"{'scene':19s} {'checks':>7s} {'valid':>6s} {'ours us':>8s} {'baseline us':>12s} "
-          f"{'ratio':>6s}")
+    print(f"{'scene':19s} {'set':8s} {'checks':>7s} {'valid':>6s} {'ours us':>8s} "
+          f"{'baseline us':>12s} {'ratio':>6s}")
     ok = True
     for name in args.scenes:
         ctx = PlanningContext.from_scene(name)
-        obj = ctx.scene.default_task.object
+        touch = (ctx.scene.default_task.object,)
         rng = np.random.default_rng(args.seed)
-        Q = rng.uniform(ctx.wam.q_lower, ctx.wam.q_upper, (args.configurations, 7))
 
-        def check(q: np.ndarray) -> bool:
-            return ctx.checker.is_valid(q, hand_may_touch=(obj,))
+        def ours(q: np.ndarray) -> bool:
+            return ctx.checker.is_valid(q, hand_may_touch=touch)
 
-        ours, v_ours = _per_check_us(check, Q, args.repeats)
-        placed = collision._place
-        collision._place = _baseline_place
-        try:
-            base, v_base = _per_check_us(check, Q, args.repeats)
-        finally:
-            collision._place = placed
-        ok &= v_ours == v_base
-        print(f"{name:19s} {len(Q):7d} {sum(v_ours):6d} {ours:8.1f} {base:12.1f} "
-              f"{ours / base:6.2f}" + ("" if v_ours == v_base else "  VERDICTS DIFFER"),
-              flush=True)
+        def baseline(q: np.ndarray) -> bool:
+            return ctx.checker.is_valid_fcl(q, hand_may_touch=touch)
+
+        random = rng.uniform(ctx.wam.q_lower, ctx.wam.q_upper, (args.configurations, 7))
+        for label, Q in (("random", random), ("contact", _edge_of_contact(baseline, random))):
+            t_ours, v_ours = _per_check_us(ours, Q, args.repeats)
+            t_base, v_base = _per_check_us(baseline, Q, args.repeats)
+            ok &= v_ours == v_base
+            print(f"{name:19s} {label:8s} {len(Q):7d} {sum(v_ours):6d} {t_ours:8.1f} "
+                  f"{t_base:12.1f} {t_ours / t_base:6.2f}"
+                  + ("" if v_ours == v_base else "  VERDICTS DIFFER"), flush=True)
     return 0 if ok else 1
 
 

@@ -1,4 +1,9 @@
-"""Collision checking of the arm, hand and a held object against the world (python-fcl).
+"""Collision checking of the arm, hand and a held object against the world.
+
+The hot path, :meth:`CollisionChecker.is_valid`, runs in C++ on a pinocchio GeometryModel with
+coal shapes and its broadphase (:mod:`.arm_geometry`). The other queries (hand pose alone,
+object on its pivot, the colliding pair's names, clearance) and a second answer to
+``is_valid`` for the tests use python-fcl, as described next.
 
 Shapes are grouped so that every query is a manager-vs-manager broadphase query whose every
 candidate pair must be checked: no group pair contains a link pair that may touch
@@ -13,6 +18,7 @@ candidate pair must be checked: no group pair contains a link pair that may touc
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Iterable, Mapping, Sequence
 
@@ -22,6 +28,8 @@ import pinocchio as pin
 
 from wam_sim.models import CollisionPrimitive, WamModel, wam_collision_primitives
 from wam_sim.scene import Scene
+
+from .arm_geometry import ArmGeometry, HeldShapes, WorldShape
 
 #: Self-collision groups by physical link. Links within a group, and groups not paired in
 #: SELF_QUERIES, are adjacent or mechanically unable to meet.
@@ -109,6 +117,11 @@ class _Group:
         self.manager.setup()
 
 
+def _group_of(prim: CollisionPrimitive) -> str:
+    """Self-collision group (SELF_GROUPS) of a shape's link."""
+    return next((g for g, links in SELF_GROUPS.items() if prim.link in links), "wrist_hand")
+
+
 def _stop_at_first(o1: fcl.CollisionObject, o2: fcl.CollisionObject, data: list) -> bool:
     request, result = data[0], data[1]
     if fcl.collide(o1, o2, request, result) > 0:
@@ -141,6 +154,9 @@ class CollisionChecker:
         self._held_cache: dict[int, tuple] = {}
         self._furniture_probe: dict[str, list[fcl.CollisionObject]] = {}
         self._support_probe: dict[str, fcl.CollisionObject] = {}
+        self._arm_geometries: dict[tuple[str, str], ArmGeometry] = {}  # (preshape, kind)
+        self._held_geometry: tuple[str, HeldObject, ArmGeometry] | None = None
+        self._q_last = np.zeros(self.model.nq)
         self._build_world()
         self.set_hand_preshape(hand_preshape or wam.hand_preshape)
         self.checks = 0  # number of is_valid calls (benchmarks read it)
@@ -156,13 +172,10 @@ class CollisionChecker:
         manager.registerObjects(furniture)
         manager.setup()
         self._world["furniture"] = manager
-        # The same boxes grown by NEAR_FURNITURE_M on every side: touching them means "within
-        # about that distance" (a little more at box corners, which grow square).
-        grown = [fcl.CollisionObject(fcl.Box(*(np.asarray(b.size_xyz_m) + 2 * NEAR_FURNITURE_M)),
-                                     _tf(b.T_world_box)) for b in self.scene.furniture]
-        self._grown_furniture = fcl.DynamicAABBTreeCollisionManager()
-        self._grown_furniture.registerObjects(grown)
-        self._grown_furniture.setup()
+        self._world_shapes: dict[str, WorldShape] = {
+            f"furniture/{b.name}": WorldShape("furniture", f"furniture/{b.name}", "box",
+                                              tuple(b.size_xyz_m), b.T_world_box)
+            for b in self.scene.furniture}
         for name, obj in self.scene.objects.items():
             shapes = []
             for prim in obj.geometry:
@@ -180,9 +193,16 @@ class CollisionChecker:
         """Move scene object ``name`` to ``T_world_object`` (4x4) for subsequent checks."""
         if name not in self._world_objects:
             raise KeyError(f"unknown object {name!r}; scene has {sorted(self._world_objects)}")
-        for obj, T_op in self._world_objects[name]:
-            _place(obj, T_world_object @ T_op)
+        poses = [T_world_object @ T_op for _, T_op in self._world_objects[name]]
+        for (obj, _), T in zip(self._world_objects[name], poses):
+            _place(obj, T)
         self._world[name].update()
+        for prim, T in zip(self.scene.objects[name].geometry, poses):
+            key = f"{name}/{prim.name}"
+            self._world_shapes[key] = WorldShape(name, key, prim.kind, tuple(prim.dims), T)
+        held = [self._held_geometry[2]] if self._held_geometry is not None else []
+        for geometry in list(self._arm_geometries.values()) + held:
+            geometry.set_owner_pose(name, poses)
 
     def object_collides(self, name: str, T_world_object: np.ndarray,
                         ignore_support: bool = True) -> bool:
@@ -245,11 +265,50 @@ class CollisionChecker:
         self._hand_manager = fcl.DynamicAABBTreeCollisionManager()
         self._hand_manager.registerObjects([o for _, o in self._hand_shapes])
         self._hand_manager.setup()
+        self._arm_prims = [(p, _group_of(p)) for p in wam_collision_primitives(preshape)]
+        self._arm_geometry = self._geometry(preshape)
+        self._near_geometry = self._geometry(preshape, "near")
+
+    def _geometry(self, preshape: str, kind: str = "world",
+                  held: HeldObject | None = None) -> ArmGeometry:
+        """The C++ checker of this preshape: 'world' (arm vs world and itself), 'near' (arm vs
+        the furniture grown by NEAR_FURNITURE_M), both cached per preshape, or 'held' (world
+        plus ``held``; one held object cached at a time)."""
+        if kind == "held":
+            cached = self._held_geometry
+            if cached is not None and cached[0] == preshape and cached[1] is held:
+                return cached[2]
+        elif (preshape, kind) in self._arm_geometries:
+            return self._arm_geometries[(preshape, kind)]
+        world = list(self._world_shapes.values())
+        held_shapes = None
+        if kind == "near":
+            world = [dataclasses.replace(w, dims=tuple(np.asarray(w.dims) + 2 * NEAR_FURNITURE_M))
+                     for w in world if w.owner == "furniture"]
+        elif kind == "held":
+            support = self.scene.objects[held.name].support
+            box = self.scene.box(support)
+            T_lowered = np.array(box.T_world_box, dtype=float)
+            T_lowered[2, 3] -= SUPPORT_CLEARANCE_M
+            held_shapes = HeldShapes(
+                tuple(held.primitives), WamModel.GRASP_FRAME, held.T_grasp_object,
+                frozenset(HELD_OBJECT_VS_ARM),
+                frozenset({f"furniture/{support}"} | {
+                    w.name for w in world if w.owner == held.name}),
+                (WorldShape("furniture", f"lowered/{support}", "box", tuple(box.size_xyz_m),
+                            T_lowered),))
+        geometry = ArmGeometry(self.model, self._arm_prims, ("wrist_hand",),
+                               SELF_QUERIES if kind != "near" else (), world, held_shapes)
+        if kind == "held":
+            self._held_geometry = (preshape, held, geometry)
+        else:
+            self._arm_geometries[(preshape, kind)] = geometry
+        return geometry
 
     def _make_groups(self, prims: Sequence[CollisionPrimitive]) -> dict[str, _Group]:
         items: dict[str, list] = {g: [] for g in SELF_GROUPS}
         for p in prims:
-            group = next((g for g, links in SELF_GROUPS.items() if p.link in links), "wrist_hand")
+            group = _group_of(p)
             if not self.model.existFrame(p.parent):
                 raise KeyError(f"collision shape {p.name}: frame {p.parent!r} not in the model")
             geom = make_geometry(p.kind, p.dims)
@@ -310,6 +369,18 @@ class CollisionChecker:
         Joint limits are not checked here (see ``RobotKinematics.within_limits``).
         """
         self.checks += 1
+        self._q_last = q
+        ignore = frozenset(ignore_objects) | ({held.name} if held is not None else frozenset())
+        touch = frozenset(hand_may_touch) - ignore
+        geometry = self._arm_geometry if held is None else \
+            self._geometry(self.hand_preshape, "held", held)
+        return not geometry.collides(q, ignore, touch, check_self)
+
+    def is_valid_fcl(self, q: np.ndarray, *, held: HeldObject | None = None,
+                     ignore_objects: Iterable[str] = (), hand_may_touch: Iterable[str] = (),
+                     check_self: bool = True) -> bool:
+        """:meth:`is_valid` answered by python-fcl instead (every shape placed, broadphase
+        managers): a second implementation for the tests and the benchmark's baseline."""
         self._place_arm(q)
         ignore = set(ignore_objects)
         if held is not None:
@@ -331,10 +402,11 @@ class CollisionChecker:
         return True
 
     def arm_near_furniture(self) -> bool:
-        """True if the arm and hand, where the last :meth:`is_valid` call placed them, are
-        within about ``NEAR_FURNITURE_M`` of furniture (touching or not): one cheap query that
-        tells a path check where to look closer."""
-        return self._managers_collide(self._grown_furniture, self._arm_all)
+        """True if the arm and hand, at the configuration of the last :meth:`is_valid` call,
+        are within about ``NEAR_FURNITURE_M`` of furniture (touching or not; box corners grow
+        square, so a little more there): one cheap query that tells a path check where to look
+        closer."""
+        return self._near_geometry.collides(self._q_last, check_self=False)
 
     def _held_objects(self, held: HeldObject) -> fcl.DynamicAABBTreeCollisionManager:
         T_world_object = self.data.oMf[self._grasp_frame_id].homogeneous @ held.T_grasp_object

@@ -1,0 +1,190 @@
+"""The arm's collision check in C++: a pinocchio GeometryModel (coal shapes) and its broadphase.
+
+:class:`~.collision.CollisionChecker` answers "is configuration q free?" millions of times per
+experiment run. Done with python-fcl, every check places each of the ~19 arm shapes from Python
+and updates several broadphase managers (about 60 us per check, most of a plan's time). Here the
+arm shapes hang off the joints of the robot's pinocchio model, so forward kinematics, shape
+placement, the broadphase and the exact tests all run inside one ``pin.computeCollisions``
+call (about 10-15 us).
+
+Every pair that a check may test is a collision pair of the model, tagged with what it is:
+arm vs a world owner ("furniture" or a scene object), arm vs arm (the checker's self queries),
+held object vs a world owner or vs the arm. A query switches pairs on and off by those tags
+(ignored objects, objects only the hand may touch, self-collision on or off), and only the
+pairs whose state changes are touched, so repeated queries of one kind cost nothing extra.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import coal
+import numpy as np
+import pinocchio as pin
+
+from wam_sim.models import CollisionPrimitive
+
+__all__ = ["coal_geometry", "WorldShape", "HeldShapes", "ArmGeometry"]
+
+
+def coal_geometry(kind: str, dims: Sequence[float]) -> coal.CollisionGeometry:
+    """coal shape for a primitive kind ('box' full sizes, 'cylinder'/'capsule' (radius,
+    length) along z, 'sphere' (radius,)), lengths in m."""
+    makers: dict[str, Callable[[], coal.CollisionGeometry]] = {
+        "box": lambda: coal.Box(*map(float, dims)),
+        "cylinder": lambda: coal.Cylinder(float(dims[0]), float(dims[1])),
+        "capsule": lambda: coal.Capsule(float(dims[0]), float(dims[1])),
+        "sphere": lambda: coal.Sphere(float(dims[0])),
+    }
+    if kind not in makers:
+        raise ValueError(f"unknown primitive kind {kind!r}; valid: {', '.join(makers)}")
+    return makers[kind]()
+
+
+@dataclass(frozen=True)
+class WorldShape:
+    """A world shape: ``owner`` is "furniture" or a scene object's name, ``name`` unique (e.g.
+    "furniture/table_top"); ``T_world_shape`` (4x4) is where it is (objects move, see
+    :meth:`ArmGeometry.set_owner_pose`)."""
+
+    owner: str
+    name: str
+    kind: str
+    dims: tuple[float, ...]
+    T_world_shape: np.ndarray
+
+
+@dataclass(frozen=True)
+class HeldShapes:
+    """An object fixtured in the hand, as :class:`ArmGeometry` checks it.
+
+    Attributes:
+        shapes: (kind, dims, T_object_shape) of each shape in the object frame.
+        grasp_frame: frame of the grasp; T_grasp_object: 4x4 object pose in it.
+        vs_groups: arm groups it is checked against (those away from the hand).
+        skip: names of world shapes it is not checked against (its own scene copy, its
+            support surface).
+        only_held: world shapes only it is checked against (its support, lowered).
+    """
+
+    shapes: tuple[tuple[str, tuple[float, ...], np.ndarray], ...]
+    grasp_frame: str
+    T_grasp_object: np.ndarray
+    vs_groups: frozenset[str]
+    skip: frozenset[str]
+    only_held: tuple[WorldShape, ...]
+
+
+@dataclass(frozen=True)
+class _Pair:
+    kind: str  # "arm_world" | "self" | "held_world" | "held_arm"
+    owner: str = ""  # world owner of arm_world / held_world pairs
+    near_hand: bool = False  # arm_world: the arm shape is one that may touch a grasped object
+
+
+class ArmGeometry:
+    """Arm shapes on the robot model, world shapes on the universe, optionally a held object on
+    the grasp frame's joint, with the collision pairs a check needs.
+
+    Args:
+        model: the robot's pinocchio model (shared, not modified).
+        arm: the arm and hand shapes, with the self-collision group of each.
+        hand_groups: groups whose shapes may touch a grasped object (``hand_may_touch``).
+        self_queries: (group, other groups) pairs checked for self-collision.
+        world: furniture and object shapes.
+        held: an object in the hand, or None.
+    """
+
+    def __init__(self, model: pin.Model, arm: Sequence[tuple[CollisionPrimitive, str]],
+                 hand_groups: Sequence[str], self_queries: Sequence[tuple[str, Sequence[str]]],
+                 world: Sequence[WorldShape],
+                 held: HeldShapes | None = None) -> None:
+        self.model = model
+        self.data = model.createData()
+        gm = pin.GeometryModel()
+        arm_ids, groups = [], []
+        for prim, group in arm:
+            fid = model.getFrameId(prim.parent)
+            frame = model.frames[fid]
+            placement = pin.SE3(frame.placement.homogeneous @ prim.T_link_shape)
+            arm_ids.append(gm.addGeometryObject(pin.GeometryObject(
+                prim.name, frame.parentJoint, fid, placement, coal_geometry(prim.kind, prim.dims))))
+            groups.append(group)
+        self._owner_geoms: dict[str, list[int]] = {}
+        world_ids = []
+        for shape in world:
+            gid = gm.addGeometryObject(pin.GeometryObject(
+                shape.name, 0, 0, pin.SE3(np.asarray(shape.T_world_shape, float)),
+                coal_geometry(shape.kind, shape.dims)))
+            world_ids.append((gid, shape))
+            self._owner_geoms.setdefault(shape.owner, []).append(gid)
+        tags: list[_Pair] = []
+
+        def pair(i: int, j: int, tag: _Pair) -> None:
+            gm.addCollisionPair(pin.CollisionPair(i, j))
+            tags.append(tag)
+
+        for i, group in zip(arm_ids, groups):
+            for j, shape in world_ids:
+                pair(i, j, _Pair("arm_world", shape.owner, group in hand_groups))
+        for a, others in self_queries:
+            for i, gi in zip(arm_ids, groups):
+                for j, gj in zip(arm_ids, groups):
+                    if gi == a and gj in others:
+                        pair(min(i, j), max(i, j), _Pair("self"))
+        if held is not None:
+            fid = model.getFrameId(held.grasp_frame)
+            frame = model.frames[fid]
+            T_joint_object = frame.placement.homogeneous @ held.T_grasp_object
+            held_ids = [gm.addGeometryObject(pin.GeometryObject(
+                f"held/{k}", frame.parentJoint, fid, pin.SE3(T_joint_object @ T_os),
+                coal_geometry(kind, dims))) for k, (kind, dims, T_os) in enumerate(held.shapes)]
+            extra = [(gm.addGeometryObject(pin.GeometryObject(
+                s.name, 0, 0, pin.SE3(np.asarray(s.T_world_shape, float)),
+                coal_geometry(s.kind, s.dims))), s) for s in held.only_held]
+            for h in held_ids:
+                for j, shape in world_ids + extra:
+                    if shape.name not in held.skip:
+                        pair(h, j, _Pair("held_world", shape.owner))
+                for i, group in zip(arm_ids, groups):
+                    if group in held.vs_groups:
+                        pair(min(h, i), max(h, i), _Pair("held_arm"))
+        self.geometry_model = gm
+        self.geometry_data = pin.GeometryData(gm)
+        self._tags = tags
+        self._active = np.ones(len(tags), dtype=bool)
+        self._mode: tuple | None = None
+        self._manager = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(
+            model, gm, self.geometry_data)
+
+    def set_owner_pose(self, owner: str, T_world_shapes: Sequence[np.ndarray]) -> None:
+        """Move the shapes of world owner ``owner`` (in the order they were given) to
+        ``T_world_shapes`` (4x4 each)."""
+        objects = self.geometry_model.geometryObjects
+        for gid, T in zip(self._owner_geoms.get(owner, ()), T_world_shapes):
+            objects[gid].placement = pin.SE3(np.asarray(T, dtype=float))
+
+    def _set_mode(self, ignore: frozenset[str], touch: frozenset[str], check_self: bool) -> None:
+        mode = (ignore, touch, check_self)
+        if mode == self._mode:
+            return
+        want = np.array([
+            (t.kind == "self" and check_self)
+            or (t.kind == "arm_world" and t.owner not in ignore
+                and (t.owner not in touch or not t.near_hand))
+            or (t.kind == "held_world" and t.owner not in ignore and t.owner not in touch)
+            or t.kind == "held_arm"
+            for t in self._tags], dtype=bool)
+        gd = self.geometry_data
+        for k in np.flatnonzero(want != self._active).tolist():
+            (gd.activateCollisionPair if want[k] else gd.deactivateCollisionPair)(k)
+        self._active, self._mode = want, mode
+
+    def collides(self, q: np.ndarray, ignore: frozenset[str] = frozenset(),
+                 touch: frozenset[str] = frozenset(), check_self: bool = True) -> bool:
+        """True if any active pair collides at q (7, rad): the arm against the world owners
+        not in ``ignore`` (only its non-hand shapes against owners in ``touch``), against
+        itself (``check_self``), and the held object against the world and the arm."""
+        self._set_mode(ignore, touch, check_self)
+        return bool(pin.computeCollisions(self.model, self.data, self._manager,
+                                          np.asarray(q, dtype=float), True))
