@@ -315,11 +315,13 @@ def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
     n_direct = len(res.of(method="direct"))
     timeouts = sum(1 for t in res.trials if t.get("timed_out"))
     widened = sum(1 for t in res.of(method="pregrasp") if t.get("reach_widened"))
+    pipeline = res.headers[-1]["settings"]["pipeline"] if res.headers else {}
+    cap = f"{pipeline.get('target_reach_time_limit_s', 60.0):g}"
     return [
         "### Why the numbers differ", "",
         "- **Planners and hardware.** The paper planned with OpenRAVE's RRTs on 2010 "
         "hardware; we use OMPL 2 RRT-Connect (reach), a Python CBiRRT with a greedy upright "
-        "carry (transport) and python-fcl collision checking on a shared 2-core machine. "
+        "carry (transport) and pinocchio/coal collision checking on a shared 2-core machine. "
         "Absolute times are not comparable. Time limits are wall-clock, so a busy machine (see "
         f"the load average above) also turns slow successes into time-outs: {timeouts} of "
         f"{len(res.trials)} trials here ended in one.",
@@ -345,9 +347,14 @@ def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
         "than 1 rad further than the orientation's best to reach the destination (the WAM's "
         "shoulder twin of a grasp has the same payload cost but needs ~4 rad of J1 with the "
         "object upright; the transport timed out from those), and a reach to q_t that fails "
-        "is retried once to the whole grasp region at that orientation (the baseline's "
-        f"goals): {widened} pregrasp trials here used that retry. The direct baseline has "
-        "neither, so part of the difference in transport success and time comes from them.",
+        f"(given {cap} s when that retry can follow) is retried once to the whole grasp region "
+        f"at that orientation (the baseline's goals): {widened} pregrasp trials here used that "
+        "retry. The direct baseline has neither, so part of the difference in transport "
+        "success and time comes from them.",
+        "- **Denser final path checks than the paper describes.** Every reach, rotation and "
+        "transport path is re-checked at fine steps, four times finer again where the arm "
+        "passes within 3 mm of furniture, and the rotation search drops an edge that fails; "
+        "without that an earlier run had 5 of 212 plans graze a surface between samples.",
         "- **Time-outs and seeds.** The paper does not say how many trials it ran per "
         "orientation; we run several seeds and report rates. A pregrasp failure where direct "
         "grasping succeeded is listed under Invariants, with whether it was a time-out.",
