@@ -9,9 +9,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.collision import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
-                                        SUPPORT_CLEARANCE_M, CollisionChecker, HeldObject,
-                                        make_geometry)
+from pregrasp_planner.collision import (CONTACT_MARGIN_M, HELD_OBJECT_VS_ARM, SELF_GROUPS,
+                                        SELF_QUERIES, SUPPORT_CLEARANCE_M, CollisionChecker,
+                                        HeldObject, make_geometry)
 from wam_sim.models import is_collision_allowed, load_wam
 from wam_sim.scene import available_scenes, load_scene
 from wam_sim.scene.model import Box
@@ -204,22 +204,69 @@ def _edge_of_contact(checker: CollisionChecker, rng: np.random.Generator,
     return Q
 
 
-@pytest.mark.parametrize("scene_name", available_scenes())
-def test_the_cpp_check_agrees_with_python_fcl(scene_name: str) -> None:
-    """is_valid (pinocchio + coal broadphase) must give python-fcl's verdict for every query
-    kind: plain, an object only the hand may touch, an ignored object, no self-collision, and
-    an object in the hand (also against a brute-force pairwise check)."""
-    checker = _checker(scene_name)
-    Q = _edge_of_contact(checker, np.random.default_rng(7))
+def _held_test_object(checker: CollisionChecker) -> HeldObject:
+    """The scene's object's own shapes, held 0.1 m out from the palm."""
     obj = next(iter(checker.scene.objects.values()))
-    held = HeldObject(obj.name, tuple((p.kind, tuple(p.dims), p.T_object_prim)
+    return HeldObject(obj.name, tuple((p.kind, tuple(p.dims), p.T_object_prim)
                                       for p in obj.geometry),
                       np.array([[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.1], [0, 0, 0, 1.0]]),
                       support_top_z_m=checker.scene.box(obj.support).top_z)
-    for kwargs in ({}, dict(hand_may_touch=(obj.name,)), dict(ignore_objects=(obj.name,)),
-                   dict(check_self=False), dict(held=held)):
+
+
+def _query_kinds(checker: CollisionChecker, held: HeldObject) -> list[dict]:
+    name = held.name
+    return [{}, dict(hand_may_touch=(name,)), dict(ignore_objects=(name,)),
+            dict(check_self=False), dict(held=held)]
+
+
+@pytest.mark.parametrize("scene_name", available_scenes())
+def test_the_cpp_check_agrees_with_python_fcl(scene_name: str, monkeypatch) -> None:
+    """Without its contact margin, is_valid (pinocchio + coal broadphase) gives python-fcl's
+    verdict for every query kind: plain, an object only the hand may touch, an ignored
+    object, no self-collision, and an object in the hand (also against a brute-force pairwise
+    check)."""
+    import pregrasp_planner.collision as collision
+
+    monkeypatch.setattr(collision, "CONTACT_MARGIN_M", 0.0)
+    checker = _checker(scene_name)
+    Q = _edge_of_contact(checker, np.random.default_rng(7))
+    held = _held_test_object(checker)
+    for kwargs in _query_kinds(checker, held):
         disagree = [q for q in Q if checker.is_valid(q, **kwargs)
                     != checker.is_valid_fcl(q, **kwargs)]
         assert disagree == [], kwargs
     assert [q for q in Q if checker.is_valid(q, held=held)
             != _reference_is_valid(checker, q, held)] == []
+
+
+@pytest.mark.parametrize("scene_name", available_scenes())
+def test_the_contact_margin_only_errs_on_the_safe_side(scene_name: str) -> None:
+    """With CONTACT_MARGIN_M, a configuration python-fcl finds colliding is colliding here
+    too; the verdicts differ only within the margin of the world (arm-world queries, checked
+    against fcl's distance) or of the arm and held object."""
+    checker = _checker(scene_name)
+    Q = _edge_of_contact(checker, np.random.default_rng(11))
+    held = _held_test_object(checker)
+    for kwargs in _query_kinds(checker, held):
+        ours = [checker.is_valid(q, **kwargs) for q in Q]
+        fcl_ = [checker.is_valid_fcl(q, **kwargs) for q in Q]
+        assert not any(a and not b for a, b in zip(ours, fcl_)), kwargs  # never less safe
+        if kwargs.get("check_self") is False:  # arm vs world only: fcl's distance decides
+            for q, a, b in zip(Q, ours, fcl_):
+                if a != b:
+                    assert checker.clearance(q) < CONTACT_MARGIN_M + 1e-6
+    # A configuration 0.05 mm from the world (bisected along a line out of contact): free
+    # for fcl, inside the margin here.
+    rng = np.random.default_rng(5)
+    q_hit = next(q for q in rng.uniform(checker.wam.q_lower, checker.wam.q_upper, (2000, 7))
+                 if checker.clearance(q) <= 0.0)
+    lo, hi = 0.0, 1.0  # clearance(line(lo)) <= target < clearance(line(hi)) (home is clear)
+    line = lambda t: q_hit + t * (checker.wam.q_home - q_hit)  # noqa: E731
+    target = 0.5 * CONTACT_MARGIN_M
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if checker.clearance(line(mid)) <= target else (lo, mid)
+    q = line(hi)
+    assert 0.0 < checker.clearance(q) < CONTACT_MARGIN_M
+    assert checker.is_valid_fcl(q, check_self=False)
+    assert not checker.is_valid(q, check_self=False)

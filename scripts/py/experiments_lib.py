@@ -95,7 +95,13 @@ def build_config(time_limit_s: float | None = None):  # -> PipelineConfig (lazy 
 
 def settings_of(time_limit_s: float | None) -> dict[str, Any]:
     """Everything that decides a trial's outcome besides (scene, theta, method, seed)."""
+    from pregrasp_planner import collision, dense_check
+
     return {"schema": SCHEMA, "pipeline": dataclasses.asdict(build_config(time_limit_s)),
+            "collision": {"contact_margin_m": collision.CONTACT_MARGIN_M,
+                          "near_furniture_m": collision.NEAR_FURNITURE_M,
+                          "support_clearance_m": collision.SUPPORT_CLEARANCE_M,
+                          "dense_check_refine": dense_check.REFINE},
             "validation": dict(VALIDATION), "timeout_fraction": TIMEOUT_FRACTION}
 
 

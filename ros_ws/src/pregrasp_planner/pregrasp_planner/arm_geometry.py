@@ -93,12 +93,16 @@ class ArmGeometry:
         self_queries: (group, other groups) pairs checked for self-collision.
         world: furniture and object shapes.
         held: an object in the hand, or None.
+        margin_m: shapes closer than this [m] count as colliding. coal's and fcl's exact
+            tests can disagree on contacts of a few micrometres (seen: 1.5 um between a held
+            skillet and the shoulder, free here, colliding for fcl and for the validators),
+            so the planner keeps this much clearance and errs on the safe side.
     """
 
     def __init__(self, model: pin.Model, arm: Sequence[tuple[CollisionPrimitive, str]],
                  hand_groups: Sequence[str], self_queries: Sequence[tuple[str, Sequence[str]]],
                  world: Sequence[WorldShape],
-                 held: HeldShapes | None = None) -> None:
+                 held: HeldShapes | None = None, margin_m: float = 0.0) -> None:
         self.model = model
         self.data = model.createData()
         gm = pin.GeometryModel()
@@ -151,6 +155,8 @@ class ArmGeometry:
                         pair(min(h, i), max(h, i), _Pair("held_arm"))
         self.geometry_model = gm
         self.geometry_data = pin.GeometryData(gm)
+        for request in self.geometry_data.collisionRequests:
+            request.security_margin = float(margin_m)
         self._tags = tags
         self._active = np.ones(len(tags), dtype=bool)
         self._mode: tuple | None = None

@@ -52,6 +52,9 @@ SUPPORT_CLEARANCE_M = 0.002
 #: Arm-to-furniture distance under which a path sample counts as skimming [m] (see
 #: :meth:`CollisionChecker.arm_near_furniture` and :mod:`.dense_check`).
 NEAR_FURNITURE_M = 0.003
+#: Clearance [m] below which the C++ check (:mod:`.arm_geometry`) reports a collision: coal and
+#: fcl (and the validators) disagree on micrometre contacts, so the planner stays this far off.
+CONTACT_MARGIN_M = 1e-4
 #: Arm groups the held object is checked against (the hand holds it; the wrist is next to it).
 HELD_OBJECT_VS_ARM: tuple[str, ...] = ("base", "shoulder", "upper_arm", "forearm")
 
@@ -298,7 +301,8 @@ class CollisionChecker:
                 (WorldShape("furniture", f"lowered/{support}", "box", tuple(box.size_xyz_m),
                             T_lowered),))
         geometry = ArmGeometry(self.model, self._arm_prims, ("wrist_hand",),
-                               SELF_QUERIES if kind != "near" else (), world, held_shapes)
+                               SELF_QUERIES if kind != "near" else (), world, held_shapes,
+                               margin_m=CONTACT_MARGIN_M)
         if kind == "held":
             self._held_geometry = (preshape, held, geometry)
         else:
@@ -366,7 +370,8 @@ class CollisionChecker:
             hand_may_touch: scene objects only the wrist and hand may touch (the object being
                 grasped or caged); the rest of the arm is still checked against them.
             check_self: also check self-collision between non-adjacent links.
-        Joint limits are not checked here (see ``RobotKinematics.within_limits``).
+        Shapes closer than ``CONTACT_MARGIN_M`` count as touching. Joint limits are not
+        checked here (see ``RobotKinematics.within_limits``).
         """
         self.checks += 1
         self._q_last = q
