@@ -96,8 +96,12 @@ def build_config(time_limit_s: float | None = None):  # -> PipelineConfig (lazy 
 def settings_of(time_limit_s: float | None) -> dict[str, Any]:
     """Everything that decides a trial's outcome besides (scene, theta, method, seed)."""
     from pregrasp_planner import collision, dense_check
+    from wam_sim.scene.loader import SCENES_DIR
 
     return {"schema": SCHEMA, "pipeline": dataclasses.asdict(build_config(time_limit_s)),
+            # The worlds themselves: a scene file edit (e.g. the floor added) is a new grid.
+            "scene_files_sha256": {name: hashlib.sha256(
+                (SCENES_DIR / f"{name}.yaml").read_bytes()).hexdigest()[:16] for name in SCENES},
             "collision": {"contact_margin_m": collision.CONTACT_MARGIN_M,
                           "near_furniture_m": collision.NEAR_FURNITURE_M,
                           "support_clearance_m": collision.SUPPORT_CLEARANCE_M,

@@ -18,6 +18,9 @@ robot:
   base_pose: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}   # T_world_herb_base, on the floor
 
 furniture:   # solid boxes centred at their pose; size = full extents [x, y, z]
+  # The floor, 6 x 6 m around the robot, top at z = 0: nothing may pass under the furniture
+  # (a carried object once did, below a cabinet that stands on it).
+  floor:       {size: [6.0, 6.0, 0.10], pose: {xyz: [0.0, 0.0, -0.05], rpy: [0, 0, 0]}}
   # Dining table: 0.74 m high (29"), 0.80 x 1.20 m top, 0.04 m thick, near edge 0.35 m in
   # front of the base so HERB's Segway base stays clear.
   table_top:   {size: [0.80, 1.20, 0.04], pose: {xyz: [0.75, 0.15, 0.72], rpy: [0, 0, 0]}}

@@ -14,6 +14,9 @@ robot:
   base_pose: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}
 
 furniture:
+  # The floor, 6 x 6 m around the robot, top at z = 0: nothing may pass under the furniture
+  # (a carried object once did, below a cabinet that stands on it).
+  floor:       {size: [6.0, 6.0, 0.10], pose: {xyz: [0.0, 0.0, -0.05], rpy: [0, 0, 0]}}
   # Dining table 0.74 m high, 0.80 x 1.20 m, 0.04 m top.
   table_top:   {size: [0.80, 1.20, 0.04], pose: {xyz: [0.75, 0.15, 0.72], rpy: [0, 0, 0]}}
   table_leg_1: {size: [0.05, 0.05, 0.70], pose: {xyz: [0.40, -0.40, 0.35], rpy: [0, 0, 0]}}

@@ -17,6 +17,9 @@ robot:
   base_pose: {xyz: [2.0, 1.0, 0.0], rpy_deg: [0, 0, 90]}
 
 furniture:
+  # The floor, 6 x 6 m around the robot, top at z = 0: nothing may pass under the furniture
+  # (a carried object once did, below a cabinet that stands on it).
+  floor:       {size: [6.0, 6.0, 0.10], pose: {xyz: [2.0, 1.0, -0.05], rpy: [0, 0, 0]}}
   # Kitchen counter 0.91 m high, 0.64 m deep, 1.20 m run, solid; front edge at world y = 1.35.
   counter:      {size: [1.20, 0.64, 0.91], pose: {xyz: [1.85, 1.67, 0.455], rpy: [0, 0, 0]}}
   kitchen_wall: {size: [1.75, 0.03, 2.40], pose: {xyz: [2.125, 2.005, 1.20], rpy: [0, 0, 0]}}
