@@ -160,6 +160,7 @@ class CollisionChecker:
         self._arm_geometries: dict[tuple[str, str], ArmGeometry] = {}  # (preshape, kind)
         self._held_geometry: tuple[str, HeldObject, ArmGeometry] | None = None
         self._q_last = np.zeros(self.model.nq)
+        self._object_poses: dict[str, np.ndarray] = {}  # T_world_object of each scene object
         self._build_world()
         self.set_hand_preshape(hand_preshape or wam.hand_preshape)
         self.checks = 0  # number of is_valid calls (benchmarks read it)
@@ -175,10 +176,6 @@ class CollisionChecker:
         manager.registerObjects(furniture)
         manager.setup()
         self._world["furniture"] = manager
-        self._world_shapes: dict[str, WorldShape] = {
-            f"furniture/{b.name}": WorldShape("furniture", f"furniture/{b.name}", "box",
-                                              tuple(b.size_xyz_m), b.T_world_box)
-            for b in self.scene.furniture}
         for name, obj in self.scene.objects.items():
             shapes = []
             for prim in obj.geometry:
@@ -200,12 +197,21 @@ class CollisionChecker:
         for (obj, _), T in zip(self._world_objects[name], poses):
             _place(obj, T)
         self._world[name].update()
-        for prim, T in zip(self.scene.objects[name].geometry, poses):
-            key = f"{name}/{prim.name}"
-            self._world_shapes[key] = WorldShape(name, key, prim.kind, tuple(prim.dims), T)
+        self._object_poses[name] = np.array(T_world_object, dtype=float)
         held = [self._held_geometry[2]] if self._held_geometry is not None else []
         for geometry in list(self._arm_geometries.values()) + held:
             geometry.set_owner_pose(name, poses)
+
+    def _world_shape_list(self) -> list[WorldShape]:
+        """Furniture and every object's shapes where they are now (for building a C++ model;
+        derived on demand so that moving an object stays cheap)."""
+        shapes = [WorldShape("furniture", f"furniture/{b.name}", "box", tuple(b.size_xyz_m),
+                             b.T_world_box) for b in self.scene.furniture]
+        for name, T_world_object in self._object_poses.items():
+            shapes += [WorldShape(name, f"{name}/{p.name}", p.kind, tuple(p.dims),
+                                  T_world_object @ p.T_object_prim)
+                       for p in self.scene.objects[name].geometry]
+        return shapes
 
     def object_collides(self, name: str, T_world_object: np.ndarray,
                         ignore_support: bool = True) -> bool:
@@ -283,7 +289,7 @@ class CollisionChecker:
                 return cached[2]
         elif (preshape, kind) in self._arm_geometries:
             return self._arm_geometries[(preshape, kind)]
-        world = list(self._world_shapes.values())
+        world = self._world_shape_list()
         held_shapes = None
         if kind == "near":
             world = [dataclasses.replace(w, dims=tuple(np.asarray(w.dims) + 2 * NEAR_FURNITURE_M))
