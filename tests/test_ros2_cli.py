@@ -270,6 +270,8 @@ def test_topic_list_and_info(graph: Graph) -> None:
     assert info.returncode == 0, info.stderr
     assert info.stdout.startswith("Type: sensor_msgs/msg/JointState\nPublisher count: 1\n"
                                   "Subscription count: ")
+    unknown = ros2("topic", "info", "/nope", "--spin-time", "1")
+    assert (unknown.returncode, unknown.stderr) == (1, "Unknown topic '/nope'\n")
 
 
 def test_hz_prints_the_rate_every_second(graph: Graph) -> None:

@@ -29,6 +29,9 @@ __all__ = ["add_topic_verbs"]
 DEFAULT_TRUNCATE_LENGTH = 128
 DEFAULT_WINDOW_SIZE = 10000
 _FIRST_LOOK_S = 0.5  # ros2cli's no-daemon discovery spin before it warns
+# `topic info` stops waiting as soon as the topic is discovered, so a long bound costs nothing
+# when the topic exists; 3 s was too short for a fresh participant on a busy CI machine.
+INFO_WAIT_S = 10.0
 
 
 def _unsigned_int(text: str) -> int:
@@ -390,5 +393,5 @@ def add_topic_verbs(subparsers: Any) -> None:
     p.add_argument("-v", "--verbose", action="store_true",
                    help="Prints detailed information like the node name, node namespace, "
                         "topic type, GUID and QoS Profile of the publishers and subscribers")
-    add_spin_time_argument(p)
+    add_spin_time_argument(p, default=INFO_WAIT_S)
     p.set_defaults(_main=_info)
