@@ -168,8 +168,8 @@ def _reference_is_valid(checker: CollisionChecker, q: np.ndarray,
         return False  # (a held object's scene copy is not in the world)
     if held is None:
         return True
-    checker._place_arm(q)  # all arm shapes placed, FK in checker.data
-    T_world_grasp = checker.data.oMf[checker.model.getFrameId("bh_grasp")].homogeneous
+    checker.fcl._place_arm(q)  # all arm shapes placed, FK in checker.fcl.data
+    T_world_grasp = checker.fcl.data.oMf[checker.model.getFrameId("bh_grasp")].homogeneous
     T_wo = T_world_grasp @ held.T_grasp_object
     held_objs = [fcl.CollisionObject(make_geometry(k, d), fcl.Transform(
         (T_wo @ T)[:3, :3], (T_wo @ T)[:3, 3])) for k, d, T in held.primitives]
@@ -180,9 +180,9 @@ def _reference_is_valid(checker: CollisionChecker, q: np.ndarray,
             T[2, 3] -= SUPPORT_CLEARANCE_M
         others.append(fcl.CollisionObject(fcl.Box(*box.size_xyz_m), fcl.Transform(T[:3, :3],
                                                                                   T[:3, 3])))
-    others += [o for name, shapes in checker._world_objects.items() if name != held.name
+    others += [o for name, shapes in checker.fcl._world_objects.items() if name != held.name
                for o, _ in shapes]
-    others += [o for g in HELD_OBJECT_VS_ARM for o in checker._groups[g].objects]
+    others += [o for g in HELD_OBJECT_VS_ARM for o in checker.fcl._groups[g].objects]
     return not any(fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
                    for a in held_objs for b in others)
 

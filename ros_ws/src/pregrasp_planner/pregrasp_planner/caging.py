@@ -48,7 +48,7 @@ from wam_sim.models import wam_parameters as wp
 from wam_sim.scene import ObjectModel
 from wam_sim.scene import geometry as geo
 
-from .collision import make_geometry
+from .fcl_checker import make_geometry
 from .errors import ErrorCode, PlanningError
 
 LOG = logging.getLogger(__name__)

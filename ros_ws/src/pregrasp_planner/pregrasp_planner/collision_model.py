@@ -1,0 +1,71 @@
+"""What the collision check tests against what: self-collision groups, the held object.
+
+Both implementations of the arm check (:mod:`.arm_geometry` in C++, :mod:`.fcl_checker` in
+python-fcl) test the same pairs, defined here:
+
+- arm vs world: every arm shape against furniture and each scene object (an "owner"), so a
+  query can leave out the object being grasped or turned;
+- self: the short list :data:`SELF_QUERIES` of group-vs-groups pairs, groups by physical link
+  (:data:`SELF_GROUPS`); no group pair contains a link pair that may touch
+  (``WamModel.allowed_collision_pairs``);
+- held object: shapes rigid with the grasp frame, against the world (its own support lowered
+  by :data:`SUPPORT_CLEARANCE_M`) and the arm groups away from the hand
+  (:data:`HELD_OBJECT_VS_ARM`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from wam_sim.models import CollisionPrimitive
+
+__all__ = ["SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM", "SUPPORT_CLEARANCE_M",
+           "HeldObject", "group_of"]
+
+#: Self-collision groups by physical link. Links within a group, and groups not paired in
+#: SELF_QUERIES, are adjacent or mechanically unable to meet.
+SELF_GROUPS: Mapping[str, frozenset[str]] = {
+    "base": frozenset({"wam_base"}),
+    "shoulder": frozenset({"wam_link1", "wam_link2"}),
+    "upper_arm": frozenset({"wam_link3"}),
+    "forearm": frozenset({"wam_link4"}),
+    # Everything from the wrist on: links 5-7, F/T spacer, palm and fingers.
+    "wrist_hand": frozenset(),  # filled with whatever is not in another group
+}
+#: (group, groups it is checked against) for self-collision.
+SELF_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("wrist_hand", ("base", "shoulder", "upper_arm")),
+    ("forearm", ("base", "shoulder")),
+    ("upper_arm", ("base",)),
+)
+#: Arm groups the held object is checked against (the hand holds it; the wrist is next to it).
+HELD_OBJECT_VS_ARM: tuple[str, ...] = ("base", "shoulder", "upper_arm", "forearm")
+#: How far below its real top the support of a held object is checked [m]: the object starts
+#: resting on it, so resting and lifting off are allowed, while a tilted rim dipping into the
+#: surface or the object hitting its edge are not.
+SUPPORT_CLEARANCE_M = 0.002
+
+
+def group_of(prim: CollisionPrimitive) -> str:
+    """Self-collision group (SELF_GROUPS) of a shape's link."""
+    return next((g for g, links in SELF_GROUPS.items() if prim.link in links), "wrist_hand")
+
+
+@dataclass(frozen=True)
+class HeldObject:
+    """An object fixtured in the hand.
+
+    Attributes:
+        name: scene object name (its world copy is left out of the checks while held).
+        primitives: (kind, dims, T_object_shape) of each shape in the object frame.
+        T_grasp_object: 4x4 pose of the object frame in the grasp frame ``bh_grasp``.
+        support_top_z_m: height of the surface it was lifted from [m] (informational; the
+            checker treats that surface as lowered by SUPPORT_CLEARANCE_M).
+    """
+
+    name: str
+    primitives: tuple[tuple[str, tuple[float, ...], np.ndarray], ...]
+    T_grasp_object: np.ndarray
+    support_top_z_m: float

@@ -1,0 +1,339 @@
+"""The collision queries answered with python-fcl, shape by shape from Python.
+
+:class:`~.collision.CollisionChecker` answers its hot query, "is q free?", in C++
+(:mod:`.arm_geometry`). Everything else it is asked goes to :class:`FclChecker`: the hand at a
+pose alone (before any IK), the object on its pivot, the names of a colliding pair (for error
+messages), the clearance, and a second, independent answer to "is q free?" for the tests and
+the benchmark's baseline.
+
+Shapes are grouped so that every query is a manager-vs-manager broadphase query whose every
+candidate pair must be checked (the groups of :mod:`.collision_model`), so no per-pair
+filtering runs in Python: one manager per world owner, one per self-collision group, plus
+managers over unions of groups for the "others" side of each self query.
+"""
+from __future__ import annotations
+
+from typing import Iterable, Sequence
+
+import fcl
+import numpy as np
+import pinocchio as pin
+
+from wam_sim.models import CollisionPrimitive, WamModel, wam_collision_primitives
+from wam_sim.scene import Scene
+
+from .collision_model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
+                              SUPPORT_CLEARANCE_M, HeldObject, group_of)
+
+__all__ = ["FclChecker", "make_geometry"]
+
+
+def make_geometry(kind: str, dims: Sequence[float]) -> fcl.CollisionGeometry:
+    """fcl shape for a primitive kind ('box' full sizes, 'cylinder'/'capsule' (radius, length)
+    along z, 'sphere' (radius,)), lengths in m."""
+    if kind == "box":
+        return fcl.Box(*dims)
+    if kind == "cylinder":
+        return fcl.Cylinder(dims[0], dims[1])
+    if kind == "capsule":
+        return fcl.Capsule(dims[0], dims[1])
+    if kind == "sphere":
+        return fcl.Sphere(dims[0])
+    raise ValueError(f"unknown primitive kind {kind!r}; valid: box, cylinder, capsule, sphere")
+
+
+def _tf(T: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
+
+
+def _place(obj: fcl.CollisionObject, T: np.ndarray) -> None:
+    """Move ``obj`` to pose T (4x4). Half the cost of ``setTransform(Transform(R, t))`` (1.8
+    vs 3.6 us in python-fcl 0.7), and this runs for every shape in every check."""
+    obj.setRotation(T[:3, :3])
+    obj.setTranslation(T[:3, 3])
+
+
+class _Group:
+    """Shapes of one group with their parent frames, in one broadphase manager."""
+
+    def __init__(self, items: Iterable[tuple[int, np.ndarray, fcl.CollisionGeometry, str]]):
+        self.frame_ids: list[int] = []
+        self.T_frame_shape: list[np.ndarray] = []
+        self.objects: list[fcl.CollisionObject] = []
+        for frame_id, T_fs, geom, _name in items:
+            self.frame_ids.append(frame_id)
+            self.T_frame_shape.append(np.asarray(T_fs, dtype=float))
+            self.objects.append(fcl.CollisionObject(geom, fcl.Transform()))
+        self.manager = fcl.DynamicAABBTreeCollisionManager()
+        self.manager.registerObjects(self.objects)
+        self.manager.setup()
+
+
+def _stop_at_first(o1: fcl.CollisionObject, o2: fcl.CollisionObject, data: list) -> bool:
+    request, result = data[0], data[1]
+    if fcl.collide(o1, o2, request, result) > 0:
+        data[2] = True
+    return data[2]
+
+
+def _named_contact(o1: fcl.CollisionObject, o2: fcl.CollisionObject, data: list) -> bool:
+    result = fcl.CollisionResult()
+    if fcl.collide(o1, o2, data[0], result) > 0:
+        data[1].extend(result.contacts)
+        return True
+    return False
+
+
+def _managers_collide(a: fcl.DynamicAABBTreeCollisionManager,
+                      b: fcl.DynamicAABBTreeCollisionManager) -> bool:
+    data = [fcl.CollisionRequest(), fcl.CollisionResult(), False]
+    a.collide(b, data, _stop_at_first)
+    return data[2]
+
+
+def _object_collides_with(o: fcl.CollisionObject, m: fcl.DynamicAABBTreeCollisionManager) -> bool:
+    data = [fcl.CollisionRequest(), fcl.CollisionResult(), False]
+    m.collide(o, data, _stop_at_first)
+    return data[2]
+
+
+class FclChecker:
+    """python-fcl collision queries for one scene and one hand preshape (exact contact, no
+    margin). Not thread-safe: it keeps fcl objects and a pinocchio Data."""
+
+    def __init__(self, model: pin.Model, scene: Scene, hand_preshape: str) -> None:
+        self.model = model
+        self.scene = scene
+        self.data = model.createData()
+        self._names: dict[int, str] = {}
+        self._world: dict[str, fcl.DynamicAABBTreeCollisionManager] = {}
+        self._world_objects: dict[str, list[tuple[fcl.CollisionObject, np.ndarray]]] = {}
+        self._held_cache: tuple[HeldObject, list, fcl.DynamicAABBTreeCollisionManager] | None = \
+            None
+        self._furniture_probe: dict[str, list[fcl.CollisionObject]] = {}
+        self._support_probe: dict[str, fcl.CollisionObject] = {}
+        self._grasp_frame_id = model.getFrameId(WamModel.GRASP_FRAME)
+        self._build_world()
+        self.set_hand_preshape(hand_preshape)
+
+    # ----------------------------------------------------------------- world
+    def _build_world(self) -> None:
+        furniture = []
+        for box in self.scene.furniture:
+            geom = fcl.Box(*box.size_xyz_m)
+            self._names[id(geom)] = f"furniture/{box.name}"
+            furniture.append(fcl.CollisionObject(geom, _tf(box.T_world_box)))
+        manager = fcl.DynamicAABBTreeCollisionManager()
+        manager.registerObjects(furniture)
+        manager.setup()
+        self._world["furniture"] = manager
+        for name, obj in self.scene.objects.items():
+            shapes = []
+            for prim in obj.geometry:
+                geom = make_geometry(prim.kind, prim.dims)
+                self._names[id(geom)] = f"{name}/{prim.name}"
+                shapes.append((fcl.CollisionObject(geom, fcl.Transform()), prim.T_object_prim))
+            self._world_objects[name] = shapes
+            manager = fcl.DynamicAABBTreeCollisionManager()
+            manager.registerObjects([o for o, _ in shapes])
+            manager.setup()
+            self._world[name] = manager
+            self.set_object_pose(name, obj.T_world_object(obj.theta_initial_rad))
+
+    def set_object_pose(self, name: str, T_world_object: np.ndarray) -> None:
+        """Move scene object ``name`` (a known name) to ``T_world_object`` (4x4)."""
+        for obj, T_object_prim in self._world_objects[name]:
+            _place(obj, T_world_object @ T_object_prim)
+        self._world[name].update()
+
+    def object_collides(self, name: str, ignore_support: bool) -> bool:
+        """True if object ``name``, where it is now, hits furniture (its support excluded when
+        ``ignore_support``) or another object."""
+        support = self.scene.objects[name].support if ignore_support else None
+        for owner, manager in self._world.items():
+            if owner == name:
+                continue
+            if owner == "furniture":
+                if any(_object_collides_with(probe, self._world[name])
+                       for probe in self._furniture_except(support or "")):
+                    return True
+            elif _managers_collide(manager, self._world[name]):
+                return True
+        return False
+
+    # ------------------------------------------------------------------ arm
+    def set_hand_preshape(self, preshape: str) -> None:
+        """Use the finger shapes of ``preshape`` ('open', 'cage', 'closed') from now on."""
+        self._groups = self._make_groups(wam_collision_primitives(preshape))
+        # Shapes rigid with the grasp frame (the last link and its fixed children: flange, F/T,
+        # palm, locked fingers) can be checked from a hand pose alone, before any IK.
+        last_joint = self.model.frames[self._grasp_frame_id].parentJoint
+        pin.framesForwardKinematics(self.model, self.data, np.zeros(self.model.nq))
+        T_grasp_world = np.linalg.inv(self.data.oMf[self._grasp_frame_id].homogeneous)
+        wrist = self._groups["wrist_hand"]
+        self._hand_shapes = [
+            (T_grasp_world @ self.data.oMf[fid].homogeneous @ T_fs, obj)
+            for fid, T_fs, obj in zip(wrist.frame_ids, wrist.T_frame_shape, wrist.objects)
+            if self.model.frames[fid].parentJoint == last_joint
+        ]
+        # Every arm shape in one more manager, so a world check is one query per world owner.
+        groups = list(self._groups.values())
+        self._arm_objects = [o for g in groups for o in g.objects]
+        self._arm_all = fcl.DynamicAABBTreeCollisionManager()
+        self._arm_all.registerObjects(self._arm_objects)
+        self._arm_all.setup()
+        # Self queries as one manager-vs-manager query each: the "others" side of every query
+        # (and the arm side of held-object checks) gets a manager of its own over the same objects.
+        self._union: dict[tuple[str, ...], fcl.DynamicAABBTreeCollisionManager] = {}
+        for names in {others for _, others in SELF_QUERIES} | {HELD_OBJECT_VS_ARM}:
+            manager = fcl.DynamicAABBTreeCollisionManager()
+            manager.registerObjects([o for n in names for o in self._groups[n].objects])
+            manager.setup()
+            self._union[names] = manager
+        self._self_pairs = [(self._groups[a].manager, self._union[others])
+                            for a, others in SELF_QUERIES]
+        self._arm_managers = ([self._groups[a].manager for a, _ in SELF_QUERIES]
+                              + list(self._union.values()) + [self._arm_all])
+        # One batched placement for all shapes: unique parent frames, then one matmul.
+        frame_ids = [f for g in groups for f in g.frame_ids]
+        self._unique_frames = sorted(set(frame_ids))
+        self._frame_index = np.array([self._unique_frames.index(f) for f in frame_ids])
+        self._T_frame_shape = np.stack([T for g in groups for T in g.T_frame_shape])
+        self._hand_manager = fcl.DynamicAABBTreeCollisionManager()
+        self._hand_manager.registerObjects([o for _, o in self._hand_shapes])
+        self._hand_manager.setup()
+
+    def _make_groups(self, prims: Sequence[CollisionPrimitive]) -> dict[str, _Group]:
+        items: dict[str, list] = {g: [] for g in SELF_GROUPS}
+        for p in prims:
+            if not self.model.existFrame(p.parent):
+                raise KeyError(f"collision shape {p.name}: frame {p.parent!r} not in the model")
+            geom = make_geometry(p.kind, p.dims)
+            self._names[id(geom)] = f"robot/{p.name}"
+            items[group_of(p)].append((self.model.getFrameId(p.parent), p.T_link_shape, geom,
+                                       p.name))
+        return {g: _Group(v) for g, v in items.items()}
+
+    def _place_arm(self, q: np.ndarray) -> None:
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        oMf = self.data.oMf
+        frames = np.array([oMf[f].homogeneous for f in self._unique_frames])
+        poses = frames[self._frame_index] @ self._T_frame_shape
+        for obj, T in zip(self._arm_objects, poses):
+            _place(obj, T)
+        for manager in self._arm_managers:
+            manager.update()
+
+    # ---------------------------------------------------------------- queries
+    def _world_managers(self, ignore: Iterable[str]) -> list[fcl.DynamicAABBTreeCollisionManager]:
+        ignored = set(ignore)
+        return [m for owner, m in self._world.items() if owner not in ignored]
+
+    def hand_collides(self, T_world_grasp: np.ndarray, ignore_objects: Iterable[str] = ()) -> bool:
+        """True if the hand alone, with its grasp frame at ``T_world_grasp`` (4x4), hits the
+        world."""
+        for T_grasp_shape, obj in self._hand_shapes:
+            _place(obj, T_world_grasp @ T_grasp_shape)
+        self._hand_manager.update()
+        return any(_managers_collide(m, self._hand_manager)
+                   for m in self._world_managers(ignore_objects))
+
+    def is_valid(self, q: np.ndarray, *, held: HeldObject | None = None,
+                 ignore_objects: Iterable[str] = (), hand_may_touch: Iterable[str] = (),
+                 check_self: bool = True) -> bool:
+        """True if ``q`` is collision-free: the arguments and answer of
+        :meth:`.CollisionChecker.is_valid`, with exact contact (no margin)."""
+        self._place_arm(q)
+        ignore = set(ignore_objects)
+        if held is not None:
+            ignore.add(held.name)
+        touch = set(hand_may_touch) - ignore
+        world = self._world_managers(ignore | touch)
+        if any(_managers_collide(m, self._arm_all) for m in world):
+            return False
+        if any(_managers_collide(self._world[name], self._union[HELD_OBJECT_VS_ARM])
+               for name in touch):
+            return False
+        if check_self and any(_managers_collide(a, b) for a, b in self._self_pairs):
+            return False
+        return held is None or not self._held_collides(held, world)
+
+    def _held_objects(self, held: HeldObject) -> fcl.DynamicAABBTreeCollisionManager:
+        """The held object's shapes (one held object cached at a time) where the hand holds
+        them at the last placed configuration."""
+        T_world_object = self.data.oMf[self._grasp_frame_id].homogeneous @ held.T_grasp_object
+        if self._held_cache is None or self._held_cache[0] is not held:
+            objs = [(fcl.CollisionObject(make_geometry(k, d), fcl.Transform()), T)
+                    for k, d, T in held.primitives]
+            manager = fcl.DynamicAABBTreeCollisionManager()
+            manager.registerObjects([o for o, _ in objs])
+            manager.setup()
+            self._held_cache = (held, objs, manager)
+        _, objs, manager = self._held_cache
+        for obj, T_op in objs:
+            _place(obj, T_world_object @ T_op)
+        manager.update()
+        return manager
+
+    def _held_collides(self, held: HeldObject,
+                       world: list[fcl.DynamicAABBTreeCollisionManager]) -> bool:
+        manager = self._held_objects(held)
+        support = self.scene.objects[held.name].support
+        if _object_collides_with(self._lowered_support(support), manager):
+            return True
+        for owner, m in self._world.items():
+            if m not in world:
+                continue
+            if owner == "furniture":
+                if any(_object_collides_with(obj, manager)
+                       for obj in self._furniture_except(support)):
+                    return True
+            elif _managers_collide(m, manager):
+                return True
+        return _managers_collide(self._union[HELD_OBJECT_VS_ARM], manager)
+
+    def _lowered_support(self, name: str) -> fcl.CollisionObject:
+        """Furniture box ``name`` lowered by SUPPORT_CLEARANCE_M (see :mod:`.collision_model`)."""
+        cached = self._support_probe.get(name)
+        if cached is None:
+            box = self.scene.box(name)
+            T = np.array(box.T_world_box, dtype=float)
+            T[2, 3] -= SUPPORT_CLEARANCE_M
+            cached = fcl.CollisionObject(fcl.Box(*box.size_xyz_m), _tf(T))
+            self._support_probe[name] = cached
+        return cached
+
+    def _furniture_except(self, name: str) -> list[fcl.CollisionObject]:
+        cached = self._furniture_probe.get(name)
+        if cached is None:
+            cached = [fcl.CollisionObject(fcl.Box(*b.size_xyz_m), _tf(b.T_world_box))
+                      for b in self.scene.furniture if b.name != name]
+            self._furniture_probe[name] = cached
+        return cached
+
+    def first_collision(self, q: np.ndarray, *, held: HeldObject | None = None,
+                        ignore_objects: Iterable[str] = ()) -> tuple[str, str] | None:
+        """Names of one colliding shape pair at ``q``, or None."""
+        self._place_arm(q)
+        ignore = set(ignore_objects) | ({held.name} if held else set())
+        pairs = [(m, self._arm_all) for m in self._world_managers(ignore)]
+        pairs += self._self_pairs
+        for a, b in pairs:
+            data = [fcl.CollisionRequest(enable_contact=True), []]
+            a.collide(b, data, _named_contact)
+            if data[1]:
+                c = data[1][0]
+                return (self._names.get(id(c.o1), "?"), self._names.get(id(c.o2), "?"))
+        if held is not None and self._held_collides(held, self._world_managers(ignore)):
+            return (f"held/{held.name}", "world or arm")
+        return None
+
+    def clearance(self, q: np.ndarray, ignore_objects: Iterable[str] = ()) -> float:
+        """Smallest distance [m] between the arm/hand and the world at ``q`` (<= 0 in contact)."""
+        self._place_arm(q)
+        best = np.inf
+        for m in self._world_managers(ignore_objects):
+            data = fcl.DistanceData()
+            m.distance(self._arm_all, data, fcl.defaultDistanceCallback)
+            best = min(best, data.result.min_distance)
+        return float(best)
