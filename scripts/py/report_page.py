@@ -108,7 +108,9 @@ def _provenance(res: rl.Results) -> list[str]:
     for scene in res.scenes:
         s = load_scene(scene)
         obj = s.objects[s.default_task.object]
-        tol.append(f"{obj.name} ±{math.degrees(obj.upright_tolerance_rad):.0f}°")
+        entry = f"{obj.name} ±{math.degrees(obj.upright_tolerance_rad):.0f}°"
+        if entry not in tol:  # two scenes share the skillet
+            tol.append(entry)
     loads = [t.get("loadavg_1m") for t in res.trials if t.get("loadavg_1m") is not None]
     lines = [
         "## Provenance", "",
