@@ -91,6 +91,43 @@ def test_near_furniture_agrees_with_the_exact_distance() -> None:
                 q = line(_crossing(dist, 0.0, 1.0, d))
                 assert abs(_furniture_distance(checker, q) - d) < 1e-4
                 checker.is_valid(q)  # places the arm
-                assert checker.arm_near_furniture() is expect_near, (d, q)
+                assert checker.near_obstacle() is expect_near, (d, q)
             checked += 1
     assert checked == 6  # configurations touching furniture were found and tested
+
+
+def test_a_held_object_near_furniture_counts_as_near() -> None:
+    """A cube in the hand, face to face with the counter at a known gap, the arm at home (far
+    from everything): near within NEAR_FURNITURE_M only when the check holds the cube."""
+    import fcl
+    import pinocchio as pin
+
+    from pregrasp_planner.collision import HeldObject
+
+    scene = load_scene("kettle_counter")
+    checker = CollisionChecker(load_wam(scene.robot_base_pose), scene)
+    q = checker.wam.q_home
+    data = checker.model.createData()
+    pin.framesForwardKinematics(checker.model, data, q)
+    T_world_grasp = data.oMf[checker.model.getFrameId("bh_grasp")].homogeneous
+    counter = scene.box("counter")
+    side = 0.05
+    for gap_m, expect_near in ((0.4 * NEAR_FURNITURE_M, True), (2.0 * NEAR_FURNITURE_M, False)):
+        T_world_cube = np.array(counter.T_world_box, dtype=float)
+        # beside the counter's +y face (toward the table; the wall is behind its -y face), at
+        # mid height; the counter's frame is axis-aligned with the world
+        T_world_cube[1, 3] += counter.size_xyz_m[1] / 2 + side / 2 + gap_m
+        cube = HeldObject("kettle", (("box", (side, side, side), np.eye(4)),),
+                          np.linalg.inv(T_world_grasp) @ T_world_cube,
+                          support_top_z_m=scene.box(scene.objects["kettle"].support).top_z)
+        # the independent distance: python-fcl, cube to every furniture box
+        probe = fcl.CollisionObject(fcl.Box(side, side, side),
+                                    fcl.Transform(T_world_cube[:3, :3], T_world_cube[:3, 3]))
+        gaps = [fcl.distance(probe, fcl.CollisionObject(
+            fcl.Box(*b.size_xyz_m), fcl.Transform(b.T_world_box[:3, :3], b.T_world_box[:3, 3])),
+            fcl.DistanceRequest(), fcl.DistanceResult()) for b in scene.furniture]
+        assert min(gaps) == pytest.approx(gap_m, abs=1e-6)
+        assert checker.is_valid(q, held=cube)
+        assert checker.near_obstacle() is expect_near, gap_m
+        assert checker.is_valid(q)  # the same arm without the cube is far from everything
+        assert checker.near_obstacle() is False

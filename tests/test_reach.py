@@ -160,7 +160,7 @@ def test_a_segment_that_grazes_an_obstacle_is_repaired_locally(ctx) -> None:
             break
     counts: dict[str, int] = {}
     fixed = reach_mod._verify_and_repair(ctx, np.stack([a, b]), is_valid,
-                                         ctx.checker.arm_near_furniture, FAST, 0,
+                                         ctx.checker.near_obstacle, FAST, 0,
                                          time.perf_counter() + 10.0, None, counts)
     assert counts["repairs"] >= 1 and len(fixed) > 2
     assert np.array_equal(fixed[0], a) and np.array_equal(fixed[-1], b)

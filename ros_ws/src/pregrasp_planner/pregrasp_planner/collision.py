@@ -26,8 +26,9 @@ __all__ = ["CollisionChecker", "HeldObject", "CONTACT_MARGIN_M", "NEAR_FURNITURE
            "SUPPORT_CLEARANCE_M", "SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM",
            "make_geometry"]
 
-#: Arm-to-furniture distance under which a path sample counts as skimming [m] (see
-#: :meth:`CollisionChecker.arm_near_furniture` and :mod:`.dense_check`).
+#: Distance under which a path sample counts as skimming [m]: the arm to furniture, or a held
+#: object to anything it is checked against (see :meth:`CollisionChecker.near_obstacle` and
+#: :mod:`.dense_check`).
 NEAR_FURNITURE_M = 0.003
 #: Clearance [m] below which the C++ check (:mod:`.arm_geometry`) reports a collision: coal and
 #: fcl (and the validators) disagree on micrometre contacts, so the planner stays this far off.
@@ -52,7 +53,10 @@ class CollisionChecker:
         self.fcl = FclChecker(self.model, scene, self.hand_preshape)
         self._arm_geometries: dict[tuple[str, str], ArmGeometry] = {}  # (preshape, kind)
         self._held_geometry: tuple[str, HeldObject, ArmGeometry] | None = None
-        self._q_last = np.zeros(self.model.nq)
+        self._held_near_geometry: tuple[str, HeldObject, ArmGeometry] | None = None
+        self._last_query: tuple[np.ndarray, HeldObject | None, frozenset[str],
+                                frozenset[str]] = (np.zeros(self.model.nq), None, frozenset(),
+                                                   frozenset())
         self._object_poses: dict[str, np.ndarray] = {}  # T_world_object of each scene object
         for name, obj in scene.objects.items():
             self.set_object_pose(name, obj.T_world_object(obj.theta_initial_rad))
@@ -67,7 +71,7 @@ class CollisionChecker:
         self.fcl.set_object_pose(name, T_world_object)
         self._object_poses[name] = np.array(T_world_object, dtype=float)
         poses = [T_world_object @ p.T_object_prim for p in self.scene.objects[name].geometry]
-        held = [self._held_geometry[2]] if self._held_geometry is not None else []
+        held = [c[2] for c in (self._held_geometry, self._held_near_geometry) if c is not None]
         for geometry in list(self._arm_geometries.values()) + held:
             geometry.set_owner_pose(name, poses)
 
@@ -101,10 +105,11 @@ class CollisionChecker:
     def _geometry(self, preshape: str, kind: str = "world",
                   held: HeldObject | None = None) -> ArmGeometry:
         """The C++ checker of this preshape: 'world' (arm vs world and itself), 'near' (arm vs
-        the furniture grown by NEAR_FURNITURE_M), both cached per preshape, or 'held' (world
-        plus ``held``; one held object cached at a time)."""
-        if kind == "held":
-            cached = self._held_geometry
+        the furniture grown by NEAR_FURNITURE_M), both cached per preshape, 'held' (world plus
+        ``held``) or 'held_near' (the same pairs, closer than NEAR_FURNITURE_M counting as
+        contact); one held object cached at a time."""
+        if kind in ("held", "held_near"):
+            cached = self._held_geometry if kind == "held" else self._held_near_geometry
             if cached is not None and cached[0] == preshape and cached[1] is held:
                 return cached[2]
         elif (preshape, kind) in self._arm_geometries:
@@ -114,7 +119,7 @@ class CollisionChecker:
         if kind == "near":
             world = [dataclasses.replace(w, dims=tuple(np.asarray(w.dims) + 2 * NEAR_FURNITURE_M))
                      for w in world if w.owner == "furniture"]
-        elif kind == "held":
+        elif held is not None:  # held, held_near
             support = self.scene.objects[held.name].support
             box = self.scene.box(support)
             T_lowered = np.array(box.T_world_box, dtype=float)
@@ -128,9 +133,12 @@ class CollisionChecker:
                             T_lowered),))
         geometry = ArmGeometry(self.model, self._arm_prims, ("wrist_hand",),
                                SELF_QUERIES if kind != "near" else (), world, held_shapes,
-                               margin_m=CONTACT_MARGIN_M)
+                               margin_m=NEAR_FURNITURE_M if kind == "held_near" else
+                               CONTACT_MARGIN_M)
         if kind == "held":
             self._held_geometry = (preshape, held, geometry)
+        elif kind == "held_near":
+            self._held_near_geometry = (preshape, held, geometry)
         else:
             self._arm_geometries[(preshape, kind)] = geometry
         return geometry
@@ -157,9 +165,9 @@ class CollisionChecker:
         checked here (see ``RobotKinematics.within_limits``).
         """
         self.checks += 1
-        self._q_last = q
         ignore = frozenset(ignore_objects) | ({held.name} if held is not None else frozenset())
         touch = frozenset(hand_may_touch) - ignore
+        self._last_query = (q, held, ignore, touch)
         geometry = self._arm_geometry if held is None else \
             self._geometry(self.hand_preshape, "held", held)
         return not geometry.collides(q, ignore, touch, check_self)
@@ -173,12 +181,17 @@ class CollisionChecker:
         return self.fcl.is_valid(q, held=held, ignore_objects=ignore_objects,
                                  hand_may_touch=hand_may_touch, check_self=check_self)
 
-    def arm_near_furniture(self) -> bool:
-        """True if the arm and hand, at the configuration of the last :meth:`is_valid` call,
+    def near_obstacle(self) -> bool:
+        """True if, at the configuration of the last :meth:`is_valid` call, the arm and hand
         are within about ``NEAR_FURNITURE_M`` of furniture (touching or not; box corners grow
-        square, so a little more there): one cheap query that tells a path check where to look
-        closer."""
-        return self._near_geometry.collides(self._q_last, check_self=False)
+        square, so a little more there) or, if that call had a held object, anything that call
+        checks is within ``NEAR_FURNITURE_M`` (the held object of the world or of the arm,
+        the arm of the world): one cheap query that tells a path check where to look closer."""
+        q, held, ignore, touch = self._last_query
+        if held is None:
+            return self._near_geometry.collides(q, check_self=False)
+        return self._geometry(self.hand_preshape, "held_near", held).collides(
+            q, ignore, touch, check_self=False)
 
     def first_collision(self, q: np.ndarray, *, held: HeldObject | None = None,
                         ignore_objects: Iterable[str] = ()) -> tuple[str, str] | None:

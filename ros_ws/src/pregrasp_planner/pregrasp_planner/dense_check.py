@@ -4,7 +4,7 @@ Planners and validators both test discrete samples. A link that skims a surface 
 a table top, a fingertip under a handle) penetrates it only on a band of the segment narrower
 than a fixed step, so a fixed step alone misses some of them. These grazes happen where the
 robot is close to furniture anyway, so each sample also asks the cheap "within about
-``NEAR_FURNITURE_M``?" question (:meth:`.collision.CollisionChecker.arm_near_furniture`) and only
+``NEAR_FURNITURE_M``?" question (:meth:`.collision.CollisionChecker.near_obstacle`) and only
 the intervals next to such samples are re-checked ``refine`` times finer. Seen before this: 5 of
 212 experiment plans had a one-sample graze that the validators' own samples happened to hit.
 """

@@ -406,7 +406,7 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
                                     "the planner's path does not end at a goal state")
             Q[0], Q[-1] = q_start, G[k]
             _check(progress, should_stop, 0.9, "verifying the path")
-            Q = _verify_and_repair(ctx, Q, is_valid, checker.arm_near_furniture, config, seed,
+            Q = _verify_and_repair(ctx, Q, is_valid, checker.near_obstacle, config, seed,
                                    deadline, should_stop, counts)
     finally:
         if checker.hand_preshape != previous_preshape:

@@ -136,7 +136,7 @@ class RotationSteps:
         n = segment_samples(max(float(np.max(np.abs(dq))) / cfg.verify_step_rad,
                                 abs(dth) / math.radians(cfg.verify_theta_deg)), 1.0)
         return segment_clear(lambda s: self.collision_free(a.q + s * dq, a.theta + s * dth),
-                             self.w.checker.arm_near_furniture, n)
+                             self.w.checker.near_obstacle, n)
 
     def path_verified(self, node: Node) -> bool:
         """True if every edge from a start to node passes :meth:`edge_verified` (each edge is

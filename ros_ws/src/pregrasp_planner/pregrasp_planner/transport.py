@@ -297,7 +297,7 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
         tail = goals[k:k + 1] if np.any(roots[k] != goals[k]) else goals[:0]  # the descent
         checked = verified_path(np.vstack([lift, planned[1:], tail]), upright, valid,
                                 config.max_step_rad, config.check_step_rad, rng, stop,
-                                near=checker.arm_near_furniture)
+                                near=checker.near_obstacle)
         if checked is not None:
             path, worst, repairs = checked
             counts["repairs"] = counts.get("repairs", 0) + repairs
