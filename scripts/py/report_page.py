@@ -359,7 +359,16 @@ def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
         "without that an earlier run had 5 of 212 plans graze a surface between samples.",
         "- **Time-outs and seeds.** The paper does not say how many trials it ran per "
         "orientation; we run several seeds and report rates. A pregrasp failure where direct "
-        "grasping succeeded is listed under Invariants, with whether it was a time-out.",
+        "grasping succeeded is listed under Invariants, with whether it was a time-out. Such a "
+        "failure that is not a time-out comes from the grasp the reach happened to reach: the "
+        "reach goes to any of the selected grasps' configurations, which differ by seed, and "
+        "selection scores a grasp by its payload margin and its J1 travel to the destination, "
+        "not by whether the held object fits there without collision, so a seed can end at a "
+        "grasp with no collision-free destination configuration (transport "
+        "GOAL_IN_COLLISION).",
+        "- **Validators' verdicts come from the code of each trial.** A failing plan listed "
+        "under Invariants was planned by the code version recorded with its trial; a fix made "
+        "after the run is in the commit history, not in these numbers.",
         ""]
 
 
