@@ -5,8 +5,10 @@ and over configurations at the edge of contact (bisected between a free and a co
 like the states planners spend their time on near a grasp), for the checker as it is
 (pinocchio + coal broadphase in C++, :mod:`pregrasp_planner.arm_geometry`) and, as a
 same-process baseline, the same question asked with python-fcl (``is_valid_fcl``: every shape
-placed from Python, then broadphase manager queries), and their ratio. Both must give the same
-verdicts; the script fails if they do not.
+placed from Python, then broadphase manager queries), and their ratio. Ours keeps
+``collision.CONTACT_MARGIN_M`` of clearance and python-fcl none, so near contact ours may call a
+few configurations colliding that fcl calls free (column "stricter"); the script fails if ours
+ever calls free a configuration that fcl calls colliding.
 """
 from __future__ import annotations
 
@@ -54,8 +56,10 @@ def main() -> int:
     args = parser.parse_args()
     if args.configurations < 1 or args.repeats < 1:
         parser.error("--configurations and --repeats must be >= 1")
+    print(f"ours keeps {collision.CONTACT_MARGIN_M * 1e3:g} mm clearance; 'stricter': "
+          "configurations ours calls colliding and python-fcl free")
     print(f"{'scene':19s} {'set':8s} {'checks':>7s} {'valid':>6s} {'ours us':>8s} "
-          f"{'baseline us':>12s} {'ratio':>6s}")
+          f"{'baseline us':>12s} {'ratio':>6s} {'stricter':>8s}")
     ok = True
     for name in args.scenes:
         ctx = PlanningContext.from_scene(name)
@@ -72,10 +76,12 @@ def main() -> int:
         for label, Q in (("random", random), ("contact", _edge_of_contact(baseline, random))):
             t_ours, v_ours = _per_check_us(ours, Q, args.repeats)
             t_base, v_base = _per_check_us(baseline, Q, args.repeats)
-            ok &= v_ours == v_base
+            unsafe = sum(o and not b for o, b in zip(v_ours, v_base))
+            stricter = sum(b and not o for o, b in zip(v_ours, v_base))
+            ok &= unsafe == 0
             print(f"{name:19s} {label:8s} {len(Q):7d} {sum(v_ours):6d} {t_ours:8.1f} "
-                  f"{t_base:12.1f} {t_ours / t_base:6.2f}"
-                  + ("" if v_ours == v_base else "  VERDICTS DIFFER"), flush=True)
+                  f"{t_base:12.1f} {t_ours / t_base:6.2f} {stricter:8d}"
+                  + (f"  {unsafe} FREE BY OURS, COLLIDING BY FCL" if unsafe else ""), flush=True)
     return 0 if ok else 1
 
 
