@@ -213,7 +213,7 @@ def _held_test_object(checker: CollisionChecker) -> HeldObject:
                       support_top_z_m=checker.scene.box(obj.support).top_z)
 
 
-def _query_kinds(checker: CollisionChecker, held: HeldObject) -> list[dict]:
+def _query_kinds(held: HeldObject) -> list[dict]:
     name = held.name
     return [{}, dict(hand_may_touch=(name,)), dict(ignore_objects=(name,)),
             dict(check_self=False), dict(held=held)]
@@ -231,7 +231,7 @@ def test_the_cpp_check_agrees_with_python_fcl(scene_name: str, monkeypatch) -> N
     checker = _checker(scene_name)
     Q = _edge_of_contact(checker, np.random.default_rng(7))
     held = _held_test_object(checker)
-    for kwargs in _query_kinds(checker, held):
+    for kwargs in _query_kinds(held):
         disagree = [q for q in Q if checker.is_valid(q, **kwargs)
                     != checker.is_valid_fcl(q, **kwargs)]
         assert disagree == [], kwargs
@@ -247,7 +247,7 @@ def test_the_contact_margin_only_errs_on_the_safe_side(scene_name: str) -> None:
     checker = _checker(scene_name)
     Q = _edge_of_contact(checker, np.random.default_rng(11))
     held = _held_test_object(checker)
-    for kwargs in _query_kinds(checker, held):
+    for kwargs in _query_kinds(held):
         ours = [checker.is_valid(q, **kwargs) for q in Q]
         fcl_ = [checker.is_valid_fcl(q, **kwargs) for q in Q]
         assert not any(a and not b for a, b in zip(ours, fcl_)), kwargs  # never less safe

@@ -52,14 +52,14 @@ class CollisionChecker:
         self.hand_preshape = hand_preshape or wam.hand_preshape
         self.fcl = FclChecker(self.model, scene, self.hand_preshape)
         self._arm_geometries: dict[tuple[str, str], ArmGeometry] = {}  # (preshape, kind)
-        self._held_geometry: tuple[str, HeldObject, ArmGeometry] | None = None
-        self._held_near_geometry: tuple[str, HeldObject, ArmGeometry] | None = None
+        # kind ('held', 'held_near') -> (preshape, held object, checker): one object at a time
+        self._held_geometries: dict[str, tuple[str, HeldObject, ArmGeometry]] = {}
         self._last_query: tuple[np.ndarray, HeldObject | None, frozenset[str],
                                 frozenset[str]] = (np.zeros(self.model.nq), None, frozenset(),
                                                    frozenset())
-        self._object_poses: dict[str, np.ndarray] = {}  # T_world_object of each scene object
-        for name, obj in scene.objects.items():
-            self.set_object_pose(name, obj.T_world_object(obj.theta_initial_rad))
+        # T_world_object of each scene object (FclChecker has placed them there already)
+        self._object_poses: dict[str, np.ndarray] = {
+            name: obj.T_world_object(obj.theta_initial_rad) for name, obj in scene.objects.items()}
         self.set_hand_preshape(self.hand_preshape)
         self.checks = 0
 
@@ -71,7 +71,7 @@ class CollisionChecker:
         self.fcl.set_object_pose(name, T_world_object)
         self._object_poses[name] = np.array(T_world_object, dtype=float)
         poses = [T_world_object @ p.T_object_prim for p in self.scene.objects[name].geometry]
-        held = [c[2] for c in (self._held_geometry, self._held_near_geometry) if c is not None]
+        held = [geometry for _, _, geometry in self._held_geometries.values()]
         for geometry in list(self._arm_geometries.values()) + held:
             geometry.set_owner_pose(name, poses)
 
@@ -108,8 +108,8 @@ class CollisionChecker:
         the furniture grown by NEAR_FURNITURE_M), both cached per preshape, 'held' (world plus
         ``held``) or 'held_near' (the same pairs, closer than NEAR_FURNITURE_M counting as
         contact); one held object cached at a time."""
-        if kind in ("held", "held_near"):
-            cached = self._held_geometry if kind == "held" else self._held_near_geometry
+        if held is not None:
+            cached = self._held_geometries.get(kind)
             if cached is not None and cached[0] == preshape and cached[1] is held:
                 return cached[2]
         elif (preshape, kind) in self._arm_geometries:
@@ -135,10 +135,8 @@ class CollisionChecker:
                                SELF_QUERIES if kind != "near" else (), world, held_shapes,
                                margin_m=NEAR_FURNITURE_M if kind == "held_near" else
                                CONTACT_MARGIN_M)
-        if kind == "held":
-            self._held_geometry = (preshape, held, geometry)
-        elif kind == "held_near":
-            self._held_near_geometry = (preshape, held, geometry)
+        if held is not None:
+            self._held_geometries[kind] = (preshape, held, geometry)
         else:
             self._arm_geometries[(preshape, kind)] = geometry
         return geometry

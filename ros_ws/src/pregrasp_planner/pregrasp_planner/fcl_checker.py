@@ -56,11 +56,11 @@ def _place(obj: fcl.CollisionObject, T: np.ndarray) -> None:
 class _Group:
     """Shapes of one group with their parent frames, in one broadphase manager."""
 
-    def __init__(self, items: Iterable[tuple[int, np.ndarray, fcl.CollisionGeometry, str]]):
+    def __init__(self, items: Iterable[tuple[int, np.ndarray, fcl.CollisionGeometry]]):
         self.frame_ids: list[int] = []
         self.T_frame_shape: list[np.ndarray] = []
         self.objects: list[fcl.CollisionObject] = []
-        for frame_id, T_fs, geom, _name in items:
+        for frame_id, T_fs, geom in items:
             self.frame_ids.append(frame_id)
             self.T_frame_shape.append(np.asarray(T_fs, dtype=float))
             self.objects.append(fcl.CollisionObject(geom, fcl.Transform()))
@@ -210,8 +210,7 @@ class FclChecker:
                 raise KeyError(f"collision shape {p.name}: frame {p.parent!r} not in the model")
             geom = make_geometry(p.kind, p.dims)
             self._names[id(geom)] = f"robot/{p.name}"
-            items[group_of(p)].append((self.model.getFrameId(p.parent), p.T_link_shape, geom,
-                                       p.name))
+            items[group_of(p)].append((self.model.getFrameId(p.parent), p.T_link_shape, geom))
         return {g: _Group(v) for g, v in items.items()}
 
     def _place_arm(self, q: np.ndarray) -> None:
