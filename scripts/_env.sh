@@ -18,7 +18,10 @@ source "$PREGRASP_ROOT/ros_ws/install/setup.bash"
 [ -n "$_pg_u" ] && set -u
 # Source trees first so edits take effect without a rebuild (the install space holds the
 # same packages; only the interface package needs colcon).
-export PYTHONPATH="$PREGRASP_ROOT/ros_ws/src/pregrasp_planner:$PREGRASP_ROOT/ros_ws/src/wam_sim:${PYTHONPATH:-}"
+_pg_src=""
+for _pg_setup in "$PREGRASP_ROOT"/ros_ws/src/*/setup.py; do _pg_src="$_pg_src${_pg_src:+:}$(dirname "$_pg_setup")"; done
+export PYTHONPATH="$_pg_src:${PYTHONPATH:-}"
+unset _pg_src _pg_setup
 export PATH="$PREGRASP_ROOT/scripts/bin:$PATH"
 # Localhost-only discovery unless the user says otherwise: nothing leaves the machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"

@@ -7,8 +7,8 @@ import sys
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-for _pkg in ("pregrasp_planner", "wam_sim"):
-    _path = str(REPO_ROOT / "ros_ws" / "src" / _pkg)
+for _setup in sorted((REPO_ROOT / "ros_ws" / "src").glob("*/setup.py")):
+    _path = str(_setup.parent)
     if _path not in sys.path:
         sys.path.insert(0, _path)
 sys.path.insert(0, str(Path(__file__).resolve().parent))

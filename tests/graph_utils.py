@@ -15,6 +15,8 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+#: The workspace's plain-Python packages (every folder with a setup.py), imported from source.
+PYTHON_PACKAGE_DIRS = sorted(p.parent for p in (REPO_ROOT / "ros_ws" / "src").glob("*/setup.py"))
 
 
 def ros_env(extra: dict[str, str] | None = None) -> dict[str, str]:
@@ -22,10 +24,8 @@ def ros_env(extra: dict[str, str] | None = None) -> dict[str, str]:
     env = dict(os.environ)
     env.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    src = REPO_ROOT / "ros_ws" / "src"
     env["PYTHONPATH"] = os.pathsep.join(
-        [str(src / "pregrasp_planner"), str(src / "wam_sim"), env.get("PYTHONPATH", "")]
-    )
+        [str(p) for p in PYTHON_PACKAGE_DIRS] + [env.get("PYTHONPATH", "")])
     env["PYTHONUNBUFFERED"] = "1"
     if extra:
         env.update(extra)

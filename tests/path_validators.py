@@ -1,7 +1,7 @@
 """Independent validators of planned paths: test-side code that shares NO code with the planners.
 
-Nothing here imports ``pregrasp_planner``. Robot data comes from ``wam_sim.models`` (URDF text,
-limits, frame names, the allowed-pair table) and the world from ``wam_sim.scene``. Collision
+Nothing here imports ``pregrasp_planner``. Robot data comes from ``wam_description.models`` (URDF text,
+limits, frame names, the allowed-pair table) and the world from ``wam_description.scene``. Collision
 checking uses pinocchio's own stack (``buildGeomFromUrdfString`` + coal, the FCL successor), not
 the planner's python-fcl checker; capsules arrive from the URDF as a cylinder plus two spheres.
 
@@ -20,8 +20,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull
 
-from wam_sim.models import ALLOWED_COLLISION_PAIRS, GRASP_FRAME, HAND_BASE_FRAME, WamModel
-from wam_sim.scene import Scene
+from wam_description.models import ALLOWED_COLLISION_PAIRS, GRASP_FRAME, HAND_BASE_FRAME, WamModel
+from wam_description.scene import Scene
 
 Preshape = str | Mapping[str, float]  # a name of wam.hand_preshapes, or finger angles [rad]
 

@@ -14,9 +14,9 @@ import pytest
 from pregrasp_planner import caging
 from pregrasp_planner.caging import CagingConfig, load_or_compute_caging_set
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from wam_sim.models import GRASP_FRAME, load_wam
-from wam_sim.models import wam_parameters as wp
-from wam_sim.scene import available_scenes, load_scene
+from wam_description.models import GRASP_FRAME, load_wam
+from wam_description.models import wam_parameters as wp
+from wam_description.scene import available_scenes, load_scene
 
 OBJECTS = [(s, name) for s in available_scenes() for name in load_scene(s).objects]
 

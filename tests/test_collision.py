@@ -12,9 +12,9 @@ import pytest
 from pregrasp_planner.collision import (CONTACT_MARGIN_M, HELD_OBJECT_VS_ARM, SELF_GROUPS,
                                         SELF_QUERIES, SUPPORT_CLEARANCE_M, CollisionChecker,
                                         HeldObject, make_geometry)
-from wam_sim.models import is_collision_allowed, load_wam
-from wam_sim.scene import available_scenes, load_scene
-from wam_sim.scene.model import Box
+from wam_description.models import is_collision_allowed, load_wam
+from wam_description.scene import available_scenes, load_scene
+from wam_description.scene.model import Box
 
 
 def _checker(scene_name: str = "kettle_counter") -> CollisionChecker:

@@ -7,8 +7,8 @@ import pytest
 
 from pregrasp_planner.collision import NEAR_FURNITURE_M, CollisionChecker
 from pregrasp_planner.dense_check import segment_clear, segment_samples
-from wam_sim.models import load_wam
-from wam_sim.scene import load_scene
+from wam_description.models import load_wam
+from wam_description.scene import load_scene
 
 
 class _Band:

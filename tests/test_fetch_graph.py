@@ -25,7 +25,7 @@ from graph_utils import REPO_ROOT, ros_env, wait_until
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.nodes.supervisor import NODES, Graph
 from pregrasp_planner.pipeline import plan_fetch
-from wam_sim.scene import available_scenes
+from wam_description.scene import available_scenes
 
 pytestmark = pytest.mark.graph
 FETCH = "/fetch_object"

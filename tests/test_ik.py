@@ -20,7 +20,7 @@ from pregrasp_planner.ik import (
     solve_ik_batch,
 )
 
-wam_models = pytest.importorskip("wam_sim.models")
+wam_models = pytest.importorskip("wam_description.models")
 
 TOL = 1e-6  # m and rad, against pinocchio
 

@@ -11,7 +11,7 @@ import pytest
 from pregrasp_planner import path as path_mod
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.path import (evaluate_path, path_length_rad, resample, time_parameterize)
-from wam_sim.models import load_wam
+from wam_description.models import load_wam
 
 WAM = load_wam()
 V_MAX = np.array(WAM.v_max_rad_s)

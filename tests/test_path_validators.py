@@ -16,9 +16,9 @@ import pytest
 from path_validators import (CollisionWorld, check_collision_free, check_continuity,
                              check_limits, check_rotation, check_transport, collision_free_at,
                              validate_plan)
-from wam_sim.models import GRASP_FRAME, load_wam
-from wam_sim.scene import load_scene
-from wam_sim.scene.model import Box
+from wam_description.models import GRASP_FRAME, load_wam
+from wam_description.scene import load_scene
+from wam_description.scene.model import Box
 
 SCENE = "kettle_counter"
 OBJECT = "kettle"

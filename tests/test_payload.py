@@ -94,7 +94,7 @@ def test_zero_payload_and_unloaded_joints_without_warnings():
 
 
 # ----------------------------------------------------------------------------------------- the WAM
-wam_models = pytest.importorskip("wam_sim.models")
+wam_models = pytest.importorskip("wam_description.models")
 
 
 @pytest.fixture(scope="module")

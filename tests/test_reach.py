@@ -22,7 +22,7 @@ from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.path import resample
 from pregrasp_planner.reach import ReachConfig, plan_reach
 from pregrasp_planner.transition import select_transition
-from wam_sim.scene import load_scene
+from wam_description.scene import load_scene
 
 SCENE, OBJECT = "kettle_counter", "kettle"
 FAST = ReachConfig(time_limit_s=10.0)

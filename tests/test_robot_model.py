@@ -1,7 +1,7 @@
-"""The WAM + BarrettHand model (wam_sim.models) against the raw numbers of reference/wam.md.
+"""The WAM + BarrettHand model (wam_description.models) against the raw numbers of reference/wam.md.
 
 The kinematic and inertial reference computations below are written from the wam.md tables
-directly (typed in here), NOT from wam_sim.models.wam_parameters, so a typo in either place fails.
+directly (typed in here), NOT from wam_description.models.wam_parameters, so a typo in either place fails.
 """
 from __future__ import annotations
 
@@ -15,11 +15,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from wam_sim.models import (GRASP_FRAME, LINK_COLLISION_PRIMITIVES, CollisionPrimitive, WamModel,
-                            build_urdf, is_collision_allowed, load_wam)
+from wam_description.models import (GRASP_FRAME, LINK_COLLISION_PRIMITIVES, CollisionPrimitive,
+                                    WamModel, build_urdf, is_collision_allowed, load_wam)
 
-URDF_FILE = (Path(__file__).resolve().parents[1] / "ros_ws" / "src" / "wam_sim" / "wam_sim"
-             / "models" / "wam_bh282.urdf")
+URDF_FILE = (Path(__file__).resolve().parents[1] / "ros_ws" / "src" / "wam_description"
+             / "wam_description" / "models" / "wam_bh282.urdf")
 
 # ---- raw wam.md numbers --------------------------------------------------------------------
 # §1 DH table: (a, alpha, d), theta offsets 0; row 7 ends at the tool flange.

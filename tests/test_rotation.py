@@ -15,8 +15,8 @@ from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.rotation import (RotationConfig, RotationResult, plan_caging_rotation,
                                        plan_rotation)
 from pregrasp_planner.transition import select_transition
-from wam_sim.models import GRASP_FRAME
-from wam_sim.scene import load_scene
+from wam_description.models import GRASP_FRAME
+from wam_description.scene import load_scene
 
 #: A kettle presentation the caging set can reach (the scene's 15 deg, handle turned away, is
 #: out of reach for caging and power grasps alike; see test_kettle_default_presentation).

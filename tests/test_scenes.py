@@ -1,4 +1,4 @@
-"""Scene files, loader validation and TSR arithmetic (wam_sim.scene)."""
+"""Scene files, loader validation and TSR arithmetic (wam_description.scene)."""
 from __future__ import annotations
 
 import copy
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from wam_sim.scene import (SCENES_DIR, SceneError, TaskSpaceRegion, available_scenes,
+from wam_description.scene import (SCENES_DIR, SceneError, TaskSpaceRegion, available_scenes,
                            default_scene_name, geometry as geo, load_scene)
 
 # HERB's right shoulder (J1/J2 intersection) in herb_base, reference/wam.md section 6.

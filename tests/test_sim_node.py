@@ -28,7 +28,7 @@ from std_msgs.msg import String  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from wam_sim.scene import available_scenes  # noqa: E402
+from wam_description.scene import available_scenes  # noqa: E402
 from wam_sim.sim_state import ArmLimits, RawPoint, validate_trajectory  # noqa: E402
 
 pytestmark = pytest.mark.graph

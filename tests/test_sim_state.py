@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from wam_sim.models import load_wam
-from wam_sim.scene import load_scene
+from wam_description.models import load_wam
+from wam_description.scene import load_scene
 from wam_sim.sim_state import (CAGED, FIXTURED, FREE, ArmLimits, CouplingRequest, ErrorCode,
                                ObjectSpec, RawPoint, SimError, SimState, build_sim_state,
                                check_configuration, validate_trajectory)

@@ -12,7 +12,7 @@ from pregrasp_planner.collision import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.transition import SelectionConfig, grasp_poses, select_transition
-from wam_sim.scene import load_scene
+from wam_description.scene import load_scene
 
 
 @pytest.fixture(scope="module")

@@ -29,8 +29,8 @@ from pregrasp_planner.transition import select_transition
 from pregrasp_planner.transport import (TransportConfig, held_object, plan_transport,
                                         transport_checker)
 from pregrasp_planner.upright_constraint import UprightConstraint
-from wam_sim.models import GRASP_FRAME
-from wam_sim.scene.model import Destination, TaskSpaceRegion
+from wam_description.models import GRASP_FRAME
+from wam_description.scene.model import Destination, TaskSpaceRegion
 
 SCENES = ("kettle_counter", "skillet_counter", "skillet_cabinet")
 DENSE_RAD = 0.005  # tilt re-sampling step of the tests [rad], finer than the planner's 0.01

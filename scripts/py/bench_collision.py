@@ -22,7 +22,7 @@ import numpy as np
 
 from pregrasp_planner import collision
 from pregrasp_planner.context import PlanningContext
-from wam_sim.scene import available_scenes
+from wam_description.scene import available_scenes
 
 
 def _edge_of_contact(check: Callable[[np.ndarray], bool], Q: np.ndarray) -> np.ndarray:

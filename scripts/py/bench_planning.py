@@ -16,7 +16,7 @@ import numpy as np
 
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.pipeline import PipelineConfig, plan_fetch
-from wam_sim.scene import available_scenes
+from wam_description.scene import available_scenes
 
 STAGES = ("selection", "approach", "rotation", "reach", "transport")
 

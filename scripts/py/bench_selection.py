@@ -14,7 +14,7 @@ import time
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import PlanningError
 from pregrasp_planner.transition import SelectionConfig, select_transition
-from wam_sim.scene import available_scenes
+from wam_description.scene import available_scenes
 
 
 def _timed(ctx: PlanningContext, obj: str, theta: float, config: SelectionConfig):

@@ -96,7 +96,7 @@ def build_config(time_limit_s: float | None = None):  # -> PipelineConfig (lazy 
 def settings_of(time_limit_s: float | None) -> dict[str, Any]:
     """Everything that decides a trial's outcome besides (scene, theta, method, seed)."""
     from pregrasp_planner import collision, dense_check
-    from wam_sim.scene.loader import SCENES_DIR
+    from wam_description.scene.loader import SCENES_DIR
 
     return {"schema": SCHEMA, "pipeline": dataclasses.asdict(build_config(time_limit_s)),
             # The worlds themselves: a scene file edit (e.g. the floor added) is a new grid.
@@ -235,9 +235,9 @@ def _context(scene: str):
 
 
 def _validator_world(scene: str):
-    """(WamModel, Scene) loaded from wam_sim directly, not through the planner's context."""
-    from wam_sim.models import load_wam
-    from wam_sim.scene import load_scene
+    """(WamModel, Scene) loaded from wam_description directly, not through the planner's context."""
+    from wam_description.models import load_wam
+    from wam_description.scene import load_scene
 
     cache = _WORKER.setdefault("worlds", {})
     if scene not in cache:

@@ -104,8 +104,8 @@ def handle_toward_robot_deg(scene_name: str) -> float:
     arm's shoulder (the joint-1 axis, which the HERB mount puts off the robot base's origin).
     The object turns about its pivot; the handle's direction in the object frame is fixed."""
     import pinocchio as pin
-    from wam_sim.models import load_wam
-    from wam_sim.scene import load_scene
+    from wam_description.models import load_wam
+    from wam_description.scene import load_scene
 
     scene = load_scene(scene_name)
     obj = scene.objects[scene.default_task.object]

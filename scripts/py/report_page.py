@@ -95,7 +95,7 @@ def _duration(res: rl.Results) -> str:
 
 
 def _provenance(res: rl.Results) -> list[str]:
-    from wam_sim.scene import load_scene
+    from wam_description.scene import load_scene
 
     settings = res.headers[-1]["settings"]["pipeline"] if res.headers else {}
     exp = res.headers[-1].get("experiment", {}) if res.headers else {}

@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 
 from pregrasp_planner.nodes.supervisor import Graph
-from wam_sim.scene import SceneError, available_scenes, load_scene
+from wam_description.scene import SceneError, available_scenes, load_scene
 
 ROOT = Path(os.environ.get("PREGRASP_ROOT", Path(__file__).resolve().parents[2]))
 

@@ -22,7 +22,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 
-from wam_sim.models import CollisionPrimitive
+from wam_description.models import CollisionPrimitive
 
 __all__ = ["coal_geometry", "WorldShape", "HeldShapes", "ArmGeometry"]
 

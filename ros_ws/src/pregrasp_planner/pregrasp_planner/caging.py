@@ -43,10 +43,10 @@ import fcl
 import numpy as np
 import pinocchio as pin
 
-from wam_sim.models import GRASP_FRAME, WamModel, wam_collision_primitives
-from wam_sim.models import wam_parameters as wp
-from wam_sim.scene import ObjectModel
-from wam_sim.scene import geometry as geo
+from wam_description.models import GRASP_FRAME, WamModel, wam_collision_primitives
+from wam_description.models import wam_parameters as wp
+from wam_description.scene import ObjectModel
+from wam_description.scene import geometry as geo
 
 from .fcl_checker import make_geometry
 from .errors import ErrorCode, PlanningError

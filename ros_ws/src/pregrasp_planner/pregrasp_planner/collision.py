@@ -14,8 +14,8 @@ from typing import Iterable
 
 import numpy as np
 
-from wam_sim.models import WamModel, wam_collision_primitives
-from wam_sim.scene import Scene
+from wam_description.models import WamModel, wam_collision_primitives
+from wam_description.scene import Scene
 
 from .arm_geometry import ArmGeometry, HeldShapes, WorldShape
 from .collision_model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,

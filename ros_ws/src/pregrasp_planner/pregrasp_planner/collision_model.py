@@ -19,7 +19,7 @@ from typing import Mapping
 
 import numpy as np
 
-from wam_sim.models import CollisionPrimitive
+from wam_description.models import CollisionPrimitive
 
 __all__ = ["SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM", "SUPPORT_CLEARANCE_M",
            "HeldObject", "group_of"]

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from wam_sim.models import WamModel, load_wam
-from wam_sim.scene import Scene, load_scene
-from wam_sim.scene.model import ObjectModel, Destination
+from wam_description.models import WamModel, load_wam
+from wam_description.scene import Scene, load_scene
+from wam_description.scene.model import ObjectModel, Destination
 
 from .collision import CollisionChecker
 from .errors import ErrorCode, PlanningError

@@ -19,8 +19,8 @@ import fcl
 import numpy as np
 import pinocchio as pin
 
-from wam_sim.models import CollisionPrimitive, WamModel, wam_collision_primitives
-from wam_sim.scene import Scene
+from wam_description.models import CollisionPrimitive, WamModel, wam_collision_primitives
+from wam_description.scene import Scene
 
 from .collision_model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
                               SUPPORT_CLEARANCE_M, HeldObject, group_of)

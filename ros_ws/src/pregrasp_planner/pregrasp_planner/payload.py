@@ -43,7 +43,7 @@ STANDARD_GRAVITY_M_S2 = 9.81  #: converts N to kg in ``payload_kg`` (the models 
 
 
 class RobotLike(Protocol):
-    """What ``PayloadModel`` reads from a ``wam_sim.models.WamModel`` (any object with these attributes)."""
+    """What ``PayloadModel`` reads from a ``wam_description.models.WamModel`` (any object with these attributes)."""
 
     model: pin.Model
     tau_peak_nm: Any  # (nv,) joint-side peak torque [N·m]
@@ -117,7 +117,7 @@ class PayloadModel:
     """The payload metric for one robot model. Thread-unsafe (owns a ``pin.Data``); cheap to create.
 
     Args:
-        wam_model: a ``wam_sim.models.WamModel`` or any ``RobotLike``; with ``differential_coupling`` it also
+        wam_model: a ``wam_description.models.WamModel`` or any ``RobotLike``; with ``differential_coupling`` it also
             needs ``transmission`` (``ratio_n``, ``n3``, ``n6``, ``differential_pairs_idx0``) and ``motor_peak_nm``.
         config: ``PayloadConfig`` (default: the paper's metric).
     """

@@ -26,9 +26,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wam_sim.models import GRASP_FRAME
-from wam_sim.scene import ObjectModel
-from wam_sim.scene import geometry as geo
+from wam_description.models import GRASP_FRAME
+from wam_description.scene import ObjectModel
+from wam_description.scene import geometry as geo
 
 from .caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
     load_or_compute_caging_set

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from wam_sim.scene.model import Destination
+from wam_description.scene.model import Destination
 
 from .collision import HeldObject
 from .context import PlanningContext

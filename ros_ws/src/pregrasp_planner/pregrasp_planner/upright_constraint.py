@@ -36,7 +36,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from wam_sim.models import WamModel
+from wam_description.models import WamModel
 
 from .dense_check import REFINE, segment_clear, segment_samples
 

@@ -159,8 +159,8 @@ class WamSimNode(Node):
                                       ParameterDescriptor(dynamic_typing=True)).value
 
     def _configure(self) -> tuple[SimState, Any, str, float]:
-        from wam_sim.models import load_wam
-        from wam_sim.scene import SceneError, default_scene_name, load_scene
+        from wam_description.models import load_wam
+        from wam_description.scene import SceneError, default_scene_name, load_scene
         try:
             default_scene = default_scene_name()
         except SceneError:

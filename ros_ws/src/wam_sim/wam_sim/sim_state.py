@@ -467,7 +467,7 @@ class SimState:
 
 
 def arm_limits(wam: Any) -> ArmLimits:
-    """``ArmLimits`` of a ``wam_sim.models.WamModel``."""
+    """``ArmLimits`` of a ``wam_description.models.WamModel``."""
     return ArmLimits(tuple(wam.arm_joint_names), np.asarray(wam.q_lower, dtype=float),
                      np.asarray(wam.q_upper, dtype=float), np.asarray(wam.v_max_rad_s, dtype=float))
 
@@ -480,7 +480,7 @@ def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = No
     """
     import pinocchio as pin
 
-    from wam_sim.models import GRASP_FRAME
+    from wam_description.models import GRASP_FRAME
 
     model = wam.model
     data = model.createData()

@@ -31,8 +31,8 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from wam_sim.models import Q_HOME_RAD
-from wam_sim.scene import SceneError, default_scene_name, load_scene
+from wam_description.models import Q_HOME_RAD
+from wam_description.scene import SceneError, default_scene_name, load_scene
 
 from ..errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient

@@ -31,7 +31,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from wam_sim.scene import SceneError, default_scene_name
+from wam_description.scene import SceneError, default_scene_name
 
 from ..context import PlanningContext
 from ..errors import ErrorCode, PlanningCanceled, PlanningError

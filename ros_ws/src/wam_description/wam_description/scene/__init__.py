@@ -1,6 +1,6 @@
 """Scenes of the transport tasks: furniture, pivoting objects, grasp/caging/destination regions.
 
-    from wam_sim.scene import load_scene
+    from wam_description.scene import load_scene
     scene = load_scene("kettle_counter")          # or load_scene() for the default scene
     kettle = scene.objects["kettle"]
     T_world_kettle = kettle.T_world_object(kettle.theta_initial_rad)

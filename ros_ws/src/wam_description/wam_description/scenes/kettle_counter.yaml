@@ -1,5 +1,5 @@
 # Fig. 3(c) of Chang, Srinivasa & Pollard (ICRA 2010): move the kettle from the table to the
-# counter. Scene file format version 1 (loader: wam_sim/scene/loader.py).
+# counter. Scene file format version 1 (loader: wam_description/scene/loader.py).
 #
 # Conventions: SI units (m, rad, kg); world z up; a pose is {xyz: [x, y, z], rpy: [r, p, y]}
 # with fixed-axis X-Y-Z roll-pitch-yaw, R = Rz(y) Ry(p) Rx(r). Any angle key may instead end in

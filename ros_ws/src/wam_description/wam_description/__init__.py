@@ -1,0 +1,9 @@
+"""The robot and the world it plans in, as plain data (no ROS imports):
+
+* `models` - the WAM + BarrettHand: kinematic parameters, collision primitives, URDF builder
+* `scene`  - furniture, pivoting objects, grasp/caging/destination regions, tolerances, and the
+  loader of the scene files in `scenes/`
+
+Both the planner (`pregrasp_planner`) and the simulator (`wam_sim`) depend on this package;
+it depends on neither (tests/unit/test_import_layers.py enforces the direction).
+"""
