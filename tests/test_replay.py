@@ -1,4 +1,4 @@
-"""scripts/replay (wam_sim.tools.replay): recordings republished as if live.
+"""scripts/replay (ros2cli_lite.replay): recordings republished as if live.
 
 Recordings are written with the project's MCAP writer (explicit log times); the replay runs
 as a separate process and a subscriber in this process (its own rclpy context, spun in a
@@ -29,8 +29,8 @@ from std_msgs.msg import String  # noqa: E402
 from graph_utils import REPO_ROOT, ros_env, wait_until  # noqa: E402
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos  # noqa: E402
 from wam_sim.message_definitions import get_full_text  # noqa: E402
-from wam_sim.tools.bag_reader import open_recording  # noqa: E402
-from wam_sim.tools.replay import qos_from_offers  # noqa: E402
+from ros2cli_lite.bag_reader import open_recording  # noqa: E402
+from ros2cli_lite.replay import qos_from_offers  # noqa: E402
 
 pytestmark = pytest.mark.graph
 
@@ -171,7 +171,7 @@ _started: list[subprocess.Popen] = []
 
 
 def start_replay(*args: str) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, "-m", "wam_sim.tools.replay", *args],
+    proc = subprocess.Popen([sys.executable, "-m", "ros2cli_lite.replay", *args],
                             env=ros_env(), cwd=REPO_ROOT, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     _started.append(proc)
@@ -317,7 +317,7 @@ def test_bad_inputs_exit_2_with_a_message(tmp_path: Path, recording: Path, make_
                                           expected: str) -> None:
     (tmp_path / "notes.txt").write_text("not a recording\n")
     args = make_args(tmp_path, recording)  # type: ignore[operator]
-    result = subprocess.run([sys.executable, "-m", "wam_sim.tools.replay", *args],
+    result = subprocess.run([sys.executable, "-m", "ros2cli_lite.replay", *args],
                             env=ros_env(), cwd=REPO_ROOT, capture_output=True, text=True,
                             timeout=30)
     assert result.returncode == 2, result.stderr

@@ -1,4 +1,4 @@
-"""The ros2cli stand-in (scripts/bin/ros2, wam_sim.tools.ros2_cli) against a live graph.
+"""The ros2cli stand-in (scripts/bin/ros2, ros2cli_lite.ros2_cli) against a live graph.
 
 A publisher of /joint_states and /robot_description and a SelectTransition action server run
 in this process (own rclpy context, spun in a thread); every CLI call is a subprocess in the
@@ -35,8 +35,8 @@ from pregrasp_msgs.action import SelectTransition  # noqa: E402
 from pregrasp_msgs.srv import StartRecording  # noqa: E402
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos  # noqa: E402
 from wam_sim.message_definitions import get_full_text  # noqa: E402
-from wam_sim.tools.msg_types import InterfaceTypeError, get_action, get_message  # noqa: E402
-from wam_sim.tools.msg_yaml import message_to_yaml, set_message_fields  # noqa: E402
+from ros2cli_lite.msg_types import InterfaceTypeError, get_action, get_message  # noqa: E402
+from ros2cli_lite.msg_yaml import message_to_yaml, set_message_fields  # noqa: E402
 
 pytestmark = pytest.mark.graph
 
@@ -124,7 +124,7 @@ def graph() -> Iterator[Graph]:
 def cli_command(*args: str, launcher: bool = False) -> list[str]:
     if launcher:  # the bash launcher, with this interpreter first on PATH
         return [str(REPO_ROOT / "scripts" / "bin" / "ros2"), *args]
-    return [sys.executable, "-m", "wam_sim.tools.ros2_cli", *args]
+    return [sys.executable, "-m", "ros2cli_lite.ros2_cli", *args]
 
 
 def cli_env() -> dict[str, str]:

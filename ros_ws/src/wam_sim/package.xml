@@ -3,7 +3,7 @@
 <package format="3">
   <name>wam_sim</name>
   <version>0.1.0</version>
-  <description>The simulated world of the pre-grasp planner: the WAM + BarrettHand model, the kitchen scenes, a kinematic simulator node and the MCAP recorder.</description>
+  <description>The simulated world of the pre-grasp planner: a kinematic WAM + BarrettHand simulator node (joint states, trajectory execution, objects caged or fixtured in the hand, scene markers) and the MCAP recorder. The robot and scene models are in wam_description.</description>
   <maintainer email="maintainers@pregrasp-planner.dev">Pregrasp planner maintainers</maintainer>
   <license>BSD-3-Clause</license>
 

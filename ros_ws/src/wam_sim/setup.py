@@ -6,14 +6,13 @@ setup(
     name=package_name,
     version="0.1.0",
     packages=find_packages(exclude=["test"]),
-    package_data={package_name: ["models/*.urdf", "scenes/*.yaml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,
-    description="Simulated world for the pre-grasp planner: WAM model, scenes, simulator, recorder.",
+    description="The kinematic WAM simulator node and the MCAP recorder of the pre-grasp planner.",
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [

@@ -28,9 +28,9 @@ import yaml
 from action_msgs.msg import GoalStatus
 from rclpy.action import ActionClient, get_action_names_and_types
 
-from wam_sim.tools.cli_node import CliNode, add_spin_time_argument
-from wam_sim.tools.msg_types import InterfaceTypeError, get_action
-from wam_sim.tools.msg_yaml import message_to_yaml, set_message_fields
+from ros2cli_lite.cli_node import CliNode, add_spin_time_argument
+from ros2cli_lite.msg_types import InterfaceTypeError, get_action
+from ros2cli_lite.msg_yaml import message_to_yaml, set_message_fields
 
 __all__ = ["add_action_verbs", "goal_status_to_string"]
 

@@ -36,7 +36,7 @@ from rosidl_parser.definition import (AbstractNestedType, AbstractString, Abstra
                                       Array, BasicType, BoundedSequence, NamedType,
                                       NamespacedType, UnboundedSequence)
 
-from wam_sim.tools.msg_types import import_namespaced_type
+from ros2cli_lite.msg_types import import_namespaced_type
 
 __all__ = ["message_to_ordereddict", "message_to_yaml", "set_message_fields",
            "set_message_fields_from_yaml", "to_yaml"]

@@ -1,6 +1,6 @@
 """Republish an MCAP recording as if it were live (``scripts/replay``, ``ros2 bag play``).
 
-    python -m wam_sim.tools.replay RUN.mcap [--rate R] [--loop] [--topics T ...]
+    python -m ros2cli_lite.replay RUN.mcap [--rate R] [--loop] [--topics T ...]
                                    [--delay S] [--start-offset S] [--wait-for-subscribers [S]]
 
 * Timing: a message is published when the wall time since the start reaches its log-time
@@ -29,8 +29,8 @@ from typing import Any, Sequence, TextIO
 
 import yaml
 
-from wam_sim.tools.bag_reader import Recording, RecordingError, TopicInfo, open_recording
-from wam_sim.tools.msg_types import InterfaceTypeError, get_message
+from ros2cli_lite.bag_reader import Recording, RecordingError, TopicInfo, open_recording
+from ros2cli_lite.msg_types import InterfaceTypeError, get_message
 
 __all__ = ["add_play_arguments", "main", "play", "qos_from_offers"]
 

@@ -1,6 +1,6 @@
 """``ros2``: the ros2cli commands this project needs, for machines without ros2cli.
 
-    python -m wam_sim.tools.ros2_cli <command> <verb> [options]     (scripts/bin/ros2)
+    python -m ros2cli_lite.ros2_cli <command> <verb> [options]     (scripts/bin/ros2)
 
     ros2 topic list [-t] [-a] [-c] [-v] [--spin-time S]
     ros2 topic echo TOPIC [TYPE] [--once] [--field F] [--qos-reliability R]
@@ -41,8 +41,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _bag_info(args: argparse.Namespace) -> str | None:
-    from wam_sim.tools.bag_info import main_info
-    from wam_sim.tools.bag_reader import RecordingError
+    from ros2cli_lite.bag_info import main_info
+    from ros2cli_lite.bag_reader import RecordingError
 
     try:
         main_info(args.bag_path, verbose=args.verbose, topic_name=args.topic_name,
@@ -53,7 +53,7 @@ def _bag_info(args: argparse.Namespace) -> str | None:
 
 
 def _bag_play(args: argparse.Namespace) -> int:
-    from wam_sim.tools.replay import play
+    from ros2cli_lite.replay import play
 
     try:
         return play(args, args._parser)
@@ -62,7 +62,7 @@ def _bag_play(args: argparse.Namespace) -> int:
 
 
 def _add_bag_verbs(subparsers: Any) -> None:
-    from wam_sim.tools.replay import add_play_arguments
+    from ros2cli_lite.replay import add_play_arguments
 
     bag = subparsers.add_parser("bag", help="Various rosbag related sub-commands")
     verbs = bag.add_subparsers(title="Commands", metavar="<verb>", dest="verb")
@@ -88,8 +88,8 @@ def _add_bag_verbs(subparsers: Any) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``ros2`` parser: commands topic, action, bag and their verbs."""
-    from wam_sim.tools.action_verbs import add_action_verbs
-    from wam_sim.tools.topic_verbs import add_topic_verbs
+    from ros2cli_lite.action_verbs import add_action_verbs
+    from ros2cli_lite.topic_verbs import add_topic_verbs
 
     parser = _Parser(prog="ros2", description="ros2 is an extensible command-line tool for "
                                               "ROS 2.",

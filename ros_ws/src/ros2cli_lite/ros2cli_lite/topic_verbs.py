@@ -20,9 +20,9 @@ from rclpy.qos import (QoSDurabilityPolicy, QoSHistoryPolicy, QoSPresetProfiles,
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from rclpy.validate_full_topic_name import validate_full_topic_name
 
-from wam_sim.tools.cli_node import DEFAULT_PROFILE, CliNode, add_spin_time_argument, choose_qos
-from wam_sim.tools.msg_types import InterfaceTypeError, get_message
-from wam_sim.tools.msg_yaml import message_to_yaml
+from ros2cli_lite.cli_node import DEFAULT_PROFILE, CliNode, add_spin_time_argument, choose_qos
+from ros2cli_lite.msg_types import InterfaceTypeError, get_message
+from ros2cli_lite.msg_yaml import message_to_yaml
 
 __all__ = ["add_topic_verbs"]
 
