@@ -11,8 +11,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner import caging
-from pregrasp_planner.caging import CagingConfig, load_or_compute_caging_set
+from pregrasp_planner.planners.rotation import caging
+from pregrasp_planner.planners.rotation.caging import CagingConfig, load_or_compute_caging_set
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from wam_description.models import GRASP_FRAME, load_wam
 from wam_description.models import wam_parameters as wp
@@ -189,7 +189,7 @@ def test_a_corrupt_cache_file_is_recomputed(_cache_dir: Path, caplog, damage: st
         load_or_compute_caging_set(wam, other)
         other_key = caging.caging_cache_key(wam, other, CagingConfig())
         path.write_bytes((_cache_dir / f"{other_key}.npz").read_bytes())
-    with caplog.at_level(logging.WARNING, logger="pregrasp_planner.caging"):
+    with caplog.at_level(logging.WARNING, logger="pregrasp_planner.planners.rotation.caging"):
         again = load_or_compute_caging_set(wam, obj)
     assert any("recomputing" in r.getMessage() for r in caplog.records)
     np.testing.assert_array_equal(again.T_object_grasp, good.T_object_grasp)

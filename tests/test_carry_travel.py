@@ -1,4 +1,4 @@
-"""The J1-travel filter of transition selection (pregrasp_planner.carry_travel)."""
+"""The J1-travel filter of transition selection (pregrasp_planner.selection.carry_travel)."""
 from __future__ import annotations
 
 import math
@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.carry_travel import (DestinationSolutions, destination_solutions,
+from pregrasp_planner.selection.carry_travel import (DestinationSolutions, destination_solutions,
                                            j1_travel_rad)
 from pregrasp_planner.context import PlanningContext
-from pregrasp_planner.transition import SelectionConfig, grasp_poses, select_transition
+from pregrasp_planner.selection.transition import SelectionConfig, grasp_poses, select_transition
 
 SCENE, OBJECT, THETA_I = "skillet_counter", "skillet", math.radians(30.0)
 

@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.collision import (CONTACT_MARGIN_M, HELD_OBJECT_VS_ARM, SELF_GROUPS,
+from pregrasp_planner.collision.checker import (CONTACT_MARGIN_M, HELD_OBJECT_VS_ARM, SELF_GROUPS,
                                         SELF_QUERIES, SUPPORT_CLEARANCE_M, CollisionChecker,
                                         HeldObject, make_geometry)
 from wam_description.models import is_collision_allowed, load_wam
@@ -89,7 +89,7 @@ def test_group_queries_cover_every_pair_except_documented_ones() -> None:
             uncovered.append((a, b))
     assert uncovered, "expected some pairs left to the joint limits"
     import fcl
-    from pregrasp_planner.collision import make_geometry
+    from pregrasp_planner.collision.checker import make_geometry
     model, data = wam.model, wam.model.createData()
     rng = np.random.default_rng(7)
     for q in rng.uniform(wam.q_lower, wam.q_upper, size=(3000, 7)):
@@ -225,7 +225,7 @@ def test_the_cpp_check_agrees_with_python_fcl(scene_name: str, monkeypatch) -> N
     verdict for every query kind: plain, an object only the hand may touch, an ignored
     object, no self-collision, and an object in the hand (also against a brute-force pairwise
     check)."""
-    import pregrasp_planner.collision as collision
+    import pregrasp_planner.collision.checker as collision
 
     monkeypatch.setattr(collision, "CONTACT_MARGIN_M", 0.0)
     checker = _checker(scene_name)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pregrasp_planner.collision import NEAR_FURNITURE_M, CollisionChecker
-from pregrasp_planner.dense_check import segment_clear, segment_samples
+from pregrasp_planner.collision.checker import NEAR_FURNITURE_M, CollisionChecker
+from pregrasp_planner.collision.dense_check import segment_clear, segment_samples
 from wam_description.models import load_wam
 from wam_description.scene import load_scene
 
@@ -102,7 +102,7 @@ def test_a_held_object_near_furniture_counts_as_near() -> None:
     import fcl
     import pinocchio as pin
 
-    from pregrasp_planner.collision import HeldObject
+    from pregrasp_planner.collision.checker import HeldObject
 
     scene = load_scene("kettle_counter")
     checker = CollisionChecker(load_wam(scene.robot_base_pose), scene)

@@ -24,7 +24,7 @@ from graph_client import GraphClient
 from graph_utils import REPO_ROOT, ros_env, wait_until
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.nodes.supervisor import NODES, Graph
-from pregrasp_planner.pipeline import plan_fetch
+from pregrasp_planner.task.pipeline import plan_fetch
 from wam_description.scene import available_scenes
 
 pytestmark = pytest.mark.graph

@@ -1,4 +1,4 @@
-"""Analytic WAM IK (pregrasp_planner.ik), checked against PINOCCHIO forward kinematics of the real model."""
+"""Analytic WAM IK (pregrasp_planner.kinematics.ik), checked against PINOCCHIO forward kinematics of the real model."""
 from __future__ import annotations
 
 import dataclasses
@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.ik import (
+from pregrasp_planner.kinematics.ik import (
     DEFAULT_FREE_STEP_RAD,
     MIN_SEPARATION_RAD,
     WAM_DH,

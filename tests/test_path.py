@@ -8,9 +8,9 @@ import warnings
 import numpy as np
 import pytest
 
-from pregrasp_planner import path as path_mod
+from pregrasp_planner import trajectory as path_mod
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.path import (evaluate_path, path_length_rad, resample, time_parameterize)
+from pregrasp_planner.trajectory import (evaluate_path, path_length_rad, resample, time_parameterize)
 from wam_description.models import load_wam
 
 WAM = load_wam()
@@ -152,7 +152,7 @@ def test_inf_cost_stays_inf_without_warnings_and_duplicates_add_nothing() -> Non
 
 
 def test_evaluate_path_with_the_real_payload_model() -> None:
-    from pregrasp_planner.payload import PayloadModel
+    from pregrasp_planner.kinematics.payload import PayloadModel
 
     payload = PayloadModel(WAM)
     P = np.stack([WAM.q_home, WAM.q_home + 0.3])
@@ -246,7 +246,7 @@ def test_fallback_when_toppra_fails_is_logged_and_stops_at_every_vertex(
     monkeypatch.setattr(path_mod, "_toppra", broken)
     rng = np.random.default_rng(4)
     P = _random_path(rng, 4, scale=0.4)
-    with caplog.at_level(logging.WARNING, logger="pregrasp_planner.path"):
+    with caplog.at_level(logging.WARNING, logger="pregrasp_planner.trajectory"):
         tp = time_parameterize(P, V_MAX, A_MAX)
     assert tp.method == "trapezoidal"
     assert any("falling back" in r.getMessage() and "solver exploded" in r.getMessage()

@@ -325,7 +325,7 @@ def test_finger_penetrating_the_handle_is_rejected(wam, scene, rotation, ik) -> 
 
 def test_agrees_with_the_planner_checker(wam, scene) -> None:
     """On purpose the only place the planner is imported: two collision stacks, one verdict."""
-    from pregrasp_planner.collision import CollisionChecker
+    from pregrasp_planner.collision.checker import CollisionChecker
 
     checker = CollisionChecker(wam, scene)
     world = CollisionWorld(wam, scene, "open")

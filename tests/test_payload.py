@@ -1,4 +1,4 @@
-"""Payload cost metric (pregrasp_planner.payload), Eqs. (1)-(3), against independent expectations:
+"""Payload cost metric (pregrasp_planner.kinematics.payload), Eqs. (1)-(3), against independent expectations:
 closed forms of a planar 2-link arm, RNEA + bisection on the WAM, finite differences, motor-torque map."""
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.payload import PayloadConfig, PayloadModel
+from pregrasp_planner.kinematics.payload import PayloadConfig, PayloadModel
 
 G0 = 9.81
 L1, L2, M1, M2 = 0.5, 0.3, 2.0, 1.0

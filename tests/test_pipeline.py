@@ -1,4 +1,4 @@
-"""The whole fetch plan (pregrasp_planner.pipeline.plan_fetch), checked with the independent
+"""The whole fetch plan (pregrasp_planner.task.pipeline.plan_fetch), checked with the independent
 path validators (tests/path_validators.py via the experiment runner's whole-plan check)."""
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import pytest
 
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.pipeline import PipelineConfig, direct_configurations, plan_fetch
-from pregrasp_planner.rotation import RotationConfig
+from pregrasp_planner.task.pipeline import PipelineConfig, direct_configurations, plan_fetch
+from pregrasp_planner.planners.rotation.planner import RotationConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts" / "py"))
 from experiments_lib import validate_fetch_plan  # noqa: E402

@@ -14,14 +14,14 @@ import pinocchio as pin
 import pytest
 
 from path_validators import check_collision_free, check_continuity, check_limits
-from pregrasp_planner import ompl_planning as op
-from pregrasp_planner import reach as reach_mod
-from pregrasp_planner.collision import CollisionChecker
+from pregrasp_planner.planners import ompl_adapter as op
+from pregrasp_planner.planners.reach import planner as reach_mod
+from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
-from pregrasp_planner.path import resample
-from pregrasp_planner.reach import ReachConfig, plan_reach
-from pregrasp_planner.transition import select_transition
+from pregrasp_planner.trajectory import resample
+from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
+from pregrasp_planner.selection.transition import select_transition
 from wam_description.scene import load_scene
 
 SCENE, OBJECT = "kettle_counter", "kettle"

@@ -12,9 +12,9 @@ import pytest
 import path_validators as pv
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
-from pregrasp_planner.rotation import (RotationConfig, RotationResult, plan_caging_rotation,
+from pregrasp_planner.planners.rotation.planner import (RotationConfig, RotationResult, plan_caging_rotation,
                                        plan_rotation)
-from pregrasp_planner.transition import select_transition
+from pregrasp_planner.selection.transition import select_transition
 from wam_description.models import GRASP_FRAME
 from wam_description.scene import load_scene
 
@@ -162,7 +162,7 @@ def test_a_grazing_edge_is_dropped_and_the_search_goes_on(ctxs, monkeypatch) -> 
     """The dense check is lazy: an edge that fails it kills its node (and every path through
     it), and the search finds another way. Here the first three edges out of a start that the
     search checks are declared grazing."""
-    from pregrasp_planner import rotation_steps
+    from pregrasp_planner.planners.rotation import steps as rotation_steps
 
     ctx = ctxs["skillet_counter"]
     theta_i = ctx.scene.objects["skillet"].theta_initial_rad
@@ -188,7 +188,7 @@ def test_a_grazing_edge_is_dropped_and_the_search_goes_on(ctxs, monkeypatch) -> 
 
 
 def test_every_edge_failing_the_dense_check_is_a_typed_failure(ctxs, monkeypatch) -> None:
-    from pregrasp_planner import rotation_steps
+    from pregrasp_planner.planners.rotation import steps as rotation_steps
 
     monkeypatch.setattr(rotation_steps.RotationSteps, "edge_verified", lambda self, a, b: False)
     ctx = ctxs["skillet_counter"]
@@ -238,7 +238,7 @@ def test_cancel_and_progress(ctxs) -> None:
 
 
 def test_plan_rotation_approaches_the_first_caging_grasp(ctxs) -> None:
-    from pregrasp_planner.reach import ReachConfig
+    from pregrasp_planner.planners.reach.planner import ReachConfig
 
     ctx = ctxs["skillet_counter"]
     theta_i = ctx.scene.objects["skillet"].theta_initial_rad

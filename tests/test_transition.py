@@ -8,10 +8,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.collision import CollisionChecker
+from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.transition import SelectionConfig, grasp_poses, select_transition
+from pregrasp_planner.selection.transition import SelectionConfig, grasp_poses, select_transition
 from wam_description.scene import load_scene
 
 

@@ -22,13 +22,13 @@ import pinocchio as pin
 import pytest
 
 import path_validators as pv
-from pregrasp_planner.collision import CollisionChecker
+from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
-from pregrasp_planner.transition import select_transition
-from pregrasp_planner.transport import (TransportConfig, held_object, plan_transport,
+from pregrasp_planner.selection.transition import select_transition
+from pregrasp_planner.planners.transport.planner import (TransportConfig, held_object, plan_transport,
                                         transport_checker)
-from pregrasp_planner.upright_constraint import UprightConstraint
+from pregrasp_planner.planners.transport.upright_constraint import UprightConstraint
 from wam_description.models import GRASP_FRAME
 from wam_description.scene.model import Destination, TaskSpaceRegion
 

@@ -3,7 +3,7 @@
 Per scene: the median time per check (the median of the repeats) over random configurations
 and over configurations at the edge of contact (bisected between a free and a colliding one,
 like the states planners spend their time on near a grasp), for the checker as it is
-(pinocchio + coal broadphase in C++, :mod:`pregrasp_planner.arm_geometry`) and, as a
+(pinocchio + coal broadphase in C++, :mod:`pregrasp_planner.collision.arm_geometry`) and, as a
 same-process baseline, the same question asked with python-fcl (``is_valid_fcl``: every shape
 placed from Python, then broadphase manager queries), and their ratio. Ours keeps
 ``collision.CONTACT_MARGIN_M`` of clearance and python-fcl none, so near contact ours may call a
@@ -20,7 +20,7 @@ from typing import Callable
 
 import numpy as np
 
-from pregrasp_planner import collision
+from pregrasp_planner.collision import checker as collision
 from pregrasp_planner.context import PlanningContext
 from wam_description.scene import available_scenes
 

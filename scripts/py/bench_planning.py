@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from pregrasp_planner.context import PlanningContext
-from pregrasp_planner.pipeline import PipelineConfig, plan_fetch
+from pregrasp_planner.task.pipeline import PipelineConfig, plan_fetch
 from wam_description.scene import available_scenes
 
 STAGES = ("selection", "approach", "rotation", "reach", "transport")

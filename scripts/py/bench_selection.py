@@ -13,7 +13,7 @@ import time
 
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import PlanningError
-from pregrasp_planner.transition import SelectionConfig, select_transition
+from pregrasp_planner.selection.transition import SelectionConfig, select_transition
 from wam_description.scene import available_scenes
 
 
@@ -52,7 +52,7 @@ def main() -> None:
             continue
         # Throughputs from separate micro-runs over this selection's own inputs.
         import numpy as np
-        from pregrasp_planner.transition import grasp_poses
+        from pregrasp_planner.selection.transition import grasp_poses
         poses = np.concatenate([grasp_poses(ctx, obj, c.theta_rad, 3) for c in result.candidates])
         t0 = time.perf_counter()
         sols = ctx.ik.solve_batch(poses, free_step_rad=0.1)

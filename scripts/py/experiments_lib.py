@@ -83,7 +83,7 @@ def grid(scenes: Iterable[str], thetas_deg: Iterable[float], methods: Iterable[s
 def build_config(time_limit_s: float | None = None):  # -> PipelineConfig (lazy import)
     """The paper's settings (the library defaults) with an optional common time limit [s] for
     every RRT query (approach, reach and transport; the paper's is 60 s)."""
-    from pregrasp_planner.pipeline import PipelineConfig
+    from pregrasp_planner.task.pipeline import PipelineConfig
 
     config = PipelineConfig()
     if time_limit_s is None:
@@ -95,7 +95,7 @@ def build_config(time_limit_s: float | None = None):  # -> PipelineConfig (lazy 
 
 def settings_of(time_limit_s: float | None) -> dict[str, Any]:
     """Everything that decides a trial's outcome besides (scene, theta, method, seed)."""
-    from pregrasp_planner import collision, dense_check
+    from pregrasp_planner.collision import checker as collision, dense_check
     from wam_description.scene.loader import SCENES_DIR
 
     return {"schema": SCHEMA, "pipeline": dataclasses.asdict(build_config(time_limit_s)),
@@ -278,7 +278,7 @@ def run_trial(trial: Trial) -> dict[str, Any]:
 
 def _plan_and_validate(trial: Trial) -> dict[str, Any]:
     from pregrasp_planner.errors import ErrorCode
-    from pregrasp_planner.pipeline import plan_fetch
+    from pregrasp_planner.task.pipeline import plan_fetch
 
     ctx = _context(trial.scene)
     config = build_config(_WORKER.get("time_limit_s"))

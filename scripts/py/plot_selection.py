@@ -16,7 +16,7 @@ import pinocchio as pin  # noqa: E402
 
 from pregrasp_planner.context import PlanningContext  # noqa: E402
 from pregrasp_planner.errors import PlanningError  # noqa: E402
-from pregrasp_planner.transition import SelectionConfig, select_transition  # noqa: E402
+from pregrasp_planner.selection.transition import SelectionConfig, select_transition  # noqa: E402
 from wam_description.scene import SceneError, available_scenes  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]

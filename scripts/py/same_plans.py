@@ -1,7 +1,7 @@
 """Same seeds, same plans: dump every stage's joint path of whole plans on all four scenes at
 fixed seeds, or compare two such dumps to a tolerance.
 
-    scripts/same_plans dump OUT.npz [--theta-step-deg 90] [--seeds 1]
+    scripts/same_plans dump OUT.npz [--theta-step-deg 90] [--seeds 1] [--scenes S ...]
     scripts/same_plans compare A.npz B.npz [--atol 1e-9]
 
 A restructure that claims to preserve behaviour runs `dump` on the revision before and after
@@ -29,10 +29,10 @@ except ImportError:  # a revision before the restructure (f0e15ea and earlier)
     from wam_sim.scene import available_scenes
 
 
-def dump(out: str, theta_step_deg: float, seeds: int) -> int:
+def dump(out: str, theta_step_deg: float, seeds: int, scenes: list[str]) -> int:
     arrays: dict[str, np.ndarray] = {}
     thetas = np.radians(np.arange(0.0, 360.0, theta_step_deg))
-    for scene in available_scenes():
+    for scene in scenes:
         ctx = PlanningContext.from_scene(scene)
         obj = ctx.scene.default_task.object
         for method in ("direct", "pregrasp"):
@@ -89,6 +89,7 @@ def main() -> int:
     d.add_argument("out")
     d.add_argument("--theta-step-deg", type=float, default=90.0)
     d.add_argument("--seeds", type=int, default=1)
+    d.add_argument("--scenes", nargs="*", default=None, help="default: every packaged scene")
     c = sub.add_parser("compare", help="compare two dumps")
     c.add_argument("a")
     c.add_argument("b")
@@ -97,7 +98,11 @@ def main() -> int:
     if args.verb == "dump":
         if not (0 < args.theta_step_deg <= 360) or args.seeds < 1:
             parser.error("--theta-step-deg must be in (0, 360] and --seeds >= 1")
-        return dump(args.out, args.theta_step_deg, args.seeds)
+        scenes = args.scenes or list(available_scenes())
+        unknown = sorted(set(scenes) - set(available_scenes()))
+        if unknown:
+            parser.error(f"unknown scenes {unknown}; valid: {sorted(available_scenes())}")
+        return dump(args.out, args.theta_step_deg, args.seeds, scenes)
     return compare(args.a, args.b, args.atol)
 
 

@@ -15,7 +15,7 @@ from typing import Iterable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ErrorCode, PlanningError
+from pregrasp_planner.errors import ErrorCode, PlanningError
 
 __all__ = ["in_range", "is_int_in", "check_fields", "finite_vector"]
 

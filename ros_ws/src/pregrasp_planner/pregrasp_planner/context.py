@@ -8,10 +8,10 @@ from wam_description.models import WamModel, load_wam
 from wam_description.scene import Scene, load_scene
 from wam_description.scene.model import ObjectModel, Destination
 
-from .collision import CollisionChecker
-from .errors import ErrorCode, PlanningError
-from .ik import IkSolver, WamIkParameters
-from .payload import PayloadConfig, PayloadModel
+from pregrasp_planner.collision.checker import CollisionChecker
+from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.kinematics.ik import IkSolver, WamIkParameters
+from pregrasp_planner.kinematics.payload import PayloadConfig, PayloadModel
 
 
 @dataclass(frozen=True, eq=False)

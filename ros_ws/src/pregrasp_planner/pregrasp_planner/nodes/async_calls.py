@@ -16,7 +16,7 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 
-from ..errors import ErrorCode, PlanningError
+from pregrasp_planner.errors import ErrorCode, PlanningError
 
 POLL_PERIOD_S = 0.05
 SERVER_GONE_GRACE_S = 2.0

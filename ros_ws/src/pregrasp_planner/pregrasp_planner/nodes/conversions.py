@@ -10,8 +10,8 @@ from pregrasp_msgs.msg import JointConfiguration
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from ..config_checks import finite_vector
-from ..errors import ErrorCode, PlanningError
+from pregrasp_planner.config_checks import finite_vector
+from pregrasp_planner.errors import ErrorCode, PlanningError
 
 
 def joint_state_to_q(msg: JointState, joint_names: Sequence[str], stage: str) -> np.ndarray:
@@ -89,7 +89,7 @@ def trajectory_positions(msg: JointTrajectory, joint_names: Sequence[str],
 def timed_trajectory(path: np.ndarray, wam, joint_names: Sequence[str]) -> tuple[JointTrajectory, np.ndarray]:
     """Time-parameterize a joint path within the WAM's velocity/acceleration limits and
     return (JointTrajectory, sample positions (m, 7))."""
-    from ..path import time_parameterize  # toppra import is slow; only planner nodes need it
+    from pregrasp_planner.trajectory import time_parameterize  # toppra import is slow; only planner nodes need it
 
     timed = time_parameterize(path, wam.v_max_rad_s, wam.a_max_rad_s2,
                               q_lower=wam.q_lower, q_upper=wam.q_upper)

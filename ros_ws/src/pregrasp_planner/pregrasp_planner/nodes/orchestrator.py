@@ -34,7 +34,7 @@ from trajectory_msgs.msg import JointTrajectory
 from wam_description.models import Q_HOME_RAD
 from wam_description.scene import SceneError, default_scene_name, load_scene
 
-from ..errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
+from pregrasp_planner.errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
 from .conversions import trajectory_positions
 from .planner_server import ConfigError, run_node

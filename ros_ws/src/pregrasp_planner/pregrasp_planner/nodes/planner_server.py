@@ -33,8 +33,8 @@ from rclpy.signals import SignalHandlerOptions
 
 from wam_description.scene import SceneError, default_scene_name
 
-from ..context import PlanningContext
-from ..errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 
 EXIT_BAD_CONFIG = 2
 

@@ -1,5 +1,5 @@
 """Node `reach_planner`: action /plan_reach (pregrasp_msgs/action/PlanReach), an adapter over
-`pregrasp_planner.reach.plan_reach`; the path is time-parameterized for execution.
+`pregrasp_planner.planners.reach.planner.plan_reach`; the path is time-parameterized for execution.
 
     python -m pregrasp_planner.nodes.reach_planner --ros-args -p scene:=kettle_counter
 """
@@ -12,7 +12,7 @@ from typing import Any, Callable
 from pregrasp_msgs.action import PlanReach
 from pregrasp_msgs.msg import JointConfiguration
 
-from ..reach import ReachConfig, plan_reach
+from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
 from .conversions import joint_state_to_q, msgs_to_configurations, timed_trajectory
 from .planner_server import PlannerServer, run_node
 

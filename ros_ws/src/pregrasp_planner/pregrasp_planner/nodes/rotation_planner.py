@@ -1,6 +1,6 @@
 """Node `rotation_planner`: action /plan_rotation (pregrasp_msgs/action/PlanRotation): the
-caging rotation (`pregrasp_planner.rotation.plan_caging_rotation`) plus the approach to its first
-caging grasp (`pregrasp_planner.reach.plan_reach`), both time-parameterized.
+caging rotation (`pregrasp_planner.planners.rotation.planner.plan_caging_rotation`) plus the approach to its first
+caging grasp (`pregrasp_planner.planners.reach.planner.plan_reach`), both time-parameterized.
 
     python -m pregrasp_planner.nodes.rotation_planner --ros-args -p scene:=kettle_counter
 """
@@ -11,8 +11,8 @@ from typing import Any, Callable
 
 from pregrasp_msgs.action import PlanRotation
 
-from ..reach import ReachConfig, plan_reach
-from ..rotation import RotationConfig, plan_caging_rotation
+from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
+from pregrasp_planner.planners.rotation.planner import RotationConfig, plan_caging_rotation
 from .conversions import joint_state_to_q, timed_trajectory, values_along
 from .planner_server import PlannerServer, run_node
 

@@ -1,5 +1,5 @@
 """Node `transition_selector`: action /select_transition (pregrasp_msgs/action/SelectTransition),
-an adapter over `pregrasp_planner.transition.select_transition`.
+an adapter over `pregrasp_planner.selection.transition.select_transition`.
 
     python -m pregrasp_planner.nodes.transition_selector --ros-args -p scene:=kettle_counter
 """
@@ -12,7 +12,7 @@ from typing import Any, Callable
 from pregrasp_msgs.action import SelectTransition
 from pregrasp_msgs.msg import TransitionCandidate
 
-from ..transition import SelectionConfig, select_transition
+from pregrasp_planner.selection.transition import SelectionConfig, select_transition
 from .conversions import configurations_to_msgs
 from .planner_server import PlannerServer, run_node
 

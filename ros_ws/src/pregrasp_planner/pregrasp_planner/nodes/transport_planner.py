@@ -1,5 +1,5 @@
 """Node `transport_planner`: action /plan_transport (pregrasp_msgs/action/PlanTransport), an
-adapter over `pregrasp_planner.transport.plan_transport`, with the path cost of Section V-A.
+adapter over `pregrasp_planner.planners.transport.planner.plan_transport`, with the path cost of Section V-A.
 
     python -m pregrasp_planner.nodes.transport_planner --ros-args -p scene:=kettle_counter
 """
@@ -12,9 +12,9 @@ from typing import Any, Callable
 
 from pregrasp_msgs.action import PlanTransport
 
-from ..errors import ErrorCode, PlanningError
-from ..path import evaluate_path
-from ..transport import TransportConfig, plan_transport
+from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.trajectory import evaluate_path
+from pregrasp_planner.planners.transport.planner import TransportConfig, plan_transport
 from .conversions import joint_state_to_q, timed_trajectory
 from .planner_server import PlannerServer, run_node
 

@@ -48,8 +48,8 @@ from wam_description.models import wam_parameters as wp
 from wam_description.scene import ObjectModel
 from wam_description.scene import geometry as geo
 
-from .fcl_checker import make_geometry
-from .errors import ErrorCode, PlanningError
+from pregrasp_planner.collision.fcl_backend import make_geometry
+from pregrasp_planner.errors import ErrorCode, PlanningError
 
 LOG = logging.getLogger(__name__)
 STAGE = "rotation"

@@ -19,14 +19,14 @@ from typing import Callable, Literal
 
 import numpy as np
 
-from .config_checks import check_fields, in_range
-from .context import PlanningContext
-from .errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
-from .path import PathEvaluation, evaluate_path
-from .reach import ReachConfig, plan_reach
-from .rotation import RotationConfig, plan_caging_rotation
-from .transition import SelectionConfig, SelectionResult, select_transition
-from .transport import TransportConfig, plan_transport
+from pregrasp_planner.config_checks import check_fields, in_range
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
+from pregrasp_planner.trajectory import PathEvaluation, evaluate_path
+from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
+from pregrasp_planner.planners.rotation.planner import RotationConfig, plan_caging_rotation
+from pregrasp_planner.selection.transition import SelectionConfig, SelectionResult, select_transition
+from pregrasp_planner.planners.transport.planner import TransportConfig, plan_transport
 
 Method = Literal["pregrasp", "direct"]
 

@@ -21,10 +21,10 @@ from typing import Callable, Literal
 
 import numpy as np
 
-from .carry_travel import DestinationSolutions, destination_solutions, j1_travel_rad
-from .config_checks import check_fields, in_range, is_int_in
-from .context import PlanningContext
-from .errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.selection.carry_travel import DestinationSolutions, destination_solutions, j1_travel_rad
+from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 
 STAGE = "selection"
 

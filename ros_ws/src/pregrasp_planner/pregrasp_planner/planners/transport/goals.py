@@ -23,13 +23,13 @@ import pinocchio as pin
 
 from wam_description.scene.model import Destination
 
-from .collision import HeldObject
-from .context import PlanningContext
-from .errors import ErrorCode, PlanningError
-from .upright_constraint import ConstrainedSteer, Valid
+from pregrasp_planner.collision.checker import HeldObject
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.planners.transport.upright_constraint import ConstrainedSteer, Valid
 
 if TYPE_CHECKING:  # transport imports this module
-    from .transport import TransportConfig
+    from pregrasp_planner.planners.transport.planner import TransportConfig
 
 __all__ = ["goal_configurations", "raised_goals", "carry_chain", "carry_sampler", "ik_branch",
            "grasp_pose"]

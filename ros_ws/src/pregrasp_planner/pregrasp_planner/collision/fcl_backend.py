@@ -22,7 +22,7 @@ import pinocchio as pin
 from wam_description.models import CollisionPrimitive, WamModel, wam_collision_primitives
 from wam_description.scene import Scene
 
-from .collision_model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
+from pregrasp_planner.collision.model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
                               SUPPORT_CLEARANCE_M, HeldObject, group_of)
 
 __all__ = ["FclChecker", "make_geometry"]

@@ -40,14 +40,14 @@ from typing import TYPE_CHECKING, Callable, Literal
 
 import numpy as np
 
-from .caging import CagingConfig, CagingSet
-from .config_checks import check_fields, in_range, is_int_in
-from .context import PlanningContext
-from .errors import ErrorCode, PlanningCanceled, PlanningError
-from .rotation_steps import Node, RotationSteps, densify, rotation_world
+from pregrasp_planner.planners.rotation.caging import CagingConfig, CagingSet
+from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.planners.rotation.steps import Node, RotationSteps, densify, rotation_world
 
 if TYPE_CHECKING:  # reach imports OMPL; only plan_rotation needs it, at call time
-    from .reach import ReachConfig, ReachResult
+    from pregrasp_planner.planners.reach.planner import ReachConfig, ReachResult
 
 STAGE = "rotation"
 
@@ -361,11 +361,11 @@ def plan_rotation(ctx: PlanningContext, object_name: str, theta_i: float, theta_
                   progress: Callable[[float, str], None] | None = None) -> RotationPlan:
     """Caging rotation from theta_i to theta_t [rad] whose start configurations are picked
     near ``q_current`` (7, rad), then the approach reach from ``q_current`` to the start the
-    rotation used (:func:`pregrasp_planner.reach.plan_reach`, object at theta_i).
+    rotation used (:func:`pregrasp_planner.planners.reach.planner.plan_reach`, object at theta_i).
 
     Raises the rotation's ``PlanningError`` (stage 'rotation') or the reach's (stage 'reach').
     """
-    from .reach import ReachConfig, plan_reach
+    from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
 
     t0 = time.perf_counter()
     q_current = np.asarray(q_current, dtype=float)

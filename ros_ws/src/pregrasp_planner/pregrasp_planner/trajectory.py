@@ -26,7 +26,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .errors import ErrorCode, PlanningError
+from pregrasp_planner.errors import ErrorCode, PlanningError
 
 __all__ = ["PathEvaluation", "TimedPath", "CostModel", "resample", "path_length_rad",
            "evaluate_path", "time_parameterize", "dedupe", "STAGE"]

@@ -17,10 +17,10 @@ import numpy as np
 from wam_description.models import WamModel, wam_collision_primitives
 from wam_description.scene import Scene
 
-from .arm_geometry import ArmGeometry, HeldShapes, WorldShape
-from .collision_model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
+from pregrasp_planner.collision.arm_geometry import ArmGeometry, HeldShapes, WorldShape
+from pregrasp_planner.collision.model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
                               SUPPORT_CLEARANCE_M, HeldObject, group_of)
-from .fcl_checker import FclChecker, make_geometry
+from pregrasp_planner.collision.fcl_backend import FclChecker, make_geometry
 
 __all__ = ["CollisionChecker", "HeldObject", "CONTACT_MARGIN_M", "NEAR_FURNITURE_M",
            "SUPPORT_CLEARANCE_M", "SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM",

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .context import PlanningContext
+from pregrasp_planner.context import PlanningContext
 
 __all__ = ["DestinationSolutions", "destination_solutions", "j1_travel_rad"]
 

@@ -29,13 +29,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from ompl import geometric as og
 
-from . import ompl_planning as op
-from .config_checks import check_fields, finite_vector, in_range, is_int_in
-from .context import PlanningContext
-from .dense_check import REFINE, segment_clear, segment_samples
-from .errors import ErrorCode, PlanningCanceled, PlanningError
-from .path import resample
-from .transport import held_object, transport_checker
+from pregrasp_planner.planners import ompl_adapter as op
+from pregrasp_planner.config_checks import check_fields, finite_vector, in_range, is_int_in
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.collision.dense_check import REFINE, segment_clear, segment_samples
+from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.trajectory import resample
+from pregrasp_planner.planners.transport.planner import held_object, transport_checker
 
 __all__ = ["ReachConfig", "ReachResult", "plan_reach", "sample_region_goals", "STAGE"]
 

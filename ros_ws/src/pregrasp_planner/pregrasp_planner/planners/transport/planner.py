@@ -38,13 +38,13 @@ from typing import Callable
 
 import numpy as np
 
-from .collision import CollisionChecker, HeldObject
-from .config_checks import check_fields, in_range, is_int_in
-from .context import PlanningContext
-from .errors import ErrorCode, PlanningCanceled, PlanningError
-from .transport_goals import (STAGE, carry_chain, carry_sampler, goal_configurations,
+from pregrasp_planner.collision.checker import CollisionChecker, HeldObject
+from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.planners.transport.goals import (STAGE, carry_chain, carry_sampler, goal_configurations,
                               grasp_pose, raised_goals)
-from .upright_constraint import (ConstrainedSteer, UprightConstraint, cbirrt, shortcut,
+from pregrasp_planner.planners.transport.upright_constraint import (ConstrainedSteer, UprightConstraint, cbirrt, shortcut,
                                  tilt_of_pose, verified_path, vertical_lift)
 
 __all__ = ["STAGE", "TransportConfig", "TransportResult", "plan_transport", "held_object",

@@ -30,14 +30,14 @@ from wam_description.models import GRASP_FRAME
 from wam_description.scene import ObjectModel
 from wam_description.scene import geometry as geo
 
-from .caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
+from pregrasp_planner.planners.rotation.caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
     load_or_compute_caging_set
-from .collision import CollisionChecker
-from .context import PlanningContext
-from .dense_check import segment_clear, segment_samples
+from pregrasp_planner.collision.checker import CollisionChecker
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.collision.dense_check import segment_clear, segment_samples
 
 if TYPE_CHECKING:  # rotation imports this module
-    from .rotation import RotationConfig
+    from pregrasp_planner.planners.rotation.planner import RotationConfig
 
 __all__ = ["Node", "RotationWorld", "rotation_world", "RotationSteps", "densify"]
 

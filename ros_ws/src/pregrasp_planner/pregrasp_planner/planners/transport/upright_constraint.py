@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 
 from wam_description.models import WamModel
 
-from .dense_check import REFINE, segment_clear, segment_samples
+from pregrasp_planner.collision.dense_check import REFINE, segment_clear, segment_samples
 
 __all__ = ["UprightConstraint", "tilt_of_pose", "ConstrainedSteer", "cbirrt", "shortcut",
            "verified_path", "vertical_lift"]

@@ -1,0 +1,2 @@
+"""The arm's kinematics: analytic IK with every solution per pose (`ik`) and the payload cost of
+a grasp posture, the paper's Eqs. (1)-(3) (`payload`)."""

@@ -1,0 +1,1 @@
+"""Reach: multi-goal RRT-Connect from the current configuration to grasp configurations."""

@@ -1,0 +1,3 @@
+"""Where theta_t is chosen: the paper's Section IV-B/C transition selection (`transition`:
+sample orientations, grasps and IK, score s = percentile(c, t) / N) and the J1-travel filter
+that drops grasps the arm cannot carry to the destination in time (`carry_travel`)."""
