@@ -18,7 +18,7 @@ import pytest
 from wam_description.models import (GRASP_FRAME, LINK_COLLISION_PRIMITIVES, CollisionPrimitive,
                                     WamModel, build_urdf, is_collision_allowed, load_wam)
 
-URDF_FILE = (Path(__file__).resolve().parents[1] / "ros_ws" / "src" / "wam_description"
+URDF_FILE = (Path(__file__).resolve().parents[3] / "ros_ws" / "src" / "wam_description"
              / "wam_description" / "models" / "wam_bh282.urdf")
 
 # ---- raw wam.md numbers --------------------------------------------------------------------

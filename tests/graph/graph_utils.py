@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 #: The workspace's plain-Python packages (every folder with a setup.py), imported from source.
 PYTHON_PACKAGE_DIRS = sorted(p.parent for p in (REPO_ROOT / "ros_ws" / "src").glob("*/setup.py"))
 

@@ -15,7 +15,7 @@ from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.task.pipeline import PipelineConfig, direct_configurations, plan_fetch
 from pregrasp_planner.planners.rotation.planner import RotationConfig
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts" / "py"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "scripts" / "py"))
 from experiments_lib import validate_fetch_plan  # noqa: E402
 
 SCENE, OBJECT = "kettle_counter", "kettle"

@@ -363,6 +363,6 @@ def test_validators_do_not_import_the_planner() -> None:
     code = ("import sys, path_validators; "
             "bad = [m for m in sys.modules if m.startswith('pregrasp_planner')]; "
             "assert not bad, bad")
-    env_path = [str(Path(__file__).parent)] + sys.path
+    env_path = [str(Path(__file__).resolve().parents[2])] + sys.path
     subprocess.run([sys.executable, "-c", code], check=True,
                    env=dict(os.environ, PYTHONPATH=os.pathsep.join(env_path)))
