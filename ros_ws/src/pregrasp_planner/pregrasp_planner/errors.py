@@ -2,41 +2,16 @@
 
 Every planner raises `PlanningError` (never returns a bare None): it names the stage that failed,
 a machine-readable `ErrorCode` and a human-readable reason, so an action server can put all three
-into its result. The numeric codes equal the constants of `pregrasp_msgs/msg/ErrorCode`
-(a test checks that the two lists agree), so this module needs no ROS import.
+into its result. `ErrorCode` is the one plain-Python mirror of `pregrasp_msgs/msg/ErrorCode`,
+defined in `wam_description.error_codes` (the simulator uses it too) and re-exported here as
+part of the library's failure vocabulary, so this module needs no ROS import.
 """
 from __future__ import annotations
 
-from enum import IntEnum
+from wam_description.error_codes import ErrorCode
 
-
-class ErrorCode(IntEnum):
-    """Mirror of `pregrasp_msgs/msg/ErrorCode.msg` (same names, same values)."""
-
-    SUCCESS = 0
-    INVALID_GOAL = 1
-    UNKNOWN_OBJECT = 2
-    UNKNOWN_DESTINATION = 3
-    CANCELED = 4
-    TIMEOUT = 5
-    START_IN_COLLISION = 10
-    START_OUT_OF_LIMITS = 11
-    INVALID_JOINTS = 12
-    NO_FEASIBLE_ORIENTATION = 20
-    NO_IK_SOLUTION = 21
-    ALL_IK_IN_COLLISION = 22
-    NOT_CAGEABLE = 30
-    EXPANSIONS_EXHAUSTED = 31
-    PLANNING_FAILED = 40
-    GOAL_UNREACHABLE = 41
-    GOAL_IN_COLLISION = 42
-    EXECUTION_FAILED = 50
-    INVALID_TRAJECTORY = 51
-    TRAJECTORY_START_MISMATCH = 52
-    LIMIT_VIOLATION = 53
-    BUSY = 60
-    NODE_UNAVAILABLE = 61
-    INTERNAL_ERROR = 99
+__all__ = ["ErrorCode", "PlanningCanceled", "PlanningError", "REACH_RETRY_CODES",
+           "TARGET_REACH_TIME_LIMIT_S"]
 
 
 class PlanningError(Exception):

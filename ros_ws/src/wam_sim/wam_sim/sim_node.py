@@ -49,7 +49,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectoryPoint
 from visualization_msgs.msg import Marker, MarkerArray
 
-from wam_sim.sim_state import (ErrorCode, RawPoint, SimError, SimState, arm_limits,
+from wam_description.error_codes import ErrorCode
+from wam_sim.sim_state import (RawPoint, SimError, SimState, arm_limits,
                                build_sim_state, check_configuration)
 
 EXIT_BAD_CONFIG = 2

@@ -29,28 +29,14 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from wam_description.error_codes import ErrorCode
+
 FloatArray = NDArray[np.float64]
 
 DEFAULT_START_TOLERANCE_RAD = 0.05
 VELOCITY_SLACK = 1.01           # allow 1 % over v_max: time parameterizers round
 POSITION_EPS_RAD = 1e-9         # float round-off on limits is not a violation
 _AXIS_EPS_M = 1e-4              # grasp point this close to the pivot axis: angle undefined
-
-
-class ErrorCode(IntEnum):
-    """Mirror of ``pregrasp_msgs/msg/ErrorCode`` (same names and values; a test compares)."""
-
-    SUCCESS = 0
-    INVALID_GOAL = 1
-    UNKNOWN_OBJECT = 2
-    CANCELED = 4
-    INVALID_JOINTS = 12
-    EXECUTION_FAILED = 50
-    INVALID_TRAJECTORY = 51
-    TRAJECTORY_START_MISMATCH = 52
-    LIMIT_VIOLATION = 53
-    BUSY = 60
-    INTERNAL_ERROR = 99
 
 
 class CouplingRequest(IntEnum):
