@@ -9,6 +9,7 @@
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>pregrasp_msgs</exec_depend>
+  <exec_depend>pregrasp_runtime</exec_depend>
   <exec_depend>wam_description</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>

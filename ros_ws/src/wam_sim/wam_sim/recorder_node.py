@@ -36,7 +36,6 @@ from __future__ import annotations
 import importlib
 import os
 import re
-import signal
 import sys
 import threading
 from collections import deque
@@ -45,22 +44,19 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from pregrasp_msgs.srv import StartRecording, StopRecording
+from pregrasp_runtime.node_runtime import ConfigError, print_error, run_nodes
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, RecordingSummary
 from wam_sim.message_definitions import MessageDefinitionNotFoundError, MessageDefinitionSource
 
-EXIT_BAD_PARAMETERS = 2
 SUBSCRIPTION_DEPTH = 100  # messages queued per topic; generous so bursts are not dropped
 # Transient local, but history rather than state: repeating another run's last log line at
 # the start of a file would read as if it happened in this run.
@@ -68,7 +64,7 @@ NOT_REPEATED_TOPICS = frozenset({"/rosout"})
 _LABEL_DROP = re.compile(r"[^A-Za-z0-9_-]")
 
 
-class ParameterError(ValueError):
+class ParameterError(ConfigError, ValueError):
     """A recorder parameter is missing, of the wrong type or out of range."""
 
 
@@ -341,6 +337,11 @@ class RecorderNode(Node):
         with self._lock:
             return self._close_locked()
 
+    def prepare_shutdown(self) -> None:
+        """Finalize the open file before the executor stops (called by the node runtime on
+        SIGINT/SIGTERM), so no message callback races a closing context."""
+        self.stop_recording()
+
     def _close_locked(self) -> RecordingSummary | None:
         writer, self._writer = self._writer, None
         if writer is None:
@@ -377,34 +378,8 @@ class RecorderNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the recorder until SIGINT/SIGTERM; 0 on a clean stop, 2 on bad parameters."""
-    args = list(sys.argv if argv is None else argv)
-    stop = threading.Event()
-    # Our own handlers instead of rclpy's: the loop below ends on a signal and the writer is
-    # finalized before rclpy shuts down, so callbacks never race a closing context.
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # rcl's argument parser raises its own error types
-        print(f"recorder: bad arguments: {exc}", file=sys.stderr, flush=True)
-        return EXIT_BAD_PARAMETERS
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, lambda *_: stop.set())
-    try:
-        node = RecorderNode()
-    except ParameterError as exc:
-        print(f"recorder: bad parameter: {exc}", file=sys.stderr, flush=True)
-        rclpy.try_shutdown()
-        return EXIT_BAD_PARAMETERS
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        node.stop_recording()
-        executor.shutdown(timeout_sec=2.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_nodes([RecorderNode], argv, report_bad_args=print_error("recorder: bad arguments: "),
+                     report_bad_config=print_error("recorder: bad parameter: "))
 
 
 if __name__ == "__main__":

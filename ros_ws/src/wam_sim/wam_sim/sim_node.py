@@ -22,7 +22,6 @@ carries no reason in ROS 2.
 from __future__ import annotations
 
 import math
-import signal
 import sys
 import threading
 import time
@@ -33,16 +32,15 @@ import rclpy
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Pose
 from pregrasp_msgs.action import ExecuteTrajectory
+from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from pregrasp_msgs.msg import ObjectState as ObjectStateMsg
 from pregrasp_msgs.msg import ObjectStates
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, String
 from std_srvs.srv import Trigger
@@ -53,16 +51,11 @@ from wam_description.error_codes import ErrorCode
 from wam_sim.sim_state import (RawPoint, SimError, SimState, arm_limits,
                                build_sim_state, check_configuration)
 
-EXIT_BAD_CONFIG = 2
 MARKER_PERIOD_S = 0.2          # steady marker rate, for late joiners (RViz/Foxglove)
 MARKER_MIN_GAP_S = 0.05        # while objects move: at most 20 Hz of markers
 RESULT_FLUSH_S = 0.3           # at shutdown: time for an aborted goal's result to go out
 _COLORS = {"furniture": (0.6, 0.55, 0.5, 1.0), "free": (0.2, 0.45, 0.85, 1.0),
            "caged": (0.95, 0.6, 0.1, 1.0), "fixtured": (0.2, 0.75, 0.3, 1.0)}
-
-
-class ConfigError(Exception):
-    """A bad start-up parameter or scene; the message says which and why."""
 
 
 def quat_from_matrix(R: np.ndarray) -> tuple[float, float, float, float]:
@@ -127,9 +120,7 @@ class WamSimNode(Node):
         self._server = ActionServer(
             self, ExecuteTrajectory, "/wam/execute_trajectory", self._execute,
             callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
-            cancel_callback=self._on_cancel,
-            # Finished goals hold their trajectories; rclpy keeps them 900 s by default.
-            result_timeout=60)
+            cancel_callback=self._on_cancel, result_timeout=RESULT_TIMEOUT_S)
         self.create_service(Trigger, "/wam_sim/reset", self._on_reset,
                             callback_group=ReentrantCallbackGroup())
         self.get_logger().info(
@@ -275,8 +266,9 @@ class WamSimNode(Node):
 
     # ------------------------------------------------------------------ action
 
-    def stop_goals(self, timeout_s: float) -> None:
-        """Abort a running goal (it holds the arm) and refuse new ones; wait up to timeout_s."""
+    def prepare_shutdown(self, timeout_s: float = 1.0) -> None:
+        """Abort a running goal (it holds the arm) and refuse new ones, waiting up to
+        timeout_s, while the graph still works (called by the node runtime on SIGINT/SIGTERM)."""
         self._stopping.set()
         with self._lock:
             self._busy = True   # goal_callback now rejects everything
@@ -388,54 +380,12 @@ class WamSimNode(Node):
         return self._result(ErrorCode.SUCCESS, "")
 
 
-def _spin_until_signal(node: WamSimNode) -> None:
-    """Spin until SIGINT/SIGTERM, then end a running goal (ABORTED) while the graph still works."""
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    spinner = threading.Thread(target=executor.spin, name="wam_sim_spin", daemon=True)
-    spinner.start()
-    try:
-        while not stop.wait(0.1):   # a timed wait lets the signal handler run promptly
-            pass
-        node.stop_goals(timeout_s=1.0)
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        # rclpy 7.1's shutdown does not wait for running callbacks (it checks the flag it has
-        # just set); join its worker pool so none of them outlives the node.
-        pool = getattr(executor, "_executor", None)
-        if pool is not None:
-            pool.shutdown(wait=True, cancel_futures=True)
-        spinner.join(timeout=1.0)
-
-
 def main(args: Sequence[str] | None = None) -> int:
     """Run the node until SIGINT/SIGTERM (exit code 0); exit code 2 on bad parameters."""
-    try:
-        # our own signal handlers: rclpy's would invalidate the context before a running goal
-        # could be ended, leaving its client without a result
-        rclpy.init(args=list(args) if args is not None else None,
-                   signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as e:  # e.g. unparsable "-p name:=value"
-        print(f"wam_sim: cannot start: {e}", file=sys.stderr)
-        return EXIT_BAD_CONFIG
-    node: WamSimNode | None = None
-    code = 0
-    try:
-        node = WamSimNode()
-        _spin_until_signal(node)
-    except ConfigError as e:
-        rclpy.logging.get_logger("wam_sim").error(f"bad configuration: {e}")
-        code = EXIT_BAD_CONFIG
-    except KeyboardInterrupt:   # a signal before our handlers were installed
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_nodes(
+        [WamSimNode], args, report_bad_args=print_error("wam_sim: cannot start: "),
+        report_bad_config=lambda err: rclpy.logging.get_logger("wam_sim").error(
+            f"bad configuration: {err}"))
 
 
 if __name__ == "__main__":

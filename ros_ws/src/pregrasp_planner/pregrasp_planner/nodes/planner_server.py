@@ -16,36 +16,21 @@ way for all four:
 """
 from __future__ import annotations
 
-import signal
-import sys
 import threading
 import time
 import traceback
 from typing import Any, Callable, Sequence
 
-import rclpy
+from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 
 from wam_description.scene import SceneError, default_scene_name
 
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
-
-EXIT_BAD_CONFIG = 2
-
-
-#: How long [s] a finished goal (its request and result, trajectories included) is kept for
-#: late result requests. rclpy's default is 900 s, i.e. ~75 goals' results during a busy soak;
-#: the orchestrator asks for each result at once.
-RESULT_TIMEOUT_S = 60
-
-class ConfigError(Exception):
-    """A node parameter is invalid; the node exits with code 2 and this message."""
 
 
 class PlannerServer(Node):
@@ -131,36 +116,6 @@ class PlannerServer(Node):
 
 
 def run_node(factory: Callable[[], Node], args: Sequence[str] | None = None) -> int:
-    """Create and spin a node with a MultiThreadedExecutor until SIGINT/SIGTERM.
-
-    Returns the process exit code: 0 on a clean stop, 2 on a ConfigError (bad parameters)."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    try:
-        node = factory()
-    except ConfigError as err:
-        print(f"[ERROR] {err}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return EXIT_BAD_CONFIG
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
-    spinner.start()
-    try:
-        while not stop.wait(0.1):
-            if not spinner.is_alive():
-                break
-    finally:
-        executor.shutdown(timeout_sec=1.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-def _spin(executor: MultiThreadedExecutor) -> None:
-    try:
-        executor.spin()
-    except (ExternalShutdownException, KeyboardInterrupt):
-        pass
+    """Run one planner node in the graph's node runtime; exit code 0 on a clean stop, 2 on a
+    ConfigError (bad parameters), printed as ``[ERROR] <reason>``."""
+    return run_nodes([factory], args, report_bad_config=print_error("[ERROR] "))

@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import importlib
-import signal
-import sys
-import threading
+from typing import Callable
 
-import rclpy
-from rclpy.executors import MultiThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
+from pregrasp_runtime.node_runtime import ConfigError, print_error, run_nodes
+from rclpy.node import Node
 
 # (module, class) of every node; the same set as supervisor.NODES.
 NODE_CLASSES = (
@@ -24,35 +21,18 @@ NODE_CLASSES = (
 
 
 def run_all(scene: str) -> int:
-    """Spin all nodes until SIGINT/SIGTERM; returns the exit code."""
-    rclpy.init(args=["single_process", "--ros-args", "-p", f"scene:={scene}"],
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    nodes = []
-    try:
-        for module, cls in NODE_CLASSES:
-            nodes.append(getattr(importlib.import_module(module), cls)())
-    except Exception as err:  # noqa: BLE001 - report which node failed to start
-        print(f"start: cannot create {module}.{cls}: {err}", file=sys.stderr)
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-        return 2
-    executor = MultiThreadedExecutor(num_threads=8)
-    for n in nodes:
-        executor.add_node(n)
-    print("start: all nodes running in one process; Ctrl-C stops", flush=True)
-    try:
-        while not stop.is_set() and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    finally:
-        for n in nodes:
-            if hasattr(n, "stop_recording"):
-                n.stop_recording()
-        executor.shutdown(timeout_sec=2.0)
-        for n in nodes:
-            n.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    """Spin all nodes until SIGINT/SIGTERM; returns the exit code (2 if a node cannot be
+    created, whatever the reason)."""
+    return run_nodes([_factory(module, cls) for module, cls in NODE_CLASSES],
+                     ["single_process", "--ros-args", "-p", f"scene:={scene}"],
+                     report_bad_config=print_error("start: "), num_threads=8,
+                     ready_message="start: all nodes running in one process; Ctrl-C stops")
+
+
+def _factory(module: str, cls: str) -> Callable[[], Node]:
+    def create() -> Node:
+        try:
+            return getattr(importlib.import_module(module), cls)()
+        except Exception as err:  # noqa: BLE001 - report which node failed to start
+            raise ConfigError(f"cannot create {module}.{cls}: {err}") from None
+    return create
