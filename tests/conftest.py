@@ -11,7 +11,6 @@ for _setup in sorted((REPO_ROOT / "ros_ws" / "src").glob("*/setup.py")):
     _path = str(_setup.parent)
     if _path not in sys.path:
         sys.path.insert(0, _path)
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"

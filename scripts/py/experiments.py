@@ -4,7 +4,7 @@ For every scene, initial orientation (default: 36, 10 deg apart), seed (default 
 (direct grasping, the baseline; pregrasp, the paper's method) one whole fetch is planned with
 the paper's settings (36 target orientations, 3 grasps per region, t = 10, 200 rotation
 expansions, 60 s per RRT, the object's upright tolerance), its plan is checked by the
-independent validators (tests/path_validators.py), and one JSON line is appended to the results
+independent validators (pregrasp_referee), and one JSON line is appended to the results
 file as soon as the trial finishes. Re-running the same command resumes: trials whose (scene,
 theta, method, seed, settings hash) already have a line are skipped. Trials run in parallel
 processes, each building one PlanningContext per scene. `scripts/report` turns the file into
@@ -212,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
     # 'spawn': every worker imports OMPL/pinocchio itself; nothing native crosses a fork.
     pool = mp.get_context("spawn").Pool(
         jobs, initializer=lib.init_worker,
-        initargs=(args.time_limit_s, str(log_path), str(lib.REPO_ROOT / "tests")))
+        initargs=(args.time_limit_s, str(log_path)))
     try:
         for record in iter_progress(pool.imap_unordered(lib.run_trial, todo), bar):
             record.update(settings_hash=digest, code_commit=commit, quick=bool(args.quick))

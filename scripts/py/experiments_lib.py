@@ -207,7 +207,7 @@ def _nums(xs: Iterable[float], digits: int = 5) -> list[float | None]:
 _WORKER: dict[str, Any] = {}
 
 
-def init_worker(time_limit_s: float | None, log_path: str | None, tests_dir: str) -> None:
+def init_worker(time_limit_s: float | None, log_path: str | None) -> None:
     """Pool initializer: remember the settings, send this process's output (OMPL and nanobind
     messages) to the log file so the parent's progress line stays readable, and let the parent
     alone handle Ctrl-C."""
@@ -219,8 +219,6 @@ def init_worker(time_limit_s: float | None, log_path: str | None, tests_dir: str
         os.dup2(fd, 1)
         os.dup2(fd, 2)
         os.close(fd)
-    if tests_dir not in sys.path:
-        sys.path.insert(0, tests_dir)  # the independent validators live with the tests
     _WORKER.update(time_limit_s=time_limit_s, contexts={}, worlds={})
 
 
@@ -329,39 +327,9 @@ def _plan_and_validate(trial: Trial) -> dict[str, Any]:
 
 
 def validate_fetch_plan(scene_name: str, plan: Any) -> list[str]:
-    """Every check of ``tests/path_validators.py`` on a FetchPlan: the validators' whole-plan
-    check for rotation, reach and transport, the same checks for the approach to the caging
-    grasp (cage preshape, object standing at theta_i), and that the stages chain from home."""
-    import numpy as np
-    import path_validators as pv  # tests/, put on sys.path by init_worker
+    """The referee's whole-plan check (``pregrasp_referee.fetch_plan``) of a FetchPlan, with
+    this runner's recorded tolerances (VALIDATION)."""
+    from pregrasp_referee.fetch_plan import validate_fetch_plan as referee_check
 
     wam, scene = _validator_world(scene_name)
-    v = VALIDATION
-    obj = plan.object_name
-    stage = {s.name: s for s in plan.stages}
-    rotation = stage.get("rotation")
-    transport = stage["transport"]
-    out = pv.validate_plan(
-        wam, scene, obj, destination=scene.default_task.destination,
-        theta_i=plan.theta_initial_rad, theta_t=plan.theta_target_rad,
-        rotation_path=None if rotation is None else rotation.path,
-        rotation_thetas=None if rotation is None else rotation.object_thetas,
-        reach_path=stage["reach"].path, transport_path=transport.path,
-        T_grasp_object=plan.T_grasp_object, max_step_rad=v["max_step_rad"],
-        junction_tol_rad=v["junction_tol_rad"])
-    first = plan.stages[1] if plan.stages[0].name == "selection" else plan.stages[0]
-    approach = stage.get("approach")
-    if approach is not None:
-        msgs = (pv.check_collision_free(approach.path, wam, scene, preshape="cage",
-                                        object_name=obj, object_thetas=plan.theta_initial_rad,
-                                        resolution_rad=v["collision_resolution_rad"])
-                + pv.check_limits(approach.path, wam)
-                + pv.check_continuity(approach.path, v["max_step_rad"], wam.arm_joint_names))
-        out += [f"approach: {m}" for m in msgs]
-        gap = float(np.max(np.abs(approach.path[-1] - rotation.path[0])))
-        if gap > v["junction_tol_rad"]:
-            out.append(f"approach -> rotation: rotation starts {gap:.4f} rad away")
-    gap = float(np.max(np.abs(first.path[0] - np.asarray(wam.q_home))))
-    if gap > v["start_tol_rad"]:
-        out.append(f"start: the plan starts {gap:.4f} rad (max-norm) away from home")
-    return out
+    return referee_check(wam, scene, plan, **VALIDATION)

@@ -9,6 +9,8 @@ quick results. The file-format helpers (torn lines, keys) are checked without pl
 """
 from __future__ import annotations
 
+import importlib.util
+import inspect
 import json
 import os
 import signal
@@ -18,13 +20,28 @@ import sys
 import time
 import warnings
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import pytest
 
+from pregrasp_referee.fetch_plan import validate_fetch_plan
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO_ROOT / "scripts" / "py"))
-import experiments_lib as lib  # noqa: E402
+
+
+def _load_script_module(name: str) -> ModuleType:
+    """A module of scripts/py loaded from its file (Python's "importing a source file directly"
+    recipe): scripts/py is the scripts' folder, not a package on the path; the runs themselves
+    are tested through the scripts, as subprocesses."""
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "scripts" / "py" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up here
+    spec.loader.exec_module(module)
+    return module
+
+
+lib = _load_script_module("experiments_lib")
 
 SCENES = ("skillet_counter", "kettle_counter")
 RUN_TIMEOUT_S = 420.0
@@ -172,6 +189,14 @@ def test_settings_hash_follows_the_settings_and_the_grid_is_seed_major() -> None
     assert len(g) == 16 and g[0].seed == 0 and g[-1].seed == 1 and g[1].theta_deg == 0.0
     assert {t.theta_deg for t in g} == {0.0, 10.0}
     assert g[0].plan_seed == g[1].plan_seed != g[2].plan_seed
+
+
+def test_the_runner_validates_with_the_referees_tolerances() -> None:
+    # The runner records its tolerances (VALIDATION, hashed); the tests call the referee with
+    # its defaults: the two must be the same numbers.
+    defaults = {k: p.default for k, p in inspect.signature(validate_fetch_plan).parameters.items()
+                if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    assert lib.VALIDATION == defaults
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "kill"])

@@ -1,22 +1,20 @@
 """The whole fetch plan (pregrasp_planner.task.pipeline.plan_fetch), checked with the independent
-path validators (tests/path_validators.py via the experiment runner's whole-plan check)."""
+path validators (the referee's whole-plan check, pregrasp_referee.fetch_plan)."""
 from __future__ import annotations
 
 import dataclasses
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.task.pipeline import PipelineConfig, direct_configurations, plan_fetch
+from pregrasp_planner.task import PipelineConfig, direct_configurations, plan_fetch
 from pregrasp_planner.planners.rotation.planner import RotationConfig
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "scripts" / "py"))
-from experiments_lib import validate_fetch_plan  # noqa: E402
+from pregrasp_referee.fetch_plan import validate_fetch_plan
+from wam_description.models import load_wam
+from wam_description.scene import load_scene
 
 SCENE, OBJECT = "kettle_counter", "kettle"
 
@@ -27,11 +25,19 @@ def ctx() -> PlanningContext:
 
 
 @pytest.fixture(scope="module")
+def referee():
+    """validate_fetch_plan(plan) on the scene loaded by the referee itself, not the context's."""
+    scene = load_scene(SCENE)
+    wam = load_wam(scene.robot_base_pose)
+    return lambda plan: validate_fetch_plan(wam, scene, plan)
+
+
+@pytest.fixture(scope="module")
 def pregrasp(ctx):
     return plan_fetch(ctx, OBJECT, seed=3)
 
 
-def test_pregrasp_plan_rotates_and_passes_the_validators(ctx, pregrasp) -> None:
+def test_pregrasp_plan_rotates_and_passes_the_validators(ctx, pregrasp, referee) -> None:
     plan = pregrasp
     assert plan.success, plan.failure
     assert [s.name for s in plan.stages] == ["selection", "approach", "rotation", "reach",
@@ -39,7 +45,7 @@ def test_pregrasp_plan_rotates_and_passes_the_validators(ctx, pregrasp) -> None:
     assert plan.rotation_used and not plan.rotation_fell_back
     assert plan.theta_target_rad == pytest.approx(plan.selection.theta_target_rad)
     assert abs(plan.theta_target_rad - plan.theta_initial_rad) > math.radians(5)
-    assert validate_fetch_plan(SCENE, plan) == []
+    assert referee(plan) == []
     # The reach ends in one of the selection's q_t(theta_t) (the goals it was given).
     q_grasp = plan.stage("reach").path[-1]
     assert np.min(np.max(np.abs(plan.selection.target_configurations - q_grasp), axis=1)) < 1e-6
@@ -56,7 +62,7 @@ def test_same_seed_same_plan(ctx, pregrasp) -> None:
         assert a.name == b.name and np.array_equal(a.path, b.path)
 
 
-def test_rotation_failure_falls_back_to_a_direct_grasp_at_theta_i(ctx) -> None:
+def test_rotation_failure_falls_back_to_a_direct_grasp_at_theta_i(ctx, referee) -> None:
     # One expansion cannot turn the kettle 50 deg: the rotation fails, as in the paper's
     # fallback the reach goes to q_t(theta_i) of the same selection.
     config = PipelineConfig(rotation=RotationConfig(max_expansions=1))
@@ -66,18 +72,18 @@ def test_rotation_failure_falls_back_to_a_direct_grasp_at_theta_i(ctx) -> None:
     assert plan.theta_target_rad == plan.theta_initial_rad
     assert plan.stage("rotation") is None and plan.stage("approach") is None
     assert plan.success, plan.failure
-    fallback_goals = direct_configurations(plan.selection, plan.theta_initial_rad)
+    fallback_goals = direct_configurations(plan.selection.candidates, plan.theta_initial_rad)
     q_grasp = plan.stage("reach").path[-1]
     assert np.min(np.max(np.abs(fallback_goals - q_grasp), axis=1)) < 1e-6
-    assert validate_fetch_plan(SCENE, plan) == []
+    assert referee(plan) == []
 
 
-def test_direct_plan_grasps_the_region_at_theta_i(ctx) -> None:
+def test_direct_plan_grasps_the_region_at_theta_i(ctx, referee) -> None:
     plan = plan_fetch(ctx, OBJECT, method="direct", seed=1)
     assert plan.success, plan.failure
     assert [s.name for s in plan.stages] == ["reach", "transport"]
     assert plan.selection is None and not plan.rotation_used
-    assert validate_fetch_plan(SCENE, plan) == []
+    assert referee(plan) == []
 
 
 def test_failures_are_reported_with_their_stage(ctx) -> None:
@@ -111,7 +117,7 @@ def test_bad_target_reach_time_limit(limit) -> None:
     assert info.value.code == ErrorCode.INVALID_GOAL and "target_reach_time_limit_s" in str(info.value)
 
 
-def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx) -> None:
+def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx, referee) -> None:
     # Presented at 180 deg the kettle cannot be rotated (fallback to q_t(theta_i)), and no
     # path to those few grid-grasp goals is found; the direct baseline's region goals at
     # theta_i are reachable, so the plan must not do worse than the baseline.
@@ -124,6 +130,6 @@ def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx) -> 
     unaccounted_s = plan.planning_time_s - sum(s.planning_time_s for s in plan.stages)
     assert unaccounted_s < config.target_reach_time_limit_s + 2.0
     q_grasp = plan.stage("reach").path[-1]
-    q_t = direct_configurations(plan.selection, math.pi)
+    q_t = direct_configurations(plan.selection.candidates, math.pi)
     assert np.min(np.max(np.abs(q_t - q_grasp), axis=1)) > 1e-6  # not one of q_t
-    assert validate_fetch_plan(SCENE, plan) == []
+    assert referee(plan) == []

@@ -1,8 +1,8 @@
 """Reach planner (Section III-B): multi-goal RRTConnect to the selected q_t or to a grasp region.
 
-Paths are checked by the independent validators of ``tests/path_validators.py`` (pinocchio +
-coal, no planner code) and, densely, by a fresh ``CollisionChecker`` that shares no state with
-the planner's context.
+Paths are checked by the independent validators of ``pregrasp_referee.path_validators``
+(pinocchio + coal, no planner code) and, densely, by a fresh ``CollisionChecker`` that shares no
+state with the planner's context.
 """
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from path_validators import check_collision_free, check_continuity, check_limits
+from pregrasp_referee.path_validators import check_collision_free, check_continuity, check_limits
 from pregrasp_planner.planners import ompl_adapter as op
 from pregrasp_planner.planners.reach import planner as reach_mod
 from pregrasp_planner.collision.checker import CollisionChecker

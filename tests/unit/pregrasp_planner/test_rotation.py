@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import path_validators as pv
+from pregrasp_referee import path_validators as pv
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.planners.rotation.planner import (RotationConfig, RotationResult, plan_caging_rotation,

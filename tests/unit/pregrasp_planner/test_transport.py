@@ -1,8 +1,8 @@
 """Constrained transport (paper Section III-C): upright constraint, CBiRRT planner, typed failures.
 
 Paths are checked independently of the planner: tilt from pinocchio FK directly, limits,
-continuity and collisions (held object, closed hand) with ``tests/path_validators.py`` (coal,
-no planner code) and with a fresh python-fcl checker.
+continuity and collisions (held object, closed hand) with the referee's validators
+(``pregrasp_referee.path_validators``: coal, no planner code) and with a fresh python-fcl checker.
 
 Start configurations: the selection's target configurations come in shoulder "twins"
 (q1 +- pi, -q2, q3 +- pi: the same arm pose, the same payload cost). In the skillet scenes the
@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-import path_validators as pv
+from pregrasp_referee import path_validators as pv
 from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError

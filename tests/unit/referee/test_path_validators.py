@@ -13,9 +13,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from path_validators import (CollisionWorld, check_collision_free, check_continuity,
-                             check_limits, check_rotation, check_transport, collision_free_at,
-                             validate_plan)
+from pregrasp_referee.path_validators import (CollisionWorld, check_collision_free,
+                                              check_continuity, check_limits, check_rotation,
+                                              check_transport, collision_free_at, validate_plan)
 from wam_description.models import GRASP_FRAME, load_wam
 from wam_description.scene import load_scene
 from wam_description.scene.model import Box
@@ -355,14 +355,14 @@ def test_validate_plan_checks_stage_junctions(wam, scene, rotation, place) -> No
 
 
 def test_validators_do_not_import_the_planner() -> None:
+    # A fresh interpreter: this test process has imported the planner already.
     import os
     import subprocess
     import sys
-    from pathlib import Path
 
-    code = ("import sys, path_validators; "
-            "bad = [m for m in sys.modules if m.startswith('pregrasp_planner')]; "
-            "assert not bad, bad")
-    env_path = [str(Path(__file__).resolve().parents[2])] + sys.path
+    code = ("import sys, pregrasp_referee.path_validators, pregrasp_referee.fetch_plan; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('pregrasp_planner', 'wam_sim')]; "
+            "assert not bad, bad; "
+            "assert 'pregrasp_referee.path_validators' in sys.modules")
     subprocess.run([sys.executable, "-c", code], check=True,
-                   env=dict(os.environ, PYTHONPATH=os.pathsep.join(env_path)))
+                   env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
