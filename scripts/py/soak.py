@@ -17,10 +17,9 @@ from action_msgs.msg import GoalStatus
 from pregrasp_msgs.action import FetchObject
 from std_srvs.srv import Trigger
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests" / "graph"))
-from graph_client import GraphClient  # noqa: E402
-from pregrasp_planner.nodes.supervisor import Graph  # noqa: E402
-from wam_description.scene import load_scene  # noqa: E402
+from pregrasp_planner.nodes.client import GraphClient
+from pregrasp_planner.nodes.supervisor import Graph
+from wam_description.scene import load_scene
 
 ROOT = Path(__file__).resolve().parents[2]
 TERMINAL = {GoalStatus.STATUS_SUCCEEDED, GoalStatus.STATUS_ABORTED, GoalStatus.STATUS_CANCELED}

@@ -20,9 +20,9 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from graph_client import GraphClient
 from graph_utils import REPO_ROOT, ros_env, wait_until
 from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.nodes.client import GraphClient
 from pregrasp_planner.nodes.supervisor import NODES, Graph
 from pregrasp_planner.task.pipeline import plan_fetch
 from wam_description.scene import available_scenes

@@ -1,6 +1,7 @@
-"""A test-side rclpy client for a running graph: one node, one single-threaded executor spun
-in a background thread, every call made from inside that executor (rclpy 7.1.6's
-ActionClient drops responses to requests issued from other threads)."""
+"""An rclpy client for a running graph, for scripts (scripts/soak) and the graph tests: one
+node, one single-threaded executor spun in a background thread, every call made from inside
+that executor (rclpy 7.1.6's ActionClient drops responses to requests issued from other
+threads), so a caller's thread may block on results while feedback keeps arriving."""
 from __future__ import annotations
 
 import threading
@@ -15,7 +16,7 @@ from rclpy.task import Future
 
 
 class GraphClient:
-    """Send goals and collect topic messages from tests."""
+    """Send goals, call services and collect topic messages from outside the graph."""
 
     def __init__(self, name: str = "graph_test_client", domain_id: int | None = None) -> None:
         self.context = rclpy.Context()
