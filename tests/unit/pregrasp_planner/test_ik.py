@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import dataclasses
-import time
 import warnings
 
 import numpy as np
@@ -99,12 +98,8 @@ def test_random_poses_success_and_recovery(wam, solver):
     n = 500
     qs, targets = random_targets(wam, n, seed=20260)
     fk = PinFk(wam)
-    t0 = time.perf_counter()
     results = [solver.solve(T) for T in targets]
-    dt_single = (time.perf_counter() - t0) / n
-    t0 = time.perf_counter()
     batch = solver.solve_batch(targets)
-    dt_batch = (time.perf_counter() - t0) / n
     solved = recovered = 0
     counts = []
     for q_gen, T, sols, sols_b in zip(qs, targets, results, batch):
@@ -115,8 +110,7 @@ def test_random_poses_success_and_recovery(wam, solver):
             solved += 1
             recovered += bool(np.min(np.max(np.abs(sols - q_gen), axis=1)) <= 0.1)
     print(f"\nIK step {DEFAULT_FREE_STEP_RAD}: success {solved / n:.3f}, recovery {recovered / n:.3f}, "
-          f"mean {np.mean(counts):.0f} solutions/pose, {dt_single * 1e6:.0f} us/pose single, "
-          f"{dt_batch * 1e6:.0f} us/pose batch")
+          f"mean {np.mean(counts):.0f} solutions/pose")
     assert solved / n >= 0.95
     assert recovered / n >= 0.80
 
@@ -201,14 +195,20 @@ def test_wraps_into_shifted_limits(wam, params):
         assert max(fk.errors(q, T)) <= TOL
 
 
-def test_selection_sized_batch_is_fast(wam, solver):
-    _, targets = random_targets(wam, 200, seed=99)
-    solver.solve_batch(targets[:4])
-    t0 = time.perf_counter()
-    solver.solve_batch(targets)
-    dt = time.perf_counter() - t0
-    print(f"\nIK 200 poses: {dt * 1e3:.0f} ms")
-    assert dt < 0.5
+def test_selection_sized_batch_equals_smaller_batches(wam, solver):
+    """A selection-sized batch (200 poses) gives each pose the solutions it gets in a batch of
+    7: poses of one batch do not interact, and every solution reaches its pose. The batch's
+    speed is measured by scripts/bench_selection (IK sol/s), not asserted here."""
+    n = 200
+    _, targets = random_targets(wam, n, seed=99)
+    whole = solver.solve_batch(targets)
+    chunked = [sols for i in range(0, n, 7) for sols in solver.solve_batch(targets[i:i + 7])]
+    assert len(whole) == len(chunked) == n
+    fk = PinFk(wam)
+    for T, sols, sols_chunked in zip(targets, whole, chunked):
+        np.testing.assert_array_equal(sols, sols_chunked)
+        check_solutions(wam, fk, sols, T)
+    assert sum(len(sols) > 0 for sols in whole) >= 0.95 * n
 
 
 def test_rejects_non_wam_dh():

@@ -79,18 +79,16 @@ def test_skillet_rotates_to_the_selected_orientation(ctxs) -> None:
     assert ctx.checker.hand_preshape == "open"  # the shared checker was not touched
 
 
-def test_kettle_default_presentation(ctxs) -> None:
-    """The scene's kettle handle (15 deg) faces away: if no caging grasp reaches it, the failure
-    is typed and names theta_i; if the scene is ever made cageable, it must succeed."""
+def test_kettle_rotates_from_the_scenes_presentation(ctxs) -> None:
+    """The scene presents the kettle at a cageable orientation (60 deg; 15 deg is not, see
+    test_not_cageable_at_the_target): the rotation to the selected target succeeds."""
     ctx = ctxs["kettle_counter"]
     theta_i = ctx.scene.objects["kettle"].theta_initial_rad
+    assert theta_i == pytest.approx(KETTLE_CAGEABLE_THETA)
     theta_t = select_transition(ctx, "kettle", theta_i).theta_target_rad
-    try:
-        result = plan_caging_rotation(ctx, "kettle", theta_i, theta_t, seed=0)
-    except PlanningError as err:
-        assert err.code == ErrorCode.NOT_CAGEABLE and "theta_i" in err.reason
-    else:
-        _validate(ctx, result, "kettle", theta_i, theta_t)
+    assert abs(pv.wrap(theta_t - theta_i)) > math.radians(20)  # a real turn
+    result = plan_caging_rotation(ctx, "kettle", theta_i, theta_t, seed=0)
+    _validate(ctx, result, "kettle", theta_i, theta_t)
 
 
 def test_kettle_rotates_from_a_cageable_presentation(ctxs) -> None:

@@ -137,10 +137,26 @@ def test_hand_only_goal_needs_no_points(sim: SimState) -> None:
 
 def test_velocity_slack_and_custom_start_tolerance(sim: SimState) -> None:
     q0 = sim.q.tolist()
-    v = _moved([0.0] * 7, 0, 0.75 * 1.009)    # within the 1 % slack
-    sim.prepare(list(ARM), _pts((0.0, q0), (1.0, _moved(q0, 0, 0.2), v)), "", "", 0, 0.0)
+    v_max = float(sim.limits.v_max[0])
+
+    def with_j1_velocity(v: float) -> list[RawPoint]:
+        return _pts((0.0, q0), (1.0, _moved(q0, 0, 0.2), _moved([0.0] * 7, 0, v)))
+
+    # Time parameterizers round: 0.9 % over the limit is within the 1 % slack, 1.1 % is not.
+    traj = sim.prepare(list(ARM), with_j1_velocity(1.009 * v_max), "", "", 0, 0.0).trajectory
+    assert traj is not None and traj.velocities[1, 0] == 1.009 * v_max
+    with pytest.raises(SimError) as err:
+        sim.prepare(list(ARM), with_j1_velocity(1.011 * v_max), "", "", 0, 0.0)
+    assert err.value.code == ErrorCode.LIMIT_VIOLATION and "wam_j1 velocity" in err.value.message
+    # 0.15 rad off the current state: rejected with the default tolerance (0 = default,
+    # 0.05 rad), accepted with a goal's own 0.2 rad.
     far = _moved(q0, 2, 0.15)
-    sim.prepare(list(ARM), _pts((0.0, far)), "", "", 0, 0.2)   # 0.15 < 0.2: accepted
+    with pytest.raises(SimError) as err:
+        sim.prepare(list(ARM), _pts((0.0, far)), "", "", 0, 0.0)
+    assert err.value.code == ErrorCode.TRAJECTORY_START_MISMATCH
+    traj = sim.prepare(list(ARM), _pts((0.0, far)), "", "", 0, 0.2).trajectory
+    assert traj is not None
+    np.testing.assert_array_equal(traj.positions[0], far)
 
 
 def test_reorders_joint_names(sim: SimState) -> None:
