@@ -10,8 +10,7 @@ from __future__ import annotations
 
 from wam_description.error_codes import ErrorCode
 
-__all__ = ["ErrorCode", "PlanningCanceled", "PlanningError", "REACH_RETRY_CODES",
-           "TARGET_REACH_TIME_LIMIT_S"]
+__all__ = ["ErrorCode", "PlanningCanceled", "PlanningError"]
 
 
 class PlanningError(Exception):
@@ -44,12 +43,3 @@ class PlanningCanceled(PlanningError):
 
     def __reduce__(self):
         return (type(self), (self.stage, self.reason))
-
-
-#: Reach failures after which the reach to q_t is retried to the whole grasp region (the few
-#: cheapest goals can all be hard to reach; see pipeline.plan_fetch and the orchestrator).
-REACH_RETRY_CODES = (ErrorCode.PLANNING_FAILED, ErrorCode.TIMEOUT, ErrorCode.GOAL_IN_COLLISION)
-#: Time limit [s] of that first reach to q_t when the retry is possible (the retry gets the
-#: reach's full limit). In the seed-0 experiments the slowest of 110 successful reaches to q_t
-#: took 4.6 s, while each of the 13 that failed used its whole 60 s before the retry.
-TARGET_REACH_TIME_LIMIT_S = 10.0

@@ -48,8 +48,9 @@ class AsyncCalls:
     async def wait(self, future: Future, timeout_s: float, stage: str, what: str,
                    is_canceled: Callable[[], bool] = lambda: False,
                    server_ready: Callable[[], bool] | None = None) -> Any:
-        """Result of `future`, or a typed error after `timeout_s` (TIMEOUT) or when the server
-        has been gone for SERVER_GONE_GRACE_S (NODE_UNAVAILABLE); ParentCanceled on cancel."""
+        """Result of `future`; ParentCanceled on cancel; NODE_UNAVAILABLE when there is no
+        answer within `timeout_s` or the server has been gone for SERVER_GONE_GRACE_S.
+        (TIMEOUT is left to mean a planner's own time limit, which the fetch falls back on.)"""
         deadline = time.monotonic() + timeout_s
         gone_since: float | None = None
         while not future.done():
@@ -57,7 +58,7 @@ class AsyncCalls:
                 raise ParentCanceled()
             now = time.monotonic()
             if now > deadline:
-                raise PlanningError(stage, ErrorCode.TIMEOUT,
+                raise PlanningError(stage, ErrorCode.NODE_UNAVAILABLE,
                                     f"{what} did not answer within {timeout_s:.1f} s")
             if server_ready is not None:
                 if server_ready():

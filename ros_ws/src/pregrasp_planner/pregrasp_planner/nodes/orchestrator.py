@@ -1,10 +1,12 @@
 """Node `orchestrator`: action /fetch_object (pregrasp_msgs/action/FetchObject).
 
-Sequences the planner actions (selection -> rotation, falling back to a direct grasp when the
-rotation fails -> reach -> transport) and, unless `plan_only`, executes every stage on the
-simulator (/wam/execute_trajectory): approach, rotation with the object caged, reach, hand
-close (object fixtured), transport, release. Every run is recorded to its own MCAP file when a
-recorder is running, and every stage's output is published on /fetch_object/stage_results.
+Runs the fetch sequence (`task.sequence.run_fetch`, the one the library's `plan_fetch` runs:
+selection -> rotation, falling back to a direct grasp when the rotation is impossible -> reach
+-> transport) over the planner actions (`fetch_run.FetchRun`) and, unless `plan_only`,
+executes every stage on the simulator (/wam/execute_trajectory): approach, rotation with the
+object caged, reach, hand close (object fixtured), transport, release. Every run is recorded
+to its own MCAP file when a recorder is running, and every stage's output is published on
+/fetch_object/stage_results.
 
 One fetch at a time: a goal arriving while another runs is rejected (logged). Invalid goals are
 accepted and aborted with a specific error, so the client sees why. A cancel request cancels
@@ -17,37 +19,25 @@ from __future__ import annotations
 import math
 import sys
 import threading
-import time
-from typing import Any, Callable
+from typing import Any
 
-import numpy as np
 from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
                                   PlanTransport, SelectTransition)
-from pregrasp_msgs.msg import ObjectStates, StageResult, StageTiming
+from pregrasp_msgs.msg import ObjectStates, StageResult
 from pregrasp_msgs.srv import StartRecording, StopRecording
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
 
-from wam_description.models import Q_HOME_RAD
 from wam_description.scene import SceneError, default_scene_name, load_scene
 
-from pregrasp_planner.errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
+from pregrasp_planner.errors import ErrorCode, PlanningError
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
-from .conversions import trajectory_positions
+from .fetch_run import DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S, FetchRun
 from .planner_server import ConfigError, run_node
 
-ARM_JOINTS = tuple(f"wam_j{i}" for i in range(1, 8))
-DEFAULT_PLANNING_TIMEOUT_S = 60.0
-DEFAULT_EXECUTION_TIMEOUT_S = 120.0
 SERVICE_TIMEOUT_S = 5.0
-STATE_WAIT_S = 5.0  # how long a fetch waits for the first /joint_states and /objects
-# Progress (0..1) at the start of each stage, for the feedback bar.
-# The approach to the first caging grasp reports as part of the rotation stage.
-PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "transport": 0.65,
-            "release": 0.95}
 
 
 class OrchestratorNode(Node):
@@ -138,7 +128,7 @@ class OrchestratorNode(Node):
     # ----------------------------------------------------------------- execute
     async def _execute(self, gh: Any) -> FetchObject.Result:
         goal, result = gh.request, FetchObject.Result()
-        run = _Run(self, gh, result)
+        run = FetchRun(self, gh, result)
         try:
             destination, method, plan_timeout, exec_timeout = self._validate(goal)
             run.plan_timeout, run.exec_timeout = plan_timeout, exec_timeout
@@ -195,243 +185,6 @@ class OrchestratorNode(Node):
                                        SERVICE_TIMEOUT_S, "recording", "/recorder/stop")
             except PlanningError as err:
                 self.get_logger().warning(f"recording not stopped cleanly: {err}")
-
-
-class _Run:
-    """One FetchObject run: the stage sequence and its bookkeeping."""
-
-    def __init__(self, node: OrchestratorNode, gh: Any, result: FetchObject.Result) -> None:
-        self.node, self.gh, self.result = node, gh, result
-        self.stage = "goal"
-        self.plan_timeout = DEFAULT_PLANNING_TIMEOUT_S
-        self.exec_timeout = DEFAULT_EXECUTION_TIMEOUT_S
-        self.plan_only = False
-        self.q_now = np.zeros(7)
-        self.run_id = f"{time.strftime('%Y%m%dT%H%M%S')}_{gh.request.object_name}"
-
-    # -- helpers
-    def canceled(self) -> bool:
-        return self.gh.is_cancel_requested
-
-    def feedback(self, stage: str, message: str, within: float = 0.0) -> None:
-        self.stage = stage
-        stages = list(PROGRESS)
-        nxt = PROGRESS[stages[stages.index(stage) + 1]] if stage != stages[-1] else 1.0
-        progress = PROGRESS[stage] + within * (nxt - PROGRESS[stage])
-        self.gh.publish_feedback(FetchObject.Feedback(stage=stage, progress=float(progress),
-                                                      message=message))
-
-    def publish(self, stage: str, code: int, message: str = "", trajectory=None,
-                thetas=(), theta: float = 0.0, planning_s: float = 0.0,
-                execution_s: float = 0.0) -> None:
-        msg = StageResult(run_id=self.run_id, stage=stage, error_code=int(code),
-                          error_message=message, theta_rad=float(theta),
-                          object_theta_rad=[float(t) for t in thetas],
-                          planning_time_s=float(planning_s), execution_time_s=float(execution_s))
-        msg.header.stamp = self.node.get_clock().now().to_msg()
-        if trajectory is not None:
-            msg.trajectory = trajectory
-        self.node._stage_pub.publish(msg)
-
-    def timing(self, stage: str, planning_s: float, execution_s: float = 0.0) -> None:
-        self.result.timings.append(StageTiming(stage=stage, planning_time_s=float(planning_s),
-                                               execution_time_s=float(execution_s)))
-
-    def start_state(self) -> JointState:
-        return JointState(name=list(ARM_JOINTS), position=[float(v) for v in self.q_now],
-                          velocity=[0.0] * 7, effort=[0.0] * 7)
-
-    async def plan(self, stage: str, goal: Any, status: Callable[[Any], str]) -> Any:
-        client, name = self.node._actions[stage]
-
-        def on_feedback(msg: Any) -> None:
-            fb = msg.feedback
-            self.feedback(self.stage, f"{stage}: {status(fb)}",
-                          float(getattr(fb, "progress", 0.5)))
-
-        res = await self.node._calls.run_action(client, name, goal, stage,
-                                                self.plan_timeout + 10.0, self.canceled,
-                                                on_feedback)
-        if res.error_code != ErrorCode.SUCCESS:
-            raise PlanningError(stage, ErrorCode(res.error_code), res.error_message)
-        return res
-
-    async def execute(self, stage: str, trajectory: JointTrajectory | None, hand: str,
-                      object_name: str, coupling: int) -> float:
-        """Run one trajectory (or only a hand/coupling change) on the simulator; returns the
-        executed duration [s]. Plan-only runs just advance q_now."""
-        duration = 0.0
-        if trajectory is not None and trajectory.points:
-            last = trajectory.points[-1].time_from_start
-            duration = last.sec + last.nanosec * 1e-9
-        if self.plan_only:
-            if trajectory is not None and trajectory.points:
-                self.q_now = trajectory_positions(trajectory, ARM_JOINTS, stage)[-1]
-            return 0.0
-        self.feedback("rotation" if stage == "approach" else stage,
-                      f"executing {stage} ({duration:.1f} s)")
-        goal = ExecuteTrajectory.Goal(trajectory=trajectory or JointTrajectory(),
-                                      hand_preshape=hand, object_name=object_name,
-                                      coupling=coupling)
-        client, name = self.node._actions["execute"]
-        res = await self.node._calls.run_action(client, name, goal, stage,
-                                                min(self.exec_timeout, duration + 30.0),
-                                                self.canceled)
-        if res.error_code != ErrorCode.SUCCESS:
-            raise PlanningError(stage, ErrorCode(res.error_code),
-                                f"execution failed: {res.error_message}")
-        self.q_now = np.array([dict(zip(res.final_state.name, res.final_state.position))[n]
-                               for n in ARM_JOINTS])
-        return duration
-
-    def current_state(self, object_name: str) -> float:
-        """Read the arm configuration and the object's orientation from the simulator."""
-        node = self.node
-        js = node._joint_state
-        if js is None:
-            if not self.plan_only:
-                raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
-                                    "no /joint_states received: is wam_sim running?")
-            self.q_now = np.array(Q_HOME_RAD)  # plan-only without a simulator
-        else:
-            by_name = dict(zip(js.name, js.position))
-            self.q_now = np.array([by_name[n] for n in ARM_JOINTS])
-        state = node._objects.get(object_name)
-        if state is None:
-            if not self.plan_only:
-                raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
-                                    f"no /objects state for {object_name!r}: is wam_sim running?")
-            return float(node.scene.objects[object_name].theta_initial_rad)
-        # The planners place the object on its scene pivot; refuse to plan for an object that
-        # a previous fetch has carried elsewhere instead of planning against a ghost.
-        pivot = node.scene.objects[object_name].pivot_xy_world
-        offset = math.hypot(state.pose.position.x - pivot[0], state.pose.position.y - pivot[1])
-        if offset > 0.01 or state.coupling != "free":
-            raise PlanningError("goal", ErrorCode.INVALID_GOAL,
-                                f"{object_name!r} is not on its pivot in the scene ({offset:.3f} m "
-                                f"away, {state.coupling}): it was moved by an earlier fetch; "
-                                "reset the simulator (service /wam_sim/reset) first")
-        return float(state.theta_rad)
-
-    # -- the sequence
-    async def fetch(self, object_name: str, destination: str, method: str, plan_only: bool,
-                    seed: int) -> None:
-        E = ExecuteTrajectory.Goal
-        self.plan_only = plan_only
-        if not plan_only:  # right after start-up the simulator may not be discovered yet
-            for _ in range(int(STATE_WAIT_S / 0.1)):
-                if self.node._joint_state is not None and object_name in self.node._objects:
-                    break
-                await self.node._calls.sleep(0.1)
-        theta_i = self.current_state(object_name)
-        r = self.result
-        r.theta_initial_rad = r.theta_target_rad = theta_i
-        theta_grasp, goals, sel = theta_i, [], None
-        if method == "pregrasp":
-            self.feedback("selection", "selecting the transition orientation")
-            sel = await self.plan("selection", SelectTransition.Goal(
-                object_name=object_name, theta_initial_rad=theta_i, method="pregrasp",
-                seed=seed, destination=destination), lambda fb: fb.status)
-            self.timing("selection", sel.planning_time_s)
-            self.publish("selection", 0, theta=sel.theta_target_rad,
-                         planning_s=sel.planning_time_s)
-            goals = list(sel.target_configurations)
-            if abs(_wrap(sel.theta_target_rad - theta_i)) > 1e-6:
-                goals, theta_grasp = await self._rotate(object_name, theta_i, sel, seed)
-        self.feedback("reach", "planning the reach")
-
-        async def reach_to(goal_configurations: list) -> Any:
-            return await self.plan("reach", PlanReach.Goal(
-                start=self.start_state(), goal_configurations=goal_configurations,
-                object_name=object_name, object_theta_rad=theta_grasp,
-                time_limit_s=(min(self.plan_timeout, TARGET_REACH_TIME_LIMIT_S)
-                              if goal_configurations else self.plan_timeout),
-                seed=seed), lambda fb: fb.status)
-
-        try:
-            reach = await reach_to(goals)
-        except PlanningError as err:
-            # As pipeline.plan_fetch: retry with the whole grasp region at theta (no goal
-            # configurations = the direct method's region goals).
-            if err.code not in REACH_RETRY_CODES or not goals:
-                raise
-            self.feedback("reach", f"no path to q_t ({err.code.name}); trying the whole "
-                                   "grasp region")
-            reach = await reach_to([])
-        t_exec = await self.execute("reach", reach.trajectory, "open", object_name,
-                                    E.COUPLING_FREE)
-        self.timing("reach", reach.planning_time_s, t_exec)
-        self.publish("reach", 0, trajectory=reach.trajectory, theta=theta_grasp,
-                     planning_s=reach.planning_time_s, execution_s=t_exec)
-        self.feedback("grasp", "closing the hand")
-        await self.execute("grasp", None, "closed", object_name, E.COUPLING_FIXTURED)
-        self.timing("grasp", 0.0)
-        self.feedback("transport", "planning the upright transport")
-        transport = await self.plan("transport", PlanTransport.Goal(
-            start=self.start_state(), object_name=object_name, object_theta_rad=theta_grasp,
-            destination=destination, time_limit_s=self.plan_timeout, seed=seed),
-            lambda fb: fb.status)
-        t_exec = await self.execute("transport", transport.trajectory, "", object_name,
-                                    E.COUPLING_KEEP)
-        self.timing("transport", transport.planning_time_s, t_exec)
-        r.transport_path_cost = float(transport.path_cost)
-        self.publish("transport", 0, trajectory=transport.trajectory, theta=theta_grasp,
-                     planning_s=transport.planning_time_s, execution_s=t_exec)
-        self.feedback("release", "opening the hand")
-        await self.execute("release", None, "open", object_name, E.COUPLING_FREE)
-        self.timing("release", 0.0)
-        self.feedback("release", "done", 1.0)
-
-    async def _rotate(self, object_name: str, theta_i: float, sel: Any,
-                      seed: int) -> tuple[list, float]:
-        """Plan and execute the pre-grasp rotation; on a rotation failure fall back to the
-        selection's configurations at theta_i (the paper's direct-grasp fallback)."""
-        E = ExecuteTrajectory.Goal
-        r = self.result
-        self.feedback("rotation", "planning the pre-grasp rotation")
-        try:
-            rot = await self.plan("rotation", PlanRotation.Goal(
-                object_name=object_name, theta_initial_rad=theta_i,
-                theta_target_rad=sel.theta_target_rad, start=self.start_state(), seed=seed,
-                time_limit_s=self.plan_timeout), lambda fb: fb.status)
-        except PlanningError as err:
-            if err.code in (ErrorCode.TIMEOUT, ErrorCode.NODE_UNAVAILABLE):
-                raise
-            self.node.get_logger().info(f"rotation failed ({err}); falling back to a direct "
-                                        "grasp at theta_i")
-            self.publish("rotation", int(err.code), str(err))
-            r.rotation_fell_back = True
-            fallback = _direct_configurations(sel, theta_i)
-            if not fallback:
-                raise PlanningError("rotation", err.code,
-                                    f"{err.reason}; and no configuration grasps the object at "
-                                    "theta_i for the direct fallback") from None
-            return fallback, theta_i
-        t_a = await self.execute("approach", rot.approach, "cage", object_name, E.COUPLING_FREE)
-        self.publish("approach", 0, trajectory=rot.approach, theta=theta_i, execution_s=t_a)
-        t_r = await self.execute("rotation", rot.rotation, "cage", object_name, E.COUPLING_CAGED)
-        self.timing("rotation", rot.planning_time_s, t_a + t_r)
-        self.publish("rotation", 0, trajectory=rot.rotation, thetas=rot.object_theta_rad,
-                     theta=sel.theta_target_rad, planning_s=rot.planning_time_s,
-                     execution_s=t_r)
-        r.rotation_used = True
-        r.theta_target_rad = sel.theta_target_rad
-        return list(sel.target_configurations), sel.theta_target_rad
-
-
-def _direct_configurations(sel: Any, theta_i: float) -> list:
-    """q_t(theta_i): the presented orientation's configurations at or below its percentile
-    cost, from the selection result (the paper reuses the pre-planning samples)."""
-    for c in sel.candidates:
-        if abs(_wrap(c.theta_rad - theta_i)) < 1e-9 and c.num_configurations > 0:
-            costs = np.asarray(c.costs_per_newton)
-            keep = costs <= c.percentile_cost_per_newton
-            return [cfg for cfg, k in zip(c.configurations, keep) if k]
-    return []
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
 def main(args: list[str] | None = None) -> int:

@@ -6,29 +6,32 @@ Section V-A) -> reach to q_t -> transport.
 `direct` (the paper's baseline): no pre-planning; reach to the whole grasp region at theta_i
 with no cost filtering -> transport.
 
-The orchestrator node runs the same stages one action at a time; this function is what the
-benchmarks and experiments call.
+The order of the stages and the fallback/retry rules are `task.sequence.run_fetch`, which the
+orchestrator node runs too (over the planner actions); this module gives it stages that are
+plain library calls. `plan_fetch` is what the benchmarks and experiments call.
 """
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable, Literal
+from typing import Any, Callable
 
 import numpy as np
 
 from pregrasp_planner.config_checks import check_fields, in_range
 from pregrasp_planner.context import PlanningContext
-from pregrasp_planner.errors import REACH_RETRY_CODES, TARGET_REACH_TIME_LIMIT_S, ErrorCode, PlanningError
-from pregrasp_planner.trajectory import PathEvaluation, evaluate_path
-from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
-from pregrasp_planner.planners.rotation.planner import RotationConfig, plan_caging_rotation
+from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.planners.reach.planner import ReachConfig, ReachResult, plan_reach
+from pregrasp_planner.planners.rotation.config import RotationConfig
+from pregrasp_planner.planners.rotation.planner import RotationResult, plan_caging_rotation
+from pregrasp_planner.planners.transport.config import TransportConfig
+from pregrasp_planner.planners.transport.planner import TransportResult, plan_transport
 from pregrasp_planner.selection.transition import SelectionConfig, SelectionResult, select_transition
-from pregrasp_planner.planners.transport.planner import TransportConfig, plan_transport
-
-Method = Literal["pregrasp", "direct"]
+from pregrasp_planner.task.rules import TARGET_REACH_TIME_LIMIT_S
+from pregrasp_planner.task.sequence import (FetchRequest, Method, PlannedStage, run_fetch,
+                                            run_sync)
+from pregrasp_planner.trajectory import PathEvaluation, evaluate_path
 
 
 @dataclass(frozen=True)
@@ -37,7 +40,7 @@ class PipelineConfig:
 
     ``target_reach_time_limit_s`` [s] caps the reach to the selected grasp configurations
     when a failure can still be retried to the whole grasp region (see
-    ``errors.TARGET_REACH_TIME_LIMIT_S``); the retry has ``reach.time_limit_s``.
+    ``task.rules.TARGET_REACH_TIME_LIMIT_S``); the retry has ``reach.time_limit_s``.
     """
 
     selection: SelectionConfig = field(default_factory=SelectionConfig)
@@ -109,13 +112,90 @@ class FetchPlan:
         return float(sum(s.planning_time_s for s in self.stages if s.name in names))
 
 
-def direct_configurations(selection: SelectionResult, theta_rad: float) -> np.ndarray:
-    """q_t(theta): the selection's configurations at `theta_rad` with cost at or below that
-    orientation's percentile (the paper's fallback reuses the pre-planning samples)."""
-    for c in selection.candidates:
-        if abs(_wrap(c.theta_rad - theta_rad)) < 1e-9:
-            return c.configurations[c.costs <= c.percentile_cost]
-    return np.zeros((0, 7))
+class _LibraryStages:
+    """The fetch's stages as library calls: plan only, each stage starting where the previous
+    one's plan ends. No method suspends, so `run_sync` drives the sequence to its end."""
+
+    def __init__(self, ctx: PlanningContext, object_name: str, destination: str,
+                 theta_initial_rad: float, q_start: np.ndarray, config: PipelineConfig, seed: int,
+                 progress: Callable[[str, float, str], None] | None,
+                 should_stop: Callable[[], bool] | None) -> None:
+        self.ctx, self.object_name, self.destination = ctx, object_name, destination
+        self.theta_initial_rad = theta_initial_rad
+        self.q = q_start  # (7,) where the next stage starts [rad]
+        self.config, self.seed = config, seed
+        self._progress, self._should_stop = progress, should_stop
+        self.plans: list[StagePlan] = []
+        self.selection: SelectionResult | None = None
+        self.evaluation: PathEvaluation | None = None
+        self.T_grasp_object: np.ndarray | None = None
+
+    def _report(self, stage: str) -> Callable[[float, str], None] | None:
+        progress = self._progress
+        return None if progress is None else (lambda f, text: progress(stage, f, text))
+
+    async def select(self) -> SelectionResult:
+        selection = select_transition(self.ctx, self.object_name, self.theta_initial_rad,
+                                      self.config.selection, destination=self.destination,
+                                      progress=self._report("selection"),
+                                      should_stop=self._should_stop)
+        self.selection = selection
+        self.plans.append(StagePlan("selection", np.zeros((0, 7)), selection.planning_time_s))
+        return selection
+
+    async def plan_rotation(self, theta_initial_rad: float,
+                            theta_target_rad: float) -> tuple[ReachResult, RotationResult]:
+        rotation = plan_caging_rotation(self.ctx, self.object_name, theta_initial_rad,
+                                        theta_target_rad, config=self.config.rotation,
+                                        seed=self.seed, q_reference=self.q,
+                                        should_stop=self._should_stop,
+                                        progress=self._report("rotation"))
+        # The hand takes its cage shape before it moves, so the approach ends in a caging grasp.
+        approach = plan_reach(self.ctx, self.q, goals=rotation.path[:1],
+                              object_name=self.object_name, object_theta_rad=theta_initial_rad,
+                              config=dataclasses.replace(self.config.reach, hand_preshape="cage"),
+                              seed=self.seed, should_stop=self._should_stop,
+                              progress=self._report("approach"))
+        return approach, rotation
+
+    async def rotation_fell_back(self, failure: PlanningError) -> None:
+        """Nothing to undo: the failed rotation left no plan behind."""
+
+    async def plan_reach(self, goals: np.ndarray | None, object_theta_rad: float,
+                         time_limit_s: float,
+                         retry_of: PlanningError | None = None) -> ReachResult:
+        config = dataclasses.replace(self.config.reach, time_limit_s=time_limit_s)
+        return plan_reach(self.ctx, self.q, goals=goals, object_name=self.object_name,
+                          object_theta_rad=object_theta_rad, to_grasp_region=goals is None,
+                          config=config, seed=self.seed, should_stop=self._should_stop,
+                          progress=self._report("reach"))
+
+    async def plan_transport(self, object_theta_rad: float) -> TransportResult:
+        return plan_transport(self.ctx, self.q, self.object_name, object_theta_rad,
+                              self.destination, config=self.config.transport, seed=self.seed,
+                              should_stop=self._should_stop, progress=self._report("transport"))
+
+    async def execute(self, stage: PlannedStage, plan: Any) -> None:
+        """Record the plan and move the start of the next stage to its end."""
+        if stage == "rotation":
+            approach, rotation = plan
+            self.plans.append(StagePlan("approach", approach.path, approach.planning_time_s))
+            self.plans.append(StagePlan("rotation", rotation.path, rotation.planning_time_s,
+                                        rotation.object_thetas))
+            self.q = rotation.path[-1].copy()
+        elif stage == "reach":
+            self.plans.append(StagePlan("reach", plan.path, plan.planning_time_s))
+            self.q = plan.q_goal
+        else:
+            self.plans.append(StagePlan("transport", plan.path, plan.planning_time_s))
+            self.evaluation = evaluate_path(plan.path, self.ctx.payload)
+            self.T_grasp_object = plan.T_grasp_object
+
+    async def grasp(self) -> None:
+        """Planning only: closing the hand needs no plan."""
+
+    async def release(self) -> None:
+        """Planning only: opening the hand needs no plan."""
 
 
 def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
@@ -143,93 +223,12 @@ def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
     theta_i = obj.theta_initial_rad if theta_initial_rad is None else float(theta_initial_rad)
     q = np.array(ctx.wam.q_home if q_start is None else q_start, dtype=float)
     start = time.perf_counter()
-    stages: list[StagePlan] = []
-    state = dict(theta_t=theta_i, rotation_used=False, fell_back=False, rotation_failure=None,
-                 selection=None, reach_widened=False)
-
-    def report(stage: str):
-        return None if progress is None else (lambda f, text: progress(stage, f, text))
-
-    def finish(success: bool, failure: PlanningError | None = None, evaluation=None,
-               T_grasp_object=None) -> FetchPlan:
-        return FetchPlan(object_name, method, success, theta_i, state["theta_t"],
-                         state["rotation_used"], state["fell_back"], tuple(stages),
-                         time.perf_counter() - start, failure, state["rotation_failure"],
-                         state["selection"], evaluation, T_grasp_object,
-                         state["reach_widened"])
-
-    try:
-        goals = None
-        if method == "pregrasp":
-            selection = select_transition(ctx, object_name, theta_i, config.selection,
-                                          destination=destination,
-                                          progress=report("selection"), should_stop=should_stop)
-            state["selection"] = selection
-            stages.append(StagePlan("selection", np.zeros((0, 7)), selection.planning_time_s))
-            goals = selection.target_configurations
-            if abs(_wrap(selection.theta_target_rad - theta_i)) > 1e-9:
-                try:
-                    q, thetas = _rotate(ctx, object_name, theta_i, selection.theta_target_rad,
-                                        q, config, seed, stages, report, should_stop)
-                    state.update(theta_t=selection.theta_target_rad, rotation_used=True)
-                except PlanningError as err:
-                    if err.code == ErrorCode.CANCELED:
-                        raise
-                    state.update(fell_back=True, rotation_failure=err)
-                    goals = direct_configurations(selection, theta_i)
-                    if len(goals) == 0:
-                        raise PlanningError("rotation", err.code,
-                                            f"{err.reason}; no configuration grasps the object "
-                                            "at theta_i for the direct fallback") from err
-        first_reach = config.reach if goals is None else dataclasses.replace(
-            config.reach, time_limit_s=min(config.reach.time_limit_s, config.target_reach_time_limit_s))
-        try:
-            reach = plan_reach(ctx, q, goals=goals, object_name=object_name,
-                               object_theta_rad=state["theta_t"], to_grasp_region=goals is None,
-                               config=first_reach, seed=seed, should_stop=should_stop,
-                               progress=report("reach"))
-        except PlanningError as err:
-            # The few low-cost goals q_t (a grid of 3 grasps per region) can all sit in
-            # hard-to-reach corners; rather than give up where a direct grasp would succeed,
-            # retry with the direct method's goals at that orientation: IK over the whole
-            # grasp region (our addition to the paper's procedure, so that pre-grasp planning
-            # never does worse than the baseline for want of goals). The first try is short
-            # (target_reach_time_limit_s); the retry has the reach's whole time limit.
-            if err.code not in REACH_RETRY_CODES or goals is None:
-                raise
-            state["reach_widened"] = True
-            reach = plan_reach(ctx, q, object_name=object_name, to_grasp_region=True,
-                               object_theta_rad=state["theta_t"], config=config.reach,
-                               seed=seed, should_stop=should_stop, progress=report("reach"))
-        stages.append(StagePlan("reach", reach.path, reach.planning_time_s))
-        transport = plan_transport(ctx, reach.q_goal, object_name, state["theta_t"],
-                                   destination, config=config.transport, seed=seed,
-                                   should_stop=should_stop, progress=report("transport"))
-        stages.append(StagePlan("transport", transport.path, transport.planning_time_s))
-        evaluation = evaluate_path(transport.path, ctx.payload)
-        return finish(True, None, evaluation, transport.T_grasp_object)
-    except PlanningError as err:
-        return finish(False, err)
-
-
-def _rotate(ctx: PlanningContext, object_name: str, theta_i: float, theta_t: float,
-            q: np.ndarray, config: PipelineConfig, seed: int, stages: list,
-            report: Callable, should_stop) -> tuple[np.ndarray, np.ndarray]:
-    """Caging rotation plus the approach to its first grasp; appends both stages."""
-    rotation = plan_caging_rotation(ctx, object_name, theta_i, theta_t, config=config.rotation,
-                                    seed=seed, q_reference=q, should_stop=should_stop,
-                                    progress=report("rotation"))
-    # The hand takes its cage shape before it moves, so the approach ends in a caging grasp.
-    approach = plan_reach(ctx, q, goals=rotation.path[:1], object_name=object_name,
-                          object_theta_rad=theta_i,
-                          config=dataclasses.replace(config.reach, hand_preshape="cage"),
-                          seed=seed,
-                          should_stop=should_stop, progress=report("approach"))
-    stages.append(StagePlan("approach", approach.path, approach.planning_time_s))
-    stages.append(StagePlan("rotation", rotation.path, rotation.planning_time_s,
-                            rotation.object_thetas))
-    return rotation.path[-1].copy(), rotation.object_thetas
-
-
-def _wrap(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
+    stages = _LibraryStages(ctx, object_name, destination, theta_i, q, config, seed, progress,
+                            should_stop)
+    outcome = run_sync(run_fetch(stages, FetchRequest(
+        method, theta_i, config.reach.time_limit_s, config.target_reach_time_limit_s)))
+    return FetchPlan(object_name, method, outcome.failure is None, theta_i,
+                     outcome.theta_target_rad, outcome.rotation_used, outcome.rotation_fell_back,
+                     tuple(stages.plans), time.perf_counter() - start, outcome.failure,
+                     outcome.rotation_failure, stages.selection, stages.evaluation,
+                     stages.T_grasp_object, outcome.reach_widened)

@@ -1,0 +1,290 @@
+"""One FetchObject run of the orchestrator: the fetch's stages (`task.sequence.FetchStages`) as
+calls of the planner actions, each stage executed on the simulator (/wam/execute_trajectory)
+unless the goal is plan-only, with the run's feedback, stage results and timings.
+
+The order of the stages and which failures fall back or are retried are not here: the run
+hands itself to `task.sequence.run_fetch`, the same sequence the library's `plan_fetch` runs.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Callable
+
+import numpy as np
+from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
+                                  PlanTransport, SelectTransition)
+from pregrasp_msgs.msg import StageResult, StageTiming
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from wam_description.models import Q_HOME_RAD
+
+from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.task.rules import TARGET_REACH_TIME_LIMIT_S
+from pregrasp_planner.task.sequence import FetchRequest, PlannedStage, run_fetch
+from .conversions import configurations_to_msgs, msgs_to_configurations, trajectory_positions
+
+if TYPE_CHECKING:
+    from .orchestrator import OrchestratorNode
+
+ARM_JOINTS = tuple(f"wam_j{i}" for i in range(1, 8))
+DEFAULT_PLANNING_TIMEOUT_S = 60.0
+DEFAULT_EXECUTION_TIMEOUT_S = 120.0
+STATE_WAIT_S = 5.0  # how long a fetch waits for the first /joint_states and /objects
+# Progress (0..1) at the start of each stage, for the feedback bar.
+# The approach to the first caging grasp reports as part of the rotation stage.
+PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "transport": 0.65,
+            "release": 0.95}
+
+
+class FetchRun:
+    """One FetchObject run: the fetch's stages (task.sequence.FetchStages) as planner actions
+    executed on the simulator, and their feedback, stage results and timings."""
+
+    def __init__(self, node: OrchestratorNode, gh: Any, result: FetchObject.Result) -> None:
+        self.node, self.gh, self.result = node, gh, result
+        self.stage = "goal"
+        self.plan_timeout = DEFAULT_PLANNING_TIMEOUT_S
+        self.exec_timeout = DEFAULT_EXECUTION_TIMEOUT_S
+        self.plan_only = False
+        self.object_name, self.destination, self.seed = gh.request.object_name, "", 0
+        self.theta_i = 0.0  # presented orientation [rad], read from the simulator
+        self.q_now = np.zeros(7)
+        self.run_id = f"{time.strftime('%Y%m%dT%H%M%S')}_{gh.request.object_name}"
+
+    # -- helpers
+    def canceled(self) -> bool:
+        return self.gh.is_cancel_requested
+
+    def feedback(self, stage: str, message: str, within: float = 0.0) -> None:
+        self.stage = stage
+        stages = list(PROGRESS)
+        nxt = PROGRESS[stages[stages.index(stage) + 1]] if stage != stages[-1] else 1.0
+        progress = PROGRESS[stage] + within * (nxt - PROGRESS[stage])
+        self.gh.publish_feedback(FetchObject.Feedback(stage=stage, progress=float(progress),
+                                                      message=message))
+
+    def publish(self, stage: str, code: int, message: str = "", trajectory=None,
+                thetas=(), theta: float = 0.0, planning_s: float = 0.0,
+                execution_s: float = 0.0) -> None:
+        msg = StageResult(run_id=self.run_id, stage=stage, error_code=int(code),
+                          error_message=message, theta_rad=float(theta),
+                          object_theta_rad=[float(t) for t in thetas],
+                          planning_time_s=float(planning_s), execution_time_s=float(execution_s))
+        msg.header.stamp = self.node.get_clock().now().to_msg()
+        if trajectory is not None:
+            msg.trajectory = trajectory
+        self.node._stage_pub.publish(msg)
+
+    def timing(self, stage: str, planning_s: float, execution_s: float = 0.0) -> None:
+        self.result.timings.append(StageTiming(stage=stage, planning_time_s=float(planning_s),
+                                               execution_time_s=float(execution_s)))
+
+    def start_state(self) -> JointState:
+        return JointState(name=list(ARM_JOINTS), position=[float(v) for v in self.q_now],
+                          velocity=[0.0] * 7, effort=[0.0] * 7)
+
+    async def plan(self, stage: str, goal: Any, status: Callable[[Any], str]) -> Any:
+        client, name = self.node._actions[stage]
+
+        def on_feedback(msg: Any) -> None:
+            fb = msg.feedback
+            self.feedback(self.stage, f"{stage}: {status(fb)}",
+                          float(getattr(fb, "progress", 0.5)))
+
+        res = await self.node._calls.run_action(client, name, goal, stage,
+                                                self.plan_timeout + 10.0, self.canceled,
+                                                on_feedback)
+        if res.error_code != ErrorCode.SUCCESS:
+            raise PlanningError(stage, ErrorCode(res.error_code), res.error_message)
+        return res
+
+    async def run_trajectory(self, stage: str, trajectory: JointTrajectory | None, hand: str,
+                             object_name: str, coupling: int) -> float:
+        """Run one trajectory (or only a hand/coupling change) on the simulator; returns the
+        executed duration [s]. Plan-only runs just advance q_now."""
+        duration = 0.0
+        if trajectory is not None and trajectory.points:
+            last = trajectory.points[-1].time_from_start
+            duration = last.sec + last.nanosec * 1e-9
+        if self.plan_only:
+            if trajectory is not None and trajectory.points:
+                self.q_now = trajectory_positions(trajectory, ARM_JOINTS, stage)[-1]
+            return 0.0
+        self.feedback("rotation" if stage == "approach" else stage,
+                      f"executing {stage} ({duration:.1f} s)")
+        goal = ExecuteTrajectory.Goal(trajectory=trajectory or JointTrajectory(),
+                                      hand_preshape=hand, object_name=object_name,
+                                      coupling=coupling)
+        client, name = self.node._actions["execute"]
+        res = await self.node._calls.run_action(client, name, goal, stage,
+                                                min(self.exec_timeout, duration + 30.0),
+                                                self.canceled)
+        if res.error_code != ErrorCode.SUCCESS:
+            raise PlanningError(stage, ErrorCode(res.error_code),
+                                f"execution failed: {res.error_message}")
+        self.q_now = np.array([dict(zip(res.final_state.name, res.final_state.position))[n]
+                               for n in ARM_JOINTS])
+        return duration
+
+    def current_state(self, object_name: str) -> float:
+        """Read the arm configuration and the object's orientation from the simulator."""
+        node = self.node
+        js = node._joint_state
+        if js is None:
+            if not self.plan_only:
+                raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
+                                    "no /joint_states received: is wam_sim running?")
+            self.q_now = np.array(Q_HOME_RAD)  # plan-only without a simulator
+        else:
+            by_name = dict(zip(js.name, js.position))
+            self.q_now = np.array([by_name[n] for n in ARM_JOINTS])
+        state = node._objects.get(object_name)
+        if state is None:
+            if not self.plan_only:
+                raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
+                                    f"no /objects state for {object_name!r}: is wam_sim running?")
+            return float(node.scene.objects[object_name].theta_initial_rad)
+        # The planners place the object on its scene pivot; refuse to plan for an object that
+        # a previous fetch has carried elsewhere instead of planning against a ghost.
+        pivot = node.scene.objects[object_name].pivot_xy_world
+        offset = math.hypot(state.pose.position.x - pivot[0], state.pose.position.y - pivot[1])
+        if offset > 0.01 or state.coupling != "free":
+            raise PlanningError("goal", ErrorCode.INVALID_GOAL,
+                                f"{object_name!r} is not on its pivot in the scene ({offset:.3f} m "
+                                f"away, {state.coupling}): it was moved by an earlier fetch; "
+                                "reset the simulator (service /wam_sim/reset) first")
+        return float(state.theta_rad)
+
+    # -- the sequence (task.sequence.run_fetch) over the planner actions
+    async def fetch(self, object_name: str, destination: str, method: str, plan_only: bool,
+                    seed: int) -> None:
+        self.object_name, self.destination, self.seed = object_name, destination, seed
+        self.plan_only = plan_only
+        if not plan_only:  # right after start-up the simulator may not be discovered yet
+            for _ in range(int(STATE_WAIT_S / 0.1)):
+                if self.node._joint_state is not None and object_name in self.node._objects:
+                    break
+                await self.node._calls.sleep(0.1)
+        self.theta_i = self.current_state(object_name)
+        self.result.theta_initial_rad = self.result.theta_target_rad = self.theta_i
+        outcome = await run_fetch(self, FetchRequest(method, self.theta_i, self.plan_timeout,
+                                                     TARGET_REACH_TIME_LIMIT_S))
+        if outcome.failure is not None:
+            raise outcome.failure
+
+    async def select(self) -> _ActionSelection:
+        self.feedback("selection", "selecting the transition orientation")
+        sel = await self.plan("selection", SelectTransition.Goal(
+            object_name=self.object_name, theta_initial_rad=self.theta_i, method="pregrasp",
+            seed=self.seed, destination=self.destination), lambda fb: fb.status)
+        self.timing("selection", sel.planning_time_s)
+        self.publish("selection", 0, theta=sel.theta_target_rad, planning_s=sel.planning_time_s)
+        return _ActionSelection.from_result(sel)
+
+    async def plan_rotation(self, theta_initial_rad: float,
+                            theta_target_rad: float) -> tuple[Any, float]:
+        self.feedback("rotation", "planning the pre-grasp rotation")
+        rot = await self.plan("rotation", PlanRotation.Goal(
+            object_name=self.object_name, theta_initial_rad=theta_initial_rad,
+            theta_target_rad=theta_target_rad, start=self.start_state(), seed=self.seed,
+            time_limit_s=self.plan_timeout), lambda fb: fb.status)
+        return rot, theta_target_rad
+
+    async def rotation_fell_back(self, failure: PlanningError) -> None:
+        self.node.get_logger().info(f"rotation failed ({failure}); falling back to a direct "
+                                    "grasp at theta_i")
+        self.publish("rotation", int(failure.code), str(failure))
+        self.result.rotation_fell_back = True
+
+    async def plan_reach(self, goals: np.ndarray | None, object_theta_rad: float,
+                         time_limit_s: float, retry_of: PlanningError | None = None
+                         ) -> tuple[Any, float]:
+        if retry_of is None:
+            self.feedback("reach", "planning the reach")
+        else:
+            self.feedback("reach", f"no path to q_t ({retry_of.code.name}); trying the whole "
+                                   "grasp region")
+        # No goal configurations = the grasp region (the direct method's goals).
+        reach = await self.plan("reach", PlanReach.Goal(
+            start=self.start_state(),
+            goal_configurations=[] if goals is None else configurations_to_msgs(goals),
+            object_name=self.object_name, object_theta_rad=object_theta_rad,
+            time_limit_s=time_limit_s, seed=self.seed), lambda fb: fb.status)
+        return reach, object_theta_rad
+
+    async def plan_transport(self, object_theta_rad: float) -> tuple[Any, float]:
+        self.feedback("transport", "planning the upright transport")
+        transport = await self.plan("transport", PlanTransport.Goal(
+            start=self.start_state(), object_name=self.object_name,
+            object_theta_rad=object_theta_rad, destination=self.destination,
+            time_limit_s=self.plan_timeout, seed=self.seed), lambda fb: fb.status)
+        return transport, object_theta_rad
+
+    async def execute(self, stage: PlannedStage, plan: tuple[Any, float]) -> None:
+        """Execute a planned stage on the simulator and publish what was done."""
+        E, name = ExecuteTrajectory.Goal, self.object_name
+        res, theta = plan
+        if stage == "rotation":
+            t_a = await self.run_trajectory("approach", res.approach, "cage", name,
+                                            E.COUPLING_FREE)
+            self.publish("approach", 0, trajectory=res.approach, theta=self.theta_i,
+                         execution_s=t_a)
+            t_r = await self.run_trajectory("rotation", res.rotation, "cage", name,
+                                            E.COUPLING_CAGED)
+            self.timing("rotation", res.planning_time_s, t_a + t_r)
+            self.publish("rotation", 0, trajectory=res.rotation, thetas=res.object_theta_rad,
+                         theta=theta, planning_s=res.planning_time_s, execution_s=t_r)
+            self.result.rotation_used = True
+            self.result.theta_target_rad = theta
+            return
+        hand, coupling = ("open", E.COUPLING_FREE) if stage == "reach" else ("", E.COUPLING_KEEP)
+        t_exec = await self.run_trajectory(stage, res.trajectory, hand, name, coupling)
+        self.timing(stage, res.planning_time_s, t_exec)
+        if stage == "transport":
+            self.result.transport_path_cost = float(res.path_cost)
+        self.publish(stage, 0, trajectory=res.trajectory, theta=theta,
+                     planning_s=res.planning_time_s, execution_s=t_exec)
+
+    async def grasp(self) -> None:
+        self.feedback("grasp", "closing the hand")
+        await self.run_trajectory("grasp", None, "closed", self.object_name,
+                                  ExecuteTrajectory.Goal.COUPLING_FIXTURED)
+        self.timing("grasp", 0.0)
+
+    async def release(self) -> None:
+        self.feedback("release", "opening the hand")
+        await self.run_trajectory("release", None, "open", self.object_name,
+                                  ExecuteTrajectory.Goal.COUPLING_FREE)
+        self.timing("release", 0.0)
+        self.feedback("release", "done", 1.0)
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """One TransitionCandidate as the fallback reads it (task.rules.OrientationSamples)."""
+
+    theta_rad: float
+    configurations: np.ndarray  # (n, 7) [rad]
+    costs: np.ndarray  # (n,) [1/N]
+    percentile_cost: float  # [1/N]
+
+
+@dataclass(frozen=True)
+class _ActionSelection:
+    """A SelectTransition result as the sequence reads it (task.sequence.Selection)."""
+
+    theta_target_rad: float
+    target_configurations: np.ndarray  # (m, 7) [rad]
+    candidates: tuple[_Samples, ...]
+
+    @classmethod
+    def from_result(cls, res: SelectTransition.Result) -> _ActionSelection:
+        return cls(res.theta_target_rad,
+                   msgs_to_configurations(res.target_configurations, 7, "selection"),
+                   tuple(_Samples(c.theta_rad,
+                                  msgs_to_configurations(c.configurations, 7, "selection"),
+                                  np.asarray(c.costs_per_newton, dtype=float),
+                                  c.percentile_cost_per_newton) for c in res.candidates))

@@ -1,0 +1,66 @@
+"""The fetch's rules, in one place: which failures fall back, which are retried, the time limit
+of the first reach, and when two orientations are the same.
+
+`task.sequence.run_fetch` applies them; the library's `plan_fetch` and the orchestrator node
+both run that sequence, so the rules cannot drift apart.
+"""
+from __future__ import annotations
+
+from typing import Iterable, Protocol
+
+import numpy as np
+from wam_description.scene.geometry import wrap_angle
+
+from pregrasp_planner.errors import ErrorCode
+
+#: Rotation failures that mean "this rotation is impossible from here", after which the fetch
+#: falls back to a direct grasp at theta_i (the paper's fallback, Section V-A). TIMEOUT is the
+#: planner's own time limit on the approach/rotation search; a planner that does not answer at
+#: all is NODE_UNAVAILABLE and ends the fetch, as do CANCELED, INVALID_GOAL and INTERNAL_ERROR
+#: (a fallback would hide a bug or a stop request).
+ROTATION_FALLBACK_CODES = frozenset({
+    ErrorCode.NOT_CAGEABLE, ErrorCode.EXPANSIONS_EXHAUSTED, ErrorCode.PLANNING_FAILED,
+    ErrorCode.GOAL_UNREACHABLE, ErrorCode.GOAL_IN_COLLISION, ErrorCode.NO_IK_SOLUTION,
+    ErrorCode.ALL_IK_IN_COLLISION, ErrorCode.START_IN_COLLISION, ErrorCode.TIMEOUT,
+})
+#: Reach failures after which the reach to q_t is retried to the whole grasp region (the few
+#: cheapest goals can all be hard to reach).
+REACH_RETRY_CODES = frozenset({ErrorCode.PLANNING_FAILED, ErrorCode.TIMEOUT,
+                               ErrorCode.GOAL_IN_COLLISION})
+#: Time limit [s] of that first reach to q_t when the retry is possible (the retry gets the
+#: reach's full limit). In the seed-0 experiments the slowest of 110 successful reaches to q_t
+#: took 4.6 s, while each of the 13 that failed used its whole 60 s before the retry.
+TARGET_REACH_TIME_LIMIT_S = 10.0
+#: Two object orientations closer than this [rad] are the same: no rotation is needed, and the
+#: selection's candidate at that orientation is the one the fallback reuses. Selection samples
+#: theta_i exactly, so anything far above float rounding and far below a sampling step works.
+SAME_ANGLE_TOL_RAD = 1e-9
+
+
+def same_angle(a_rad: float, b_rad: float) -> bool:
+    """True when the two orientations [rad] are the same up to a full turn."""
+    return abs(float(wrap_angle(a_rad - b_rad))) <= SAME_ANGLE_TOL_RAD
+
+
+class OrientationSamples(Protocol):
+    """The pre-planning samples of one orientation (a selection candidate)."""
+
+    @property
+    def theta_rad(self) -> float: ...
+    @property
+    def configurations(self) -> np.ndarray: ...  # (n, 7) [rad]
+    @property
+    def costs(self) -> np.ndarray: ...  # (n,) payload cost c(q) [1/N]
+    @property
+    def percentile_cost(self) -> float: ...  # [1/N]
+
+
+def direct_configurations(candidates: Iterable[OrientationSamples],
+                          theta_rad: float) -> np.ndarray:
+    """q_t(theta): the configurations at `theta_rad` [rad] with cost at or below that
+    orientation's percentile, (k, 7) [rad] (empty when theta was not sampled or has none).
+    The direct fallback reuses the pre-planning samples, as the paper does."""
+    for c in candidates:
+        if same_angle(c.theta_rad, theta_rad):
+            return c.configurations[c.costs <= c.percentile_cost]
+    return np.zeros((0, 7))

@@ -1,0 +1,175 @@
+"""The fetch sequence, written once (MoveIt Task Constructor's idea: a task as stages, the
+fallback a container around them):
+
+    pregrasp:  selection -> [rotation (approach + caging rotation), falling back to a direct
+               grasp at theta_i] -> reach to q_t (retried to the whole grasp region) -> grasp
+               -> transport -> release
+    direct:    reach to the whole grasp region at theta_i -> grasp -> transport -> release
+
+`run_fetch` runs it against any `FetchStages`: the library's stages plan only
+(`task.pipeline.plan_fetch`, driven by `run_sync`), the orchestrator node's call the planner
+actions and execute on the simulator. Which failures fall back or are retried is in
+`task.rules`.
+"""
+from __future__ import annotations
+
+from collections.abc import Coroutine, Sequence
+from dataclasses import dataclass
+from typing import Any, Literal, Protocol, TypeVar
+
+import numpy as np
+
+from pregrasp_planner.errors import PlanningError
+from pregrasp_planner.task.rules import (REACH_RETRY_CODES, ROTATION_FALLBACK_CODES,
+                                         OrientationSamples, direct_configurations, same_angle)
+
+Method = Literal["pregrasp", "direct"]
+#: The stages whose plan the sequence hands back to `FetchStages.execute`.
+PlannedStage = Literal["rotation", "reach", "transport"]
+T = TypeVar("T")
+
+
+class Selection(Protocol):
+    """What the sequence needs of a transition selection (Section IV)."""
+
+    @property
+    def theta_target_rad(self) -> float: ...
+    @property
+    def target_configurations(self) -> np.ndarray: ...  # q_t(theta_t), (m, 7) [rad]
+    @property
+    def candidates(self) -> Sequence[OrientationSamples]: ...
+
+
+class FetchStages(Protocol):
+    """One way of carrying out the stages. Every method raises `PlanningError` on failure.
+
+    The plan_* methods only plan; `execute` then carries a plan out (the library records it
+    and moves its start configuration along; the orchestrator runs it on the simulator), so a
+    fallback or a retry never follows a failure of something already done.
+    """
+
+    async def select(self) -> Selection: ...
+    async def plan_rotation(self, theta_initial_rad: float, theta_target_rad: float) -> Any:
+        """Approach to the first caging grasp plus the caging rotation."""
+    async def rotation_fell_back(self, failure: PlanningError) -> None:
+        """Told that the rotation failed with `failure` and the direct grasp follows."""
+    async def plan_reach(self, goals: np.ndarray | None, object_theta_rad: float,
+                         time_limit_s: float, retry_of: PlanningError | None = None) -> Any:
+        """Reach to the (k, 7) goals [rad], or to the whole grasp region when None;
+        `retry_of` is the failure of the first reach when this is its retry."""
+    async def plan_transport(self, object_theta_rad: float) -> Any: ...
+    async def execute(self, stage: PlannedStage, plan: Any) -> None: ...
+    async def grasp(self) -> None: ...
+    async def release(self) -> None: ...
+
+
+@dataclass(frozen=True)
+class FetchRequest:
+    """What to fetch and the reach's time limits [s]: the first reach to q_t gets
+    min(reach_time_limit_s, target_reach_time_limit_s) when it can still be retried to the
+    whole grasp region, every other reach reach_time_limit_s."""
+
+    method: Method
+    theta_initial_rad: float
+    reach_time_limit_s: float
+    target_reach_time_limit_s: float
+
+
+@dataclass
+class FetchOutcome:
+    """How far a fetch got; `failure` is None exactly when it succeeded.
+
+    Attributes:
+        theta_target_rad: orientation the object is grasped at [rad].
+        rotation_failure: why the rotation failed when it fell back to the direct grasp.
+        reach_widened: the reach to q_t failed and was retried to the whole grasp region.
+    """
+
+    theta_target_rad: float
+    selection: Selection | None = None
+    rotation_used: bool = False
+    rotation_failure: PlanningError | None = None
+    reach_widened: bool = False
+    failure: PlanningError | None = None
+
+    @property
+    def rotation_fell_back(self) -> bool:
+        return self.rotation_failure is not None
+
+
+async def run_fetch(stages: FetchStages, request: FetchRequest) -> FetchOutcome:
+    """Run the whole fetch; a `PlanningError` of any stage ends it and is returned in the
+    outcome (anything else propagates)."""
+    outcome = FetchOutcome(theta_target_rad=request.theta_initial_rad)
+    try:
+        goals = None
+        if request.method == "pregrasp":
+            goals = await _select_and_rotate(stages, request, outcome)
+        await _reach(stages, request, outcome, goals)
+        await stages.grasp()
+        transport = await stages.plan_transport(outcome.theta_target_rad)
+        await stages.execute("transport", transport)
+        await stages.release()
+    except PlanningError as err:
+        outcome.failure = err
+    return outcome
+
+
+async def _select_and_rotate(stages: FetchStages, request: FetchRequest,
+                             outcome: FetchOutcome) -> np.ndarray:
+    """Selection, then the rotation to theta_t unless theta_t = theta_i; returns the reach's
+    goals: q_t(theta_t), or q_t(theta_i) of the same selection after a fallback."""
+    selection = await stages.select()
+    outcome.selection = selection
+    theta_i, theta_t = request.theta_initial_rad, selection.theta_target_rad
+    if same_angle(theta_t, theta_i):
+        return selection.target_configurations
+    try:
+        rotation = await stages.plan_rotation(theta_i, theta_t)
+    except PlanningError as err:
+        if err.code not in ROTATION_FALLBACK_CODES:
+            raise
+        outcome.rotation_failure = err
+        await stages.rotation_fell_back(err)
+        goals = direct_configurations(selection.candidates, theta_i)
+        if len(goals) == 0:
+            raise PlanningError("rotation", err.code,
+                                f"{err.reason}; no configuration grasps the object at "
+                                "theta_i for the direct fallback") from err
+        return goals
+    await stages.execute("rotation", rotation)
+    outcome.rotation_used = True
+    outcome.theta_target_rad = theta_t
+    return selection.target_configurations
+
+
+async def _reach(stages: FetchStages, request: FetchRequest, outcome: FetchOutcome,
+                 goals: np.ndarray | None) -> None:
+    """Reach to `goals` (None: the whole grasp region). The few low-cost goals q_t (a grid of
+    3 grasps per region) can all sit in hard-to-reach corners; rather than give up where a
+    direct grasp would succeed, a failed reach to them is retried with the direct method's
+    goals at that orientation (our addition to the paper's procedure, so that pre-grasp
+    planning never does worse than the baseline for want of goals). The first try is short
+    (target_reach_time_limit_s); the retry has the reach's whole time limit."""
+    first_limit_s = request.reach_time_limit_s if goals is None else min(
+        request.reach_time_limit_s, request.target_reach_time_limit_s)
+    try:
+        reach = await stages.plan_reach(goals, outcome.theta_target_rad, first_limit_s)
+    except PlanningError as err:
+        if err.code not in REACH_RETRY_CODES or goals is None:
+            raise
+        outcome.reach_widened = True
+        reach = await stages.plan_reach(None, outcome.theta_target_rad,
+                                        request.reach_time_limit_s, retry_of=err)
+    await stages.execute("reach", reach)
+
+
+def run_sync(coroutine: Coroutine[Any, Any, T]) -> T:
+    """Drive a coroutine whose awaits never suspend (synchronous stages) to its result, with
+    no event loop; raises RuntimeError if it suspends after all."""
+    try:
+        coroutine.send(None)
+    except StopIteration as done:
+        return done.value
+    coroutine.close()
+    raise RuntimeError("a synchronous fetch stage suspended: run it in an event loop instead")
