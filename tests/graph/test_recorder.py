@@ -36,7 +36,8 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 from graph_utils import NodeProcess, wait_until  # noqa: E402
 from pregrasp_msgs.action import FetchObject  # noqa: E402
 from pregrasp_msgs.srv import StartRecording, StopRecording  # noqa: E402
-from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, read_raw_messages  # noqa: E402
+from wam_sim.mcap_reader import open_recording  # noqa: E402
+from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos  # noqa: E402
 from wam_sim.message_definitions import (MessageDefinitionNotFoundError,  # noqa: E402
                                          MessageDefinitionSource, get_full_text)
 
@@ -105,15 +106,16 @@ def test_writer_file_is_readable_at_every_cut(tmp_path: Path) -> None:
         McapRecordingWriter(path)
     data = path.read_bytes()
     counts = []
-    for cut in range(0, len(data), 13):
+    # From 1 byte: an empty file is no recording (the writer writes the magic at once).
+    for cut in range(1, len(data), 13):
         (tmp_path / "cut.mcap").write_bytes(data[:cut])
-        messages, complete = read_raw_messages(tmp_path / "cut.mcap")
-        assert not complete
-        counts.append(len(messages))
+        recording = open_recording(tmp_path / "cut.mcap")
+        assert not recording.finalized
+        counts.append(len(list(recording.messages())))
     # Grows chunk by chunk (never a torn message); complete once the last chunk is whole.
     assert counts == sorted(counts) and counts[0] == 0 and counts[-1] == 200
     assert len(set(counts)) > 3
-    assert len(read_raw_messages(path)[0]) == 200
+    assert open_recording(path).finalized and len(list(open_recording(path).messages())) == 200
 
 
 # -- the graph ------------------------------------------------------------------------------
@@ -216,7 +218,7 @@ def summary_of(path: Path) -> Any:
 
 def counts(path: Path) -> dict[str, int]:
     out: dict[str, int] = {}
-    for m in read_raw_messages(path)[0]:
+    for m in open_recording(path).messages():
         out[m.topic] = out.get(m.topic, 0) + 1
     return out
 

@@ -27,9 +27,9 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 
 from graph_utils import REPO_ROOT, ros_env, wait_until  # noqa: E402
+from wam_sim.mcap_reader import open_recording  # noqa: E402
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos  # noqa: E402
 from wam_sim.message_definitions import get_full_text  # noqa: E402
-from ros2cli_lite.bag_reader import open_recording  # noqa: E402
 from ros2cli_lite.replay import qos_from_offers  # noqa: E402
 
 pytestmark = pytest.mark.graph

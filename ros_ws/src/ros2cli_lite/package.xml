@@ -8,6 +8,7 @@
   <license>BSD-3-Clause</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>wam_sim</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

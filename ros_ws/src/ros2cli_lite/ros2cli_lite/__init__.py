@@ -6,8 +6,7 @@ format of ROS 2 Jazzy:
 
 * `msg_types`   - import message/service/action classes from ``pkg/msg/Type`` style names
 * `msg_yaml`    - message <-> YAML/dict conversion as in ``rosidl_runtime_py``
-* `bag_reader`  - read MCAP recordings, finalized or cut off by a crash
-* `bag_info`    - the ``ros2 bag info`` summary
+* `bag_info`    - the ``ros2 bag info`` summary (recordings are read by `wam_sim.mcap_reader`)
 * `replay`      - republish a recording (``scripts/replay``, ``ros2 bag play``)
 * `topic_verbs` / `action_verbs` - ``ros2 topic ...`` and ``ros2 action ...``
 * `ros2_cli`    - the ``ros2`` argparse dispatch (``scripts/bin/ros2``)

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 from typing import Sequence, TextIO
 
-from ros2cli_lite.bag_reader import Recording, TopicInfo, open_recording
+from wam_sim.mcap_reader import Recording, TopicInfo, open_recording
 
 __all__ = ["format_bag_info", "format_duration", "format_file_size", "format_time_point",
            "main_info"]

@@ -12,7 +12,7 @@
   channel metadata): reliable unless every recorded publisher was best effort, transient
   local only if every recorded publisher was (then late subscribers still get the latest
   ``/robot_description``; the publisher keeps it until the replay ends).
-* A file cut off by a crash replays up to its last complete chunk (see `bag_reader`).
+* A file cut off by a crash replays up to its last complete chunk (see `wam_sim.mcap_reader`).
 * Errors a user can make (missing, unreadable or non-MCAP file, unknown ``--topics``,
   rate <= 0 or nan) exit with status 2 and one message, no traceback. Ctrl-C (or SIGTERM)
   stops the replay and exits 0. Progress goes to stderr; stdout stays empty.
@@ -29,7 +29,7 @@ from typing import Any, Sequence, TextIO
 
 import yaml
 
-from ros2cli_lite.bag_reader import Recording, RecordingError, TopicInfo, open_recording
+from wam_sim.mcap_reader import Recording, RecordingError, TopicInfo, open_recording
 from ros2cli_lite.msg_types import InterfaceTypeError, get_message
 
 __all__ = ["add_play_arguments", "main", "play", "qos_from_offers"]

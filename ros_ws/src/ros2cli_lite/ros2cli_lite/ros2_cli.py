@@ -42,7 +42,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _bag_info(args: argparse.Namespace) -> str | None:
     from ros2cli_lite.bag_info import main_info
-    from ros2cli_lite.bag_reader import RecordingError
+    from wam_sim.mcap_reader import RecordingError
 
     try:
         main_info(args.bag_path, verbose=args.verbose, topic_name=args.topic_name,

@@ -1,4 +1,4 @@
-"""MCAP files in the layout rosbag2 (Jazzy) writes, without importing ROS.
+"""Writing MCAP files in the layout rosbag2 (Jazzy) writes, without importing ROS.
 
 `McapRecordingWriter` stores already-serialized CDR messages under the `ros2` profile:
 schema encoding ``ros2msg`` (name = ROS type name, data = complete definition), message
@@ -12,12 +12,11 @@ The Python `mcap-ros2-support` writer writes none of this metadata.
 Crash safety: messages are grouped in small chunks (`chunk_size_bytes`, default 64 KiB) and a
 chunk is closed and flushed to the OS whenever it is full or `flush_period_s` (default 0.5 s)
 has passed, so a process killed with SIGKILL leaves a file readable up to its last complete
-chunk (see `read_raw_messages`). No fsync: page-cache data survives a killed process, only a
+chunk (`wam_sim.mcap_reader` reads such files). No fsync: page-cache data survives a killed process, only a
 power loss could lose more.
 """
 from __future__ import annotations
 
-import struct
 import threading
 import time
 from dataclasses import dataclass, field
@@ -25,19 +24,14 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 import yaml
-from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader, make_reader
-from mcap.records import Channel, Message, Schema
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
 __all__ = [
     "INFINITE_DURATION_NS",
     "McapRecordingWriter",
     "OfferedQos",
-    "RawMessage",
     "RecordingSummary",
     "qos_profiles_yaml",
-    "read_raw_messages",
 ]
 
 # RMW_DURATION_INFINITE = {9223372036 s, 854775807 ns}, i.e. INT64_MAX nanoseconds.
@@ -111,17 +105,6 @@ class _Topic:
     message_count: int = 0
 
 
-@dataclass(frozen=True)
-class RawMessage:
-    """One message as stored: CDR bytes plus where and when. Times in ns."""
-
-    topic: str
-    type_name: str
-    log_time_ns: int
-    publish_time_ns: int
-    data: bytes
-
-
 @dataclass
 class McapRecordingWriter:
     """Thread-safe writer of one MCAP recording; see the module docstring for the layout.
@@ -178,10 +161,6 @@ class McapRecordingWriter:
     @property
     def message_count(self) -> int:
         return self._message_count
-
-    def has_topic(self, topic: str) -> bool:
-        with self._lock:
-            return topic in self._topics
 
     def add_topic(self, topic: str, type_name: str, definition: str,
                   offered_qos: Sequence[OfferedQos] = (), type_hash: str = "") -> bool:
@@ -299,36 +278,3 @@ class McapRecordingWriter:
             "ros_distro": ROS_DISTRO,
         }
         return yaml.safe_dump(metadata, default_flow_style=False, sort_keys=False)
-
-
-def read_raw_messages(path: Path | str) -> tuple[list[RawMessage], bool]:
-    """All messages of a recording in file order, and whether the file was finalized.
-
-    A finalized file is read through its summary. A file cut off by a crash (no footer), or
-    one still being written, is scanned linearly up to its last complete record: that is
-    every message of every chunk flushed before the cut.
-    """
-    out: list[RawMessage] = []
-
-    def keep(schema: Schema | None, channel: Channel, message: Message) -> None:
-        out.append(RawMessage(channel.topic, schema.name if schema is not None else "",
-                              message.log_time, message.publish_time, message.data))
-
-    with open(path, "rb") as stream:
-        try:
-            reader = make_reader(stream)
-            summary = reader.get_summary()
-            if summary is not None and summary.chunk_indexes:
-                for record in reader.iter_messages(log_time_order=False):
-                    keep(*record)
-                return out, True
-        except (McapError, EOFError, ValueError, OSError, struct.error):
-            pass  # no valid footer: fall through to the linear scan
-        stream.seek(0)
-        try:
-            for record in NonSeekingReader(stream).iter_messages(log_time_order=False):
-                keep(*record)
-        except (McapError, EOFError, ValueError, KeyError, struct.error):
-            pass  # truncated record at the cut: everything before it has been kept
-    return out, False
-

@@ -33,16 +33,6 @@ def joint_state_to_q(msg: JointState, joint_names: Sequence[str], stage: str) ->
     return q
 
 
-def check_within_limits(q: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-                        joint_names: Sequence[str], stage: str, tol: float = 1e-6) -> None:
-    """Raise START_OUT_OF_LIMITS naming each joint outside [lower, upper] (rad)."""
-    bad = [f"{n}={v:.4f} not in [{lo:.3f}, {hi:.3f}]"
-           for n, v, lo, hi in zip(joint_names, q, lower, upper) if v < lo - tol or v > hi + tol]
-    if bad:
-        raise PlanningError(stage, ErrorCode.START_OUT_OF_LIMITS,
-                            "start configuration outside the joint limits: " + "; ".join(bad))
-
-
 def configurations_to_msgs(Q: np.ndarray) -> list[JointConfiguration]:
     """(k, 7) configurations [rad] to JointConfiguration messages."""
     return [JointConfiguration(positions=[float(v) for v in q]) for q in np.asarray(Q)]

@@ -1,4 +1,5 @@
-"""Read MCAP recordings for ``ros2 bag info`` and replay, finalized or cut off by a crash.
+"""Read MCAP recordings, finalized or cut off by a crash: the one reader of the files
+`wam_sim.mcap_recording` writes (``ros2 bag info``, replay and the tests use it).
 
 No ROS import: ``ros2 bag info`` stays fast and the reader is testable on its own.
 
@@ -183,7 +184,7 @@ def _linear_scan(path: Path, file_size: int) -> Recording:
     topics: dict[str, TopicInfo] = {}
     metadata: list[Metadata] = []
     messages: list[RecordedMessage] = []
-    complete = False
+    footer_seen = complete = False
     with open(path, "rb") as stream:
         try:
             for record in StreamReader(stream, record_size_limit=max(file_size, 1)).records:
@@ -200,9 +201,11 @@ def _linear_scan(path: Path, file_size: int) -> Recording:
                 elif isinstance(record, Metadata):
                     metadata.append(record)
                 elif isinstance(record, Footer):
-                    complete = True
+                    footer_seen = True
         except Exception:  # noqa: BLE001 - the cut (EOF, bad length, broken chunk) ends data
             pass
+        else:
+            complete = footer_seen  # the footer and the closing magic after it are whole
     messages.sort(key=lambda m: m.log_time_ns)
     for message in messages:
         info = topics[message.topic]
