@@ -16,6 +16,11 @@ setup(
     license="BSD-3-Clause",
     entry_points={
         "console_scripts": [
+            "transition_selector = pregrasp_planner.nodes.transition_selector:main",
+            "rotation_planner = pregrasp_planner.nodes.rotation_planner:main",
+            "reach_planner = pregrasp_planner.nodes.reach_planner:main",
+            "transport_planner = pregrasp_planner.nodes.transport_planner:main",
+            "orchestrator = pregrasp_planner.nodes.orchestrator:main",
         ],
     },
 )
