@@ -30,11 +30,10 @@ from typing import Any, Sequence
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Duration
-from geometry_msgs.msg import Pose
 from pregrasp_msgs.action import ExecuteTrajectory
-from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from pregrasp_msgs.msg import ObjectState as ObjectStateMsg
 from pregrasp_msgs.msg import ObjectStates
+from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
@@ -42,45 +41,19 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallb
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
-from std_msgs.msg import ColorRGBA, String
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectoryPoint
-from visualization_msgs.msg import Marker, MarkerArray
+from visualization_msgs.msg import MarkerArray
 
 from wam_description.error_codes import ErrorCode
+from wam_sim.markers import pose_msg, scene_markers
 from wam_sim.sim_state import (RawPoint, SimError, SimState, arm_limits,
                                build_sim_state, check_configuration)
 
 MARKER_PERIOD_S = 0.2          # steady marker rate, for late joiners (RViz/Foxglove)
 MARKER_MIN_GAP_S = 0.05        # while objects move: at most 20 Hz of markers
 RESULT_FLUSH_S = 0.3           # at shutdown: time for an aborted goal's result to go out
-_COLORS = {"furniture": (0.6, 0.55, 0.5, 1.0), "free": (0.2, 0.45, 0.85, 1.0),
-           "caged": (0.95, 0.6, 0.1, 1.0), "fixtured": (0.2, 0.75, 0.3, 1.0)}
-
-
-def quat_from_matrix(R: np.ndarray) -> tuple[float, float, float, float]:
-    """(x, y, z, w) unit quaternion of a rotation matrix (Shepperd's method, stable)."""
-    t = R[0, 0] + R[1, 1] + R[2, 2]
-    if t > 0.0:
-        s = 2.0 * math.sqrt(t + 1.0)
-        q = ((R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s, 0.25 * s)
-    else:
-        i = int(np.argmax([R[0, 0], R[1, 1], R[2, 2]]))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * math.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        v = [0.0, 0.0, 0.0]
-        v[i], v[j], v[k] = 0.25 * s, (R[j, i] + R[i, j]) / s, (R[k, i] + R[i, k]) / s
-        q = (v[0], v[1], v[2], (R[k, j] - R[j, k]) / s)
-    n = math.sqrt(sum(c * c for c in q))
-    return q[0] / n, q[1] / n, q[2] / n, q[3] / n
-
-
-def pose_msg(T: np.ndarray) -> Pose:
-    """geometry_msgs/Pose of a 4x4 pose (m)."""
-    p = Pose()
-    p.position.x, p.position.y, p.position.z = (float(v) for v in T[:3, 3])
-    p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w = quat_from_matrix(T[:3, :3])
-    return p
 
 
 def _duration(t_s: float) -> Duration:
@@ -217,52 +190,16 @@ class WamSimNode(Node):
         with self._tick_done:
             self._tick_done.notify_all()
 
-    def _marker(self, ns: str, mid: int, kind: str, dims: Sequence[float], T: np.ndarray,
-                color: tuple[float, float, float, float], stamp: Any) -> list[Marker]:
-        m = Marker(ns=ns, id=mid, action=Marker.ADD, pose=pose_msg(T), color=ColorRGBA(
-            r=color[0], g=color[1], b=color[2], a=color[3]))
-        m.header.frame_id, m.header.stamp = "world", stamp
-        if kind == "box":
-            m.type = Marker.CUBE
-            m.scale.x, m.scale.y, m.scale.z = (float(d) for d in dims)
-            return [m]
-        if kind == "sphere":
-            m.type = Marker.SPHERE
-            m.scale.x = m.scale.y = m.scale.z = 2.0 * float(dims[0])
-            return [m]
-        m.type = Marker.CYLINDER
-        m.scale.x = m.scale.y = 2.0 * float(dims[0])
-        m.scale.z = float(dims[1])
-        if kind != "capsule":
-            return [m]
-        out = [m]   # no capsule marker type: a cylinder plus two end spheres
-        for k, sign in ((1, 1.0), (2, -1.0)):
-            cap = np.eye(4)
-            cap[2, 3] = sign * 0.5 * float(dims[1])
-            out += self._marker(ns, mid + k, "sphere", dims[:1], T @ cap, color, stamp)
-        return out
-
     def _publish_markers(self) -> None:
         """DELETEALL, then the furniture and every object primitive at its live pose."""
         if not self.context.ok():
             return
         now = self.get_clock().now()
-        stamp = now.to_msg()
-        clear = Marker(action=Marker.DELETEALL)
-        clear.header.frame_id, clear.header.stamp = "world", stamp
-        markers = [clear]
-        for i, box in enumerate(self._scene.furniture):
-            markers += self._marker("furniture", i, "box", box.size_xyz_m, box.T_world_box,
-                                    _COLORS["furniture"], stamp)
         with self._lock:
             poses = {n: (o.T_world_object.copy(), o.coupling) for n, o in self._state.objects.items()}
             self._markers_version = self._state.objects_version
-        for name, (T, coupling) in poses.items():
-            for i, prim in enumerate(self._scene.objects[name].geometry):
-                markers += self._marker(f"object/{name}", 3 * i, prim.kind, prim.dims,
-                                        T @ prim.T_object_prim, _COLORS[coupling], stamp)
         self._last_markers_ns = now.nanoseconds
-        self._pub_markers.publish(MarkerArray(markers=markers))
+        self._pub_markers.publish(scene_markers(self._scene, poses, now.to_msg()))
 
     # ------------------------------------------------------------------ action
 
