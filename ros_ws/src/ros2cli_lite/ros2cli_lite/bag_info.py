@@ -91,19 +91,18 @@ def format_bag_info(recording: Recording, *, display_name: str, verbose: bool = 
              f"End:               {format_time_point(recording.end_time_ns)}",
              f"Messages:          {recording.message_count - service_messages}"]
 
-    def topic_line(topic: TopicInfo) -> str:
+    def entry(topic: TopicInfo, kind: str, name: str, type_name: str, count: str) -> str:
         size = (f"Size Contribution: {format_file_size(topic.size_bytes)} | "
                 if verbose else "")
-        return (f"Topic: {topic.name} | Type: {topic.type_name} | Count: "
-                f"{topic.message_count} | {size}Serialization Format: "
-                f"{topic.serialization_format}")
+        return (f"{kind}: {name} | Type: {type_name} | {count}: {topic.message_count} | "
+                f"{size}Serialization Format: {topic.serialization_format}")
+
+    def topic_line(topic: TopicInfo) -> str:
+        return entry(topic, "Topic", topic.name, topic.type_name, "Count")
 
     def service_line(topic: TopicInfo) -> str:
-        size = (f"Size Contribution: {format_file_size(topic.size_bytes)} | "
-                if verbose else "")
-        return (f"Service: {topic.name[:-len(_SERVICE_EVENT_SUFFIX)]} | Type: "
-                f"{topic.type_name[:-len('_Event')]} | Event Count: {topic.message_count} | "
-                f"{size}Serialization Format: {topic.serialization_format}")
+        return entry(topic, "Service", topic.name[:-len(_SERVICE_EVENT_SUFFIX)],
+                     topic.type_name[:-len("_Event")], "Event Count")
 
     ordered = [topic_line(t) for t in _sorted(topics, sort)] or [""]
     lines.append("Topic information: " + ordered[0])

@@ -118,22 +118,22 @@ def choose_qos(cli: CliNode, topic: str, args: argparse.Namespace) -> QoSProfile
     offers = [i.qos_profile for i in cli.node.get_publishers_info_by_topic(topic)]
     if not offers:
         return profile
-    reliable = sum(q.reliability == QoSReliabilityPolicy.RELIABLE for q in offers)
-    latched = sum(q.durability == QoSDurabilityPolicy.TRANSIENT_LOCAL for q in offers)
-    if reliable == len(offers):
-        profile.reliability = QoSReliabilityPolicy.RELIABLE
-    else:
-        if reliable:
-            print("Some, but not all, publishers are offering QoSReliabilityPolicy.RELIABLE. "
-                   "Falling back to QoSReliabilityPolicy.BEST_EFFORT as it will connect to "
-                   "all publishers", flush=True)
-        profile.reliability = QoSReliabilityPolicy.BEST_EFFORT
-    if latched == len(offers):
-        profile.durability = QoSDurabilityPolicy.TRANSIENT_LOCAL
-    else:
-        if latched:
-            print("Some, but not all, publishers are offering "
-                   "QoSDurabilityPolicy.TRANSIENT_LOCAL. Falling back to "
-                   "QoSDurabilityPolicy.VOLATILE as it will connect to all publishers", flush=True)
-        profile.durability = QoSDurabilityPolicy.VOLATILE
+    profile.reliability = _offered_by_all(
+        [q.reliability for q in offers], QoSReliabilityPolicy.RELIABLE,
+        QoSReliabilityPolicy.BEST_EFFORT, "QoSReliabilityPolicy")
+    profile.durability = _offered_by_all(
+        [q.durability for q in offers], QoSDurabilityPolicy.TRANSIENT_LOCAL,
+        QoSDurabilityPolicy.VOLATILE, "QoSDurabilityPolicy")
     return profile
+
+
+def _offered_by_all(offered: list[Any], strong: Any, fallback: Any, kind: str) -> Any:
+    """`strong` if every publisher offers it, else `fallback`, warning in ros2cli's words
+    (`kind`: the policy class name it prints) when only some do."""
+    count = sum(policy == strong for policy in offered)
+    if count == len(offered):
+        return strong
+    if count:
+        print(f"Some, but not all, publishers are offering {kind}.{strong.name}. Falling back "
+              f"to {kind}.{fallback.name} as it will connect to all publishers", flush=True)
+    return fallback

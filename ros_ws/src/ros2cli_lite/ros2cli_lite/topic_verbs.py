@@ -34,34 +34,24 @@ _FIRST_LOOK_S = 0.5  # ros2cli's no-daemon discovery spin before it warns
 INFO_WAIT_S = 10.0
 
 
-def _unsigned_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise argparse.ArgumentTypeError("value must be non-negative integer")
-    return value
+def _checked_number(cast: Callable[[str], float], ok: Callable[[float], bool],
+                    message: str) -> Callable[[str], Any]:
+    """An argparse ``type``: `cast` the text, reject it with `message` unless `ok`."""
+    def parse(text: str) -> Any:
+        try:
+            value = cast(text)
+        except ValueError:
+            value = None
+        if value is None or not ok(value):
+            raise argparse.ArgumentTypeError(message)
+        return value
+    return parse
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value <= 0:
-        raise argparse.ArgumentTypeError("value must be a positive integer")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = -1.0
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError("value must be a positive number")
-    return value
+_unsigned_int = _checked_number(int, lambda v: v >= 0, "value must be non-negative integer")
+_positive_int = _checked_number(int, lambda v: v > 0, "value must be a positive integer")
+_positive_float = _checked_number(float, lambda v: math.isfinite(v) and v > 0,
+                                  "value must be a positive number")
 
 
 def _print(text: str, end: str = "\n") -> None:
@@ -340,6 +330,31 @@ def add_topic_verbs(subparsers: Any) -> None:
     add_spin_time_argument(p)
     p.set_defaults(_main=_list)
 
+    _add_echo_verb(verbs)
+
+    p = verbs.add_parser("hz", help="Print the average receiving rate to screen")
+    p.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
+    p.add_argument("-w", "--window", dest="window_size", type=_positive_int,
+                   default=DEFAULT_WINDOW_SIZE, metavar="WINDOW",
+                   help=f"window size, in # of messages, for calculating rate (default: "
+                        f"{DEFAULT_WINDOW_SIZE})")
+    p.add_argument("--filter", dest="filter_expr", metavar="EXPR",
+                   help="only measure messages matching the specified Python expression")
+    p.add_argument("--wall-time", dest="use_wtime", action="store_true",
+                   help="calculates rate using wall time")
+    p.set_defaults(_main=_hz)
+
+    p = verbs.add_parser("info", help="Print information about a topic")
+    p.add_argument("topic_name", help="Name of the ROS topic to get info (e.g. '/chatter')")
+    p.add_argument("-v", "--verbose", action="store_true",
+                   help="Prints detailed information like the node name, node namespace, "
+                        "topic type, GUID and QoS Profile of the publishers and subscribers")
+    add_spin_time_argument(p, default=INFO_WAIT_S)
+    p.set_defaults(_main=_info)
+
+
+def _add_echo_verb(verbs: Any) -> None:
+    """``ros2 topic echo`` and its options (ros2cli Jazzy's names, defaults and help)."""
     p = verbs.add_parser("echo", help="Output messages from a topic")
     p.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
     p.add_argument("message_type", nargs="?",
@@ -375,23 +390,3 @@ def add_topic_verbs(subparsers: Any) -> None:
     p.add_argument("--timeout", type=_positive_float, metavar="N",
                    help="Set a timeout in seconds for waiting (for the topic and messages)")
     p.set_defaults(_main=_echo)
-
-    p = verbs.add_parser("hz", help="Print the average receiving rate to screen")
-    p.add_argument("topic_name", help="Name of the ROS topic to listen to (e.g. '/chatter')")
-    p.add_argument("-w", "--window", dest="window_size", type=_positive_int,
-                   default=DEFAULT_WINDOW_SIZE, metavar="WINDOW",
-                   help=f"window size, in # of messages, for calculating rate (default: "
-                        f"{DEFAULT_WINDOW_SIZE})")
-    p.add_argument("--filter", dest="filter_expr", metavar="EXPR",
-                   help="only measure messages matching the specified Python expression")
-    p.add_argument("--wall-time", dest="use_wtime", action="store_true",
-                   help="calculates rate using wall time")
-    p.set_defaults(_main=_hz)
-
-    p = verbs.add_parser("info", help="Print information about a topic")
-    p.add_argument("topic_name", help="Name of the ROS topic to get info (e.g. '/chatter')")
-    p.add_argument("-v", "--verbose", action="store_true",
-                   help="Prints detailed information like the node name, node namespace, "
-                        "topic type, GUID and QoS Profile of the publishers and subscribers")
-    add_spin_time_argument(p, default=INFO_WAIT_S)
-    p.set_defaults(_main=_info)
