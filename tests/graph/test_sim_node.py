@@ -29,7 +29,7 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from wam_description.scene import available_scenes  # noqa: E402
-from wam_sim.sim_state import ArmLimits, RawPoint, validate_trajectory  # noqa: E402
+from wam_sim.trajectory_validation import ArmLimits, RawPoint, validate_trajectory  # noqa: E402
 
 pytestmark = pytest.mark.graph
 ARM = [f"wam_j{i}" for i in range(1, 8)]

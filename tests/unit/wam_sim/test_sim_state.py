@@ -1,5 +1,5 @@
-"""Unit tests of the ROS-free simulator core (wam_sim.sim_state): validation, interpolation,
-object coupling. No ROS graph; only the generated message module for the code mirror."""
+"""Unit tests of the ROS-free simulator core (wam_sim.sim_state, wam_sim.trajectory_validation):
+validation, interpolation, object coupling. No ROS graph; only the generated message module for the code mirror."""
 from __future__ import annotations
 
 import math
@@ -7,11 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from wam_description.error_codes import ErrorCode
 from wam_description.models import load_wam
 from wam_description.scene import load_scene
-from wam_sim.sim_state import (CAGED, FIXTURED, FREE, ArmLimits, CouplingRequest, ErrorCode,
-                               ObjectSpec, RawPoint, SimError, SimState, build_sim_state,
-                               check_configuration, validate_trajectory)
+from wam_sim.sim_state import (CAGED, FIXTURED, FREE, CouplingRequest, ObjectSpec, SimState,
+                               build_sim_state)
+from wam_sim.trajectory_validation import (ArmLimits, RawPoint, SimError, check_configuration,
+                                           validate_trajectory)
 
 ARM = tuple(f"wam_j{i}" for i in range(1, 8))
 # A configuration with the hand 0.27 m from the kettle's pivot axis, so J1 sweeps it around.
@@ -46,8 +48,9 @@ def _moved(q: np.ndarray, j: int, dq: float) -> list[float]:
 def test_error_codes_mirror_the_message_constants() -> None:
     msg = pytest.importorskip("pregrasp_msgs.msg")
     action = pytest.importorskip("pregrasp_msgs.action")
-    for code in ErrorCode:
-        assert getattr(msg.ErrorCode, code.name) == code.value, code.name
+    constants = {name: getattr(msg.ErrorCode, name) for name in dir(msg.ErrorCode)
+                 if name.isupper() and isinstance(getattr(msg.ErrorCode, name), int)}
+    assert {code.name: code.value for code in ErrorCode} == constants
     for c in CouplingRequest:
         assert getattr(action.ExecuteTrajectory.Goal, f"COUPLING_{c.name}") == c.value
 

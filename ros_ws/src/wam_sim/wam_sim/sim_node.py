@@ -48,8 +48,8 @@ from visualization_msgs.msg import MarkerArray
 
 from wam_description.error_codes import ErrorCode
 from wam_sim.markers import pose_msg, scene_markers
-from wam_sim.sim_state import (RawPoint, SimError, SimState, arm_limits,
-                               build_sim_state, check_configuration)
+from wam_sim.sim_state import SimState, build_sim_state
+from wam_sim.trajectory_validation import RawPoint, SimError, arm_limits, check_configuration
 
 MARKER_PERIOD_S = 0.2          # steady marker rate, for late joiners (RViz/Foxglove)
 MARKER_MIN_GAP_S = 0.05        # while objects move: at most 20 Hz of markers

@@ -1,6 +1,7 @@
-"""ROS-free core of the kinematic simulator: joint state, trajectory checks, object coupling.
+"""ROS-free core of the kinematic simulator: joint state, goals, object coupling.
 
 Units: rad, rad/s, s, m. Poses are 4x4 arrays ``T_a_b`` (frame b in frame a), world z up.
+Trajectories are checked by `wam_sim.trajectory_validation` before they become active.
 
 The arm follows a validated trajectory perfectly (a kinematic simulator: desired == actual).
 The hand jumps to its preshape. Each scene object is in one of three couplings:
@@ -30,12 +31,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wam_description.error_codes import ErrorCode
+from wam_sim.trajectory_validation import (DEFAULT_START_TOLERANCE_RAD, ArmLimits, RawPoint,
+                                          SimError, Trajectory, arm_limits,
+                                          validate_trajectory)
 
 FloatArray = NDArray[np.float64]
 
-DEFAULT_START_TOLERANCE_RAD = 0.05
-VELOCITY_SLACK = 1.01           # allow 1 % over v_max: time parameterizers round
-POSITION_EPS_RAD = 1e-9         # float round-off on limits is not a violation
 _AXIS_EPS_M = 1e-4              # grasp point this close to the pivot axis: angle undefined
 
 
@@ -53,15 +54,6 @@ _COUPLING_NAMES = {CouplingRequest.FREE: FREE, CouplingRequest.CAGED: CAGED,
                    CouplingRequest.FIXTURED: FIXTURED}
 
 
-class SimError(Exception):
-    """A goal the simulator cannot execute: ``code`` (ErrorCode) and a ``message`` in words."""
-
-    def __init__(self, code: ErrorCode, message: str) -> None:
-        super().__init__(message)
-        self.code = ErrorCode(code)
-        self.message = message
-
-
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -73,173 +65,6 @@ def _rot_about_z_axis(xy: FloatArray, angle: float) -> FloatArray:
     T[:2, :2] = [[c, -s], [s, c]]
     T[:2, 3] = xy - T[:2, :2] @ xy
     return T
-
-
-# ----------------------------------------------------------------------------- trajectories
-
-@dataclass(frozen=True)
-class RawPoint:
-    """One trajectory point as received (goal joint order; s, rad, rad/s; velocities may be [])."""
-
-    time_s: float
-    positions: Sequence[float]
-    velocities: Sequence[float] = ()
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """A validated arm trajectory in arm-joint order, starting at t = 0 (s).
-
-    ``positions``/``velocities`` are (N, 7); ``has_velocity[i]`` says whether point i came with
-    velocities. A segment whose both ends have velocities is a cubic Hermite, else linear.
-    """
-
-    times_s: FloatArray
-    positions: FloatArray
-    velocities: FloatArray
-    has_velocity: NDArray[np.bool_]
-
-    @property
-    def duration_s(self) -> float:
-        return float(self.times_s[-1])
-
-    def sample(self, t_s: float) -> tuple[FloatArray, FloatArray]:
-        """Position (rad) and velocity (rad/s) at time ``t_s`` after the start.
-
-        Exactly the waypoint at each waypoint time; the last point (at rest) after the end.
-        """
-        ts = self.times_s
-        if t_s >= ts[-1]:
-            return self.positions[-1].copy(), np.zeros(self.positions.shape[1])
-        t_s = max(t_s, 0.0)
-        # side="right": at t == ts[i] we land in segment i at s = 0, which returns p_i exactly
-        i = int(np.searchsorted(ts, t_s, side="right")) - 1
-        h = ts[i + 1] - ts[i]
-        s = (t_s - ts[i]) / h
-        p0, p1 = self.positions[i], self.positions[i + 1]
-        if not (self.has_velocity[i] and self.has_velocity[i + 1]):
-            return p0 + s * (p1 - p0), (p1 - p0) / h
-        m0, m1 = self.velocities[i] * h, self.velocities[i + 1] * h
-        s2, s3 = s * s, s * s * s
-        q = ((2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0
-             + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1)
-        qd = ((6 * s2 - 6 * s) * p0 + (3 * s2 - 4 * s + 1) * m0
-              + (-6 * s2 + 6 * s) * p1 + (3 * s2 - 2 * s) * m1) / h
-        return q, qd
-
-
-@dataclass(frozen=True)
-class ArmLimits:
-    """Arm joint names (in model order) and their limits: rad, rad, rad/s, each (7,)."""
-
-    joint_names: tuple[str, ...]
-    q_lower: FloatArray
-    q_upper: FloatArray
-    v_max: FloatArray
-
-
-def _reorder(names: Sequence[str], limits: ArmLimits) -> list[int]:
-    """For each arm joint (model order) its index in ``names``; INVALID_JOINTS if not a match."""
-    arm, names = limits.joint_names, list(names)
-    problems = {"duplicated": sorted({n for n in names if names.count(n) > 1}),
-                "unknown": [n for n in names if n not in arm],
-                "missing": [n for n in arm if n not in names]}
-    if any(problems.values()) or len(names) != len(arm):
-        raise SimError(ErrorCode.INVALID_JOINTS,
-                       f"trajectory joint_names must be exactly the {len(arm)} arm joints "
-                       f"{list(arm)} in any order: got {len(names)} names {names}"
-                       + "".join(f"; {k} {v}" for k, v in problems.items() if v))
-    return [names.index(n) for n in arm]
-
-
-def _parse_point(k: int, p: RawPoint, order: list[int],
-                 names: tuple[str, ...]) -> tuple[float, FloatArray, FloatArray | None]:
-    """Time (s), positions and velocities (or None) of point k in arm order; INVALID_TRAJECTORY."""
-    n = len(order)
-    if len(p.positions) != n or len(p.velocities) not in (0, n):
-        raise SimError(ErrorCode.INVALID_TRAJECTORY,
-                       f"point {k}: {len(p.positions)} positions and {len(p.velocities)} "
-                       f"velocities for {n} joints (velocities: none or one per joint)")
-    q = np.asarray(p.positions, dtype=float)[order]
-    v = np.asarray(p.velocities, dtype=float)[order] if len(p.velocities) else None
-    for what, arr in (("position", q), ("velocity", v)):
-        bad = np.flatnonzero(~np.isfinite(arr)) if arr is not None else ()
-        if len(bad):
-            raise SimError(ErrorCode.INVALID_TRAJECTORY,
-                           f"point {k}: {names[bad[0]]} {what} is {arr[bad[0]]} (not finite)")
-    t = float(p.time_s)
-    if not math.isfinite(t) or t < 0.0:
-        raise SimError(ErrorCode.INVALID_TRAJECTORY,
-                       f"point {k}: time_from_start {t} s must be finite and >= 0")
-    return t, q, v
-
-
-def validate_trajectory(joint_names: Sequence[str], points: Sequence[RawPoint],
-                        q_current: FloatArray, qd_current: FloatArray, limits: ArmLimits,
-                        start_tolerance_rad: float = DEFAULT_START_TOLERANCE_RAD) -> Trajectory:
-    """Check a non-empty trajectory and return it reordered to arm-joint order.
-
-    If the first point's time is > 0 the current state is prepended at t = 0, as
-    joint_trajectory_controller does, so the arm moves there smoothly. Raises ``SimError``:
-    INVALID_JOINTS (names), INVALID_TRAJECTORY (empty, sizes, non-finite, times),
-    LIMIT_VIOLATION (positions, waypoint velocities, average segment velocities; the cubic's
-    speed between waypoints is not checked), TRAJECTORY_START_MISMATCH.
-    """
-    order = _reorder(joint_names, limits)
-    if not points:
-        raise SimError(ErrorCode.INVALID_TRAJECTORY, "trajectory has no points")
-    names, lo, hi, vmax = limits.joint_names, limits.q_lower, limits.q_upper, limits.v_max
-    times: list[float] = []
-    pos, vel, has_vel = [], [], []
-    for k, p in enumerate(points):
-        t, q, v = _parse_point(k, p, order, names)
-        if times and t <= times[-1]:
-            raise SimError(ErrorCode.INVALID_TRAJECTORY,
-                           f"point {k}: time_from_start {t:.6f} s is not after point {k - 1} "
-                           f"({times[-1]:.6f} s); times must be strictly increasing")
-        times.append(t)
-        pos.append(q)
-        vel.append(np.zeros(len(q)) if v is None else v)
-        has_vel.append(v is not None)
-    P, V = np.array(pos), np.array(vel)
-    bad = np.argwhere((P < lo - POSITION_EPS_RAD) | (P > hi + POSITION_EPS_RAD))
-    if len(bad):
-        k, j = bad[0]
-        raise SimError(ErrorCode.LIMIT_VIOLATION,
-                       f"point {k}: {names[j]} position {P[k, j]:.4f} rad is outside "
-                       f"[{lo[j]:.4f}, {hi[j]:.4f}] rad")
-    bad = np.argwhere(np.abs(V) > VELOCITY_SLACK * vmax)
-    if len(bad):
-        k, j = bad[0]
-        raise SimError(ErrorCode.LIMIT_VIOLATION,
-                       f"point {k}: {names[j]} velocity {V[k, j]:.4f} rad/s exceeds the limit "
-                       f"{vmax[j]:.4f} rad/s")
-    q_now = np.asarray(q_current, dtype=float)
-    err = np.abs(P[0] - q_now)
-    j = int(np.argmax(err))
-    if err[j] > start_tolerance_rad:
-        raise SimError(ErrorCode.TRAJECTORY_START_MISMATCH,
-                       f"point 0: {names[j]} starts at {P[0, j]:.4f} rad but the arm is at "
-                       f"{q_now[j]:.4f} rad (|diff| {err[j]:.4f} > tolerance "
-                       f"{start_tolerance_rad:.4f} rad)")
-    shift = int(times[0] > 0.0)   # index shift from the prepended start point
-    if shift:
-        times.insert(0, 0.0)
-        P = np.vstack([q_now, P])
-        V = np.vstack([np.asarray(qd_current, dtype=float), V])
-        has_vel.insert(0, has_vel[0])
-    T = np.array(times)
-    # Waypoints alone can hide a jump: check the average speed over every segment too.
-    seg_v = np.abs(np.diff(P, axis=0)) / np.diff(T)[:, None]
-    bad = np.argwhere(seg_v > VELOCITY_SLACK * vmax)
-    if len(bad):
-        s, j = bad[0]
-        a = "current state" if s < shift else f"point {s - shift}"
-        raise SimError(ErrorCode.LIMIT_VIOLATION,
-                       f"{a} -> point {s + 1 - shift}: {names[j]} moves "
-                       f"{abs(P[s + 1, j] - P[s, j]):.4f} rad in {T[s + 1] - T[s]:.4f} s = "
-                       f"{seg_v[s, j]:.4f} rad/s, over the limit {vmax[j]:.4f} rad/s")
-    return Trajectory(T, P, V, np.array(has_vel))
 
 
 # ----------------------------------------------------------------------------- objects
@@ -452,12 +277,6 @@ class SimState:
                 self.objects_version += 1
 
 
-def arm_limits(wam: Any) -> ArmLimits:
-    """``ArmLimits`` of a ``wam_description.models.WamModel``."""
-    return ArmLimits(tuple(wam.arm_joint_names), np.asarray(wam.q_lower, dtype=float),
-                     np.asarray(wam.q_upper, dtype=float), np.asarray(wam.v_max_rad_s, dtype=float))
-
-
 def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = None) -> SimState:
     """A ``SimState`` for a ``WamModel`` (built with the scene's base pose) and a ``Scene``.
 
@@ -485,18 +304,3 @@ def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = No
               for k in wam.hand_preshapes}
     return SimState(arm_limits(wam), wam.hand_joint_names, shapes, fk_hand, objects,
                     np.asarray(q0, dtype=float))
-
-
-def check_configuration(q: Sequence[float], limits: ArmLimits) -> FloatArray:
-    """``q`` as an array if it is 7 finite values within limits, else ValueError saying why."""
-    n = len(limits.joint_names)
-    if len(q) != n:
-        raise ValueError(f"needs {n} values ({', '.join(limits.joint_names)}), got {len(q)}")
-    arr = np.asarray(q, dtype=float)
-    for j, name in enumerate(limits.joint_names):
-        if not math.isfinite(arr[j]):
-            raise ValueError(f"{name} is {arr[j]} (not finite)")
-        if not limits.q_lower[j] <= arr[j] <= limits.q_upper[j]:
-            raise ValueError(f"{name} = {arr[j]:.4f} rad is outside "
-                             f"[{limits.q_lower[j]:.4f}, {limits.q_upper[j]:.4f}] rad")
-    return arr
