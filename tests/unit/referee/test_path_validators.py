@@ -13,9 +13,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_referee.path_validators import (CollisionWorld, check_collision_free,
-                                              check_continuity, check_limits, check_rotation,
-                                              check_transport, collision_free_at, validate_plan)
+from pregrasp_referee.collision_world import CollisionWorld, collision_free_at
+from pregrasp_referee.path_validators import (check_collision_free, check_continuity, check_limits,
+                                              check_rotation, check_transport, validate_plan)
 from wam_description.models import GRASP_FRAME, load_wam
 from wam_description.scene import load_scene
 from wam_description.scene.model import Box

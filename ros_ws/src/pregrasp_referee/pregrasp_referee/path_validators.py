@@ -1,9 +1,9 @@
-"""Independent validators of planned paths: test-side code that shares NO code with the planners.
+"""Independent validators of planned paths: the referee shares NO code with the planners.
 
-Nothing here imports ``pregrasp_planner``. Robot data comes from ``wam_description.models`` (URDF text,
-limits, frame names, the allowed-pair table) and the world from ``wam_description.scene``. Collision
-checking uses pinocchio's own stack (``buildGeomFromUrdfString`` + coal, the FCL successor), not
-the planner's python-fcl checker; capsules arrive from the URDF as a cylinder plus two spheres.
+Nothing here imports ``pregrasp_planner``. Robot data comes from ``wam_description.models`` (URDF
+text, limits, frame names, the allowed-pair table) and the world from ``wam_description.scene``.
+Collision checking uses pinocchio's own stack (``collision_world``: ``buildGeomFromUrdfString`` +
+coal, the FCL successor), not the planner's python-fcl checker; caging uses ``cage_test``.
 
 Every check returns a list of human-readable violation strings (empty = valid) naming the point
 (``point 3`` or ``point 3+0.40`` = 40 % of the way from point 3 to point 4), the joint or shapes,
@@ -12,25 +12,16 @@ and the offending value. Conventions: SI units, rad; paths are (n, 7) arm joint 
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
-from typing import Iterable, Mapping, Sequence
+from typing import Sequence
 
-import coal
 import numpy as np
 import pinocchio as pin
-from scipy.spatial import ConvexHull
 
-from wam_description.models import ALLOWED_COLLISION_PAIRS, GRASP_FRAME, HAND_BASE_FRAME, WamModel
+from pregrasp_referee.cage_test import CageTest
+from pregrasp_referee.collision_world import CollisionWorld, Preshape
+from wam_description.models import GRASP_FRAME, WamModel
 from wam_description.scene import Scene
 
-Preshape = str | Mapping[str, float]  # a name of wam.hand_preshapes, or finger angles [rad]
-
-#: Links from this joint's child on (wrist, hand) may touch a caged or held object: they hold it.
-WRIST_JOINT = "wam_j5"
-#: A resting or held object may sink this far into its support (or a destination surface) before
-#: it counts as a collision: its frame is exactly on the top at rest, so a zero-margin test
-#: would flag mere touching.
-SUPPORT_SINK_TOL_M = 2e-3
 _TWO_PI = 2.0 * math.pi
 
 
@@ -130,180 +121,7 @@ def check_continuity(path: np.ndarray, max_step_rad: float = 0.05,
     return out
 
 
-# --------------------------------------------------------------------------- collision world
-
-def _urdf_tree(urdf: str) -> tuple[dict[str, str], dict[str, list[str]]]:
-    """(parent link of every child link, collision element names of every link in file order)."""
-    root = ET.fromstring(urdf)
-    parent = {j.find("child").get("link"): j.find("parent").get("link")
-              for j in root.iter("joint")}
-    names = {ln.get("name"): [c.get("name", "") for c in ln.findall("collision")]
-             for ln in root.iter("link")}
-    return parent, names
-
-
-def _geometry(kind: str, dims: Sequence[float]) -> coal.CollisionGeometry:
-    if kind == "box":
-        return coal.Box(*dims)
-    if kind == "cylinder":
-        return coal.Cylinder(dims[0], dims[1])
-    if kind == "capsule":
-        return coal.Capsule(dims[0], dims[1])
-    if kind == "sphere":
-        return coal.Sphere(dims[0])
-    raise ValueError(f"unknown primitive kind {kind!r}")
-
-
-def _strip_part(name: str) -> str:
-    # A URDF capsule is a cylinder + two end spheres: report them as one shape.
-    for suffix in ("_end_a", "_end_b"):
-        if name.endswith(suffix):
-            return name[: -len(suffix)]
-    return name
-
-
-class CollisionWorld:
-    """pinocchio GeometryModel of arm + hand (full model, fingers at a preshape), furniture and
-    objects, with the collision pairs of one query mode.
-
-    ``moving_object``: ``object_name`` is moved per sample (turning on its pivot, or held); it is
-    then checked against the world (its support and the destination surfaces replaced by copies
-    lowered by SUPPORT_SINK_TOL_M) and against the arm links before the wrist.
-    ``hand_may_touch``: links from the wrist on are not checked against ``object_name``.
-    """
-
-    def __init__(self, wam: WamModel, scene: Scene, preshape: Preshape = "open",
-                 object_name: str | None = None, moving_object: bool = False,
-                 hand_may_touch: bool = True) -> None:
-        self.wam, self.scene, self.preshape = wam, scene, preshape
-        self.model = wam.full_model
-        self.data = self.model.createData()
-        self.grasp_fid = self.model.getFrameId(GRASP_FRAME)
-        if object_name is not None and object_name not in scene.objects:
-            raise KeyError(f"unknown object {object_name!r}; scene has {sorted(scene.objects)}")
-        self.object_name = object_name
-        gm = pin.buildGeomFromUrdfString(self.model, wam.urdf, pin.COLLISION)
-        parent, coll_names = _urdf_tree(wam.urdf)
-        self.link_of: dict[int, str] = {}
-        self.names: list[str] = []
-        for gid, go in enumerate(gm.geometryObjects):
-            link = self.model.frames[go.parentFrame].name
-            # pinocchio names a link's shapes <link>_<i> in file order; show the URDF names.
-            tail = go.name.rsplit("_", 1)[-1]
-            idx = int(tail) if tail.isdigit() else -1
-            urdf_names = coll_names.get(link, [])
-            label = urdf_names[idx] if 0 <= idx < len(urdf_names) and urdf_names[idx] else go.name
-            self.link_of[gid] = link
-            self.names.append(f"robot/{_strip_part(label)}")
-        robot = list(range(len(self.names)))
-        self.robot_ids = robot
-        wrist = ET.fromstring(wam.urdf).find(f".//joint[@name='{WRIST_JOINT}']/child")
-        wrist_link = wrist.get("link")
-        self.near_hand = {g for g in robot if self._descends(self.link_of[g], wrist_link, parent)}
-        self.hand_ids = [g for g in robot
-                         if self._descends(self.link_of[g], HAND_BASE_FRAME, parent)]
-
-        def add(name: str, geom: coal.CollisionGeometry, T: np.ndarray) -> int:
-            gid = gm.addGeometryObject(pin.GeometryObject(name, 0, 0, pin.SE3(T), geom))
-            self.names.append(name)
-            return gid
-
-        furniture = {b.name: add(f"furniture/{b.name}", coal.Box(*b.size_xyz_m), b.T_world_box)
-                     for b in scene.furniture}
-        static_objects: list[int] = []
-        # Shapes of object_name: (geometry id, T_object_prim), re-placed by place().
-        self.moving: list[tuple[int, np.ndarray]] = []
-        for name, obj in scene.objects.items():
-            T0 = obj.T_world_object(obj.theta_initial_rad)
-            for prim in obj.geometry:
-                gid = add(f"{name}/{prim.name}", _geometry(prim.kind, prim.dims),
-                          T0 @ prim.T_object_prim)
-                if name == object_name:
-                    self.moving.append((gid, np.asarray(prim.T_object_prim)))
-                else:
-                    static_objects.append(gid)
-        target = [g for g, _ in self.moving]
-        pairs: set[tuple[int, int]] = set()
-        for r in robot:
-            pairs.update((r, w) for w in list(furniture.values()) + static_objects)
-            if not (hand_may_touch and r in self.near_hand):
-                pairs.update((r, t) for t in target)
-        if moving_object and object_name is not None:
-            # Surfaces the object may rest on: its support and every destination surface. The
-            # object is checked against copies lowered by SUPPORT_SINK_TOL_M, so standing on
-            # them is fine and sinking into them (or hitting their sides) is not.
-            surfaces = {scene.objects[object_name].support} | {
-                d.surface for d in scene.destinations.values()}
-            world = static_objects + [g for n, g in furniture.items() if n not in surfaces]
-            for box in scene.furniture:
-                if box.name in surfaces:
-                    T = np.array(box.T_world_box)
-                    T[2, 3] -= SUPPORT_SINK_TOL_M
-                    world.append(add(f"furniture/{box.name}", coal.Box(*box.size_xyz_m), T))
-            for t in target:
-                pairs.update((t, w) for w in world)
-                pairs.update((r, t) for r in robot if r not in self.near_hand)
-        for a in robot:  # self pairs: non-adjacent, not allowed
-            for b in robot:
-                if a < b and not self._may_touch(self.link_of[a], self.link_of[b], parent,
-                                                 coll_names):
-                    pairs.add((a, b))
-        for a, b in sorted(pairs):
-            gm.addCollisionPair(pin.CollisionPair(a, b))
-        self.gm = gm
-        self.gd = pin.GeometryData(gm)
-        self.pairs = [(cp.first, cp.second) for cp in gm.collisionPairs]
-
-    @staticmethod
-    def _descends(link: str, ancestor: str, parent: dict[str, str]) -> bool:
-        while link is not None:
-            if link == ancestor:
-                return True
-            link = parent.get(link)
-        return False
-
-    @staticmethod
-    def _may_touch(a: str, b: str, parent: dict[str, str], coll: dict[str, list[str]]) -> bool:
-        """Same link, allowed pair, or adjacent in the URDF tree (joined through links that
-        carry no collision geometry, e.g. wam_link7 -> wam_flange -> wam_ft_sensor)."""
-        if a == b or frozenset((a, b)) in ALLOWED_COLLISION_PAIRS:
-            return True
-        for x, y in ((a, b), (b, a)):
-            p = parent.get(x)
-            while p is not None:
-                if p == y:
-                    return True
-                if coll.get(p):
-                    break
-                p = parent.get(p)
-        return False
-
-    def place(self, q_arm: np.ndarray, T_world_object: np.ndarray | None = None,
-              T_grasp_object: np.ndarray | None = None) -> np.ndarray:
-        """FK at q_arm (7, rad) with the fingers at the preshape; moves object_name to
-        T_world_object, or to the grasp frame @ T_grasp_object. Returns the object pose used."""
-        qf = self.wam.arm_q_to_full_q(q_arm, self.preshape)
-        pin.forwardKinematics(self.model, self.data, qf)
-        pin.updateFramePlacement(self.model, self.data, self.grasp_fid)
-        pin.updateGeometryPlacements(self.model, self.data, self.gm, self.gd)
-        if T_grasp_object is not None:
-            T_world_object = self.T_world_grasp() @ np.asarray(T_grasp_object, dtype=float)
-        if T_world_object is not None:
-            for gid, T_op in self.moving:
-                self.gd.oMg[gid] = pin.SE3(T_world_object @ T_op)
-        return T_world_object
-
-    def T_world_grasp(self) -> np.ndarray:
-        """Pose (4x4) of bh_grasp after :meth:`place`."""
-        return self.data.oMf[self.grasp_fid].homogeneous.copy()
-
-    def colliding_pairs(self) -> list[tuple[str, str]]:
-        """Names of the colliding shape pairs at the last :meth:`place`."""
-        pin.computeCollisions(self.gm, self.gd, False)
-        return sorted({(self.names[a], self.names[b])
-                       for k, (a, b) in enumerate(self.pairs)
-                       if self.gd.collisionResults[k].isCollision()})
-
+# --------------------------------------------------------------------------- collision
 
 def check_collision_free(path: np.ndarray, wam: WamModel, scene: Scene, *,
                          preshape: Preshape = "open", object_name: str | None = None,
@@ -339,84 +157,7 @@ def check_collision_free(path: np.ndarray, wam: WamModel, scene: Scene, *,
     return _group_runs(hits, locs)
 
 
-def collision_free_at(world: CollisionWorld, q: np.ndarray) -> bool:
-    """Single-configuration verdict with a prepared world (objects static)."""
-    world.place(q)
-    return not pin.computeCollisions(world.gm, world.gd, True)
-
-
 # --------------------------------------------------------------------------- caging
-
-def _transform3s(T: np.ndarray) -> coal.Transform3s:
-    return coal.Transform3s(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
-
-
-class CageTest:
-    """Independent caging test of one hand preshape (Diankov-style, for a pivoting object).
-
-    The cage is the cross-section the palm and the curled fingers enclose, in the plane through
-    ``bh_grasp`` normal to its x axis (the F1/F2 spread axis; the fingers close in y-z). Its
-    polygon is the 2-D convex hull of the finger skeletons projected on that plane: the origin of
-    every link frame from each ``bh_finger{k}_tip`` up to ``bh_base`` (knuckles and joints) and
-    the tip itself, taken from full-model FK. A handle is *in the cage* when its axis segment
-    pierces that plane inside the polygon.
-    """
-
-    def __init__(self, world: CollisionWorld) -> None:
-        self.world = world
-        model, data = world.model, world.model.createData()
-        pin.framesForwardKinematics(model, data,
-                                    world.wam.arm_q_to_full_q(world.wam.q_home, world.preshape))
-        T_grasp_world = np.linalg.inv(data.oMf[world.grasp_fid].homogeneous)
-        parent, _ = _urdf_tree(world.wam.urdf)
-        points = []
-        tips = [f"bh_finger{k}_tip" for k in (1, 2, 3) if model.existFrame(f"bh_finger{k}_tip")]
-        if not tips:
-            raise RuntimeError("no bh_finger{k}_tip frames: cannot build the cage")
-        for tip in tips:
-            link = tip
-            while link is not None and link != HAND_BASE_FRAME:
-                p = T_grasp_world @ data.oMf[model.getFrameId(link)].homogeneous
-                points.append(p[1:3, 3])
-                link = parent.get(link)
-        self.polygon = np.array(points)
-        hull = ConvexHull(self.polygon)
-        self.equations = hull.equations  # unit normals: n . (y, z) + c <= 0 inside
-
-    def handle_offset(self, T_world_grasp: np.ndarray, T_world_handle: np.ndarray,
-                      kind: str, dims: Sequence[float]) -> float:
-        """How far [m] the handle axis pierces the cage plane outside the polygon (<= 0 = caged;
-        inf if the axis is parallel to the plane; the overshoot along the bar if it misses it)."""
-        T = np.linalg.inv(T_world_grasp) @ T_world_handle
-        if kind == "box":
-            ax = int(np.argmax(dims))
-            a, half = T[:3, ax], 0.5 * dims[ax]
-        elif kind in ("cylinder", "capsule"):
-            a, half = T[:3, 2], 0.5 * dims[1]
-        else:
-            a, half = T[:3, 2], 0.0
-        c = T[:3, 3]
-        if abs(a[0]) < 1e-6:
-            return math.inf
-        s = -c[0] / a[0]
-        if abs(s) > half:
-            return abs(s) - half + 1e-3  # the bar ends before it reaches the fingers' plane
-        p = c + s * a
-        return float(np.max(self.equations[:, :2] @ p[1:3] + self.equations[:, 2]))
-
-    def hand_distances(self, prims: Iterable[tuple[object, np.ndarray]]) -> np.ndarray:
-        """Signed distances [m] (hand shape x primitive) for prims (Primitive, T_world_prim),
-        hand at the last ``world.place``; negative = penetration."""
-        gm, gd = self.world.gm, self.world.gd
-        hand = [(gm.geometryObjects[g].geometry, _transform3s(gd.oMg[g].homogeneous))
-                for g in self.world.hand_ids]
-        out = []
-        for prim, T in prims:
-            geom, tf = _geometry(prim.kind, prim.dims), _transform3s(T)
-            out.append([coal.distance(hg, htf, geom, tf, coal.DistanceRequest(),
-                                      coal.DistanceResult()) for hg, htf in hand])
-        return np.array(out)
-
 
 def check_rotation(path: np.ndarray, object_thetas: Sequence[float], wam: WamModel, scene: Scene,
                    object_name: str, theta_i: float, theta_t: float, *,
