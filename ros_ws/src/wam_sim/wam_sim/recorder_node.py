@@ -34,8 +34,6 @@ flush_period_s (0.5 s), chunk_size_bytes (65536), compression (zstd | lz4 | none
 from __future__ import annotations
 
 import importlib
-import os
-import re
 import sys
 import threading
 from collections import deque
@@ -53,42 +51,16 @@ from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from pregrasp_msgs.srv import StartRecording, StopRecording
-from pregrasp_runtime.node_runtime import ConfigError, print_error, run_nodes
+from pregrasp_runtime.node_runtime import print_error, run_nodes
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, RecordingSummary
 from wam_sim.message_definitions import MessageDefinitionNotFoundError, MessageDefinitionSource
+from wam_sim.recorder_config import (ParameterError, RecorderConfig, default_output_dir,
+                                     sanitize_label, validated_config)
 
 SUBSCRIPTION_DEPTH = 100  # messages queued per topic; generous so bursts are not dropped
 # Transient local, but history rather than state: repeating another run's last log line at
 # the start of a file would read as if it happened in this run.
 NOT_REPEATED_TOPICS = frozenset({"/rosout"})
-_LABEL_DROP = re.compile(r"[^A-Za-z0-9_-]")
-
-
-class ParameterError(ConfigError, ValueError):
-    """A recorder parameter is missing, of the wrong type or out of range."""
-
-
-@dataclass(frozen=True)
-class RecorderConfig:
-    """Validated parameters. Periods in s, sizes in bytes."""
-
-    output_dir: Path
-    autostart: bool = False
-    label: str = "run"
-    discovery_period_s: float = 0.5
-    flush_period_s: float = 0.5
-    chunk_size_bytes: int = 64 * 1024
-    compression: str = "zstd"
-
-
-def default_output_dir() -> Path:
-    """``<repo>/runs``, repo = ``PREGRASP_ROOT`` or the working directory."""
-    return Path(os.environ.get("PREGRASP_ROOT") or os.getcwd()) / "runs"
-
-
-def sanitize_label(label: str) -> str:
-    """Keep letters, digits, ``_`` and ``-`` (at most 64); empty -> ``run``."""
-    return _LABEL_DROP.sub("", label)[:64] or "run"
 
 
 def import_message_type(type_name: str) -> type:
@@ -176,28 +148,7 @@ class RecorderNode(Node):
         except (ParameterException, InvalidParameterTypeException,
                 InvalidParameterValueException) as exc:
             raise ParameterError(str(exc)) from None
-        if not get["output_dir"].strip():
-            raise ParameterError("output_dir must not be empty")
-        output_dir = Path(get["output_dir"]).expanduser().resolve()
-        try:
-            output_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise ParameterError(f"output_dir '{output_dir}' cannot be created: {exc}") from None
-        if not os.access(output_dir, os.W_OK | os.X_OK):
-            raise ParameterError(f"output_dir '{output_dir}' is not writable")
-        for key in ("discovery_period_s", "flush_period_s"):
-            if not 0.0 < get[key] <= 60.0:
-                raise ParameterError(f"{key} must be in (0, 60] s, got {get[key]}")
-        if not 1024 <= get["chunk_size_bytes"] <= 64 * 1024 * 1024:
-            raise ParameterError("chunk_size_bytes must be in [1024, 67108864], got "
-                                 f"{get['chunk_size_bytes']}")
-        compression = {"zstd": "zstd", "lz4": "lz4", "none": ""}.get(get["compression"])
-        if compression is None:
-            raise ParameterError(f"compression must be zstd, lz4 or none, got "
-                                 f"'{get['compression']}'")
-        return RecorderConfig(output_dir, get["autostart"], sanitize_label(get["label"]),
-                              get["discovery_period_s"], get["flush_period_s"],
-                              get["chunk_size_bytes"], compression)
+        return validated_config(get)
 
     # -- discovery -----------------------------------------------------------------------------
 
