@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import math
 from numbers import Real
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
 
-__all__ = ["in_range", "is_int_in", "check_fields", "finite_vector"]
+__all__ = ["in_range", "is_int_in", "check_fields", "finite_vector", "limit_violation"]
 
 
 def in_range(x: object, lo: float, hi: float, *, lo_open: bool = False, hi_open: bool = False,
@@ -58,22 +58,34 @@ def check_fields(stage: str, config: object, rules: Iterable[tuple[str, bool, st
                                 f"{name} must be {requirement}, got {getattr(config, name)!r}")
 
 
-def finite_vector(value: ArrayLike, name: str, n: int, stage: str) -> NDArray[np.float64]:
+def finite_vector(value: ArrayLike, name: str, n: int, stage: str,
+                  code: ErrorCode = ErrorCode.INVALID_GOAL) -> NDArray[np.float64]:
     """``value`` as a flat float vector of exactly ``n`` finite values.
 
+    Args:
+        code: the error code of a bad value (e.g. ``INVALID_JOINTS`` for a joint vector the
+            caller measured rather than asked for).
     Raises:
-        PlanningError(stage, INVALID_GOAL): not numeric, the wrong number of values, or a NaN /
-            inf among them (the message names ``name``).
+        PlanningError(stage, code): not numeric, the wrong number of values, or a NaN / inf
+            among them (the message names ``name``).
     """
     try:
         v = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise PlanningError(stage, ErrorCode.INVALID_GOAL,
-                            f"{name} is not numeric: {exc}") from None
+        raise PlanningError(stage, code, f"{name} is not numeric: {exc}") from None
     if v.shape != (n,):
-        raise PlanningError(stage, ErrorCode.INVALID_GOAL,
-                            f"{name} must have {n} values, got {v.size}")
+        raise PlanningError(stage, code, f"{name} must have {n} values, got {v.size}")
     if not np.all(np.isfinite(v)):
-        raise PlanningError(stage, ErrorCode.INVALID_GOAL,
-                            f"{name} has non-finite values: {v.tolist()}")
+        raise PlanningError(stage, code, f"{name} has non-finite values: {v.tolist()}")
     return v
+
+
+def limit_violation(q: NDArray[np.float64], lower: ArrayLike, upper: ArrayLike, tol_rad: float,
+                    joint_names: Sequence[str]) -> str:
+    """'' if every joint of q is within [lower - tol_rad, upper + tol_rad] [rad], else which
+    joint is out and where (the first one), for an error message."""
+    lo, hi = np.asarray(lower), np.asarray(upper)
+    for j in np.flatnonzero((q < lo - tol_rad) | (q > hi + tol_rad)):
+        return (f"joint {joint_names[j]} = {q[j]:.6f} rad is outside "
+                f"[{lo[j]:.4f}, {hi[j]:.4f}]")
+    return ""

@@ -2,7 +2,9 @@
 IK solver and payload model."""
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from typing import Mapping, TypeVar
 
 from wam_description.models import WamModel, load_wam
 from wam_description.scene import Scene, load_scene
@@ -36,21 +38,32 @@ class PlanningContext:
         return cls(scene=scene, wam=wam, checker=CollisionChecker(wam, scene), ik=ik,
                    payload=PayloadModel(wam, payload_config or PayloadConfig()))
 
+    @functools.cached_property
+    def holding_checker(self) -> CollisionChecker:
+        """A second checker, with the hand 'closed' around a held object (transport, and the
+        reach's test that the hand can close at a grasp), made on first use, so that
+        ``checker``'s preshape is left alone."""
+        return CollisionChecker(self.wam, self.scene, "closed")
+
     def object(self, name: str, stage: str = "goal") -> ObjectModel:
         """The scene object ``name``; a typed error listing the valid names otherwise."""
-        try:
-            return self.scene.objects[name]
-        except KeyError:
-            raise PlanningError(stage, ErrorCode.UNKNOWN_OBJECT,
-                                f"unknown object {name!r}; scene {self.scene.name!r} has "
-                                f"{sorted(self.scene.objects)}") from None
+        return _lookup(self.scene.objects, name, stage, ErrorCode.UNKNOWN_OBJECT, "object",
+                       self.scene.name)
 
     def destination(self, name: str, stage: str = "goal") -> Destination:
         """The scene destination ``name`` ('' = the default task's); typed error otherwise."""
-        name = name or self.scene.default_task.destination
-        try:
-            return self.scene.destinations[name]
-        except KeyError:
-            raise PlanningError(stage, ErrorCode.UNKNOWN_DESTINATION,
-                                f"unknown destination {name!r}; scene {self.scene.name!r} has "
-                                f"{sorted(self.scene.destinations)}") from None
+        return _lookup(self.scene.destinations, name or self.scene.default_task.destination,
+                       stage, ErrorCode.UNKNOWN_DESTINATION, "destination", self.scene.name)
+
+
+T = TypeVar("T")
+
+
+def _lookup(items: Mapping[str, T], name: str, stage: str, code: ErrorCode, what: str,
+            scene_name: str) -> T:
+    """``items[name]``, or a ``PlanningError(stage, code)`` that lists the valid names."""
+    try:
+        return items[name]
+    except KeyError:
+        raise PlanningError(stage, code, f"unknown {what} {name!r}; scene {scene_name!r} has "
+                                         f"{sorted(items)}") from None
