@@ -11,8 +11,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.planners.rotation import caging
-from pregrasp_planner.planners.rotation.caging import CagingConfig, load_or_compute_caging_set
+from pregrasp_planner.planners.rotation import caging, caging_cache
+from pregrasp_planner.planners.rotation.caging_cache import load_or_compute_caging_set
+from pregrasp_planner.planners.rotation.config import CagingConfig
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from wam_description.models import GRASP_FRAME, load_wam
 from wam_description.models import wam_parameters as wp
@@ -189,12 +190,12 @@ def test_a_corrupt_cache_file_is_recomputed(_cache_dir: Path, caplog, damage: st
         load_or_compute_caging_set(wam, other)
         other_key = caging.caging_cache_key(wam, other, CagingConfig())
         path.write_bytes((_cache_dir / f"{other_key}.npz").read_bytes())
-    with caplog.at_level(logging.WARNING, logger="pregrasp_planner.planners.rotation.caging"):
+    with caplog.at_level(logging.WARNING, logger="pregrasp_planner.planners.rotation.caging_cache"):
         again = load_or_compute_caging_set(wam, obj)
     assert any("recomputing" in r.getMessage() for r in caplog.records)
     np.testing.assert_array_equal(again.T_object_grasp, good.T_object_grasp)
     # ... and the recomputed set was written back, readable again.
-    np.testing.assert_array_equal(caging._load(path, good.key, obj.name).T_object_grasp,
+    np.testing.assert_array_equal(caging_cache._load(path, good.key, obj.name).T_object_grasp,
                                   good.T_object_grasp)
 
 
@@ -223,9 +224,10 @@ def test_cache_key_follows_geometry_not_placement() -> None:
 def test_cache_dir_defaults_to_the_repository(monkeypatch) -> None:
     monkeypatch.delenv("PREGRASP_CACHE_DIR")
     monkeypatch.setenv("PREGRASP_ROOT", "/some/repo")
-    assert caging.cache_dir() == Path("/some/repo/.cache/caging")
+    assert caging_cache.cache_dir() == Path("/some/repo/.cache/caging")
     monkeypatch.delenv("PREGRASP_ROOT")
-    assert caging.cache_dir() == Path(caging.__file__).resolve().parents[4] / ".cache" / "caging"
+    repo = Path(__file__).resolve().parents[3]  # tests/unit/pregrasp_planner/ -> the checkout
+    assert caging_cache.cache_dir() == repo / ".cache" / "caging"
 
 
 @pytest.mark.parametrize("bad", [dict(grid_counts=(0, 1, 1, 1, 1, 1)), dict(hand_offset_m=-1.0),

@@ -11,7 +11,7 @@ import pytest
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.task import PipelineConfig, direct_configurations, plan_fetch
-from pregrasp_planner.planners.rotation.planner import RotationConfig
+from pregrasp_planner.planners.rotation.config import RotationConfig
 from pregrasp_referee.fetch_plan import validate_fetch_plan
 from wam_description.models import load_wam
 from wam_description.scene import load_scene

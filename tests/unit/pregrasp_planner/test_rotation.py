@@ -12,8 +12,8 @@ import pytest
 from pregrasp_referee import path_validators as pv
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
-from pregrasp_planner.planners.rotation.planner import (RotationConfig, RotationResult, plan_caging_rotation,
-                                       plan_rotation)
+from pregrasp_planner.planners.rotation.config import RotationConfig
+from pregrasp_planner.planners.rotation.planner import RotationResult, plan_caging_rotation
 from pregrasp_planner.selection.transition import select_transition
 from wam_description.models import GRASP_FRAME
 from wam_description.scene import load_scene
@@ -233,22 +233,6 @@ def test_cancel_and_progress(ctxs) -> None:
     plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.6,
                          progress=lambda f, text: seen.append(f))
     assert seen and all(0.0 <= f <= 1.0 for f in seen) and seen == sorted(seen)
-
-
-def test_plan_rotation_approaches_the_first_caging_grasp(ctxs) -> None:
-    from pregrasp_planner.planners.reach.planner import ReachConfig
-
-    ctx = ctxs["skillet_counter"]
-    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
-    q0 = ctx.wam.q_home
-    plan = plan_rotation(ctx, "skillet", theta_i, theta_i + 0.5, q0, seed=0,
-                         reach_config=ReachConfig(time_limit_s=20.0))
-    np.testing.assert_allclose(plan.approach_path[0], q0, atol=1e-9)
-    np.testing.assert_allclose(plan.approach_path[-1], plan.rotation_path[0], atol=1e-9)
-    scene = load_scene("skillet_counter")
-    assert pv.check_collision_free(plan.approach_path, ctx.wam, scene, preshape="open",
-                                   object_name="skillet", object_thetas=theta_i) == []
-    assert plan.object_thetas[0] == theta_i and len(plan.object_thetas) == len(plan.rotation_path)
 
 
 def test_watering_can_turns_past_a_wrist_singularity() -> None:

@@ -26,8 +26,9 @@ from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.selection.transition import select_transition
-from pregrasp_planner.planners.transport.planner import (TransportConfig, held_object, plan_transport,
-                                        transport_checker)
+from pregrasp_planner.collision.held import held_object
+from pregrasp_planner.planners.transport.config import TransportConfig
+from pregrasp_planner.planners.transport.planner import plan_transport
 from pregrasp_planner.planners.transport.upright_constraint import UprightConstraint
 from wam_description.models import GRASP_FRAME
 from wam_description.scene.model import Destination, TaskSpaceRegion
@@ -87,7 +88,7 @@ def max_tilt_dense(wam, path: np.ndarray, T_grasp_object: np.ndarray) -> float:
 
 def test_tilt_gradient_matches_finite_differences(setups):
     s = get(setups, "kettle_counter")
-    held = held_object(s.ctx, s.obj.name, s.q_grasp, s.obj.T_world_object(s.theta))
+    held = held_object(s.ctx.wam, s.ctx.scene, s.obj, s.q_grasp, s.obj.T_world_object(s.theta))
     up = UprightConstraint(s.ctx.wam, held.T_grasp_object, s.obj.upright_tolerance_rad)
     rng = np.random.default_rng(3)
     h = 1e-6
@@ -105,7 +106,7 @@ def test_tilt_gradient_matches_finite_differences(setups):
 
 def test_projection_lands_inside_the_tolerance_and_limits(setups):
     s = get(setups, "skillet_counter")
-    held = held_object(s.ctx, s.obj.name, s.q_grasp, s.obj.T_world_object(s.theta))
+    held = held_object(s.ctx.wam, s.ctx.scene, s.obj, s.q_grasp, s.obj.T_world_object(s.theta))
     up = UprightConstraint(s.ctx.wam, held.T_grasp_object, s.obj.upright_tolerance_rad)
     rng = np.random.default_rng(4)
     projected = 0
@@ -158,7 +159,7 @@ def test_transport_path_is_upright_collision_free_and_ends_in_the_region(setups,
                               s.destination, tol, theta_start=s.theta) == []
     # A fresh python-fcl checker (not the planner's cached one) at every 0.01 rad.
     fresh = CollisionChecker(wam, s.ctx.scene, "closed")
-    held = held_object(s.ctx, s.obj.name, s.q_grasp, s.obj.T_world_object(s.theta))
+    held = held_object(s.ctx.wam, s.ctx.scene, s.obj, s.q_grasp, s.obj.T_world_object(s.theta))
     for a, b in zip(path[:-1], path[1:]):
         n = max(1, math.ceil(float(np.max(np.abs(b - a))) / 0.01))
         for t in np.arange(n + 1) / n:
@@ -179,8 +180,8 @@ def test_shared_checker_preshape_is_left_alone(setups):
     before = s.ctx.checker.hand_preshape
     s.plan(seed=1)
     assert s.ctx.checker.hand_preshape == before
-    assert transport_checker(s.ctx).hand_preshape == "closed"
-    assert transport_checker(s.ctx) is transport_checker(s.ctx)
+    assert s.ctx.holding_checker.hand_preshape == "closed"
+    assert s.ctx.holding_checker is s.ctx.holding_checker
 
 
 # ----------------------------------------------------------------------------- failures

@@ -12,7 +12,8 @@ from typing import Any, Callable
 from pregrasp_msgs.action import PlanReach
 from pregrasp_msgs.msg import JointConfiguration
 
-from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
+from pregrasp_planner.planners.reach.config import ReachConfig
+from pregrasp_planner.planners.reach.planner import plan_reach
 from .conversions import joint_state_to_q, msgs_to_configurations, timed_trajectory
 from .planner_server import PlannerServer, run_node
 

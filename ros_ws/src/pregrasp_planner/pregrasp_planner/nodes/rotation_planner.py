@@ -11,8 +11,10 @@ from typing import Any, Callable
 
 from pregrasp_msgs.action import PlanRotation
 
-from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
-from pregrasp_planner.planners.rotation.planner import RotationConfig, plan_caging_rotation
+from pregrasp_planner.planners.reach.config import ReachConfig
+from pregrasp_planner.planners.reach.planner import plan_reach
+from pregrasp_planner.planners.rotation.config import RotationConfig
+from pregrasp_planner.planners.rotation.planner import plan_caging_rotation
 from .conversions import joint_state_to_q, timed_trajectory, values_along
 from .planner_server import PlannerServer, run_node
 

@@ -14,7 +14,8 @@ from pregrasp_msgs.action import PlanTransport
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.trajectory import evaluate_path
-from pregrasp_planner.planners.transport.planner import TransportConfig, plan_transport
+from pregrasp_planner.planners.transport.config import TransportConfig
+from pregrasp_planner.planners.transport.planner import plan_transport
 from .conversions import joint_state_to_q, timed_trajectory
 from .planner_server import PlannerServer, run_node
 

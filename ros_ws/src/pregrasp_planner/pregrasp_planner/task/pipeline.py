@@ -22,7 +22,8 @@ import numpy as np
 from pregrasp_planner.config_checks import check_fields, in_range
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.planners.reach.planner import ReachConfig, ReachResult, plan_reach
+from pregrasp_planner.planners.reach.config import ReachConfig
+from pregrasp_planner.planners.reach.planner import ReachResult, plan_reach
 from pregrasp_planner.planners.rotation.config import RotationConfig
 from pregrasp_planner.planners.rotation.planner import RotationResult, plan_caging_rotation
 from pregrasp_planner.planners.transport.config import TransportConfig

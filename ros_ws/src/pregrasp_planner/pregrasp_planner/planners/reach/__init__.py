@@ -1,1 +1,2 @@
-"""Reach: multi-goal RRT-Connect from the current configuration to grasp configurations."""
+"""Reach: multi-goal RRT-Connect (`planner`) from the current configuration to grasp
+configurations, given or sampled in the grasp regions (`goals`); its settings are in `config`."""

@@ -25,97 +25,30 @@ the caging regions align with the handle bar; y the closing direction, F1/F2 on 
   highest fingertip point (+0.062 m). A handle point outside it has left the hand: between the
   fingers and the palm is the only place the hand can push it from.
 
-The set is cached on disk (``.npz`` + JSON metadata) keyed by a sha256 of everything the result
-depends on, see :func:`caging_cache_key`. A corrupt cache file is logged and recomputed.
+:func:`caging_cache_key` is a sha256 of everything the result depends on; the disk cache keyed
+by it is :mod:`.caging_cache`.
 """
 from __future__ import annotations
 
 import hashlib
 import json
-import logging
 import math
-import os
-import tempfile
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import fcl
 import numpy as np
 import pinocchio as pin
 
 from wam_description.models import GRASP_FRAME, WamModel, wam_collision_primitives
-from wam_description.models import wam_parameters as wp
 from wam_description.scene import ObjectModel
 from wam_description.scene import geometry as geo
 
 from pregrasp_planner.collision.fcl_backend import make_geometry
-from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.planners.rotation.config import CagingConfig
 
-LOG = logging.getLogger(__name__)
-STAGE = "rotation"
 #: Bump when the test below changes, so stale cache files are never read.
 ALGORITHM_VERSION = "caging-sweep-v1"
 CAGE_PRESHAPE = "cage"
-
-
-@dataclass(frozen=True)
-class CagingConfig:
-    """Settings of the caging-set precomputation.
-
-    Attributes:
-        grid_counts: candidates per caging-TSR coordinate (x, y, z [m], roll, pitch, yaw [rad]);
-            degenerate coordinates collapse to one value (``TaskSpaceRegion.grid``).
-        pivot_perturbations_deg: pivot-angle perturbations [deg] checked in both directions.
-        hand_offset_m: hand translation perturbation along each grasp axis [m].
-        hand_tilt_deg: hand rotation perturbation about each grasp axis [deg].
-        sweep_step_deg: pivot sweep step [deg]; at 0.25 m from the pivot, 1 deg moves the handle
-            4.4 mm, well below the 2.2-3.2 cm finger and handle thicknesses, so no contact is
-            stepped over.
-        sweep_limit_deg: a sweep this long without contact is an escape [deg].
-    """
-
-    grid_counts: tuple[int, int, int, int, int, int] = (7, 1, 3, 9, 1, 1)
-    pivot_perturbations_deg: tuple[float, ...] = (2.0, 5.0)
-    hand_offset_m: float = 0.003
-    hand_tilt_deg: float = 3.0
-    sweep_step_deg: float = 1.0
-    sweep_limit_deg: float = 30.0
-
-    def __post_init__(self) -> None:
-        checks = [
-            (len(self.grid_counts) == 6 and all(isinstance(c, int) and 1 <= c <= 50
-                                                 for c in self.grid_counts),
-             f"grid_counts must be six integers in [1, 50], got {self.grid_counts}"),
-            (all(math.isfinite(d) and 0.0 < d < 90.0 for d in self.pivot_perturbations_deg),
-             f"pivot_perturbations_deg must be in (0, 90), got {self.pivot_perturbations_deg}"),
-            (math.isfinite(self.hand_offset_m) and 0.0 <= self.hand_offset_m <= 0.02,
-             f"hand_offset_m must be in [0, 0.02], got {self.hand_offset_m}"),
-            (math.isfinite(self.hand_tilt_deg) and 0.0 <= self.hand_tilt_deg <= 15.0,
-             f"hand_tilt_deg must be in [0, 15], got {self.hand_tilt_deg}"),
-            (math.isfinite(self.sweep_step_deg) and 0.0 < self.sweep_step_deg <= 5.0,
-             f"sweep_step_deg must be in (0, 5], got {self.sweep_step_deg}"),
-            (math.isfinite(self.sweep_limit_deg)
-             and max(self.pivot_perturbations_deg, default=0.0) <= self.sweep_limit_deg <= 90.0,
-             f"sweep_limit_deg must be in [max perturbation, 90], got {self.sweep_limit_deg}"),
-        ]
-        for ok, message in checks:
-            if not ok:
-                raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, message)
-
-    def hand_perturbations(self) -> np.ndarray:
-        """(13, 4, 4) hand offsets in the grasp frame: identity, then +-offset along and
-        +-tilt about x, y, z."""
-        out = [np.eye(4)]
-        tilt = math.radians(self.hand_tilt_deg)
-        for axis in range(3):
-            for s in (-1.0, 1.0):
-                d = np.zeros(6)
-                d[axis] = s * self.hand_offset_m
-                out.append(geo.displacement_pose(d))
-                d = np.zeros(6)
-                d[3 + axis] = s * tilt
-                out.append(geo.displacement_pose(d))
-        return np.array(out)
 
 
 @dataclass(frozen=True)
@@ -312,7 +245,7 @@ def _stop_at_first(o1: fcl.CollisionObject, o2: fcl.CollisionObject, data: list)
     return data[2]
 
 
-# ------------------------------------------------------------------------- set + cache
+# ------------------------------------------------------------------------- the set
 def _r(values: object) -> list:
     return [float(f"{v:.12g}") for v in np.asarray(values, dtype=float).ravel()]
 
@@ -337,17 +270,6 @@ def caging_cache_key(wam: WamModel, obj: ObjectModel, config: CagingConfig,
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def cache_dir() -> Path:
-    """``$PREGRASP_CACHE_DIR``, else ``<repo>/.cache/caging`` (repo = ``$PREGRASP_ROOT`` or the
-    source checkout this module sits in)."""
-    env = os.environ.get("PREGRASP_CACHE_DIR")
-    if env:
-        return Path(env)
-    root = os.environ.get("PREGRASP_ROOT")
-    repo = Path(root) if root else Path(__file__).resolve().parents[4]
-    return repo / ".cache" / "caging"
-
-
 def compute_caging_set(wam: WamModel, obj: ObjectModel,
                        config: CagingConfig | None = None) -> CagingSet:
     """Test every grid candidate of ``obj.caging_region`` (no cache)."""
@@ -370,59 +292,3 @@ def compute_caging_set(wam: WamModel, obj: ObjectModel,
     return CagingSet(obj.name, key, poses[kept].reshape(-1, 4, 4),
                      index[kept].reshape(-1, 6).astype(np.int64),
                      np.array(angles, dtype=float).reshape(-1, 2), len(poses), tester.volume)
-
-
-def _save(path: Path, cs: CagingSet) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    meta = json.dumps({"key": cs.key, "version": ALGORITHM_VERSION, "object": cs.object_name,
-                       "num_candidates": cs.num_candidates,
-                       "cage_volume": [list(cs.cage_volume.lo), list(cs.cage_volume.hi)]})
-    fd, tmp = tempfile.mkstemp(prefix=path.stem + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez(f, meta=np.array(meta), T_object_grasp=cs.T_object_grasp,
-                     grid_index=cs.grid_index, contact_angles_rad=cs.contact_angles_rad)
-        os.replace(tmp, path)  # atomic: readers see the old file or the new one, never half
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _load(path: Path, key: str, object_name: str) -> CagingSet:
-    with np.load(path, allow_pickle=False) as z:
-        meta = json.loads(str(z["meta"]))
-        T, idx, ang = (np.array(z[k]) for k in ("T_object_grasp", "grid_index",
-                                                 "contact_angles_rad"))
-    n = T.shape[0]
-    if meta.get("key") != key or meta.get("version") != ALGORITHM_VERSION:
-        raise ValueError("key or version mismatch")
-    if T.shape != (n, 4, 4) or idx.shape != (n, 6) or ang.shape != (n, 2) \
-            or not (np.all(np.isfinite(T)) and np.all(np.isfinite(ang))):
-        raise ValueError("malformed arrays")
-    lo, hi = meta["cage_volume"]
-    return CagingSet(object_name, key, T, idx.astype(np.int64), ang,
-                     int(meta["num_candidates"]), CageVolume(tuple(lo), tuple(hi)))
-
-
-def load_or_compute_caging_set(wam: WamModel, obj: ObjectModel,
-                               config: CagingConfig | None = None,
-                               directory: Path | None = None) -> CagingSet:
-    """The caging set of ``obj`` from the disk cache, computing and storing it on a miss.
-
-    An unreadable or inconsistent cache file is logged and recomputed; an unwritable cache
-    directory is logged and the set is returned uncached. Never raises for cache trouble.
-    """
-    config = config or CagingConfig()
-    key = caging_cache_key(wam, obj, config)
-    path = (directory or cache_dir()) / f"{key}.npz"
-    if path.exists():
-        try:
-            return _load(path, key, obj.name)
-        except Exception as exc:  # noqa: BLE001 - any corruption means: recompute
-            LOG.warning("ignoring unreadable caging cache %s (%s); recomputing", path, exc)
-    cs = compute_caging_set(wam, obj, config)
-    try:
-        _save(path, cs)
-    except OSError as exc:
-        LOG.warning("could not write caging cache %s (%s)", path, exc)
-    return cs

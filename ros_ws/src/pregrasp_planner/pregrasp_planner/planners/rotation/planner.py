@@ -35,110 +35,25 @@ from __future__ import annotations
 import heapq
 import math
 import time
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Callable, Literal
+from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
-from pregrasp_planner.planners.rotation.caging import CagingConfig, CagingSet
-from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
+from wam_description.scene import ObjectModel
+from wam_description.scene.geometry import wrap_angle
+
+from pregrasp_planner.config_checks import finite_vector
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
-from pregrasp_planner.planners.rotation.steps import Node, RotationSteps, densify, rotation_world
+from pregrasp_planner.planners.rotation.caging import CagingSet
+from pregrasp_planner.planners.rotation.config import STAGE, RotationConfig
+from pregrasp_planner.planners.rotation.steps import (Node, RotationSteps, RotationWorld, densify,
+                                                      rotation_world)
 
-if TYPE_CHECKING:  # reach imports OMPL; only plan_rotation needs it, at call time
-    from pregrasp_planner.planners.reach.planner import ReachConfig, ReachResult
+__all__ = ["RotationResult", "plan_caging_rotation"]
 
-STAGE = "rotation"
-
-
-@dataclass(frozen=True)
-class RotationConfig:
-    """Settings of the caging-rotation search (see the module docstring for their roles).
-
-    Attributes:
-        max_expansions: node expansions before giving up; 200 is the paper's limit (Sec. V-A).
-        theta_step_deg, theta_spread_deg: object turn per step [deg], drawn uniformly from
-            step +- spread (clipped at the goal).
-        theta_samples: theta steps drawn per expansion.
-        min_theta_step_deg: when no sampled step gives a valid child, the steps are halved
-            and redrawn, down to this turn [deg] (needed near wrist singularities).
-        grasp_candidates: caging grasps tried per theta step (the current one + neighbours).
-        regrasp_candidates: neighbouring grasps tried per expansion with the object still
-            (the hand re-grasps within the cage); 0 disables.
-        ik_solutions: nearest IK solutions tried per grasp pose.
-        max_joint_step_rad: largest max-norm joint change between nodes [rad].
-        heuristic_weight: h per rad of remaining turn [rad of joint motion per rad]. Turning
-            these objects by 1 rad takes 1.0-1.7 rad of joint-space (L2) motion (kettle,
-            skillet), up to ~2.5 next to a wrist singularity (watering can). 4.0 over-estimates
-            that on purpose: a greedy, weighted A* dives toward the goal and backtracks locally,
-            which is what fits the paper's 200 expansions (1.3, the "true" ratio, runs out of
-            expansions on the watering can; 4.0 succeeded on every seed tried, paths ~10-20 %
-            longer than with 2.0).
-        closed_theta_deg, closed_q_rad: closed-set cells: a node whose (theta bin [deg], grasp,
-            q cell [rad]) was expanded is skipped.
-        interpolation_step_rad, interpolation_theta_deg: collision-check resolution along an
-            edge: max-norm joint motion [rad] / object turn [deg] between checked points.
-        verify_step_rad, verify_theta_deg: the same for the final dense collision check of the
-            path found (refined where the hand skims furniture, :mod:`.dense_check`); an edge
-            that fails it is dropped and the search goes on. At 0.05 rad alone, 3 of 76
-            experiment rotations had a fingertip graze the table between checked points.
-        start_solutions_per_grasp: IK solutions per caging grasp kept as start (and goal
-            feasibility) candidates, nearest to the reference configuration first.
-        direction: 'shortest' or 'both' (module docstring).
-        ik_free_step_rad: the IK solver's J3 sweep step [rad].
-        caging: the caging-set precomputation settings.
-    """
-
-    max_expansions: int = 200
-    theta_step_deg: float = 7.5
-    theta_spread_deg: float = 2.5
-    theta_samples: int = 2
-    min_theta_step_deg: float = 1.0
-    grasp_candidates: int = 3
-    regrasp_candidates: int = 1
-    ik_solutions: int = 3
-    max_joint_step_rad: float = 0.35
-    heuristic_weight: float = 4.0
-    interpolation_step_rad: float = 0.05
-    interpolation_theta_deg: float = 1.0
-    verify_step_rad: float = 0.01
-    verify_theta_deg: float = 0.5
-    start_solutions_per_grasp: int = 3
-    closed_theta_deg: float = 1.0
-    closed_q_rad: float = 0.35
-    direction: Literal["shortest", "both"] = "shortest"
-    ik_free_step_rad: float = 0.1
-    caging: CagingConfig = field(default_factory=CagingConfig)
-
-    def __post_init__(self) -> None:
-        check_fields(STAGE, self, [
-            (name, is_int_in(getattr(self, name), lo, hi), f"an integer in [{lo}, {hi}]")
-            if isinstance(getattr(RotationConfig, name), int)  # integers where the default is
-            else (name, in_range(getattr(self, name), lo, hi), f"in [{lo}, {hi}]")
-            for name, (lo, hi) in _LIMITS.items()])
-        check_fields(STAGE, self, [  # the numbers are valid now
-            ("theta_spread_deg", self.theta_spread_deg < self.theta_step_deg,
-             f"below theta_step_deg ({self.theta_step_deg!r})"),
-            ("min_theta_step_deg", self.min_theta_step_deg <= self.theta_step_deg,
-             f"at most theta_step_deg ({self.theta_step_deg!r})"),
-            ("direction", self.direction in ("shortest", "both"), "'shortest' or 'both'"),
-            ("caging", isinstance(self.caging, CagingConfig), "a CagingConfig"),
-        ])
-
-
-#: Allowed [min, max] of every numeric RotationConfig field (integers where the default is).
-_LIMITS: dict[str, tuple[float, float]] = {
-    "max_expansions": (1, 1_000_000), "theta_step_deg": (0.1, 45.0),
-    "theta_spread_deg": (0.0, 45.0), "theta_samples": (1, 20),
-    "min_theta_step_deg": (0.01, 45.0), "grasp_candidates": (1, 50),
-    "regrasp_candidates": (0, 50), "ik_solutions": (1, 50), "max_joint_step_rad": (0.01, 3.0),
-    "heuristic_weight": (0.0, 100.0), "interpolation_step_rad": (1e-3, 0.5),
-    "interpolation_theta_deg": (0.01, 10.0),
-    "verify_step_rad": (1e-4, 0.5), "verify_theta_deg": (0.001, 10.0), "start_solutions_per_grasp": (1, 100),
-    "ik_free_step_rad": (0.01, 1.0), "closed_theta_deg": (0.01, 45.0),
-    "closed_q_rad": (0.01, 10.0),
-}
+Progress = Callable[[float, str], None]
 
 
 @dataclass(frozen=True, eq=False)
@@ -179,7 +94,7 @@ class RotationResult:
 
 class _Search(RotationSteps):
     """One direction of the randomized A* (module docstring) over the states and steps of
-    :class:`.rotation_steps.RotationSteps`."""
+    :class:`.steps.RotationSteps`."""
 
     #: Popped nodes whose edge from their parent failed the final dense check.
     rejected_edges: int = 0
@@ -245,16 +160,63 @@ def _check_theta(name: str, value: float) -> float:
     return v
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, theta_i: float,
+                     theta_t: float, q_ref: np.ndarray
+                     ) -> tuple[list[tuple[np.ndarray, int]], np.ndarray, float]:
+    """(start nodes' (q, k), their q (m, 7), the shortest turn theta_t - theta_i wrapped into
+    [-pi, pi) [rad]); typed errors when the object collides at either end or no caging
+    configuration exists at either end (a turn of ~0 needs none at theta_t)."""
+    cfg, n_grasps = search.cfg, len(search.cs)
+    for label, th in (("theta_i", theta_i), ("theta_t", theta_t)):
+        if world.checker.object_collides(obj.name, obj.T_world_object(th)):
+            raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                                f"{obj.name!r} collides with the world at {label} = "
+                                f"{math.degrees(th):.1f} deg")
+    starts, start_qs = search.start_states(theta_i, q_ref, cfg.start_solutions_per_grasp)
+    if not starts:
+        raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
+                            f"no collision-free caging configuration at theta_i = "
+                            f"{math.degrees(theta_i):.1f} deg ({n_grasps} caging grasps)")
+    delta = float(wrap_angle(theta_t - theta_i))
+    if abs(delta) > 1e-12 and not any(
+            len(search.configurations(theta_t, k, q_ref, 1)) for k in range(n_grasps)):
+        raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
+                            f"no collision-free caging configuration at theta_t = "
+                            f"{math.degrees(theta_t):.1f} deg ({n_grasps} caging grasps)")
+    return starts, start_qs, delta
+
+
+def _search_turns(search: _Search, starts: list[tuple[np.ndarray, int]], theta_i: float,
+                  delta: float, seed: int, should_stop: Callable[[], bool] | None,
+                  progress: Progress | None) -> tuple[Node | None, int, list[str]]:
+    """The A* toward theta_i + delta and, with ``direction='both'``, then the long way round;
+    (goal node or None, expansions over all searches, one line per failed search)."""
+    goals = [theta_i + delta]
+    if search.cfg.direction == "both" and abs(delta) > 1e-12:
+        goals.append(theta_i + delta - math.copysign(2.0 * math.pi, delta))
+    rng = np.random.default_rng(seed)
+    expansions, details = 0, []
+    for goal in goals:
+        if abs(goal - theta_i) <= 1e-12:
+            return Node(starts[0][0], theta_i, starts[0][1], 0.0, None), expansions, details
+        goal_node, n, best = search.run(starts, theta_i, goal, rng, should_stop, progress)
+        expansions += n
+        if goal_node is not None:
+            return goal_node, expansions, details
+        details.append(f"turning {math.degrees(goal - theta_i):+.1f} deg: {n} expansions, "
+                       f"best theta {math.degrees(best):.1f} deg "
+                       f"({math.degrees(abs(best - theta_i)):.1f} of "
+                       f"{math.degrees(abs(goal - theta_i)):.1f} deg; "
+                       f"{search.rejected_edges} edges failed the dense check)")
+    return None, expansions, details
 
 
 def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
                          theta_t: float, *, config: RotationConfig | None = None,
                          seed: int = 0, q_reference: np.ndarray | None = None,
                          should_stop: Callable[[], bool] | None = None,
-                         progress: Callable[[float, str], None] | None = None
-                         ) -> RotationResult:
+                         progress: Progress | None = None) -> RotationResult:
     """Turn ``object_name`` about its pivot from theta_i to theta_t [rad] with caging grasps.
 
     Args:
@@ -275,10 +237,8 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
     theta_i = _check_theta("theta_i", theta_i)
     theta_t = _check_theta("theta_t", theta_t)
     obj = ctx.object(object_name, STAGE)
-    q_ref = ctx.wam.q_home if q_reference is None else np.asarray(q_reference, dtype=float)
-    if q_ref.shape != (7,) or not np.all(np.isfinite(q_ref)):
-        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
-                            f"q_reference must be 7 finite joint angles, got {q_reference!r}")
+    q_ref = ctx.wam.q_home if q_reference is None else \
+        finite_vector(q_reference, "q_reference", 7, STAGE)
     world = rotation_world(ctx)
     cs = world.caging_set(ctx, obj, config.caging)
     if len(cs) == 0:
@@ -286,41 +246,9 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
                             f"no caging grasp on the handle of {object_name!r} passes the caging "
                             f"test ({cs.num_candidates} candidates)")
     search = _Search(ctx, obj, cs, config, world)
-    for label, th in (("theta_i", theta_i), ("theta_t", theta_t)):
-        if world.checker.object_collides(object_name, obj.T_world_object(th)):
-            raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
-                                f"{object_name!r} collides with the world at {label} = "
-                                f"{math.degrees(th):.1f} deg")
-    starts, start_qs = search.start_states(theta_i, q_ref, config.start_solutions_per_grasp)
-    if not starts:
-        raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
-                            f"no collision-free caging configuration at theta_i = "
-                            f"{math.degrees(theta_i):.1f} deg ({len(cs)} caging grasps)")
-    delta = _wrap(theta_t - theta_i)
-    if abs(delta) > 1e-12 and not any(
-            len(search.configurations(theta_t, k, q_ref, 1)) for k in range(len(cs))):
-        raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
-                            f"no collision-free caging configuration at theta_t = "
-                            f"{math.degrees(theta_t):.1f} deg ({len(cs)} caging grasps)")
-    goals = [theta_i + delta]
-    if config.direction == "both" and abs(delta) > 1e-12:
-        goals.append(theta_i + delta - math.copysign(2.0 * math.pi, delta))
-    rng = np.random.default_rng(seed)
-    expansions, details = 0, []
-    goal_node = None
-    for goal in goals:
-        if abs(goal - theta_i) <= 1e-12:
-            goal_node = Node(starts[0][0], theta_i, starts[0][1], 0.0, None)
-            break
-        goal_node, n, best = search.run(starts, theta_i, goal, rng, should_stop, progress)
-        expansions += n
-        if goal_node is not None:
-            break
-        details.append(f"turning {math.degrees(goal - theta_i):+.1f} deg: {n} expansions, "
-                       f"best theta {math.degrees(best):.1f} deg "
-                       f"({math.degrees(abs(best - theta_i)):.1f} of "
-                       f"{math.degrees(abs(goal - theta_i)):.1f} deg; "
-                       f"{search.rejected_edges} edges failed the dense check)")
+    starts, start_qs, delta = _feasible_starts(search, world, obj, theta_i, theta_t, q_ref)
+    goal_node, expansions, details = _search_turns(search, starts, theta_i, delta, seed,
+                                                   should_stop, progress)
     if goal_node is None:
         raise PlanningError(STAGE, ErrorCode.EXPANSIONS_EXHAUSTED,
                             f"no caging rotation of {object_name!r} from "
@@ -331,50 +259,3 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
     start_index = int(np.flatnonzero(np.all(start_qs == path[0], axis=1))[0])
     return RotationResult(path, thetas, ks, cs.T_object_grasp[ks], waypoints, expansions,
                           time.perf_counter() - start_time, start_qs, start_index, cs)
-
-
-@dataclass(frozen=True, eq=False)
-class RotationPlan:
-    """Approach + caging rotation (what :func:`plan_rotation` returns).
-
-    Attributes:
-        approach_path: (m, 7) reach from the current joints to ``rotation_path[0]`` [rad],
-            hand 'open' (it closes to 'cage' at the end).
-        rotation_path: (n, 7) the caging rotation [rad], hand 'cage'.
-        object_thetas: (n,) object yaw along ``rotation_path`` [rad] (unwrapped).
-        rotation: the full :class:`RotationResult`; approach: the reach's ``ReachResult``.
-        planning_time_s: wall clock of both [s].
-    """
-
-    approach_path: np.ndarray
-    rotation_path: np.ndarray
-    object_thetas: np.ndarray
-    rotation: RotationResult
-    approach: "ReachResult"
-    planning_time_s: float
-
-
-def plan_rotation(ctx: PlanningContext, object_name: str, theta_i: float, theta_t: float,
-                  q_current: np.ndarray, *, config: RotationConfig | None = None,
-                  reach_config: "ReachConfig | None" = None, seed: int = 0,
-                  should_stop: Callable[[], bool] | None = None,
-                  progress: Callable[[float, str], None] | None = None) -> RotationPlan:
-    """Caging rotation from theta_i to theta_t [rad] whose start configurations are picked
-    near ``q_current`` (7, rad), then the approach reach from ``q_current`` to the start the
-    rotation used (:func:`pregrasp_planner.planners.reach.planner.plan_reach`, object at theta_i).
-
-    Raises the rotation's ``PlanningError`` (stage 'rotation') or the reach's (stage 'reach').
-    """
-    from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
-
-    t0 = time.perf_counter()
-    q_current = np.asarray(q_current, dtype=float)
-    rotation = plan_caging_rotation(ctx, object_name, theta_i, theta_t, config=config, seed=seed,
-                                    q_reference=q_current, should_stop=should_stop,
-                                    progress=progress)
-    approach = plan_reach(ctx, q_current, goals=rotation.path[:1], object_name=object_name,
-                          object_theta_rad=float(theta_i),
-                          config=reach_config or ReachConfig(), seed=seed,
-                          should_stop=should_stop, progress=progress)
-    return RotationPlan(np.asarray(approach.path), rotation.path, rotation.object_thetas,
-                        rotation, approach, time.perf_counter() - t0)

@@ -1,8 +1,8 @@
-"""The states and steps the caging rotation (:mod:`.rotation`) searches: its graph, not the search.
+"""The states and steps the caging rotation (:mod:`.planner`) searches: its graph, not the search.
 
 A state is (q, theta, k): arm configuration q [rad], object yaw theta [rad] about its pivot and
 the caging grasp k (:mod:`.caging`) the hand is at. This module holds which states and steps
-are valid and which steps follow a node; :mod:`.rotation` holds the randomized A* over them, its
+are valid and which steps follow a node; :mod:`.planner` holds the randomized A* over them, its
 settings and the public queries (the module docstring there describes the whole algorithm).
 
 - :class:`RotationWorld`, :func:`rotation_world`: per-context cage-preshape checker, hand pose
@@ -12,32 +12,25 @@ settings and the public queries (the module docstring there describes the whole 
   successors of a node (theta steps, neighbouring grasps, in-place re-grasps).
 - :class:`Node`, :func:`densify`: search nodes, and a node chain as the exact polyline that was
   validated.
-
-:mod:`.rotation` imports this module; this one does not import it at run time
-(``RotationConfig`` is an annotation only).
 """
 from __future__ import annotations
 
 import math
 import weakref
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
-import pinocchio as pin
 
-from wam_description.models import GRASP_FRAME
 from wam_description.scene import ObjectModel
 from wam_description.scene import geometry as geo
 
-from pregrasp_planner.planners.rotation.caging import CAGE_PRESHAPE, CagingConfig, CagingSet, handle_point, \
-    load_or_compute_caging_set
 from pregrasp_planner.collision.checker import CollisionChecker
-from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.collision.dense_check import segment_clear, segment_samples
-
-if TYPE_CHECKING:  # rotation imports this module
-    from pregrasp_planner.planners.rotation.planner import RotationConfig
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.kinematics.forward import GraspFrameFK
+from pregrasp_planner.planners.rotation.caging import CAGE_PRESHAPE, CagingSet, handle_point
+from pregrasp_planner.planners.rotation.caging_cache import load_or_compute_caging_set
+from pregrasp_planner.planners.rotation.config import CagingConfig, RotationConfig
 
 __all__ = ["Node", "RotationWorld", "rotation_world", "RotationSteps", "densify"]
 
@@ -59,13 +52,11 @@ class Node:
 
 class RotationWorld:
     """Per-context state: a cage-preshape checker of our own (the shared one stays 'open'),
-    a pinocchio Data for the hand pose, and the caging sets by object name."""
+    the hand pose's forward kinematics, and the caging sets by object name."""
 
     def __init__(self, ctx: PlanningContext) -> None:
         self.checker = CollisionChecker(ctx.wam, ctx.scene, CAGE_PRESHAPE)
-        self.model = ctx.wam.model
-        self.data = self.model.createData()
-        self.grasp_id = self.model.getFrameId(GRASP_FRAME)
+        self.grasp_fk = GraspFrameFK(ctx.wam.model)
         self.caging_sets: dict[tuple[str, CagingConfig], CagingSet] = {}
 
     def caging_set(self, ctx: PlanningContext, obj: ObjectModel, cfg: CagingConfig) -> CagingSet:
@@ -73,10 +64,6 @@ class RotationWorld:
         if key not in self.caging_sets:
             self.caging_sets[key] = load_or_compute_caging_set(ctx.wam, obj, cfg)
         return self.caging_sets[key]
-
-    def T_world_grasp(self, q: np.ndarray) -> np.ndarray:
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.grasp_id].homogeneous
 
 
 _WORLDS: "weakref.WeakKeyDictionary[PlanningContext, RotationWorld]" = \
@@ -95,7 +82,7 @@ def rotation_world(ctx: PlanningContext) -> RotationWorld:
 class RotationSteps:
     """One rotation query's states and steps: validity of caged states and of the interpolated
     motions between them, IK candidates, start states and successors (module docstring of
-    :mod:`.rotation`)."""
+    :mod:`.planner`)."""
 
     def __init__(self, ctx: PlanningContext, obj: ObjectModel, cs: CagingSet,
                  config: RotationConfig, world: RotationWorld) -> None:
@@ -108,9 +95,8 @@ class RotationSteps:
     def state_valid(self, q: np.ndarray, theta: float) -> bool:
         """Object at theta free of the world but its support; arm + caging hand free of the
         world and the object; handle still caged by the hand at q."""
-        chk = self.w.checker
         T_wo = self.obj.T_world_object(theta)
-        T_og = geo.invert_pose(T_wo) @ self.w.T_world_grasp(q)
+        T_og = geo.invert_pose(T_wo) @ self.w.grasp_fk.T_world_grasp(q)
         if np.any(np.abs(self.region.distance(T_og)) > self.tol):
             return False
         p = handle_point(self.obj, T_og)
@@ -204,7 +190,7 @@ class RotationSteps:
                    rng: np.random.Generator) -> list[Node]:
         """The children of node toward theta_goal (turning by sign): theta steps with the
         current and neighbouring grasps, then in-place re-grasps (module docstring of
-        :mod:`.rotation`, 'Successors')."""
+        :mod:`.planner`, 'Successors')."""
         cfg = self.cfg
         out = []
         remaining = abs(theta_goal - node.theta)

@@ -1,2 +1,3 @@
-"""Upright transport: constrained bidirectional RRT (`upright_constraint`) from the grasp to a
-goal region at the destination (`goals`), run by `planner`."""
+"""Upright transport: CBiRRT (`cbirrt`) on the keep-upright constraint (`upright_constraint`)
+from the grasp to a goal region at the destination (`goals`), run by `planner`; its settings
+are in `config`."""

@@ -1,6 +1,6 @@
-"""Destination goals and carry heuristics of transport planning (:mod:`.transport`).
+"""Destination goals and carry heuristics of transport planning (:mod:`.planner`).
 
-What :func:`.transport.plan_transport` plans between, and what seeds its CBiRRT search:
+What :func:`.planner.plan_transport` plans between, and what seeds its CBiRRT search:
 
 - :func:`goal_configurations`: valid IK solutions for object poses sampled in the destination
   region (start's IK branch first, nearest first); :func:`raised_goals`: the goal tree's roots,
@@ -9,39 +9,29 @@ What :func:`.transport.plan_transport` plans between, and what seeds its CBiRRT 
   upright IK waypoints (often a complete path at once), and :func:`carry_sampler`, comfortable
   upright configurations over the route for CBiRRT to sample besides uniform ones.
 
-Kept apart from the query flow (checks, lift, attempts, verification) in :mod:`.transport`,
-which imports this module; this one does not import it at run time (``TransportConfig`` is an
-annotation only). ``STAGE`` and :func:`grasp_pose` live here so that both can use them.
+Kept apart from the query flow (checks, lift, attempts, verification) in :mod:`.planner`.
 """
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Callable
 
 import numpy as np
-import pinocchio as pin
 
 from wam_description.scene.model import Destination
 
 from pregrasp_planner.collision.checker import HeldObject
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.planners.transport.upright_constraint import ConstrainedSteer, Valid
+from pregrasp_planner.kinematics.forward import GraspFrameFK
+from pregrasp_planner.planners.transport.cbirrt import ConstrainedSteer
+from pregrasp_planner.planners.transport.upright_constraint import Valid
+from pregrasp_planner.planners.transport.config import STAGE, TransportConfig
 
-if TYPE_CHECKING:  # transport imports this module
-    from pregrasp_planner.planners.transport.planner import TransportConfig
+__all__ = ["goal_configurations", "raised_goals", "carry_chain", "carry_sampler", "ik_branch"]
 
-__all__ = ["goal_configurations", "raised_goals", "carry_chain", "carry_sampler", "ik_branch",
-           "grasp_pose"]
-
-STAGE = "transport"  # the stage of the errors raised here; re-exported as transport.STAGE
+Sampler = Callable[[np.random.Generator], "np.ndarray | None"]
 _YAWS = np.linspace(-math.pi, math.pi, 12, endpoint=False)  # object yaws tried for carry poses
-
-
-def grasp_pose(model: pin.Model, data: pin.Data, q: np.ndarray) -> np.ndarray:
-    """4x4 world pose of the grasp frame ('bh_grasp') at q; ``data`` is overwritten."""
-    pin.framesForwardKinematics(model, data, np.asarray(q, dtype=float))
-    return data.oMf[model.getFrameId("bh_grasp")].homogeneous.copy()
 
 
 def _elbow_stretch_rad(ctx: PlanningContext) -> float:
@@ -97,8 +87,8 @@ def raised_goals(ctx: PlanningContext, steer: ConstrainedSteer, goals: np.ndarra
     down to the goal (a near-straight vertical descent over a few cm) are valid; else the goal."""
     if height_m <= 0.0:
         return goals.copy()
-    model, data = ctx.wam.model, ctx.wam.model.createData()
-    T = np.array([grasp_pose(model, data, g) for g in goals])
+    fk = GraspFrameFK(ctx.wam.model)
+    T = np.array([fk.T_world_grasp(g) for g in goals])
     T[:, 2, 3] += height_m
     roots = goals.copy()
     for i, (g, sols) in enumerate(zip(goals, ctx.ik.solve_batch(
@@ -119,8 +109,9 @@ def _upright_poses(xyz: np.ndarray, yaws: np.ndarray) -> np.ndarray:
 
 
 def _object_positions(ctx: PlanningContext, held: HeldObject, Q: np.ndarray) -> np.ndarray:
-    model, data = ctx.wam.model, ctx.wam.model.createData()
-    return np.array([(grasp_pose(model, data, q) @ held.T_grasp_object)[:3, 3] for q in Q])
+    """Object positions (k, 3) [m] at configurations Q (k, 7), the object held."""
+    fk = GraspFrameFK(ctx.wam.model)
+    return np.array([(fk.T_world_grasp(q) @ held.T_grasp_object)[:3, 3] for q in Q])
 
 
 def carry_chain(ctx: PlanningContext, held: HeldObject, steer: ConstrainedSteer,
@@ -166,7 +157,7 @@ def carry_chain(ctx: PlanningContext, held: HeldObject, steer: ConstrainedSteer,
 
 
 def carry_sampler(ctx: PlanningContext, held: HeldObject, valid: Valid, q_start: np.ndarray,
-                  roots: np.ndarray, config: TransportConfig):
+                  roots: np.ndarray, config: TransportConfig) -> Sampler:
     """Sampler ``sample(rng) -> (7,) | None`` for :func:`cbirrt`.
 
     Uniform joint samples mostly put the hand under a surface or into a joint-limit corner

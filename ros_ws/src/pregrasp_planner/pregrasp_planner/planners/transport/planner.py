@@ -4,7 +4,7 @@ From the grasp configuration, with the object fixtured to the hand, to a configu
 the object in the destination region, its tilt (roll and pitch; yaw is free) within the
 tolerance along the whole path; the held object is collision-checked too (hand 'closed').
 
-Planner: CBiRRT (Berenson et al. 2009, :mod:`.upright_constraint`) with the TSR-distance-like
+Planner: CBiRRT (Berenson et al. 2009, :mod:`.cbirrt` on :mod:`.upright_constraint`) with the TSR-distance-like
 constraint ``f(q) = max(0, tilt(q) - tol (1 - margin))``: zero on the whole allowed set, so the
 projection (damped Gauss-Newton with the analytic Jacobian) only moves what is outside it.
 
@@ -17,7 +17,7 @@ projection (damped Gauss-Newton with the analytic Jacobian) only moves what is o
 3. Greedy carry: constrained walks up from the start, across at carry height and down to the
    roots (often a complete path at once); else CBiRRT, seeded with the greedy walk, sampling
    comfortable upright configurations over the route as well as uniform ones; then shortcuts.
-   (The goals and the carry heuristics of steps 2-3 are in :mod:`.transport_goals`.)
+   (The goals and the carry heuristics of steps 2-3 are in :mod:`.goals`.)
 4. Verify: every segment is re-sampled at ``check_step_rad``; each sample must be valid and
    within ``tol``. A failing path is discarded and planning repeats, so the RESULT satisfies it.
 
@@ -32,105 +32,30 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
+from wam_description.scene import Destination, ObjectModel
+
 from pregrasp_planner.collision.checker import CollisionChecker, HeldObject
-from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
+from pregrasp_planner.collision.held import held_object
+from pregrasp_planner.config_checks import finite_vector, limit_violation
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
-from pregrasp_planner.planners.transport.goals import (STAGE, carry_chain, carry_sampler, goal_configurations,
-                              grasp_pose, raised_goals)
-from pregrasp_planner.planners.transport.upright_constraint import (ConstrainedSteer, UprightConstraint, cbirrt, shortcut,
-                                 tilt_of_pose, verified_path, vertical_lift)
+from pregrasp_planner.kinematics.forward import GraspFrameFK
+from pregrasp_planner.planners.transport.cbirrt import (ConstrainedSteer, cbirrt, shortcut,
+                                                        verified_path)
+from pregrasp_planner.planners.transport.config import STAGE, TransportConfig
+from pregrasp_planner.planners.transport.goals import (Sampler, carry_chain, carry_sampler,
+                                                       goal_configurations, raised_goals)
+from pregrasp_planner.planners.transport.upright_constraint import (UprightConstraint, Valid,
+                                                                    tilt_of_pose, vertical_lift)
 
-__all__ = ["STAGE", "TransportConfig", "TransportResult", "plan_transport", "held_object",
-           "transport_checker", "vertical_lift"]
+__all__ = ["TransportResult", "plan_transport"]
 
-_CHECKERS: "weakref.WeakKeyDictionary[PlanningContext, CollisionChecker]" = \
-    weakref.WeakKeyDictionary()
-
-
-@dataclass(frozen=True)
-class TransportConfig:
-    """Settings of transport planning (lengths m, angles rad, times s).
-
-    Attributes:
-        time_limit_s: wall-clock budget of the whole query.
-        tolerance_rad: allowed object tilt, in (0, pi/2); None = the object's
-            ``upright_tolerance_rad`` (the paper: 6 deg kettle, 10 deg pan).
-        goal_samples: object poses sampled in the destination region.
-        max_goals: valid goal configurations (the goal tree's roots).
-        ik_free_step_rad: J3 sweep step of the goal and carry IK.
-        lift_height_m / place_height_m: straight vertical lift at the start / descent at the
-            end (0 disables); lift_step_m: Cartesian step of the lift.
-        max_step_rad: CBiRRT step and largest joint step (max-norm) between output points.
-        edge_check_rad: validity-check spacing along each step while planning; the default
-            (= max_step_rad) checks step ends only, the final check catches what it misses.
-        check_step_rad: spacing (max-norm) of the final dense verification.
-        margin: fraction of tol that projection keeps free (tol_inner = tol (1 - margin)).
-        shortcut_iterations: constrained shortcut attempts on the path (0 = none).
-        greedy_carry: try the greedy lift-carry-lower walk before CBiRRT.
-        task_space_bias: probability that CBiRRT samples a comfortable upright configuration
-            over the route instead of a uniform joint configuration.
-        carry_clearance_m: greedy carry height above the higher end of the transport.
-        carry_height_m / carry_margin_m: how far above the higher end / beside the ends the
-            task-space samples may lie.
-        max_attempts: planning attempts when a path fails the final verification.
-    """
-
-    time_limit_s: float = 60.0
-    tolerance_rad: float | None = None
-    goal_samples: int = 60
-    max_goals: int = 40
-    ik_free_step_rad: float = 0.2
-    lift_height_m: float = 0.05
-    place_height_m: float = 0.05
-    lift_step_m: float = 0.005
-    max_step_rad: float = 0.05
-    edge_check_rad: float = 0.05
-    check_step_rad: float = 0.01
-    margin: float = 0.15
-    shortcut_iterations: int = 30
-    greedy_carry: bool = True
-    task_space_bias: float = 0.5
-    carry_clearance_m: float = 0.05
-    carry_height_m: float = 0.3
-    carry_margin_m: float = 0.15
-    max_attempts: int = 3
-
-    def __post_init__(self) -> None:
-        check_fields(STAGE, self, [
-            ("time_limit_s", in_range(self.time_limit_s, 0.0, 1e6, lo_open=True), "positive"),
-            ("tolerance_rad", self.tolerance_rad is None or in_range(
-                self.tolerance_rad, 0.0, 0.5 * math.pi, lo_open=True, hi_open=True),
-             "in (0, pi/2) rad or None"),
-            ("goal_samples", is_int_in(self.goal_samples, 1, 100_000), "an integer >= 1"),
-            ("max_goals", is_int_in(self.max_goals, 1, 100_000), "an integer >= 1"),
-            ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.0, 1.0, lo_open=True),
-             "in (0, 1]"),
-            ("lift_height_m", in_range(self.lift_height_m, 0.0, 0.5), "in [0, 0.5] m"),
-            ("place_height_m", in_range(self.place_height_m, 0.0, 0.5), "in [0, 0.5] m"),
-            ("lift_step_m", in_range(self.lift_step_m, 0.0, 0.05, lo_open=True), "in (0, 0.05] m"),
-            ("max_step_rad", in_range(self.max_step_rad, 0.0, 0.5, lo_open=True),
-             "in (0, 0.5] rad"),
-            ("edge_check_rad", in_range(self.edge_check_rad, 0.0, self.max_step_rad, lo_open=True),
-             "in (0, max_step_rad]"),
-            ("check_step_rad", in_range(self.check_step_rad, 0.0, self.max_step_rad, lo_open=True),
-             "in (0, max_step_rad]"),
-            ("margin", in_range(self.margin, 0.0, 1.0, lo_open=True, hi_open=True), "in (0, 1)"),
-            ("shortcut_iterations", is_int_in(self.shortcut_iterations, 0, 100_000),
-             "an integer >= 0"),
-            ("greedy_carry", isinstance(self.greedy_carry, bool), "a bool"),
-            ("task_space_bias", in_range(self.task_space_bias, 0.0, 1.0), "in [0, 1]"),
-            ("carry_clearance_m", in_range(self.carry_clearance_m, 0.0, 1.0), "in [0, 1] m"),
-            ("carry_height_m", in_range(self.carry_height_m, 0.0, 1.0), "in [0, 1] m"),
-            ("carry_margin_m", in_range(self.carry_margin_m, 0.0, 1.0), "in [0, 1] m"),
-            ("max_attempts", is_int_in(self.max_attempts, 1, 100_000), "an integer >= 1"),
-        ])
+Progress = Callable[[float, str], None]
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,24 +84,142 @@ class TransportResult:
     counts: dict[str, int] = field(default_factory=dict)
 
 
-def transport_checker(ctx: PlanningContext) -> CollisionChecker:
-    """A checker with the hand 'closed' (it holds the object), one per context (cached), so
-    the shared ``ctx.checker``'s preshape is left alone."""
-    checker = _CHECKERS.get(ctx)
-    if checker is None:
-        checker = _CHECKERS[ctx] = CollisionChecker(ctx.wam, ctx.scene, "closed")
-    return checker
+class _Query:
+    """The clock, cancel polling and progress of one query: ``stop`` is polled by the search
+    loops, ``report`` between phases (it raises on a cancel), and progress never goes back,
+    even when an attempt is repeated."""
+
+    def __init__(self, t0: float, time_limit_s: float, should_stop: Callable[[], bool] | None,
+                 progress: Progress | None) -> None:
+        self.t0, self.time_limit_s = t0, time_limit_s
+        self.should_stop, self.progress = should_stop, progress
+        self.canceled = False
+        self.next_poll = t0
+        self.high = 0.0  # the highest fraction reported
+        self.last_iteration_report = t0
+
+    def stop(self) -> bool:
+        """True once canceled or out of time."""
+        now = time.perf_counter()
+        # should_stop may be costly (an action server's cancel check): poll it every 50 ms.
+        if self.should_stop is not None and not self.canceled and now >= self.next_poll:
+            self.next_poll = now + 0.05
+            self.canceled = bool(self.should_stop())
+        return self.canceled or now - self.t0 > self.time_limit_s
+
+    def report(self, fraction: float, text: str) -> None:
+        if self.stop() and self.canceled:
+            raise PlanningCanceled(STAGE)
+        self.high = max(self.high, fraction)
+        if self.progress is not None:
+            self.progress(self.high, text)
+
+    def on_iteration(self, iteration: int, n_start: int, n_goal: int) -> None:
+        """CBiRRT's per-iteration callback: progress at most every 0.5 s."""
+        if self.progress is not None and time.perf_counter() - self.last_iteration_report > 0.5:
+            self.last_iteration_report = now = time.perf_counter()
+            self.high = max(self.high, min(0.8, 0.25 + 0.55 * (now - self.t0) /
+                                           self.time_limit_s))
+            self.progress(self.high, f"CBiRRT iteration {iteration}: trees of {n_start} + "
+                                     f"{n_goal} nodes")
 
 
-def held_object(ctx: PlanningContext, object_name: str, q_grasp: np.ndarray,
-                T_world_object: np.ndarray) -> HeldObject:
-    """The object fixtured in the hand at q_grasp, its pose then being T_world_object (4x4):
-    ``T_grasp_object = inv(T_world_grasp(q_grasp)) @ T_world_object``."""
-    obj = ctx.object(object_name, STAGE)
-    T_world_grasp = grasp_pose(ctx.wam.model, ctx.wam.model.createData(), q_grasp)
-    T_grasp_object = np.linalg.inv(T_world_grasp) @ np.asarray(T_world_object, dtype=float)
-    prims = tuple((p.kind, tuple(p.dims), np.asarray(p.T_object_prim)) for p in obj.geometry)
-    return HeldObject(obj.name, prims, T_grasp_object, ctx.scene.box(obj.support).top_z)
+@dataclass
+class _Problem:
+    """What the attempts plan between and with: the held object and its checks, the lift,
+    the goals and the goal tree's roots, the greedy walk and the task-space sampler."""
+
+    held: HeldObject
+    upright: UprightConstraint
+    valid: Valid
+    checker: CollisionChecker
+    steer: ConstrainedSteer
+    lift: np.ndarray
+    goals: np.ndarray
+    roots: np.ndarray
+    chain: np.ndarray
+    chain_done: bool
+    sampler: Sampler | None
+
+
+def _checked_start(ctx: PlanningContext, obj: ObjectModel, q_grasp: np.ndarray,
+                   object_theta_rad: float, T_world_object: np.ndarray | None,
+                   config: TransportConfig) -> tuple[float, np.ndarray, np.ndarray]:
+    """(tolerance [rad], q_grasp clipped onto the limits, the object's 4x4 pose at the grasp);
+    typed errors for a bad tolerance, bad or out-of-limit joints, a start tilted too far."""
+    tol = obj.upright_tolerance_rad if config.tolerance_rad is None else config.tolerance_rad
+    if not (math.isfinite(tol) and 0.0 < tol < 0.5 * math.pi):
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"upright tolerance must be in (0, pi/2) rad, got {tol}")
+    q_grasp = finite_vector(q_grasp, "q_grasp", 7, STAGE, ErrorCode.INVALID_JOINTS)
+    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
+    reason = limit_violation(q_grasp, lo, hi, 1e-6, ctx.wam.arm_joint_names)
+    if reason:
+        raise PlanningError(STAGE, ErrorCode.START_OUT_OF_LIMITS, f"q_grasp: {reason}")
+    q_grasp = np.clip(q_grasp, lo, hi)  # encoder rounding
+    T_wo = obj.T_world_object(object_theta_rad) if T_world_object is None else \
+        np.asarray(T_world_object, dtype=float)
+    if tilt_of_pose(T_wo) > tol:
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"the object is tilted {math.degrees(tilt_of_pose(T_wo)):.2f} deg at "
+                            f"the start, beyond the tolerance {math.degrees(tol):.2f} deg")
+    return tol, q_grasp, T_wo
+
+
+def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright: UprightConstraint,
+             checker: CollisionChecker, q_grasp: np.ndarray, config: TransportConfig, seed: int,
+             query: _Query, counts: dict[str, int]) -> _Problem:
+    """Steps 1-3 of the module docstring up to the search: lift, goals, roots, greedy carry,
+    task-space sampler."""
+
+    def valid(q: np.ndarray) -> bool:
+        return checker.is_valid(q, held=held, hand_may_touch=())
+
+    if not valid(q_grasp):
+        raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
+                            f"the grasp configuration collides with the object held: "
+                            f"{checker.first_collision(q_grasp, held=held)}")
+    lift = vertical_lift(ctx.wam, q_grasp, config.lift_height_m, config.lift_step_m, valid,
+                         config.max_step_rad)
+    query.report(0.05, f"lifted by {len(lift) - 1} steps")
+    goals = goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts)
+    steer = ConstrainedSteer(upright, valid, config.max_step_rad, config.edge_check_rad)
+    roots = raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad)
+    query.report(0.15, f"{len(goals)} goal configurations")
+    chain, chain_done = carry_chain(ctx, held, steer, lift[-1], roots, config) \
+        if config.greedy_carry else (lift[-1:], False)
+    counts["greedy_carry"] = int(chain_done)
+    query.report(0.25, "greedy carry " + ("reached the destination" if chain_done else "stopped"))
+    sampler = carry_sampler(ctx, held, valid, lift[-1], roots, config) \
+        if config.task_space_bias > 0.0 else None
+    return _Problem(held, upright, valid, checker, steer, lift, goals, roots, chain, chain_done,
+                    sampler)
+
+
+def _attempt(ctx: PlanningContext, pb: _Problem, planned: np.ndarray, rng: np.random.Generator,
+             config: TransportConfig, query: _Query, counts: dict[str, int],
+             checks0: int) -> TransportResult | None:
+    """Shortcut a path from the lift's top to a root, add the lift and the descent, verify it
+    densely; the result, or None if it fails verification."""
+    planned = shortcut(pb.steer, planned, rng, config.shortcut_iterations, query.stop)
+    query.report(0.9, f"shortcut to {len(planned)} points")
+    k = int(np.argmin(np.max(np.abs(pb.roots - planned[-1]), axis=1)))
+    tail = pb.goals[k:k + 1] if np.any(pb.roots[k] != pb.goals[k]) else pb.goals[:0]  # descent
+    checked = verified_path(np.vstack([pb.lift, planned[1:], tail]), pb.upright, pb.valid,
+                            config.max_step_rad, config.check_step_rad, rng, query.stop,
+                            near=pb.checker.near_obstacle)
+    if checked is None:
+        return None
+    path, worst, repairs = checked
+    counts["repairs"] = counts.get("repairs", 0) + repairs
+    n = min(len(pb.lift), len(path))  # a repair may have replaced part of the lift
+    n_lift = int(np.cumprod(np.all(path[:n] == pb.lift[:n], axis=1)).sum())
+    T_goal = GraspFrameFK(ctx.wam.model).T_world_grasp(path[-1]) @ pb.held.T_grasp_object
+    counts["collision_checks"] = pb.checker.checks - checks0
+    counts["projected_steps"] = pb.steer.steps
+    query.report(1.0, f"path of {len(path)} points, max tilt {math.degrees(worst):.2f} deg")
+    return TransportResult(path, pb.held.T_grasp_object, path[-1].copy(), T_goal,
+                           time.perf_counter() - query.t0, worst, n_lift, counts)
 
 
 def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
@@ -184,7 +227,7 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
                    config: TransportConfig | None = None, seed: int = 0,
                    T_world_object: np.ndarray | None = None,
                    should_stop: Callable[[], bool] | None = None,
-                   progress: Callable[[float, str], None] | None = None) -> TransportResult:
+                   progress: Progress | None = None) -> TransportResult:
     """Plan a path carrying ``object_name`` upright from q_grasp into ``destination``.
 
     Args:
@@ -207,114 +250,43 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
     config = config or TransportConfig()
     obj = ctx.object(object_name, STAGE)
     dest = ctx.destination(destination, STAGE)
-    tol = obj.upright_tolerance_rad if config.tolerance_rad is None else config.tolerance_rad
-    if not (math.isfinite(tol) and 0.0 < tol < 0.5 * math.pi):
-        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
-                            f"upright tolerance must be in (0, pi/2) rad, got {tol}")
-    q_grasp = np.asarray(q_grasp, dtype=float).reshape(-1)
-    if q_grasp.shape != (7,) or not np.all(np.isfinite(q_grasp)):
-        raise PlanningError(STAGE, ErrorCode.INVALID_JOINTS,
-                            f"q_grasp must be 7 finite joint angles, got {q_grasp.tolist()}")
-    lo, hi = np.asarray(ctx.wam.q_lower), np.asarray(ctx.wam.q_upper)
-    if np.any(q_grasp < lo - 1e-6) or np.any(q_grasp > hi + 1e-6):
-        raise PlanningError(STAGE, ErrorCode.START_OUT_OF_LIMITS,
-                            f"q_grasp {np.round(q_grasp, 4).tolist()} is outside the joint limits")
-    q_grasp = np.clip(q_grasp, lo, hi)  # encoder rounding
-    T_wo = obj.T_world_object(object_theta_rad) if T_world_object is None else \
-        np.asarray(T_world_object, dtype=float)
-    if tilt_of_pose(T_wo) > tol:
-        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
-                            f"the object is tilted {math.degrees(tilt_of_pose(T_wo)):.2f} deg at "
-                            f"the start, beyond the tolerance {math.degrees(tol):.2f} deg")
-    held = held_object(ctx, object_name, q_grasp, T_wo)
-    checker = transport_checker(ctx)
+    tol, q_grasp, T_wo = _checked_start(ctx, obj, q_grasp, object_theta_rad, T_world_object,
+                                        config)
+    held = held_object(ctx.wam, ctx.scene, obj, q_grasp, T_wo)
+    checker = ctx.holding_checker
     checks0 = checker.checks
     upright = UprightConstraint(ctx.wam, held.T_grasp_object, tol, config.margin)
-
-    def valid(q: np.ndarray) -> bool:
-        return checker.is_valid(q, held=held, hand_may_touch=())
-
-    if not valid(q_grasp):
-        raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
-                            f"the grasp configuration collides with the object held: "
-                            f"{checker.first_collision(q_grasp, held=held)}")
-    canceled, next_poll = [False], [t0]
-
-    def stop() -> bool:
-        now = time.perf_counter()
-        # should_stop may be costly (an action server's cancel check): poll it every 50 ms.
-        if should_stop is not None and not canceled[0] and now >= next_poll[0]:
-            next_poll[0] = now + 0.05
-            canceled[0] = bool(should_stop())
-        return canceled[0] or now - t0 > config.time_limit_s
-
-    high = [0.0]  # progress never goes back, even when an attempt is repeated
-
-    def report(fraction: float, text: str) -> None:
-        if stop() and canceled[0]:
-            raise PlanningCanceled(STAGE)
-        high[0] = max(high[0], fraction)
-        if progress is not None:
-            progress(high[0], text)
-
+    query = _Query(t0, config.time_limit_s, should_stop, progress)
     counts: dict[str, int] = {"attempts": 0}
-    lift = vertical_lift(ctx.wam, q_grasp, config.lift_height_m, config.lift_step_m, valid,
-                         config.max_step_rad)
-    report(0.05, f"lifted by {len(lift) - 1} steps")
-    goals = goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts)
-    steer = ConstrainedSteer(upright, valid, config.max_step_rad, config.edge_check_rad)
-    roots = raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad)
-    report(0.15, f"{len(goals)} goal configurations")
-    chain, chain_done = carry_chain(ctx, held, steer, lift[-1], roots, config) \
-        if config.greedy_carry else (lift[-1:], False)
-    counts["greedy_carry"] = int(chain_done)
-    report(0.25, "greedy carry " + ("reached the destination" if chain_done else "stopped"))
-    sampler = carry_sampler(ctx, held, valid, lift[-1], roots, config) \
-        if config.task_space_bias > 0.0 else None
-    last = [time.perf_counter()]
-
-    def on_iteration(iteration: int, n_start: int, n_goal: int) -> None:
-        if progress is not None and time.perf_counter() - last[0] > 0.5:
-            last[0] = time.perf_counter()
-            high[0] = max(high[0], min(0.8, 0.25 + 0.55 * (last[0] - t0) / config.time_limit_s))
-            progress(high[0], f"CBiRRT iteration {iteration}: trees of {n_start} + {n_goal} "
-                              f"nodes")
-
+    pb = _prepare(ctx, dest, held, upright, checker, q_grasp, config, seed, query, counts)
+    query.last_iteration_report = time.perf_counter()
     for attempt in range(config.max_attempts):
-        if stop():  # the time limit (a cancel raises in report)
+        if query.stop():  # the time limit (a cancel raises in report)
             break
         counts["attempts"] = attempt + 1
         rng = np.random.default_rng([seed, attempt])
-        planned = chain if chain_done and attempt == 0 else \
-            cbirrt(steer, lift[-1], roots, rng, stop, sample=sampler, start_path=chain,
-                   on_iteration=on_iteration)
-        report(0.8, "path found" if planned is not None else "no path")
+        planned = pb.chain if pb.chain_done and attempt == 0 else \
+            cbirrt(pb.steer, pb.lift[-1], pb.roots, rng, query.stop, sample=pb.sampler,
+                   start_path=pb.chain, on_iteration=query.on_iteration)
+        query.report(0.8, "path found" if planned is not None else "no path")
         if planned is None:
             break
-        planned = shortcut(steer, planned, rng, config.shortcut_iterations, stop)
-        report(0.9, f"shortcut to {len(planned)} points")
-        k = int(np.argmin(np.max(np.abs(roots - planned[-1]), axis=1)))
-        tail = goals[k:k + 1] if np.any(roots[k] != goals[k]) else goals[:0]  # the descent
-        checked = verified_path(np.vstack([lift, planned[1:], tail]), upright, valid,
-                                config.max_step_rad, config.check_step_rad, rng, stop,
-                                near=checker.near_obstacle)
-        if checked is not None:
-            path, worst, repairs = checked
-            counts["repairs"] = counts.get("repairs", 0) + repairs
-            n = min(len(lift), len(path))  # a repair may have replaced part of the lift
-            n_lift = int(np.cumprod(np.all(path[:n] == lift[:n], axis=1)).sum())
-            T_goal = grasp_pose(ctx.wam.model, upright.data, path[-1]) @ held.T_grasp_object
-            counts["collision_checks"] = checker.checks - checks0
-            counts["projected_steps"] = steer.steps
-            report(1.0, f"path of {len(path)} points, max tilt {math.degrees(worst):.2f} deg")
-            return TransportResult(path, held.T_grasp_object, path[-1].copy(), T_goal,
-                                   time.perf_counter() - t0, worst, n_lift, counts)
-        report(0.25, f"attempt {attempt + 1}: the path failed dense verification; replanning")
-    elapsed = time.perf_counter() - t0
+        result = _attempt(ctx, pb, planned, rng, config, query, counts, checks0)
+        if result is not None:
+            return result
+        query.report(0.25, f"attempt {attempt + 1}: the path failed dense verification; "
+                           "replanning")
+    raise _no_path(object_name, dest.name, time.perf_counter() - t0, config, counts["attempts"],
+                   len(pb.goals))
+
+
+def _no_path(object_name: str, dest_name: str, elapsed_s: float, config: TransportConfig,
+             attempts: int, n_goals: int) -> PlanningError:
+    """The error of a query whose attempts found no verified path within ``elapsed_s``."""
     # Out of time is TIMEOUT (a bigger budget may help); giving up earlier is PLANNING_FAILED.
-    code = ErrorCode.TIMEOUT if elapsed >= 0.95 * config.time_limit_s else \
+    code = ErrorCode.TIMEOUT if elapsed_s >= 0.95 * config.time_limit_s else \
         ErrorCode.PLANNING_FAILED
-    raise PlanningError(STAGE, code,
-                        f"no upright path for {object_name!r} to {dest.name!r} within "
-                        f"{elapsed:.1f} s (limit {config.time_limit_s:.1f} s; "
-                        f"{counts['attempts']} attempt(s), {len(goals)} goal configurations)")
+    return PlanningError(STAGE, code,
+                         f"no upright path for {object_name!r} to {dest_name!r} within "
+                         f"{elapsed_s:.1f} s (limit {config.time_limit_s:.1f} s; "
+                         f"{attempts} attempt(s), {n_goals} goal configurations)")

@@ -1,0 +1,121 @@
+"""The goals of a reach (:mod:`.planner`): the caller's goal configurations, checked, or
+collision-free IK solutions sampled in the object's grasp regions (module docstring there).
+
+A region goal is kept only if the hand can also close there around the object (the 'closed'
+hand and the held object collision-free), so that the grasp it reaches can be carried.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from pregrasp_planner.collision.held import held_object
+from pregrasp_planner.config_checks import limit_violation
+from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.planners.reach.config import STAGE, ReachConfig
+
+__all__ = ["sample_region_goals", "configuration_goals", "out_of_limits", "collision_text"]
+
+FloatArray = NDArray[np.float64]
+
+
+def out_of_limits(ctx: PlanningContext, q: FloatArray, tol_rad: float) -> str:
+    """'' if q is within the joint limits (+- tol_rad), else which joint is out and where."""
+    return limit_violation(q, ctx.wam.q_lower, ctx.wam.q_upper, tol_rad, ctx.wam.arm_joint_names)
+
+
+def collision_text(ctx: PlanningContext, q: FloatArray, object_name: str) -> str:
+    """Names of a colliding shape pair at q, for messages (the hand touching the object being
+    grasped is allowed, so that pair is looked for last)."""
+    pair = ctx.checker.first_collision(q, ignore_objects=(object_name,))
+    if pair is None:
+        return f"the arm (not the hand) touches {object_name!r}"
+    return " and ".join(pair)
+
+
+def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float,
+                        config: ReachConfig, rng: np.random.Generator,
+                        counts: dict[str, int]) -> FloatArray:
+    """Collision-free IK solutions (k, 7) for grasp poses sampled in the object's grasp regions
+    at yaw ``theta_rad`` (the object must already be placed there in ``ctx.checker``).
+
+    Raises GOAL_UNREACHABLE when no sampled pose has an IK solution, GOAL_IN_COLLISION when the
+    hand or every solution collides.
+    """
+    obj = ctx.object(object_name, STAGE)
+    regions = obj.grasp_regions_world(theta_rad)
+    per_region = -(-config.region_goal_samples // len(regions))  # ceil
+    poses = np.concatenate([r.sample(rng, per_region) for r in regions])[:config.region_goal_samples]
+    checker = ctx.checker
+    free = [T for T in poses if not checker.hand_collides(T, ignore_objects=(object_name,))]
+    counts["grasp_poses"] = len(poses)
+    if not free:
+        raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
+                            f"the hand collides with the world at all {len(poses)} grasp poses "
+                            f"sampled in the grasp regions of {object_name!r}")
+    solutions = ctx.ik.solve_batch(np.array(free), free_step_rad=config.ik_free_step_rad)
+    Q = np.concatenate([s for s in solutions if len(s)] or [np.zeros((0, 7))])
+    counts["ik_solutions"] = len(Q)
+    if len(Q) == 0:
+        raise PlanningError(STAGE, ErrorCode.GOAL_UNREACHABLE,
+                            f"no IK solution for any of {len(free)} collision-free grasp poses "
+                            f"in the grasp regions of {object_name!r}")
+    valid = np.array([checker.is_valid(q, hand_may_touch=(object_name,)) for q in Q])
+    if not np.any(valid):
+        raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
+                            f"all {len(Q)} IK solutions for the grasp regions of "
+                            f"{object_name!r} collide")
+    Q = Q[valid]
+    # A region goal is a grasp only if the hand can close there holding the object (without
+    # this, the baseline reached grasps whose closed fingers hit the table and failed at the
+    # start of transport).
+    closed = ctx.holding_checker
+    T_world_object = obj.T_world_object(theta_rad)
+    holdable = np.array([closed.is_valid(q, held=held_object(ctx.wam, ctx.scene, obj, q,
+                                                             T_world_object))
+                         for q in Q])
+    counts["not_holdable"] = int(np.count_nonzero(~holdable))
+    if not np.any(holdable):
+        raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
+                            f"none of the {len(Q)} collision-free grasps of {object_name!r} "
+                            "leaves room to close the hand")
+    Q = Q[holdable]
+    if len(Q) > config.max_goals:  # a seeded subset, in the original order
+        Q = Q[np.sort(rng.choice(len(Q), config.max_goals, replace=False))]
+    return Q
+
+
+def configuration_goals(ctx: PlanningContext, goals: ArrayLike, object_name: str,
+                         config: ReachConfig) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Valid goals (k, 7) (clipped onto the limits) and their rows in the caller's array."""
+    G = np.asarray(goals, dtype=float)
+    if G.ndim == 1 and G.size == 7:
+        G = G[None]
+    if G.ndim != 2 or G.shape[1] != 7 or len(G) == 0:
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"goals must be a non-empty (k, 7) array, got shape {G.shape}")
+    if not np.all(np.isfinite(G)):
+        bad = sorted(set(np.flatnonzero(~np.all(np.isfinite(G), axis=1)).tolist()))
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, f"goals {bad} have non-finite values")
+    tol = config.limit_tolerance_rad
+    details, kept, n_collide = [], [], 0
+    for i, q in enumerate(G):
+        reason = out_of_limits(ctx, q, tol)
+        if not reason:
+            q = np.clip(q, ctx.wam.q_lower, ctx.wam.q_upper)
+            if ctx.checker.is_valid(q, hand_may_touch=(object_name,)):
+                kept.append(i)
+                if len(kept) == config.max_goals:
+                    break
+                continue
+            n_collide += 1
+            reason = f"in collision ({collision_text(ctx, q, object_name)})"
+        details.append(f"goal {i}: {reason}")
+    if not kept:
+        code = ErrorCode.GOAL_IN_COLLISION if n_collide else ErrorCode.INVALID_GOAL
+        what = "collide" if n_collide == len(G) else "collide or are outside the joint limits"
+        raise PlanningError(STAGE, code, f"all {len(G)} goal configurations {what}",
+                            tuple(details))
+    idx = np.array(kept)
+    return np.clip(G[idx], ctx.wam.q_lower, ctx.wam.q_upper), idx

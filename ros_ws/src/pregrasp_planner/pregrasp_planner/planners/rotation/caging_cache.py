@@ -1,0 +1,94 @@
+"""The disk cache of caging sets (:mod:`.caging`): computing one takes seconds to minutes, and
+it depends only on the object's geometry, its caging region, the hand and the settings.
+
+A set is stored as ``<key>.npz`` (arrays + JSON metadata), ``key`` being
+:func:`.caging.caging_cache_key`; a file is written atomically. An unreadable or inconsistent
+file is logged and recomputed, an unwritable directory is logged and the set returned uncached.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from wam_description.models import WamModel
+from wam_description.scene import ObjectModel
+
+from pregrasp_planner.planners.rotation.caging import (ALGORITHM_VERSION, CageVolume, CagingSet,
+                                                       caging_cache_key, compute_caging_set)
+from pregrasp_planner.planners.rotation.config import CagingConfig
+
+__all__ = ["cache_dir", "load_or_compute_caging_set"]
+
+LOG = logging.getLogger(__name__)
+
+
+def cache_dir() -> Path:
+    """``$PREGRASP_CACHE_DIR``, else ``<repo>/.cache/caging`` (repo = ``$PREGRASP_ROOT`` or the
+    source checkout this module sits in)."""
+    env = os.environ.get("PREGRASP_CACHE_DIR")
+    if env:
+        return Path(env)
+    root = os.environ.get("PREGRASP_ROOT")
+    repo = Path(root) if root else Path(__file__).resolve().parents[6]
+    return repo / ".cache" / "caging"
+
+
+def _save(path: Path, cs: CagingSet) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = json.dumps({"key": cs.key, "version": ALGORITHM_VERSION, "object": cs.object_name,
+                       "num_candidates": cs.num_candidates,
+                       "cage_volume": [list(cs.cage_volume.lo), list(cs.cage_volume.hi)]})
+    fd, tmp = tempfile.mkstemp(prefix=path.stem + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, meta=np.array(meta), T_object_grasp=cs.T_object_grasp,
+                     grid_index=cs.grid_index, contact_angles_rad=cs.contact_angles_rad)
+        os.replace(tmp, path)  # atomic: readers see the old file or the new one, never half
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _load(path: Path, key: str, object_name: str) -> CagingSet:
+    with np.load(path, allow_pickle=False) as z:
+        meta = json.loads(str(z["meta"]))
+        T, idx, ang = (np.array(z[k]) for k in ("T_object_grasp", "grid_index",
+                                                 "contact_angles_rad"))
+    n = T.shape[0]
+    if meta.get("key") != key or meta.get("version") != ALGORITHM_VERSION:
+        raise ValueError("key or version mismatch")
+    if T.shape != (n, 4, 4) or idx.shape != (n, 6) or ang.shape != (n, 2) \
+            or not (np.all(np.isfinite(T)) and np.all(np.isfinite(ang))):
+        raise ValueError("malformed arrays")
+    lo, hi = meta["cage_volume"]
+    return CagingSet(object_name, key, T, idx.astype(np.int64), ang,
+                     int(meta["num_candidates"]), CageVolume(tuple(lo), tuple(hi)))
+
+
+def load_or_compute_caging_set(wam: WamModel, obj: ObjectModel,
+                               config: CagingConfig | None = None,
+                               directory: Path | None = None) -> CagingSet:
+    """The caging set of ``obj`` from the disk cache, computing and storing it on a miss.
+
+    An unreadable or inconsistent cache file is logged and recomputed; an unwritable cache
+    directory is logged and the set is returned uncached. Never raises for cache trouble.
+    """
+    config = config or CagingConfig()
+    key = caging_cache_key(wam, obj, config)
+    path = (directory or cache_dir()) / f"{key}.npz"
+    if path.exists():
+        try:
+            return _load(path, key, obj.name)
+        except Exception as exc:  # noqa: BLE001 - any corruption means: recompute
+            LOG.warning("ignoring unreadable caging cache %s (%s); recomputing", path, exc)
+    cs = compute_caging_set(wam, obj, config)
+    try:
+        _save(path, cs)
+    except OSError as exc:
+        LOG.warning("could not write caging cache %s (%s)", path, exc)
+    return cs
