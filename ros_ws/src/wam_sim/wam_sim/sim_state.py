@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wam_description.error_codes import ErrorCode
+from wam_description.scene.geometry import wrap_angle
 from wam_sim.trajectory_validation import (DEFAULT_START_TOLERANCE_RAD, ArmLimits, RawPoint,
                                           SimError, Trajectory, arm_limits,
                                           validate_trajectory)
@@ -52,10 +53,6 @@ class CouplingRequest(IntEnum):
 FREE, CAGED, FIXTURED = "free", "caged", "fixtured"
 _COUPLING_NAMES = {CouplingRequest.FREE: FREE, CouplingRequest.CAGED: CAGED,
                    CouplingRequest.FIXTURED: FIXTURED}
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def _rot_about_z_axis(xy: FloatArray, angle: float) -> FloatArray:
@@ -127,7 +124,7 @@ class ObjectState:
             # on the axis the angle is undefined: restart measuring once the hand is off it
             if phi is None or prev is None or phi == prev:
                 return False
-            self._delta += _wrap(phi - prev)
+            self._delta += float(wrap_angle(phi - prev))
             pivot = (self._T_ref @ np.append(self.pivot_in_object, 1.0))[:2]
             self.T_world_object = _rot_about_z_axis(pivot, self._delta) @ self._T_ref
             self.theta_rad = self._theta_ref + self._delta
@@ -136,7 +133,7 @@ class ObjectState:
             T = T_world_hand @ self._T_hand_object
             changed = not np.array_equal(T, self.T_world_object)
             # theta = world yaw of the object x axis (as for T_world_object(theta)), unwrapped
-            self.theta_rad += _wrap(math.atan2(T[1, 0], T[0, 0]) - self.theta_rad)
+            self.theta_rad += float(wrap_angle(math.atan2(T[1, 0], T[0, 0]) - self.theta_rad))
             self.T_world_object = T
             return changed
         return False

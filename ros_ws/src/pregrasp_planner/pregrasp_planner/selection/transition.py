@@ -21,10 +21,13 @@ from typing import Callable, Literal
 
 import numpy as np
 
-from pregrasp_planner.selection.carry_travel import DestinationSolutions, destination_solutions, j1_travel_rad
+from wam_description.scene.geometry import wrap_angle
+
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.selection.carry_travel import (DestinationSolutions, destination_solutions,
+                                                     j1_travel_rad)
 
 STAGE = "selection"
 
@@ -132,7 +135,7 @@ def sample_thetas(theta_initial_rad: float, step_deg: float) -> np.ndarray:
     relies on)."""
     n = max(1, int(round(360.0 / step_deg)))
     thetas = theta_initial_rad + np.deg2rad(step_deg) * np.arange(n)
-    thetas[1:] = (thetas[1:] + np.pi) % (2 * np.pi) - np.pi  # [-pi, pi), theta_i kept exact
+    thetas[1:] = wrap_angle(thetas[1:])  # [-pi, pi), theta_i kept exact
     return thetas
 
 
@@ -253,14 +256,11 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
         raise PlanningError(STAGE, _failure_code(candidates),
                             f"no feasible grasp configuration for {object_name!r} at any of "
                             f"{len(candidates)} orientations", _per_theta(candidates))
-    best = min(feasible, key=lambda c: (c.score, abs(_wrap(c.theta_rad - theta_initial_rad))))
+    best = min(feasible, key=lambda c: (c.score,
+                                        abs(float(wrap_angle(c.theta_rad - theta_initial_rad)))))
     keep = best.costs <= best.percentile_cost
     return SelectionResult(theta_initial_rad, best.theta_rad, best.configurations[keep],
                            best.costs[keep], tuple(candidates), elapsed, counts)
-
-
-def _wrap(angle_rad: float) -> float:
-    return (angle_rad + math.pi) % (2 * math.pi) - math.pi
 
 
 def _per_theta(candidates: list[Candidate]) -> tuple[str, ...]:
