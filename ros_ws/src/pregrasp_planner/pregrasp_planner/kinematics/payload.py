@@ -156,10 +156,6 @@ class PayloadModel:
         J = pin.computeFrameJacobian(self.model, self.data, self._as_q(q), self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         return self._f_hat @ J[:3]
 
-    def gravity_hold_torque(self, q: ArrayLike) -> FloatArray:
-        """g(q) (nv,) [N·m]: joint torque holding arm + hand against the model's gravity."""
-        return np.array(pin.computeGeneralizedGravity(self.model, self.data, self._as_q(q)))
-
     def _terms(self, Q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """tau_hat and g for each row of Q (k, nq): one pinocchio call (two with (i)) per row."""
         k, nv = Q.shape[0], self.model.nv
