@@ -82,6 +82,30 @@ class _Pair:
     near_hand: bool = False  # arm_world: the arm shape is one that may touch a grasped object
 
 
+def _add_held(model: pin.Model, gm: pin.GeometryModel, held: HeldShapes,
+              world_ids: list[tuple[int, WorldShape]], arm_ids: list[tuple[int, str]],
+              pair: Callable[[int, int, _Pair], None]) -> None:
+    """Add the held object's shapes (on the grasp frame's joint) and the world shapes only it
+    is checked against to ``gm``, and its pairs with the world and the arm groups away from
+    the hand."""
+    fid = model.getFrameId(held.grasp_frame)
+    frame = model.frames[fid]
+    T_joint_object = frame.placement.homogeneous @ held.T_grasp_object
+    held_ids = [gm.addGeometryObject(pin.GeometryObject(
+        f"held/{k}", frame.parentJoint, fid, pin.SE3(T_joint_object @ T_os),
+        coal_geometry(kind, dims))) for k, (kind, dims, T_os) in enumerate(held.shapes)]
+    extra = [(gm.addGeometryObject(pin.GeometryObject(
+        s.name, 0, 0, pin.SE3(np.asarray(s.T_world_shape, float)),
+        coal_geometry(s.kind, s.dims))), s) for s in held.only_held]
+    for h in held_ids:
+        for j, shape in world_ids + extra:
+            if shape.name not in held.skip:
+                pair(h, j, _Pair("held_world", shape.owner))
+        for i, group in arm_ids:
+            if group in held.vs_groups:
+                pair(min(h, i), max(h, i), _Pair("held_arm"))
+
+
 class ArmGeometry:
     """Arm shapes on the robot model, world shapes on the universe, optionally a held object on
     the grasp frame's joint, with the collision pairs a check needs.
@@ -137,22 +161,7 @@ class ArmGeometry:
                     if gi == a and gj in others:
                         pair(min(i, j), max(i, j), _Pair("self"))
         if held is not None:
-            fid = model.getFrameId(held.grasp_frame)
-            frame = model.frames[fid]
-            T_joint_object = frame.placement.homogeneous @ held.T_grasp_object
-            held_ids = [gm.addGeometryObject(pin.GeometryObject(
-                f"held/{k}", frame.parentJoint, fid, pin.SE3(T_joint_object @ T_os),
-                coal_geometry(kind, dims))) for k, (kind, dims, T_os) in enumerate(held.shapes)]
-            extra = [(gm.addGeometryObject(pin.GeometryObject(
-                s.name, 0, 0, pin.SE3(np.asarray(s.T_world_shape, float)),
-                coal_geometry(s.kind, s.dims))), s) for s in held.only_held]
-            for h in held_ids:
-                for j, shape in world_ids + extra:
-                    if shape.name not in held.skip:
-                        pair(h, j, _Pair("held_world", shape.owner))
-                for i, group in zip(arm_ids, groups):
-                    if group in held.vs_groups:
-                        pair(min(h, i), max(h, i), _Pair("held_arm"))
+            _add_held(model, gm, held, world_ids, list(zip(arm_ids, groups)), pair)
         self.geometry_model = gm
         self.geometry_data = pin.GeometryData(gm)
         for request in self.geometry_data.collisionRequests:
