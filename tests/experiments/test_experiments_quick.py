@@ -2,10 +2,11 @@
 
 One quick run (2 scenes x the quick orientations x 1 seed x both methods, 2 processes, short
 time limits) into a temporary results file, then the issue's invariants on its records:
-direct success => pregrasp success (a pregrasp time-out is allowed and reported), the skillet's
-median pregrasp transport cost <= direct's, every successful plan passed the independent
-validators; a second identical run adds nothing (resume); the report builds its files from the
-quick results. The file-format helpers (torn lines, keys) are checked without planning.
+direct success => pregrasp success (a pregrasp time-out is planned again with longer limits and
+must then succeed), the skillet's median pregrasp transport cost <= direct's, every successful
+plan passed the independent validators; a second identical run adds nothing (resume); the
+report builds its files from the quick results. The file-format helpers (torn lines, keys) are
+checked without planning.
 """
 from __future__ import annotations
 
@@ -18,7 +19,6 @@ import statistics
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -111,8 +111,20 @@ def test_quick_run_records_every_trial_with_its_settings(quick) -> None:
     assert any(t["success"] for t in trials), "nothing succeeded: the quick run checks nothing"
 
 
+#: RRT time limit [s] of a re-plan of a quick-run time-out: six times the quick run's 20 s.
+REPLAN_TIME_LIMIT_S = 120.0
+
+
 @pytest.mark.slow
-def test_direct_success_implies_pregrasp_success(quick) -> None:
+def test_direct_success_implies_pregrasp_success(quick, tmp_path: Path) -> None:
+    """The paper's claim on the quick grid: wherever direct grasping succeeds, pregrasp
+    planning succeeds too (it falls back to a direct grasp, so it cannot do worse).
+
+    The quick run's RRTs have 20 s of wall clock on a shared machine, so a pregrasp stage can
+    run out of time where the same problem is solvable: a time-out says something about the
+    clock, not the method. Such a problem is planned again, same seed and settings but a
+    REPLAN_TIME_LIMIT_S limit, and must then succeed and pass the validators; any other
+    failure fails at once."""
     by = {(t["scene"], t["theta_deg"], t["seed"], t["method"]): t for t in quick["trials"]}
     timeouts, broken = [], []
     for (scene, theta, seed, method), t in by.items():
@@ -120,9 +132,17 @@ def test_direct_success_implies_pregrasp_success(quick) -> None:
             p = by[(scene, theta, seed, "pregrasp")]
             if not p["success"]:
                 (timeouts if p["timed_out"] else broken).append((scene, theta, p["failure"]))
-    if timeouts:
-        warnings.warn(f"pregrasp timed out where direct grasping succeeded: {timeouts}")
     assert not broken, f"pregrasp failed (not a time-out) where direct succeeded: {broken}"
+    for scene, theta, failure in timeouts:
+        results = tmp_path / f"replan_{scene}_{theta:.0f}.jsonl"
+        run = _script("experiments", "--scenes", scene, "--thetas-deg", theta, "--methods",
+                      "pregrasp", "--seeds", 1, "--jobs", 1, "--time-limit-s",
+                      REPLAN_TIME_LIMIT_S, "--results", results)
+        assert run.returncode == 0, run.stderr[-3000:]
+        (t,) = [r for r in _lines(results) if r["type"] == "trial"]
+        assert t["success"] and t["valid"] is True, (
+            f"{scene} {theta} deg: pregrasp timed out in the quick run ({failure}) and failed "
+            f"again with {REPLAN_TIME_LIMIT_S:.0f} s limits: {t['failure']} {t['violations'][:3]}")
 
 
 @pytest.mark.slow
@@ -130,9 +150,16 @@ def test_skillet_pregrasp_transport_cost_median_not_above_direct(quick) -> None:
     ok = [t for t in quick["trials"] if t["scene"] == "skillet_counter" and t["success"]]
     direct = [t["transport"]["cost"] for t in ok if t["method"] == "direct"]
     pregrasp = [t["transport"]["cost"] for t in ok if t["method"] == "pregrasp"]
-    if not direct or not pregrasp:
+    empty = [m for m, costs in (("direct", direct), ("pregrasp", pregrasp)) if not costs]
+    if empty:
+        # The grid has skillet successes of both methods (QUICK_THETAS_DEG): only the clock may
+        # take them away, and then there is no median to compare.
+        lost = [t for t in quick["trials"]
+                if t["scene"] == "skillet_counter" and t["method"] in empty]
+        assert all(t["timed_out"] for t in lost), [(t["method"], t["theta_deg"], t["failure"])
+                                                   for t in lost]
         pytest.skip(f"skillet_counter successes: direct {len(direct)}, pregrasp "
-                    f"{len(pregrasp)}; the cost invariant needs both")
+                    f"{len(pregrasp)} (the rest timed out); the cost invariant needs both")
     assert statistics.median(pregrasp) <= statistics.median(direct), (pregrasp, direct)
 
 
