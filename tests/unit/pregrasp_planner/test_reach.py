@@ -20,12 +20,18 @@ from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.trajectory import resample
-from pregrasp_planner.planners.reach.planner import ReachConfig, plan_reach
+from pregrasp_planner.planners.reach.config import ReachConfig
+from pregrasp_planner.planners.reach.planner import plan_reach
 from pregrasp_planner.selection.transition import select_transition
 from wam_description.scene import load_scene
 
 SCENE, OBJECT = "kettle_counter", "kettle"
 FAST = ReachConfig(time_limit_s=10.0)
+#: Region mode spends its budget on goals first: the 60 sampled grasp poses give ~2,800 IK
+#: solutions, each collision-checked with the open and the closed hand, measured at 13-15 s of
+#: CPU (21 s wall at load 6) before RRTConnect starts; FAST's 10 s left RRTConnect 0 s. The
+#: paper's 60 s per query would still be tight on a loaded machine, hence twice that.
+REGION = ReachConfig(time_limit_s=120.0)
 
 
 @pytest.fixture(scope="module")
@@ -123,7 +129,7 @@ def test_checker_state_is_restored(ctx, selection) -> None:
 def test_region_mode_reaches_a_grasp_in_a_grasp_region(ctx, selection) -> None:
     theta = selection.theta_target_rad
     result = plan_reach(ctx, ctx.wam.q_home, to_grasp_region=True, object_name=OBJECT,
-                        object_theta_rad=theta, config=FAST, seed=2)
+                        object_theta_rad=theta, config=REGION, seed=2)
     assert result.goal_index == -1
     assert np.array_equal(result.path[0], ctx.wam.q_home)
     assert np.array_equal(result.path[-1], result.q_goal)
