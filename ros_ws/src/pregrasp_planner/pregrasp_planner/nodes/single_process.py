@@ -8,22 +8,13 @@ from typing import Callable
 from pregrasp_runtime.node_runtime import ConfigError, print_error, run_nodes
 from rclpy.node import Node
 
-# (module, class) of every node; the same set as supervisor.NODES.
-NODE_CLASSES = (
-    ("wam_sim.sim_node", "WamSimNode"),
-    ("wam_sim.recorder_node", "RecorderNode"),
-    ("pregrasp_planner.nodes.transition_selector", "TransitionSelectorNode"),
-    ("pregrasp_planner.nodes.rotation_planner", "RotationPlannerNode"),
-    ("pregrasp_planner.nodes.reach_planner", "ReachPlannerNode"),
-    ("pregrasp_planner.nodes.transport_planner", "TransportPlannerNode"),
-    ("pregrasp_planner.nodes.orchestrator", "OrchestratorNode"),
-)
+from pregrasp_planner.nodes.supervisor import NODES
 
 
 def run_all(scene: str) -> int:
     """Spin all nodes until SIGINT/SIGTERM; returns the exit code (2 if a node cannot be
     created, whatever the reason)."""
-    return run_nodes([_factory(module, cls) for module, cls in NODE_CLASSES],
+    return run_nodes([_factory(spec.module, spec.node_class) for spec in NODES],
                      ["single_process", "--ros-args", "-p", f"scene:={scene}"],
                      report_bad_config=print_error("start: "), num_threads=8,
                      ready_message="start: all nodes running in one process; Ctrl-C stops")

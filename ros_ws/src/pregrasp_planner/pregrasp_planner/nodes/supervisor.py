@@ -20,22 +20,24 @@ from typing import Sequence
 @dataclass(frozen=True)
 class NodeSpec:
     name: str
-    module: str
-    ready_service: str  # a service the node provides once it is up (readiness check)
+    module: str             # run as `python -m module` (one process per node)
+    node_class: str         # the Node subclass in `module` (all nodes in one process)
+    ready_service: str      # a service the node provides once it is up (readiness check)
 
 
 NODES: tuple[NodeSpec, ...] = (
-    NodeSpec("wam_sim", "wam_sim.sim_node", "/wam/execute_trajectory/_action/send_goal"),
-    NodeSpec("recorder", "wam_sim.recorder_node", "/recorder/start"),
+    NodeSpec("wam_sim", "wam_sim.sim_node", "WamSimNode",
+             "/wam/execute_trajectory/_action/send_goal"),
+    NodeSpec("recorder", "wam_sim.recorder_node", "RecorderNode", "/recorder/start"),
     NodeSpec("transition_selector", "pregrasp_planner.nodes.transition_selector",
-             "/select_transition/_action/send_goal"),
+             "TransitionSelectorNode", "/select_transition/_action/send_goal"),
     NodeSpec("rotation_planner", "pregrasp_planner.nodes.rotation_planner",
-             "/plan_rotation/_action/send_goal"),
-    NodeSpec("reach_planner", "pregrasp_planner.nodes.reach_planner",
+             "RotationPlannerNode", "/plan_rotation/_action/send_goal"),
+    NodeSpec("reach_planner", "pregrasp_planner.nodes.reach_planner", "ReachPlannerNode",
              "/plan_reach/_action/send_goal"),
     NodeSpec("transport_planner", "pregrasp_planner.nodes.transport_planner",
-             "/plan_transport/_action/send_goal"),
-    NodeSpec("orchestrator", "pregrasp_planner.nodes.orchestrator",
+             "TransportPlannerNode", "/plan_transport/_action/send_goal"),
+    NodeSpec("orchestrator", "pregrasp_planner.nodes.orchestrator", "OrchestratorNode",
              "/fetch_object/_action/send_goal"),
 )
 
