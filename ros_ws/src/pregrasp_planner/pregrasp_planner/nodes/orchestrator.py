@@ -25,6 +25,7 @@ from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, Pla
                                   PlanTransport, SelectTransition)
 from pregrasp_msgs.msg import ObjectStates, StageResult
 from pregrasp_msgs.srv import StartRecording, StopRecording
+from pregrasp_runtime.node_runtime import ConfigError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -35,7 +36,7 @@ from wam_description.scene import SceneError, default_scene_name, load_scene
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
 from .fetch_run import DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S, FetchRun
-from .planner_server import ConfigError, run_node
+from .planner_server import run_node
 
 SERVICE_TIMEOUT_S = 5.0
 
