@@ -1,5 +1,6 @@
 """Unit tests of the ROS-free simulator core (wam_sim.sim_state, wam_sim.trajectory_validation):
-validation, interpolation, object coupling. No ROS graph; only the generated message module for the code mirror."""
+validation, interpolation, object coupling. No ROS graph; only the generated message module
+for the code mirror."""
 from __future__ import annotations
 
 import math

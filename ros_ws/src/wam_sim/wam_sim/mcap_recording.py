@@ -12,8 +12,8 @@ The Python `mcap-ros2-support` writer writes none of this metadata.
 Crash safety: messages are grouped in small chunks (`chunk_size_bytes`, default 64 KiB) and a
 chunk is closed and flushed to the OS whenever it is full or `flush_period_s` (default 0.5 s)
 has passed, so a process killed with SIGKILL leaves a file readable up to its last complete
-chunk (`wam_sim.mcap_reader` reads such files). No fsync: page-cache data survives a killed process, only a
-power loss could lose more.
+chunk (`wam_sim.mcap_reader` reads such files). No fsync: page-cache data survives a killed
+process, only a power loss could lose more.
 """
 from __future__ import annotations
 
