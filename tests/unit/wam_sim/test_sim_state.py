@@ -96,6 +96,9 @@ def _case(sim: SimState, name: str):
         "start_mismatch": (list(ARM), _pts((0.0, _moved(q0, 4, 0.3))),
                            ErrorCode.TRAJECTORY_START_MISMATCH, "point 0: wam_j5 starts at 0.3000 "
                            "rad but the arm is at 0.0000 rad (|diff| 0.3000 > tolerance 0.0500"),
+        "start_jump": (list(ARM), _pts((0.0, _moved(q0, 4, 0.01)), (1.0, _moved(q0, 4, 0.02))),
+                       ErrorCode.TRAJECTORY_START_MISMATCH, "point 0 at t = 0 s: wam_j5 is 0.01 "
+                       "rad from the arm (0.0000 rad), an instant jump"),
     }
     return cases[name]
 
@@ -103,7 +106,7 @@ def _case(sim: SimState, name: str):
 @pytest.mark.parametrize("name", [
     "missing_joint", "duplicate_joint", "unknown_joint", "short_point", "bad_velocity_count",
     "nan_position", "inf_velocity", "time_not_increasing", "negative_time", "position_limit",
-    "waypoint_velocity", "segment_velocity", "approach_velocity", "start_mismatch"])
+    "waypoint_velocity", "segment_velocity", "approach_velocity", "start_mismatch", "start_jump"])
 def test_invalid_trajectory_has_specific_code_and_message(sim: SimState, name: str) -> None:
     names, points, code, text = _case(sim, name)
     with pytest.raises(SimError) as err:
@@ -121,6 +124,8 @@ def test_invalid_trajectory_has_specific_code_and_message(sim: SimState, name: s
     (dict(object_name="kettle", coupling=7), ErrorCode.INVALID_GOAL, "coupling 7 is not one of"),
     (dict(hand_preshape="open", start_tolerance_rad=-1.0), ErrorCode.INVALID_GOAL,
      "start_tolerance_rad -1.0"),
+    (dict(hand_preshape="open", start_tolerance_rad=100.0), ErrorCode.INVALID_GOAL,
+     "start_tolerance_rad 100.0 must be in [0, MAX_START_TOLERANCE_RAD = 0.2] rad"),
     (dict(), ErrorCode.INVALID_GOAL, "empty goal"),
 ])
 def test_invalid_goal_fields(sim: SimState, kwargs: dict, code: ErrorCode, text: str) -> None:
@@ -152,15 +157,30 @@ def test_velocity_slack_and_custom_start_tolerance(sim: SimState) -> None:
     with pytest.raises(SimError) as err:
         sim.prepare(list(ARM), with_j1_velocity(1.011 * v_max), "", "", 0, 0.0)
     assert err.value.code == ErrorCode.LIMIT_VIOLATION and "wam_j1 velocity" in err.value.message
-    # 0.15 rad off the current state: rejected with the default tolerance (0 = default,
-    # 0.05 rad), accepted with a goal's own 0.2 rad.
+    # 0.15 rad off the current state at t = 1 s: rejected with the default tolerance
+    # (0 = default, 0.05 rad), accepted with a goal's own 0.2 rad (reached from the current
+    # state within the velocity limits); the same point at t = 0 s would be a jump.
     far = _moved(q0, 2, 0.15)
     with pytest.raises(SimError) as err:
-        sim.prepare(list(ARM), _pts((0.0, far)), "", "", 0, 0.0)
+        sim.prepare(list(ARM), _pts((1.0, far)), "", "", 0, 0.0)
     assert err.value.code == ErrorCode.TRAJECTORY_START_MISMATCH
-    traj = sim.prepare(list(ARM), _pts((0.0, far)), "", "", 0, 0.2).trajectory
+    traj = sim.prepare(list(ARM), _pts((1.0, far)), "", "", 0, 0.2).trajectory
     assert traj is not None
-    np.testing.assert_array_equal(traj.positions[0], far)
+    np.testing.assert_array_equal(traj.positions[0], q0)
+    np.testing.assert_array_equal(traj.positions[1], far)
+    with pytest.raises(SimError, match="an instant jump") as err:
+        sim.prepare(list(ARM), _pts((0.0, far)), "", "", 0, 0.2)
+    assert err.value.code == ErrorCode.TRAJECTORY_START_MISMATCH
+
+
+def test_start_tolerance_never_allows_a_jump(sim: SimState) -> None:
+    """issue 14: start_tolerance_rad 100 and a first point 1.5 rad away at t = 0 jumped."""
+    far = _moved(sim.q.tolist(), 0, 1.5)
+    for tol, text in [(100.0, "MAX_START_TOLERANCE_RAD"), (0.2, "tolerance 0.2000")]:
+        with pytest.raises(SimError, match=text.replace("[", r"\[")) as err:
+            sim.prepare(list(ARM), _pts((0.0, far)), "", "", 0, tol)
+        assert err.value.code in (ErrorCode.INVALID_GOAL, ErrorCode.TRAJECTORY_START_MISMATCH)
+    assert sim.trajectory is None
 
 
 def test_reorders_joint_names(sim: SimState) -> None:

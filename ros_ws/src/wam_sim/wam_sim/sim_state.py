@@ -32,8 +32,8 @@ from numpy.typing import NDArray
 
 from wam_description.error_codes import ErrorCode
 from wam_description.scene.geometry import wrap_angle
-from wam_sim.trajectory_validation import (DEFAULT_START_TOLERANCE_RAD, ArmLimits, RawPoint,
-                                          SimError, Trajectory, arm_limits,
+from wam_sim.trajectory_validation import (DEFAULT_START_TOLERANCE_RAD, MAX_START_TOLERANCE_RAD,
+                                          ArmLimits, RawPoint, SimError, Trajectory, arm_limits,
                                           validate_trajectory)
 
 FloatArray = NDArray[np.float64]
@@ -206,7 +206,8 @@ class SimState:
                 object_name: str, coupling: int, start_tolerance_rad: float) -> GoalPlan:
         """Validate a whole ExecuteTrajectory goal against the current state; no side effects.
 
-        ``start_tolerance_rad == 0`` means the default. Raises ``SimError``.
+        ``start_tolerance_rad == 0`` means the default; at most ``MAX_START_TOLERANCE_RAD``.
+        Raises ``SimError``.
         """
         if hand_preshape and hand_preshape not in self.hand_preshapes:
             raise SimError(ErrorCode.INVALID_GOAL,
@@ -223,9 +224,11 @@ class SimState:
             raise SimError(ErrorCode.INVALID_GOAL,
                            f"coupling {coupling} needs an object_name")
         tol = float(start_tolerance_rad)
-        if not math.isfinite(tol) or tol < 0.0:
+        if not math.isfinite(tol) or not 0.0 <= tol <= MAX_START_TOLERANCE_RAD:
             raise SimError(ErrorCode.INVALID_GOAL,
-                           f"start_tolerance_rad {tol} must be finite and >= 0 (0 = default)")
+                           f"start_tolerance_rad {tol} must be in [0, MAX_START_TOLERANCE_RAD = "
+                           f"{MAX_START_TOLERANCE_RAD}] rad (0 = default "
+                           f"{DEFAULT_START_TOLERANCE_RAD})")
         tol = tol or DEFAULT_START_TOLERANCE_RAD
         if not points:
             if not hand_preshape and coupling == CouplingRequest.KEEP:

@@ -21,6 +21,9 @@ from wam_description.error_codes import ErrorCode
 FloatArray = NDArray[np.float64]
 
 DEFAULT_START_TOLERANCE_RAD = 0.05
+# A goal may widen the start tolerance up to this (rad): beyond it "start where the arm is"
+# means nothing; a farther start must be reached by a timed first point, not tolerated.
+MAX_START_TOLERANCE_RAD = 0.2
 VELOCITY_SLACK = 1.01           # allow 1 % over v_max: time parameterizers round
 POSITION_EPS_RAD = 1e-9         # float round-off on limits is not a violation
 
@@ -148,7 +151,7 @@ def validate_trajectory(joint_names: Sequence[str], points: Sequence[RawPoint],
     times, P, V, has_vel = _parse_points(points, order, limits.joint_names)
     _check_waypoint_limits(P, V, limits)
     q_now = np.asarray(q_current, dtype=float)
-    _check_start(P[0], q_now, limits.joint_names, start_tolerance_rad)
+    _check_start(times[0], P[0], q_now, limits.joint_names, start_tolerance_rad)
     shift = int(times[0] > 0.0)   # index shift from the prepended start point
     if shift:
         times.insert(0, 0.0)
@@ -196,10 +199,11 @@ def _check_waypoint_limits(P: FloatArray, V: FloatArray, limits: ArmLimits) -> N
                        f"{vmax[j]:.4f} rad/s")
 
 
-def _check_start(q_first: FloatArray, q_now: FloatArray, names: tuple[str, ...],
-                 start_tolerance_rad: float) -> None:
+def _check_start(t_first_s: float, q_first: FloatArray, q_now: FloatArray,
+                 names: tuple[str, ...], start_tolerance_rad: float) -> None:
     """TRAJECTORY_START_MISMATCH if the first point is farther than the tolerance (rad) from
-    the arm's current configuration in any joint."""
+    the arm's current configuration in any joint, or away from it at t = 0 s (an instant jump;
+    a later first point is reached at the velocity limits, see `_check_segment_speeds`)."""
     err = np.abs(q_first - q_now)
     j = int(np.argmax(err))
     if err[j] > start_tolerance_rad:
@@ -207,6 +211,11 @@ def _check_start(q_first: FloatArray, q_now: FloatArray, names: tuple[str, ...],
                        f"point 0: {names[j]} starts at {q_first[j]:.4f} rad but the arm is at "
                        f"{q_now[j]:.4f} rad (|diff| {err[j]:.4f} > tolerance "
                        f"{start_tolerance_rad:.4f} rad)")
+    if t_first_s == 0.0 and err[j] > POSITION_EPS_RAD:
+        raise SimError(ErrorCode.TRAJECTORY_START_MISMATCH,
+                       f"point 0 at t = 0 s: {names[j]} is {err[j]:.4g} rad from the arm "
+                       f"({q_now[j]:.4f} rad), an instant jump; give point 0 a time_from_start "
+                       "the joint velocity limits can reach it in, or start at the current state")
 
 
 def _check_segment_speeds(T: FloatArray, P: FloatArray, shift: int, limits: ArmLimits) -> None:
