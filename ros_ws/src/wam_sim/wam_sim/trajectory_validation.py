@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wam_description.error_codes import ErrorCode
+from wam_description.joint_names import duplicated_names
 
 FloatArray = NDArray[np.float64]
 
@@ -101,7 +102,7 @@ class ArmLimits:
 def _reorder(names: Sequence[str], limits: ArmLimits) -> list[int]:
     """For each arm joint (model order) its index in ``names``; INVALID_JOINTS if not a match."""
     arm, names = limits.joint_names, list(names)
-    problems = {"duplicated": sorted({n for n in names if names.count(n) > 1}),
+    problems = {"duplicated": duplicated_names(names),
                 "unknown": [n for n in names if n not in arm],
                 "missing": [n for n in arm if n not in names]}
     if any(problems.values()) or len(names) != len(arm):

@@ -12,15 +12,27 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from pregrasp_planner.config_checks import finite_vector
 from pregrasp_planner.errors import ErrorCode, PlanningError
+from wam_description.joint_names import duplicated_names
+
+
+def check_joint_state(msg: JointState, stage: str) -> None:
+    """INVALID_JOINTS (PlanningError) unless every name of a JointState is unique and has one
+    position: a repeated name or a short position array has no one value per joint."""
+    if len(msg.name) != len(msg.position):
+        raise PlanningError(stage, ErrorCode.INVALID_JOINTS,
+                            f"JointState has {len(msg.name)} names but {len(msg.position)} "
+                            "positions; the arrays must have equal lengths")
+    repeated = duplicated_names(list(msg.name))
+    if repeated:
+        raise PlanningError(stage, ErrorCode.INVALID_JOINTS,
+                            f"JointState names joints {repeated} more than once; each joint "
+                            "must appear once")
 
 
 def joint_state_to_q(msg: JointState, joint_names: Sequence[str], stage: str) -> np.ndarray:
     """Arm configuration [rad] in `joint_names` order from a JointState (any order, extra joints
     such as the fingers ignored). Raises a typed error naming missing joints or bad values."""
-    if len(msg.name) != len(msg.position):
-        raise PlanningError(stage, ErrorCode.INVALID_JOINTS,
-                            f"JointState has {len(msg.name)} names but {len(msg.position)} "
-                            "positions; the arrays must have equal lengths")
+    check_joint_state(msg, stage)
     by_name = dict(zip(msg.name, msg.position))
     missing = [n for n in joint_names if n not in by_name]
     if missing:
@@ -69,6 +81,7 @@ def trajectory_msg(joint_names: Sequence[str], times_s: np.ndarray, positions: n
 def trajectory_positions(msg: JointTrajectory, joint_names: Sequence[str],
                          stage: str) -> np.ndarray:
     """Positions (n, 7) [rad] of a JointTrajectory, reordered to `joint_names`."""
+    # sorted lists differ for a repeated name too (it stands in for a missing one)
     if sorted(msg.joint_names) != sorted(joint_names):
         raise PlanningError(stage, ErrorCode.INVALID_JOINTS,
                             f"trajectory joints {list(msg.joint_names)}; expected {list(joint_names)}")
