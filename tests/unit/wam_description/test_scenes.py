@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 import yaml
 
-from wam_description.scene import (SCENES_DIR, SceneError, TaskSpaceRegion, available_scenes,
-                           default_scene_name, geometry as geo, load_scene)
+from wam_description.scene import (MAX_SCENE_BYTES, SCENES_DIR, SceneError, TaskSpaceRegion,
+                                   available_scenes, default_scene_name, geometry as geo,
+                                   load_scene)
 
 # HERB's right shoulder (J1/J2 intersection) in herb_base, reference/wam.md section 6.
 SHOULDER_IN_BASE = np.array([0.079, -0.189, 0.915, 1.0])
@@ -271,6 +272,11 @@ def test_broken_scene_names_file_and_field(tmp_path: Path, mutate: Callable[[dic
     ("- just\n- a list\n", "<root>", "expected a mapping"),
     ("", "<root>", "got NoneType None"),
     ("a: 1\n---\nb: 2\n", None, "YAML syntax error"),
+    # issue 14: 20 000 nested brackets raised RecursionError; block nesting is bounded too
+    ("[" * 20000 + "]" * 20000, None, "nested deeper than MAX_SCENE_DEPTH = 64 levels"),
+    ("a: " + "[" * 65 + "]" * 65, None, "nested deeper than MAX_SCENE_DEPTH = 64 levels"),
+    ("".join("  " * i + "a:\n" for i in range(70)), None, "nested deeper than MAX_SCENE_DEPTH"),
+    ("a: " + "x" * MAX_SCENE_BYTES, None, "larger than MAX_SCENE_BYTES = 1048576 bytes"),
 ])
 def test_broken_yaml_text(tmp_path: Path, text: str, field: str | None, reason: str) -> None:
     path = tmp_path / "bad.yaml"
@@ -279,6 +285,14 @@ def test_broken_yaml_text(tmp_path: Path, text: str, field: str | None, reason: 
         load_scene(path)
     prefix = f"{path}: {field}: " if field else f"{path}: "
     assert str(info.value).startswith(prefix) and reason in str(info.value), str(info.value)
+
+
+def test_endless_file_is_refused_after_the_size_bound() -> None:
+    """issue 14: ``--scene /dev/zero`` read until memory ran out."""
+    if not Path("/dev/zero").exists():
+        pytest.skip("no /dev/zero")
+    with pytest.raises(SceneError, match="larger than MAX_SCENE_BYTES"):
+        load_scene("/dev/zero")
 
 
 def test_missing_file_and_unknown_name(tmp_path: Path) -> None:

@@ -9,12 +9,13 @@
 No ROS imports: usable from plain Python and from the planning library.
 """
 from . import geometry
-from .loader import (SCENES_DIR, SceneError, available_scenes, default_scene_name, load_scene,
-                     scene_path)
+from .loader import SCENES_DIR, available_scenes, default_scene_name, load_scene, scene_path
 from .model import Box, Destination, ObjectModel, Primitive, Scene, Task, TaskSpaceRegion
+from .yaml_file import MAX_SCENE_BYTES, MAX_SCENE_DEPTH, SceneError
 
 __all__ = [
-    "Box", "Destination", "ObjectModel", "Primitive", "SCENES_DIR", "Scene", "SceneError", "Task",
+    "Box", "Destination", "MAX_SCENE_BYTES", "MAX_SCENE_DEPTH", "ObjectModel", "Primitive",
+    "SCENES_DIR", "Scene", "SceneError", "Task",
     "TaskSpaceRegion", "available_scenes", "default_scene_name", "geometry", "load_scene",
     "scene_path",
 ]

@@ -9,6 +9,7 @@ lie over their surface) run after the walk, on already typed values, with the sa
 
 Angles in YAML are radians unless the key ends in ``_deg``; every angle field accepts either
 spelling (exactly one of them). See ``scenes/kettle_counter.yaml`` for an annotated example.
+Files are read by `yaml_file` (size and nesting bounds, duplicate keys).
 """
 from __future__ import annotations
 
@@ -20,10 +21,11 @@ from pathlib import Path
 from typing import Any, Callable, NoReturn
 
 import numpy as np
-import yaml
 
 from . import geometry as geo
 from .model import Box, Destination, ObjectModel, Primitive, Scene, Task, TaskSpaceRegion
+from .yaml_file import SceneError, read_yaml
+from .yaml_file import join_path as _join
 
 SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
 DEFAULT_POINTER = "default"   # scenes/default.yaml names the default scene
@@ -34,14 +36,6 @@ _LEVEL_TOL_RAD = math.radians(0.5)
 _BAR_TOL_RAD = math.radians(10.0)   # how far a 'horizontal'/'vertical' handle may deviate
 
 
-class SceneError(ValueError):
-    """A scene could not be loaded. ``str(e)`` is ``FILE: FIELD: REASON`` (FIELD may be absent)."""
-
-    def __init__(self, file: str, field: str | None, reason: str) -> None:
-        self.file, self.field, self.reason = file, field, reason
-        super().__init__(": ".join(p for p in (file, field, reason) if p))
-
-
 # --------------------------------------------------------------------------- schema walker
 
 Spec = Callable[[Any, str, str], Any]   # (value, dotted path, file) -> converted value
@@ -49,10 +43,6 @@ Spec = Callable[[Any, str, str], Any]   # (value, dotted path, file) -> converte
 
 def _fail(file: str, path: str, reason: str) -> NoReturn:
     raise SceneError(file, path or "<root>", reason)
-
-
-def _join(path: str, key: object) -> str:
-    return f"{path}.{key}" if path else str(key)
 
 
 def _show(v: Any) -> str:
@@ -360,42 +350,6 @@ def _build_scene(raw: dict[str, Any], source: Path, file: str) -> Scene:
                  default_task=task, description=raw["description"])
 
 
-# --------------------------------------------------------------------------- files
-
-def _check_duplicate_keys(node: yaml.Node, path: str, file: str, seen_nodes: set[int]) -> None:
-    """yaml.safe_load silently keeps the last of two equal keys; a typo'd copy would win."""
-    if id(node) in seen_nodes:   # aliases may share (or recursively contain) a node
-        return
-    seen_nodes.add(id(node))
-    if isinstance(node, yaml.MappingNode):
-        first_line: dict[str, int] = {}
-        for key_node, value_node in node.value:
-            key = str(key_node.value) if isinstance(key_node, yaml.ScalarNode) else "<complex key>"
-            if key in first_line:
-                _fail(file, _join(path, key), f"duplicate key (lines {first_line[key]} and "
-                      f"{key_node.start_mark.line + 1})")
-            first_line[key] = key_node.start_mark.line + 1
-            _check_duplicate_keys(value_node, _join(path, key), file, seen_nodes)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, item in enumerate(node.value):
-            _check_duplicate_keys(item, f"{path}[{i}]", file, seen_nodes)
-
-
-def _read_yaml(path: Path) -> Any:
-    file = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise SceneError(file, None, f"cannot read file: {e}") from e
-    try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        if node is not None:
-            _check_duplicate_keys(node, "", file, set())
-        return yaml.safe_load(text)
-    except yaml.YAMLError as e:
-        raise SceneError(file, None, f"YAML syntax error: {e}".replace("\n", " ")) from e
-
-
 def available_scenes() -> tuple[str, ...]:
     """Names of the packaged scenes (``scenes/NAME.yaml``), sorted."""
     return tuple(sorted(p.stem for p in SCENES_DIR.glob("*.yaml") if p.stem != DEFAULT_POINTER))
@@ -404,7 +358,7 @@ def available_scenes() -> tuple[str, ...]:
 def default_scene_name() -> str:
     """The packaged default scene, named by ``scenes/default.yaml``."""
     path = SCENES_DIR / f"{DEFAULT_POINTER}.yaml"
-    name = DEFAULT_FILE(_read_yaml(path), "", str(path))["default_scene"]
+    name = DEFAULT_FILE(read_yaml(path), "", str(path))["default_scene"]
     _known(str(path), "default_scene", name, list(available_scenes()), "scene")
     return name
 
@@ -433,5 +387,5 @@ def load_scene(name_or_path: str | os.PathLike[str] | None = None) -> Scene:
     """
     path = scene_path(name_or_path)
     file = str(path)
-    raw = SCENE(_read_yaml(path), "", file)
+    raw = SCENE(read_yaml(path), "", file)
     return _build_scene(raw, path, file)
