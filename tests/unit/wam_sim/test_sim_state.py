@@ -19,6 +19,8 @@ from wam_sim.trajectory_validation import (ArmLimits, RawPoint, SimError, check_
 ARM = tuple(f"wam_j{i}" for i in range(1, 8))
 # A configuration with the hand 0.27 m from the kettle's pivot axis, so J1 sweeps it around.
 Q_REACH = np.array([0.0, -0.9, 0.0, 1.2, 0.0, 0.5, 0.0])
+# The grasp frame (within 1 mm) at the centre of the kettle's handle, where it may cage or hold it.
+Q_HANDLE = np.array([0.1106, -0.9305, -0.2122, 1.6844, -0.0457, 0.7848, 0.0])
 
 
 @pytest.fixture(scope="module")
@@ -34,6 +36,11 @@ def wam(scene):
 @pytest.fixture()
 def sim(wam, scene) -> SimState:
     return build_sim_state(wam, scene, Q_REACH)
+
+
+@pytest.fixture()
+def sim_at_handle(wam, scene) -> SimState:
+    return build_sim_state(wam, scene, Q_HANDLE)
 
 
 def _pts(*rows: tuple[float, list[float], list[float]] | tuple[float, list[float]]) -> list[RawPoint]:
@@ -135,7 +142,8 @@ def test_invalid_goal_fields(sim: SimState, kwargs: dict, code: ErrorCode, text:
     assert err.value.code == code and text in err.value.message
 
 
-def test_hand_only_goal_needs_no_points(sim: SimState) -> None:
+def test_hand_only_goal_needs_no_points(sim_at_handle: SimState) -> None:
+    sim = sim_at_handle
     plan = sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0)
     assert plan.trajectory is None
     sim.apply(plan)
@@ -254,7 +262,20 @@ def _phi(sim: SimState, pivot: np.ndarray) -> float:
     return math.atan2(p[1], p[0])
 
 
-def test_caged_object_follows_the_hand_about_its_pivot(sim: SimState) -> None:
+def test_coupling_needs_the_hand_at_the_handle(sim: SimState) -> None:
+    """issue 14: 'hand closed, object fixtured' with the hand far away made the kettle fly."""
+    kettle = sim.objects["kettle"]
+    assert kettle.hand_to_handle_m(sim.hand_pose()) > 0.2
+    for coupling in (CouplingRequest.CAGED, CouplingRequest.FIXTURED):
+        with pytest.raises(SimError, match="over MAX_COUPLING_DISTANCE_M = 0.05 m") as err:
+            sim.prepare([], [], "closed", "kettle", coupling, 0.0)
+        assert err.value.code == ErrorCode.INVALID_GOAL
+    assert kettle.coupling == FREE
+    sim.apply(sim.prepare([], [], "open", "kettle", CouplingRequest.FREE, 0.0))  # release: anywhere
+
+
+def test_caged_object_follows_the_hand_about_its_pivot(sim_at_handle: SimState) -> None:
+    sim = sim_at_handle
     kettle = sim.objects["kettle"]
     pivot, theta0, T0 = kettle.pivot_xy_world().copy(), kettle.theta_rad, kettle.T_world_object.copy()
     # sweep J1 from -1 to +1 rad and back (the hand swings around the pivot)
@@ -275,7 +296,7 @@ def test_caged_object_follows_the_hand_about_its_pivot(sim: SimState) -> None:
         R = kettle.T_world_object[:3, :3] @ T0[:3, :3].T
         assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(d_phi, abs=1e-9)
         assert kettle.T_world_object[2, 3] == pytest.approx(T0[2, 3])
-    assert max(span) - min(span) > 0.9   # the sweep really turned the object (~70 deg)
+    assert max(span) - min(span) > 0.5   # the sweep really turned the object (~37 deg)
     assert kettle.theta_rad == pytest.approx(theta0, abs=1e-9)   # back where it started
 
 
@@ -288,7 +309,8 @@ def _circle_sim(radius: float = 0.3) -> SimState:
         T[:3, 3] = [0.5 + radius * math.cos(q[0]), 0.5 + radius * math.sin(q[0]), 1.0 + q[1]]
         return T
 
-    spec = ObjectSpec("cup", np.eye(4), np.array([0.5, 0.5]), 0.0)
+    handle = np.array([[0.5 + radius, 0.5, 1.0], [0.5 + radius, 0.5, 1.0]])   # the hand at q = 0
+    spec = ObjectSpec("cup", np.eye(4), np.array([0.5, 0.5]), 0.0, handle)
     return SimState(limits, ["f1"], {"open": np.zeros(1)}, fk, [spec], np.zeros(7))
 
 
@@ -301,7 +323,8 @@ def test_caged_angle_unwraps_over_full_turns() -> None:
     assert sim.objects["cup"].theta_rad == pytest.approx(4 * math.pi, abs=1e-9)
 
 
-def test_fixtured_object_keeps_its_pose_in_the_hand(sim: SimState) -> None:
+def test_fixtured_object_keeps_its_pose_in_the_hand(sim_at_handle: SimState) -> None:
+    sim = sim_at_handle
     kettle = sim.objects["kettle"]
     sim.apply(sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0))
     T_hand_obj = np.linalg.inv(sim.hand_pose()) @ kettle.T_world_object

@@ -17,6 +17,11 @@ The hand jumps to its preshape. Each scene object is in one of three couplings:
   ``T_hand_object`` captured when fixturing began (hand = the grasp frame). ``theta`` is the
   world yaw of the object's x axis (as in ``ObjectModel.T_world_object(theta)``), unwrapped.
 
+Caging and fixturing need the hand at the handle: the grasp frame's origin within
+``MAX_COUPLING_DISTANCE_M`` of the handle's axis segment, else the goal is refused (a hand that
+is not holding the object cannot carry it; every grasp and caging pose of the packaged scenes
+is within 0.01 m of that segment).
+
 Releasing (``free``) leaves the object at its current pose; its pivot axis moves with it (the
 pivot is fixed in the object frame), so an object put down elsewhere can be caged again there.
 """
@@ -39,6 +44,7 @@ from wam_sim.trajectory_validation import (DEFAULT_START_TOLERANCE_RAD, MAX_STAR
 FloatArray = NDArray[np.float64]
 
 _AXIS_EPS_M = 1e-4              # grasp point this close to the pivot axis: angle undefined
+MAX_COUPLING_DISTANCE_M = 0.05  # caging/fixturing: grasp frame to the handle's axis segment
 
 
 class CouplingRequest(IntEnum):
@@ -71,13 +77,15 @@ class ObjectSpec:
     """A scene object at start-up: its pose (world) and the pivot axis through it.
 
     ``pivot_xy_world`` (m) is where the vertical pivot axis meets the world xy plane;
-    ``theta_rad`` is the object's yaw about that axis in ``T_world_object``.
+    ``theta_rad`` is the object's yaw about that axis in ``T_world_object``;
+    ``handle_ends_in_object`` (2, 3) (m, object frame) are the ends of the handle's axis.
     """
 
     name: str
     T_world_object: FloatArray
     pivot_xy_world: FloatArray
     theta_rad: float
+    handle_ends_in_object: FloatArray
 
 
 @dataclass
@@ -88,6 +96,7 @@ class ObjectState:
     T_world_object: FloatArray
     theta_rad: float
     pivot_in_object: FloatArray          # a point of the pivot axis, object frame (m)
+    handle_ends_in_object: FloatArray    # (2, 3) ends of the handle's axis, object frame (m)
     coupling: str = FREE
     _T_ref: FloatArray = field(default_factory=lambda: np.eye(4))   # pose when coupling began
     _theta_ref: float = 0.0
@@ -98,6 +107,14 @@ class ObjectState:
     def pivot_xy_world(self) -> FloatArray:
         """Where the pivot axis currently is (m, world xy)."""
         return (self.T_world_object @ np.append(self.pivot_in_object, 1.0))[:2]
+
+    def hand_to_handle_m(self, T_world_hand: FloatArray) -> float:
+        """Distance (m) from the grasp frame's origin to the handle's axis segment."""
+        p = (np.linalg.inv(self.T_world_object) @ np.append(T_world_hand[:3, 3], 1.0))[:3]
+        a, b = self.handle_ends_in_object
+        ab = b - a
+        s = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
+        return float(np.linalg.norm(p - (a + s * ab)))
 
     def _hand_angle(self, T_world_hand: FloatArray) -> float | None:
         """atan2 angle (rad) of the hand position about the pivot axis; None on the axis."""
@@ -180,8 +197,9 @@ class SimState:
         for o in objects:
             T = np.asarray(o.T_world_object, dtype=float)
             axis_pt = np.array([o.pivot_xy_world[0], o.pivot_xy_world[1], T[2, 3], 1.0])
-            self.objects[o.name] = ObjectState(o.name, T.copy(), float(o.theta_rad),
-                                               (np.linalg.inv(T) @ axis_pt)[:3])
+            self.objects[o.name] = ObjectState(
+                o.name, T.copy(), float(o.theta_rad), (np.linalg.inv(T) @ axis_pt)[:3],
+                np.asarray(o.handle_ends_in_object, dtype=float).reshape(2, 3))
         self.trajectory: Trajectory | None = None
         self.objects_version = 0   # bumped whenever an object moves or changes coupling
 
@@ -223,6 +241,8 @@ class SimState:
         if coupling != CouplingRequest.KEEP and not object_name:
             raise SimError(ErrorCode.INVALID_GOAL,
                            f"coupling {coupling} needs an object_name")
+        if coupling in (CouplingRequest.CAGED, CouplingRequest.FIXTURED):
+            self._check_hand_holds(object_name, CouplingRequest(coupling))
         tol = float(start_tolerance_rad)
         if not math.isfinite(tol) or not 0.0 <= tol <= MAX_START_TOLERANCE_RAD:
             raise SimError(ErrorCode.INVALID_GOAL,
@@ -238,6 +258,15 @@ class SimState:
             return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), None)
         traj = validate_trajectory(joint_names, points, self.q, self.qd, self.limits, tol)
         return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), traj)
+
+    def _check_hand_holds(self, object_name: str, coupling: CouplingRequest) -> None:
+        """INVALID_GOAL unless the grasp frame is at the object's handle (see the module doc)."""
+        d_m = self.objects[object_name].hand_to_handle_m(self.hand_pose())
+        if d_m > MAX_COUPLING_DISTANCE_M:
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"coupling {coupling.name.lower()} needs the hand at {object_name!r}'s "
+                           f"handle: the grasp frame is {d_m:.3f} m from it, over "
+                           f"MAX_COUPLING_DISTANCE_M = {MAX_COUPLING_DISTANCE_M} m")
 
     def apply(self, plan: GoalPlan) -> None:
         """Apply the preshape and coupling of ``plan`` and make its trajectory active."""
@@ -277,6 +306,20 @@ class SimState:
                 self.objects_version += 1
 
 
+def _handle_ends(handle: Any) -> FloatArray:
+    """(2, 3) ends (m, object frame) of a handle primitive's axis: its z for a cylinder or
+    capsule, its longest side for a box, its centre (twice) for a sphere."""
+    T = handle.T_object_prim
+    if handle.kind in ("cylinder", "capsule"):
+        half = 0.5 * handle.length * T[:3, 2]
+    elif handle.kind == "box":
+        k = int(np.argmax(handle.dims))
+        half = 0.5 * handle.dims[k] * T[:3, k]
+    else:
+        half = np.zeros(3)
+    return np.array([T[:3, 3] - half, T[:3, 3] + half])
+
+
 def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = None) -> SimState:
     """A ``SimState`` for a ``WamModel`` (built with the scene's base pose) and a ``Scene``.
 
@@ -296,7 +339,8 @@ def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = No
         return data.oMf[fid].homogeneous.copy()
 
     objects = [ObjectSpec(o.name, np.asarray(o.T_world_object(o.theta_initial_rad)),
-                          np.asarray(o.pivot_xy_world, dtype=float), float(o.theta_initial_rad))
+                          np.asarray(o.pivot_xy_world, dtype=float), float(o.theta_initial_rad),
+                          _handle_ends(o.handle_primitive))
                for o in scene.objects.values()]
     q0 = wam.q_home if q_initial is None else q_initial
     # preshapes are joint-name -> angle mappings; the state keeps them as hand-order vectors
