@@ -37,7 +37,9 @@ from graph_utils import NodeProcess, wait_until  # noqa: E402
 from pregrasp_msgs.action import FetchObject  # noqa: E402
 from pregrasp_msgs.srv import StartRecording, StopRecording  # noqa: E402
 from wam_sim.mcap_reader import open_recording  # noqa: E402
+from wam_sim.mcap_reader import RecordingError  # noqa: E402
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos  # noqa: E402
+from wam_sim.mcap_recovery import recover_recording, unfinished_recordings  # noqa: E402
 from wam_sim.message_definitions import (MessageDefinitionNotFoundError,  # noqa: E402
                                          MessageDefinitionSource, get_full_text)
 
@@ -116,6 +118,38 @@ def test_writer_file_is_readable_at_every_cut(tmp_path: Path) -> None:
     assert counts == sorted(counts) and counts[0] == 0 and counts[-1] == 200
     assert len(set(counts)) > 3
     assert open_recording(path).finalized and len(list(open_recording(path).messages())) == 200
+
+
+def test_recover_makes_a_torn_file_readable_by_mcap(tmp_path: Path, capsys) -> None:
+    """issue 14: a SIGKILLed recorder's file (no footer) is refused by mcap's reader."""
+    from ros2cli_lite.ros2_cli import main as ros2
+
+    path = tmp_path / "w.mcap"
+    writer = McapRecordingWriter(path, chunk_size_bytes=1024)
+    qos = [OfferedQos(durability="transient_local", depth=3)]
+    writer.add_topic("/s", "std_msgs/msg/String", get_full_text("std_msgs/msg/String"), qos,
+                     "RIHS01_0")
+    for i in range(200):
+        writer.write("/s", serialize_message(String(data=f"message {i:04d}")), 1000 + i)
+    writer.close()
+    torn = tmp_path / "torn.mcap"
+    torn.write_bytes(path.read_bytes()[: len(path.read_bytes()) // 2])
+    assert unfinished_recordings(tmp_path) == [torn]
+    with torn.open("rb") as stream, pytest.raises(Exception):
+        list(make_reader(stream).iter_messages())
+    kept = [m.data for m in open_recording(torn).messages()]
+    assert 0 < len(kept) < 200
+    assert ros2(["bag", "recover", str(torn)]) == 0
+    out = tmp_path / "torn.recovered.mcap"
+    assert f"recovered {len(kept)} messages of 1 topics into {out}" in capsys.readouterr().out
+    with out.open("rb") as stream:
+        assert [m.data for _, _, m in make_reader(stream).iter_messages()] == kept
+    recovered = open_recording(out)
+    assert recovered.finalized and unfinished_recordings(tmp_path) == [torn]
+    topic = recovered.topics["/s"]
+    assert topic.type_hash == "RIHS01_0" and "depth: 3" in topic.offered_qos_yaml
+    with pytest.raises(RecordingError, match="exists"):
+        recover_recording(torn, out)   # never overwrites
 
 
 # -- the graph ------------------------------------------------------------------------------
@@ -402,6 +436,11 @@ def test_kill_9_leaves_a_file_readable_up_to_its_last_chunk(graph: Graph, tmp_pa
     assert len(positions) > 0
     first = round(positions[0] / 0.1)
     assert positions == pytest.approx([0.1 * k for k in range(first, first + len(positions))])
+    # the next recorder names the unfinished file when it starts
+    with start_recorder(tmp_path, name="recorder_after_crash") as proc:
+        wait_until(lambda: "unfinished recording" in proc.output(), 30.0,
+                   what="the recorder to report the unfinished file")
+        assert path.name in proc.output() and "ros2 bag recover" in proc.output()
 
 
 @pytest.mark.graph

@@ -11,6 +11,7 @@
     ros2 action send_goal ACTION TYPE 'GOAL_YAML' [--feedback]
     ros2 bag info BAG.mcap [-v] [--topic-name] [--sort name|type|count]
     ros2 bag play BAG.mcap [--rate R] [--loop] [--topics T ...]
+    ros2 bag recover BAG.mcap [-o OUT.mcap]     (this project's: repair a killed recording)
 
 Exit status as ros2cli's: 0 on success; 1 with the message on stderr when a verb fails
 (RuntimeError, or a returned message); 2 for usage errors (argparse) and, as ros2cli returns
@@ -27,7 +28,7 @@ from typing import Any, NoReturn, Sequence
 __all__ = ["build_parser", "main"]
 
 SUPPORTED = ("ros2 topic list|echo|hz|info, ros2 action list|send_goal, "
-             "ros2 bag info|play")
+             "ros2 bag info|play|recover")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -49,6 +50,19 @@ def _bag_info(args: argparse.Namespace) -> str | None:
                   sort=args.sort)
     except RecordingError as exc:
         args._parser.error(str(exc))
+    return None
+
+
+def _bag_recover(args: argparse.Namespace) -> str | None:
+    from wam_sim.mcap_reader import RecordingError
+    from wam_sim.mcap_recovery import recover_recording
+
+    try:
+        summary = recover_recording(args.bag_path, args.output)
+    except RecordingError as exc:
+        args._parser.error(str(exc))
+    print(f"recovered {summary.message_count} messages of {len(summary.topic_message_counts)} "
+          f"topics into {summary.path}")
     return None
 
 
@@ -80,6 +94,18 @@ def _add_bag_verbs(subparsers: Any) -> None:
     p.add_argument("--sort", choices=["name", "type", "count"], default="name",
                    help="Sort the topic list (default: name)")
     p.set_defaults(_main=_bag_info, _parser=p)
+
+    p = verbs.add_parser(
+        "recover", help="Rewrite every whole message of a recording (a killed recorder's file "
+        "without footer, which mcap and rosbag2 refuse) into a new finalized MCAP",
+        description="Read BAG up to its last complete chunk and write those messages, with "
+        "their topics and offered QoS, into a new finalized MCAP; BAG is left as it is.")
+    p.add_argument("bag_path", help="Recording to repair (an .mcap file or a directory holding "
+                   "one)")
+    p.add_argument("-o", "--output", default=None,
+                   help="Output file (default: NAME.recovered.mcap beside the input; an "
+                        "existing file is never overwritten)")
+    p.set_defaults(_main=_bag_recover, _parser=p)
 
     p = verbs.add_parser("play", help="Play back ROS data from a bag")
     add_play_arguments(p)

@@ -42,6 +42,8 @@ class TopicInfo:
     serialization_format: str
     offered_qos_yaml: str = ""
     channel_ids: list[int] = field(default_factory=list)
+    definition: str = ""    # the schema's ros2msg text, to write the topic again
+    type_hash: str = ""     # channel metadata topic_type_hash (RIHS01)
     message_count: int = 0
     size_bytes: int = 0  # sum of payload sizes; only known after a message scan
 
@@ -138,7 +140,9 @@ def _add_channel(topics: dict[str, TopicInfo], channel: Channel,
     if info is None:
         info = TopicInfo(channel.topic, schema.name if schema is not None else "",
                          channel.message_encoding,
-                         channel.metadata.get("offered_qos_profiles", ""))
+                         channel.metadata.get("offered_qos_profiles", ""),
+                         definition=schema.data.decode("utf-8", "replace") if schema else "",
+                         type_hash=channel.metadata.get("topic_type_hash", ""))
         topics[channel.topic] = info
     if channel.id not in info.channel_ids:
         info.channel_ids.append(channel.id)

@@ -53,6 +53,7 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 from pregrasp_msgs.srv import StartRecording, StopRecording
 from pregrasp_runtime.node_runtime import print_error, run_nodes
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, RecordingSummary
+from wam_sim.mcap_recovery import unfinished_recordings
 from wam_sim.message_definitions import MessageDefinitionNotFoundError, MessageDefinitionSource
 from wam_sim.recorder_config import (ParameterError, RecorderConfig, default_output_dir,
                                      sanitize_label, validated_config)
@@ -130,9 +131,20 @@ class RecorderNode(Node):
         # Checks 5x per flush period, so a chunk reaches the disk at most 1.2 periods old.
         self.create_timer(self.config.flush_period_s / 5.0, self._flush,
                           callback_group=self._flusher)
+        self._report_unfinished()
         self.discover()
         if self.config.autostart:
             self.start_recording(self.config.label)
+
+    def _report_unfinished(self) -> None:
+        """Warn about recordings an earlier, killed recorder left without footer: mcap and
+        rosbag2 refuse them until ``ros2 bag recover`` rewrites them."""
+        unfinished = unfinished_recordings(self.config.output_dir)
+        if unfinished:
+            self.get_logger().warning(
+                f"{len(unfinished)} unfinished recording(s) in {self.config.output_dir} (a "
+                f"recorder was killed): {', '.join(p.name for p in unfinished)}; repair with "
+                "'ros2 bag recover FILE'")
 
     # -- parameters ----------------------------------------------------------------------------
 
