@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
+from pregrasp_runtime.child_process import terminate_with_parent
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 #: The workspace's plain-Python packages (every folder with a setup.py), imported from source.
 PYTHON_PACKAGE_DIRS = sorted(p.parent for p in (REPO_ROOT / "ros_ws" / "src").glob("*/setup.py"))
@@ -47,7 +49,7 @@ class NodeProcess:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", module, *args],
             stdout=self._log, stderr=subprocess.STDOUT, env=env or ros_env(),
-            cwd=REPO_ROOT, start_new_session=True,
+            cwd=REPO_ROOT, start_new_session=True, preexec_fn=terminate_with_parent,
         )
 
     def __enter__(self) -> "NodeProcess":

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+from pregrasp_runtime.child_process import terminate_with_parent
+
 
 @dataclass(frozen=True)
 class NodeSpec:
@@ -65,7 +67,8 @@ class Graph:
                     *self.extra_args.get(spec.name, [])]
             log = open(self.log_dir / f"{spec.name}.log", "wb")
             self.procs[spec.name] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
-                                                     env=self.env, start_new_session=True)
+                                                     env=self.env, start_new_session=True,
+                                                     preexec_fn=terminate_with_parent)
             log.close()
 
     def dead(self) -> list[tuple[str, int]]:
