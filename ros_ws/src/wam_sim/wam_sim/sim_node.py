@@ -37,7 +37,7 @@ from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_e
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -48,8 +48,9 @@ from visualization_msgs.msg import MarkerArray
 
 from wam_description.error_codes import ErrorCode
 from wam_sim.markers import pose_msg, scene_markers
-from wam_sim.sim_state import SimState, build_sim_state
-from wam_sim.trajectory_validation import RawPoint, SimError, arm_limits, check_configuration
+from wam_sim.sim_state import GoalPlan, SimState, build_sim_state
+from wam_sim.trajectory_validation import (RawPoint, SimError, arm_limits, check_configuration,
+                                          check_point_count)
 
 MARKER_PERIOD_S = 0.2          # steady marker rate, for late joiners (RViz/Foxglove)
 MARKER_MIN_GAP_S = 0.05        # while objects move: at most 20 Hz of markers
@@ -85,17 +86,17 @@ class WamSimNode(Node):
         self._pub_markers = self.create_publisher(MarkerArray, "/scene_markers", 10)
         self._pub_desc.publish(String(data=urdf))
 
-        # Timers are mutually exclusive so a slow tick never overlaps the next one; the action
-        # server is reentrant so cancel and goal requests are served while a goal executes.
-        timers = MutuallyExclusiveCallbackGroup()
-        self.create_timer(self._period_s, self._tick, callback_group=timers)
-        self.create_timer(MARKER_PERIOD_S, self._publish_markers, callback_group=timers)
+        # The action server is reentrant so cancel and goal requests are served while a goal
+        # executes; the tick runs on a thread of its own (see _tick_loop).
         self._server = ActionServer(
             self, ExecuteTrajectory, "/wam/execute_trajectory", self._execute,
             callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
             cancel_callback=self._on_cancel, result_timeout=RESULT_TIMEOUT_S)
         self.create_service(Trigger, "/wam_sim/reset", self._on_reset,
                             callback_group=ReentrantCallbackGroup())
+        self._stop_ticking = threading.Event()
+        self._ticker = threading.Thread(target=self._tick_loop, name="wam_sim_tick", daemon=True)
+        self._ticker.start()
         self.get_logger().info(
             f"wam_sim ready: scene {self._scene.name!r}, {rate_hz:g} Hz, objects "
             f"{sorted(self._state.objects)}, q = {np.round(self._state.q, 4).tolist()}")
@@ -166,6 +167,27 @@ class WamSimNode(Node):
         msg.velocity = self._state.velocities().tolist()
         msg.effort = [0.0] * len(msg.name)
         return msg
+
+    def _tick_loop(self) -> None:
+        """The tick every period and the steady markers, on a thread rather than executor
+        timers: the executor stalls while rclpy converts a large goal under the action server's
+        lock (1.3 s for 100 000 points), and /joint_states must keep flowing (issue 14). One
+        thread, so a slow tick never overlaps the next."""
+        next_tick_s = next_markers_s = time.monotonic() + self._period_s
+        while not self._stop_ticking.wait(max(0.0, next_tick_s - time.monotonic())):
+            now_s = time.monotonic()
+            if now_s >= next_markers_s:
+                self._publish_markers()
+                next_markers_s = now_s + MARKER_PERIOD_S
+            self._tick()
+            next_tick_s = max(next_tick_s + self._period_s, now_s)   # behind: no burst
+
+    def destroy_node(self) -> None:
+        """Stop the tick thread before its publishers go."""
+        self._stop_ticking.set()
+        if self._ticker.is_alive() and self._ticker is not threading.current_thread():
+            self._ticker.join(timeout=2.0)
+        super().destroy_node()
 
     def _tick(self) -> None:
         """Advance the active trajectory to now, publish joint and object states."""
@@ -267,30 +289,35 @@ class WamSimNode(Node):
                 self._busy = self._stopping.is_set()
             self._running.clear()
 
+    def _prepare(self, goal: ExecuteTrajectory.Goal) -> GoalPlan:
+        """Validate a goal against the current state, outside the lock so /joint_states keeps
+        publishing. Safe: this goal holds ``_busy``, so no trajectory runs and no reset swaps
+        the state until it ends; the tick only reads the state then. Raises ``SimError``."""
+        check_point_count(len(goal.trajectory.points))
+        points = [RawPoint(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9,
+                           p.positions, p.velocities) for p in goal.trajectory.points]
+        with self._lock:
+            state = self._state
+        return state.prepare(list(goal.trajectory.joint_names), points, goal.hand_preshape,
+                             goal.object_name, int(goal.coupling), goal.start_tolerance_rad)
+
     def _run(self, gh: ServerGoalHandle) -> ExecuteTrajectory.Result:
         goal: ExecuteTrajectory.Goal = gh.request
-        points = [RawPoint(p.time_from_start.sec + p.time_from_start.nanosec * 1e-9,
-                           list(p.positions), list(p.velocities)) for p in goal.trajectory.points]
         names = list(goal.trajectory.joint_names)
         arm = list(self._state.limits.joint_names)
-        plan, error = None, None
-        with self._lock:
-            try:
-                plan = self._state.prepare(names, points, goal.hand_preshape, goal.object_name,
-                                           int(goal.coupling), goal.start_tolerance_rad)
-            except SimError as e:
-                error = e
-            else:
-                self._state.apply(plan)
-                # as joint_trajectory_controller: a future header.stamp is the start time
-                stamp = goal.trajectory.header.stamp
-                self._t_start_ns = max(self.get_clock().now().nanoseconds,
-                                       stamp.sec * 1_000_000_000 + stamp.nanosec)
-        if error is not None:
+        try:
+            plan = self._prepare(goal)
+        except SimError as error:
             self.get_logger().warning(f"aborting goal: error {int(error.code)} "
                                       f"{error.code.name}: {error.message}")
             gh.abort()
             return self._result(error.code, error.message)
+        with self._lock:
+            self._state.apply(plan)
+            # as joint_trajectory_controller: a future header.stamp is the start time
+            stamp = goal.trajectory.header.stamp
+            self._t_start_ns = max(self.get_clock().now().nanoseconds,
+                                   stamp.sec * 1_000_000_000 + stamp.nanosec)
         self._publish_markers()
         order = [arm.index(n) for n in names] if sorted(names) == sorted(arm) else list(range(7))
         while True:

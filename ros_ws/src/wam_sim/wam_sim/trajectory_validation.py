@@ -27,6 +27,9 @@ DEFAULT_START_TOLERANCE_RAD = 0.05
 MAX_START_TOLERANCE_RAD = 0.2
 VELOCITY_SLACK = 1.01           # allow 1 % over v_max: time parameterizers round
 POSITION_EPS_RAD = 1e-9         # float round-off on limits is not a violation
+# 400 s at the planners' 50 Hz sampling; a goal over it is refused before it is converted, so a
+# hostile 1 000 000-point goal costs neither memory nor the simulator's tick.
+MAX_TRAJECTORY_POINTS = 20_000
 
 
 class SimError(Exception):
@@ -113,28 +116,6 @@ def _reorder(names: Sequence[str], limits: ArmLimits) -> list[int]:
     return [names.index(n) for n in arm]
 
 
-def _parse_point(k: int, p: RawPoint, order: list[int],
-                 names: tuple[str, ...]) -> tuple[float, FloatArray, FloatArray | None]:
-    """Time (s), positions and velocities (or None) of point k in arm order; INVALID_TRAJECTORY."""
-    n = len(order)
-    if len(p.positions) != n or len(p.velocities) not in (0, n):
-        raise SimError(ErrorCode.INVALID_TRAJECTORY,
-                       f"point {k}: {len(p.positions)} positions and {len(p.velocities)} "
-                       f"velocities for {n} joints (velocities: none or one per joint)")
-    q = np.asarray(p.positions, dtype=float)[order]
-    v = np.asarray(p.velocities, dtype=float)[order] if len(p.velocities) else None
-    for what, arr in (("position", q), ("velocity", v)):
-        bad = np.flatnonzero(~np.isfinite(arr)) if arr is not None else ()
-        if len(bad):
-            raise SimError(ErrorCode.INVALID_TRAJECTORY,
-                           f"point {k}: {names[bad[0]]} {what} is {arr[bad[0]]} (not finite)")
-    t = float(p.time_s)
-    if not math.isfinite(t) or t < 0.0:
-        raise SimError(ErrorCode.INVALID_TRAJECTORY,
-                       f"point {k}: time_from_start {t} s must be finite and >= 0")
-    return t, q, v
-
-
 def validate_trajectory(joint_names: Sequence[str], points: Sequence[RawPoint],
                         q_current: FloatArray, qd_current: FloatArray, limits: ArmLimits,
                         start_tolerance_rad: float = DEFAULT_START_TOLERANCE_RAD) -> Trajectory:
@@ -149,38 +130,85 @@ def validate_trajectory(joint_names: Sequence[str], points: Sequence[RawPoint],
     order = _reorder(joint_names, limits)
     if not points:
         raise SimError(ErrorCode.INVALID_TRAJECTORY, "trajectory has no points")
-    times, P, V, has_vel = _parse_points(points, order, limits.joint_names)
+    check_point_count(len(points))
+    T, P, V, has_vel = _parse_points(points, order, limits.joint_names)
     _check_waypoint_limits(P, V, limits)
     q_now = np.asarray(q_current, dtype=float)
-    _check_start(times[0], P[0], q_now, limits.joint_names, start_tolerance_rad)
-    shift = int(times[0] > 0.0)   # index shift from the prepended start point
+    _check_start(float(T[0]), P[0], q_now, limits.joint_names, start_tolerance_rad)
+    shift = int(T[0] > 0.0)   # index shift from the prepended start point
     if shift:
-        times.insert(0, 0.0)
+        T = np.concatenate([[0.0], T])
         P = np.vstack([q_now, P])
         V = np.vstack([np.asarray(qd_current, dtype=float), V])
-        has_vel.insert(0, has_vel[0])
-    T = np.array(times)
+        has_vel = np.concatenate([has_vel[:1], has_vel])
     _check_segment_speeds(T, P, shift, limits)
-    return Trajectory(T, P, V, np.array(has_vel))
+    return Trajectory(T, P, V, has_vel)
+
+
+def check_point_count(n_points: int) -> None:
+    """INVALID_TRAJECTORY for more than ``MAX_TRAJECTORY_POINTS`` points (check it before
+    converting a message's points: the conversion alone is the cost the bound avoids)."""
+    if n_points > MAX_TRAJECTORY_POINTS:
+        raise SimError(ErrorCode.INVALID_TRAJECTORY,
+                       f"trajectory has {n_points} points, over MAX_TRAJECTORY_POINTS = "
+                       f"{MAX_TRAJECTORY_POINTS}; sample it more coarsely (the simulator "
+                       "interpolates between points)")
 
 
 def _parse_points(points: Sequence[RawPoint], order: list[int], names: tuple[str, ...]
-                  ) -> tuple[list[float], FloatArray, FloatArray, list[bool]]:
+                  ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
     """Times (s, strictly increasing), positions and velocities (N, 7; zeros where a point has
-    none) in arm order, and which points came with velocities."""
-    times: list[float] = []
-    pos, vel, has_vel = [], [], []
-    for k, p in enumerate(points):
-        t, q, v = _parse_point(k, p, order, names)
-        if times and t <= times[-1]:
+    none) in arm order, and which points came with velocities.
+
+    Checked as arrays (a long trajectory must not cost a Python loop per value); the error names
+    the first bad point, with the checks of one point in the order: sizes, positions,
+    velocities, time, time increasing.
+    """
+    n, n_all = len(order), len(points)
+    n_pos = np.fromiter((len(p.positions) for p in points), dtype=np.int64, count=n_all)
+    n_vel = np.fromiter((len(p.velocities) for p in points), dtype=np.int64, count=n_all)
+    m = _first(np.flatnonzero((n_pos != n) | ((n_vel != 0) & (n_vel != n))), n_all)
+    good = points[:m]           # points before the first wrongly sized one parse as arrays
+    P = np.array([p.positions for p in good], dtype=float).reshape(m, n)[:, order]
+    has_vel = n_vel[:m] == n
+    V = np.zeros((m, n))
+    with_vel = np.flatnonzero(has_vel)
+    V[with_vel] = np.array([good[i].velocities for i in with_vel],
+                           dtype=float).reshape(-1, n)[:, order]
+    T = np.array([float(p.time_s) for p in good], dtype=float)
+    bad_p, bad_v = ~np.isfinite(P), ~np.isfinite(V)
+    bad_t = ~np.isfinite(T) | (T < 0.0)
+    not_after = np.concatenate([[False], T[1:] <= T[:-1]])
+    checks = (bad_p.any(axis=1), bad_v.any(axis=1), bad_t, not_after)
+    k = min([m] + [_first(np.flatnonzero(c), m) for c in checks])
+    if k < n_all:
+        _raise_point_error(k, points[k], n, P, V, T, (bad_p, bad_v), checks, names)
+    return T, P, V, has_vel
+
+
+def _first(indices: NDArray[np.int64], default: int) -> int:
+    return int(indices[0]) if len(indices) else default
+
+
+def _raise_point_error(k: int, p: RawPoint, n: int, P: FloatArray, V: FloatArray,
+                       T: FloatArray, bad_values: tuple[NDArray[np.bool_], NDArray[np.bool_]],
+                       checks: tuple[NDArray[np.bool_], ...], names: tuple[str, ...]) -> None:
+    """INVALID_TRAJECTORY naming point k's first failed check (see `_parse_points`)."""
+    if k >= len(T):
+        raise SimError(ErrorCode.INVALID_TRAJECTORY,
+                       f"point {k}: {len(p.positions)} positions and {len(p.velocities)} "
+                       f"velocities for {n} joints (velocities: none or one per joint)")
+    for what, arr, bad in (("position", P, bad_values[0]), ("velocity", V, bad_values[1])):
+        if bad[k].any():
+            j = int(np.flatnonzero(bad[k])[0])
             raise SimError(ErrorCode.INVALID_TRAJECTORY,
-                           f"point {k}: time_from_start {t:.6f} s is not after point {k - 1} "
-                           f"({times[-1]:.6f} s); times must be strictly increasing")
-        times.append(t)
-        pos.append(q)
-        vel.append(np.zeros(len(q)) if v is None else v)
-        has_vel.append(v is not None)
-    return times, np.array(pos), np.array(vel), has_vel
+                           f"point {k}: {names[j]} {what} is {arr[k, j]} (not finite)")
+    if checks[2][k]:
+        raise SimError(ErrorCode.INVALID_TRAJECTORY,
+                       f"point {k}: time_from_start {T[k]} s must be finite and >= 0")
+    raise SimError(ErrorCode.INVALID_TRAJECTORY,
+                   f"point {k}: time_from_start {T[k]:.6f} s is not after point {k - 1} "
+                   f"({T[k - 1]:.6f} s); times must be strictly increasing")
 
 
 def _check_waypoint_limits(P: FloatArray, V: FloatArray, limits: ArmLimits) -> None:
