@@ -250,7 +250,7 @@ def _invariants(res: rl.Results) -> list[str]:
             "not checked (a method has no success)" if c is None else
             f"**{'holds' if c['ok'] else 'VIOLATED'}** ({c['pregrasp']:.4f} vs "
             f"{c['direct']:.4f} rad/N)"))
-    lines.append(f"- Independent validators (tests/path_validators.py): "
+    lines.append(f"- Independent validators (pregrasp_referee): "
                  f"{inv['successes'] - len(inv['invalid'])} of {inv['successes']} successful "
                  "plans pass" + ("." if not inv["invalid"] else "; failing: " + "; ".join(
                      f"{t['scene']} {t['theta_deg']:g}° {t['method']} seed {t['seed']}: "
