@@ -21,7 +21,7 @@ Wrist singularity (s6 = 0: only q5 + q7 is defined) sets q5 to the seed's q5 (or
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -219,10 +219,13 @@ class IkSolver:
                                 q_seeds=seeds, max_solutions=max_solutions)[0]
 
     def solve_batch(self, T_world_tools: ArrayLike, *, free_step_rad: float | None = None,
-                    q_seeds: ArrayLike | None = None, max_solutions: int | None = None) -> list[FloatArray]:
+                    q_seeds: ArrayLike | None = None, max_solutions: int | None = None,
+                    poll: Callable[[], None] | None = None) -> list[FloatArray]:
         """Solve P poses (P, 4, 4) at once; returns P arrays (k_i, 7), sorted by L2 distance to the seed if given.
 
         With seeds (P, 7) (or one (7,) for all), the J3 grid of each pose passes through the seed's q3.
+        ``poll`` is called before every chunk of poses (a planner's cancel / deadline check, which
+        raises to stop a long batch); it does not change the solutions.
         """
         T = np.asarray(T_world_tools, dtype=float).reshape(-1, 4, 4)
         step = self.free_step_rad if free_step_rad is None else float(free_step_rad)
@@ -231,6 +234,8 @@ class IkSolver:
         seeds = None if q_seeds is None else np.broadcast_to(np.asarray(q_seeds, dtype=float), (T.shape[0], 7))
         out: list[FloatArray] = []
         for k in range(0, T.shape[0], _CHUNK):  # chunks keep the temporaries in cache
+            if poll is not None:
+                poll()
             out += self._solve_chunk(T[k:k + _CHUNK], step, None if seeds is None else seeds[k:k + _CHUNK],
                                      max_solutions)
         return out

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -34,14 +35,16 @@ class DestinationSolutions:
 
 def destination_solutions(ctx: PlanningContext, object_name: str, destination: str,
                           T_world_grasp: np.ndarray, theta_rad: float, *,
-                          samples_per_axis: int = 3, ik_free_step_rad: float = 0.2
-                          ) -> DestinationSolutions:
+                          samples_per_axis: int = 3, ik_free_step_rad: float = 0.2,
+                          poll: Callable[[], None] | None = None) -> DestinationSolutions:
     """IK solutions putting the object in ``destination`` ('' = the scene's) for each grasp.
 
     Args:
         T_world_grasp: (g, 4, 4) grasp-frame poses with the object at ``theta_rad`` [rad]
             (the grasp set; only their pose relative to the object matters).
         samples_per_axis: grid count on every non-degenerate coordinate of the region.
+        poll: called before every grasp's IK (a cancel check that raises; thousands of grasps
+            take seconds).
     """
     obj = ctx.object(object_name, "selection")
     dest = ctx.destination(destination, "selection")
@@ -49,6 +52,8 @@ def destination_solutions(ctx: PlanningContext, object_name: str, destination: s
     D = dest.region.grid(samples_per_axis)  # object poses, upright by construction
     per_grasp = []
     for T in np.asarray(T_world_grasp, dtype=float):
+        if poll is not None:
+            poll()
         T_object_grasp = np.linalg.inv(T_world_object) @ T
         sols = ctx.ik.solve_batch(D @ T_object_grasp, free_step_rad=ik_free_step_rad)
         per_grasp.append(np.concatenate([np.zeros((0, 7))] + [s for s in sols if len(s)]))

@@ -26,10 +26,16 @@ from wam_description.scene.geometry import wrap_angle
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.polling import StopPoll
 from pregrasp_planner.selection.carry_travel import (DestinationSolutions, destination_solutions,
                                                      j1_travel_rad)
 
 STAGE = "selection"
+#: Least orientation step [deg] (3600 orientations): the step sizes the work, and 1e-9 asked
+#: for terabytes.
+MIN_THETA_STEP_DEG = 0.1
+#: Least IK free-joint step [rad], as the rotation planner's.
+MIN_IK_FREE_STEP_RAD = 0.01
 
 
 @dataclass(frozen=True)
@@ -37,12 +43,14 @@ class SelectionConfig:
     """Settings of transition selection; defaults are the paper's (Section V-A).
 
     Attributes:
-        theta_step_deg: orientation sampling step [deg]; 10 gives 36 orientations.
+        theta_step_deg: orientation sampling step [deg]; 10 gives 36 orientations, the least
+            allowed (0.1) 3600.
         grasps_per_region: grasps per grasp region, spread evenly over the rotation about the
-            handle axis (the region's roll bounds), as in Section V-A.
+            handle axis (the region's roll bounds), as in Section V-A; at most 1000.
         percentile: threshold percentile t in (0, 100].
         method: "pregrasp" samples every theta; "direct" evaluates only theta_i.
-        ik_free_step_rad: step of the IK solver's free-joint (J3) sweep [rad].
+        ik_free_step_rad: step of the IK solver's free-joint (J3) sweep [rad], at least 0.01
+            (~630 J3 values per pose; a smaller step only multiplies the work).
         carry_travel_slack_rad: with a destination, keep the configurations whose J1 travel
             to the destination is at most the orientation's least travel plus this [rad]
             (inf keeps all, the paper's selection).
@@ -57,14 +65,14 @@ class SelectionConfig:
 
     def __post_init__(self) -> None:
         check_fields(STAGE, self, [
-            ("theta_step_deg", in_range(self.theta_step_deg, 0.0, 360.0, lo_open=True),
-             "in (0, 360]"),
+            ("theta_step_deg", in_range(self.theta_step_deg, MIN_THETA_STEP_DEG, 360.0),
+             f"in [{MIN_THETA_STEP_DEG}, 360]"),
             ("grasps_per_region", is_int_in(self.grasps_per_region, 1, 1000),
              "an integer in [1, 1000]"),
             ("percentile", in_range(self.percentile, 0.0, 100.0, lo_open=True), "in (0, 100]"),
             ("method", self.method in ("pregrasp", "direct"), "'pregrasp' or 'direct'"),
-            ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.0, 1.0, lo_open=True),
-             "in (0, 1]"),
+            ("ik_free_step_rad", in_range(self.ik_free_step_rad, MIN_IK_FREE_STEP_RAD, 1.0),
+             f"in [{MIN_IK_FREE_STEP_RAD}, 1]"),
             ("carry_travel_slack_rad",
              in_range(self.carry_travel_slack_rad, 0.0, math.inf, allow_inf=True),
              ">= 0 (inf allowed)"),
@@ -151,9 +159,12 @@ def grasp_poses(ctx: PlanningContext, object_name: str, theta_rad: float,
 
 def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: float,
                          config: SelectionConfig, counts: dict[str, int],
-                         carry: DestinationSolutions | None = None) -> Candidate:
+                         carry: DestinationSolutions | None = None,
+                         poll: Callable[[], None] = lambda: None) -> Candidate:
     """Sample grasps, IK, collision filter and cost at one orientation (Section IV-B); with
-    ``carry`` (per-grasp destination solutions) also the J1-travel filter."""
+    ``carry`` (per-grasp destination solutions) also the J1-travel filter. ``poll`` is called
+    per grasp and per IK solution (a cancel check that raises: 1000 grasps per region take
+    seconds per orientation)."""
     obj = ctx.object(object_name, STAGE)
     checker = ctx.checker
     empty = np.zeros((0, 7))
@@ -165,22 +176,17 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
     if checker.object_collides(object_name, obj.T_world_object(theta_rad)):
         return infeasible("object collides with the world at this orientation")
     poses = grasp_poses(ctx, object_name, theta_rad, config.grasps_per_region)
-    free_poses = [i for i, T in enumerate(poses)
-                  if not checker.hand_collides(T, ignore_objects=(object_name,))]
+    free_poses = _free_grasps(ctx, object_name, poses, poll)
     if not free_poses:
         return infeasible(f"the hand collides with the world at all {len(poses)} grasps")
-    solutions = ctx.ik.solve_batch(poses[free_poses], free_step_rad=config.ik_free_step_rad)
+    solutions = ctx.ik.solve_batch(poses[free_poses], free_step_rad=config.ik_free_step_rad,
+                                   poll=poll)
     counts["ik_calls"] = counts.get("ik_calls", 0) + len(free_poses)
     n_ik = sum(len(s) for s in solutions)
     counts["ik_solutions"] = counts.get("ik_solutions", 0) + n_ik
     if n_ik == 0:
         return infeasible(f"no IK solution for any of {len(free_poses)} collision-free grasps")
-    kept, grasp_of = [], []
-    for grasp_index, sols in zip(free_poses, solutions):
-        for q in sols:
-            if checker.is_valid(q, hand_may_touch=(object_name,)):
-                kept.append(q)
-                grasp_of.append(grasp_index)
+    kept, grasp_of = _collision_free(ctx, object_name, free_poses, solutions, poll)
     counts["collision_checks"] = counts.get("collision_checks", 0) + n_ik
     if not kept:
         return infeasible(f"all {n_ik} IK solutions collide", n_ik)
@@ -204,6 +210,32 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
                      percentile_cost, score, "", n_ik, dropped)
 
 
+def _free_grasps(ctx: PlanningContext, object_name: str, poses: np.ndarray,
+                 poll: Callable[[], None]) -> list[int]:
+    """Indices of the grasp poses (k, 4, 4) where the hand alone is collision-free."""
+    free = []
+    for i, T in enumerate(poses):
+        poll()
+        if not ctx.checker.hand_collides(T, ignore_objects=(object_name,)):
+            free.append(i)
+    return free
+
+
+def _collision_free(ctx: PlanningContext, object_name: str, grasp_indices: list[int],
+                    solutions: list[np.ndarray], poll: Callable[[], None]
+                    ) -> tuple[list[np.ndarray], list[int]]:
+    """The collision-free IK solutions (the hand may touch the object) and their grasp index,
+    in grasp order."""
+    kept, grasp_of = [], []
+    for grasp_index, sols in zip(grasp_indices, solutions):
+        for q in sols:
+            poll()
+            if ctx.checker.is_valid(q, hand_may_touch=(object_name,)):
+                kept.append(q)
+                grasp_of.append(grasp_index)
+    return kept, grasp_of
+
+
 def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad: float,
                       config: SelectionConfig | None = None, *,
                       destination: str | None = None,
@@ -216,7 +248,8 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
         destination: where the object will be carried ('' = the scene's default); enables
             the J1-travel filter (module docstring). None: the paper's selection.
         progress: called with (fraction 0..1, status text) after every orientation.
-        should_stop: polled between orientations; True raises `PlanningCanceled`.
+        should_stop: polled before every orientation, and every <= 50 ms between grasps and
+            IK solutions; True raises `PlanningCanceled`.
     Raises:
         PlanningError: invalid input, or no orientation has a feasible configuration (the
             message lists the reason per orientation).
@@ -232,17 +265,18 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
     counts: dict[str, int] = {}
     candidates = []
     carry = None
+    poll = StopPoll(STAGE, should_stop)
     if destination is not None:
         ctx.destination(destination, STAGE)  # an unknown name fails before any work
         carry = destination_solutions(ctx, object_name, destination,
                                       grasp_poses(ctx, object_name, 0.0, config.grasps_per_region),
-                                      0.0)
+                                      0.0, poll=poll)
     try:
         for i, theta in enumerate(thetas):
-            if should_stop is not None and should_stop():
+            if should_stop is not None and should_stop():  # every orientation, unthrottled
                 raise PlanningCanceled(STAGE)
             candidates.append(evaluate_orientation(ctx, object_name, float(theta), config, counts,
-                                                   carry))
+                                                   carry, poll))
             if progress is not None:
                 c = candidates[-1]
                 progress((i + 1) / len(thetas),

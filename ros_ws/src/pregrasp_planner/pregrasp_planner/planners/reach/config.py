@@ -5,9 +5,12 @@ from dataclasses import dataclass
 
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 
-__all__ = ["ReachConfig", "STAGE"]
+__all__ = ["MAX_GOAL_CONFIGURATIONS", "ReachConfig", "STAGE"]
 
 STAGE = "reach"
+#: Most goal configurations a caller may give one query (each is limit- and collision-checked
+#: before planning; a selection gives tens to hundreds).
+MAX_GOAL_CONFIGURATIONS = 100_000
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,10 @@ class ReachConfig:
         output_step_rad: the returned path is resampled so that consecutive waypoints are at
             most this far apart [rad] (a dense path, as the trajectory tools and the path
             validators expect); 0 returns the simplified polyline's vertices only.
+
+    Every step and count that sizes work has a lower / upper bound (``__post_init__``): the
+    motion checks, the final dense check and the resampling are not interruptible, so a
+    step of 1e-9 would run for hours.
         hand_preshape: the hand's shape during the reach: 'open' to grasp, 'cage' for the
             approach to a caging grasp (the hand is pre-shaped before it moves).
     """
@@ -55,20 +62,21 @@ class ReachConfig:
 
     def __post_init__(self) -> None:
         check_fields(STAGE, self, [
-            ("time_limit_s", in_range(self.time_limit_s, 0.0, 1e6, lo_open=True), "> 0"),
+            ("time_limit_s", in_range(self.time_limit_s, 0.0, 1e6, lo_open=True),
+             "in (0, 1e6]"),
             ("simplify", isinstance(self.simplify, bool), "a bool"),
-            ("max_goals", is_int_in(self.max_goals, 1, 10**6), "an integer >= 1"),
+            ("max_goals", is_int_in(self.max_goals, 1, MAX_GOAL_CONFIGURATIONS),
+             f"an integer in [1, {MAX_GOAL_CONFIGURATIONS}]"),
             ("region_goal_samples", is_int_in(self.region_goal_samples, 1, 10**5),
              "an integer in [1, 100000]"),
-            ("range_rad", in_range(self.range_rad, 0.0, 100.0, lo_open=True), "> 0"),
-            ("validity_resolution", in_range(self.validity_resolution, 0.0, 0.1, lo_open=True),
-             "in (0, 0.1]"),
-            ("verify_step_rad", in_range(self.verify_step_rad, 0.0, 1.0, lo_open=True),
-             "in (0, 1]"),
+            ("range_rad", in_range(self.range_rad, 0.0, 100.0, lo_open=True), "in (0, 100]"),
+            ("validity_resolution", in_range(self.validity_resolution, 1e-5, 0.1),
+             "in [1e-05, 0.1]"),
+            ("verify_step_rad", in_range(self.verify_step_rad, 1e-4, 1.0), "in [0.0001, 1]"),
             ("limit_tolerance_rad", in_range(self.limit_tolerance_rad, 0.0, 0.1), "in [0, 0.1]"),
-            ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.0, 1.0, lo_open=True),
-             "in (0, 1]"),
-            ("output_step_rad", in_range(self.output_step_rad, 0.0, 10.0), ">= 0"),
+            ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.01, 1.0), "in [0.01, 1]"),
+            ("output_step_rad", self.output_step_rad == 0.0
+             or in_range(self.output_step_rad, 1e-3, 10.0), "0 or in [0.001, 10]"),
             ("hand_preshape", self.hand_preshape in ("open", "cage", "closed"),
              "'open', 'cage' or 'closed'"),
         ])

@@ -6,6 +6,8 @@ hand and the held object collision-free), so that the grasp it reaches can be ca
 """
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -13,9 +15,10 @@ from pregrasp_planner.collision.held import held_object
 from pregrasp_planner.config_checks import limit_violation
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.planners.reach.config import STAGE, ReachConfig
+from pregrasp_planner.planners.reach.config import MAX_GOAL_CONFIGURATIONS, STAGE, ReachConfig
 
-__all__ = ["sample_region_goals", "configuration_goals", "out_of_limits", "collision_text"]
+__all__ = ["sample_region_goals", "configuration_goals", "checked_goal_array", "out_of_limits",
+           "collision_text"]
 
 FloatArray = NDArray[np.float64]
 
@@ -36,10 +39,13 @@ def collision_text(ctx: PlanningContext, q: FloatArray, object_name: str) -> str
 
 def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float,
                         config: ReachConfig, rng: np.random.Generator,
-                        counts: dict[str, int]) -> FloatArray:
+                        counts: dict[str, int],
+                        poll: Callable[[], None] = lambda: None) -> FloatArray:
     """Collision-free IK solutions (k, 7) for grasp poses sampled in the object's grasp regions
     at yaw ``theta_rad`` (the object must already be placed there in ``ctx.checker``).
 
+    ``poll`` is called per pose, IK chunk and solution (the reach's cancel and deadline check,
+    which raises: this sampling takes 13-15 s of CPU on the skillet scenes).
     Raises GOAL_UNREACHABLE when no sampled pose has an IK solution, GOAL_IN_COLLISION when the
     hand or every solution collides.
     """
@@ -48,20 +54,23 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
     per_region = -(-config.region_goal_samples // len(regions))  # ceil
     poses = np.concatenate([r.sample(rng, per_region) for r in regions])[:config.region_goal_samples]
     checker = ctx.checker
-    free = [T for T in poses if not checker.hand_collides(T, ignore_objects=(object_name,))]
+    free = [T for T in poses
+            if not (poll() or checker.hand_collides(T, ignore_objects=(object_name,)))]
     counts["grasp_poses"] = len(poses)
     if not free:
         raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
                             f"the hand collides with the world at all {len(poses)} grasp poses "
                             f"sampled in the grasp regions of {object_name!r}")
-    solutions = ctx.ik.solve_batch(np.array(free), free_step_rad=config.ik_free_step_rad)
+    solutions = ctx.ik.solve_batch(np.array(free), free_step_rad=config.ik_free_step_rad,
+                                   poll=poll)
     Q = np.concatenate([s for s in solutions if len(s)] or [np.zeros((0, 7))])
     counts["ik_solutions"] = len(Q)
     if len(Q) == 0:
         raise PlanningError(STAGE, ErrorCode.GOAL_UNREACHABLE,
                             f"no IK solution for any of {len(free)} collision-free grasp poses "
                             f"in the grasp regions of {object_name!r}")
-    valid = np.array([checker.is_valid(q, hand_may_touch=(object_name,)) for q in Q])
+    valid = np.array([not poll() and checker.is_valid(q, hand_may_touch=(object_name,))
+                      for q in Q])
     if not np.any(valid):
         raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
                             f"all {len(Q)} IK solutions for the grasp regions of "
@@ -72,9 +81,8 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
     # start of transport).
     closed = ctx.holding_checker
     T_world_object = obj.T_world_object(theta_rad)
-    holdable = np.array([closed.is_valid(q, held=held_object(ctx.wam, ctx.scene, obj, q,
-                                                             T_world_object))
-                         for q in Q])
+    holdable = np.array([not poll() and closed.is_valid(
+        q, held=held_object(ctx.wam, ctx.scene, obj, q, T_world_object)) for q in Q])
     counts["not_holdable"] = int(np.count_nonzero(~holdable))
     if not np.any(holdable):
         raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
@@ -87,20 +95,15 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
 
 
 def configuration_goals(ctx: PlanningContext, goals: ArrayLike, object_name: str,
-                         config: ReachConfig) -> tuple[FloatArray, NDArray[np.intp]]:
-    """Valid goals (k, 7) (clipped onto the limits) and their rows in the caller's array."""
-    G = np.asarray(goals, dtype=float)
-    if G.ndim == 1 and G.size == 7:
-        G = G[None]
-    if G.ndim != 2 or G.shape[1] != 7 or len(G) == 0:
-        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
-                            f"goals must be a non-empty (k, 7) array, got shape {G.shape}")
-    if not np.all(np.isfinite(G)):
-        bad = sorted(set(np.flatnonzero(~np.all(np.isfinite(G), axis=1)).tolist()))
-        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, f"goals {bad} have non-finite values")
+                         config: ReachConfig, poll: Callable[[], None] = lambda: None
+                         ) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Valid goals (k, 7) (clipped onto the limits) and their rows in the caller's array;
+    ``poll`` (the cancel and deadline check, which raises) is called per goal."""
+    G = checked_goal_array(goals)
     tol = config.limit_tolerance_rad
     details, kept, n_collide = [], [], 0
     for i, q in enumerate(G):
+        poll()
         reason = out_of_limits(ctx, q, tol)
         if not reason:
             q = np.clip(q, ctx.wam.q_lower, ctx.wam.q_upper)
@@ -119,3 +122,26 @@ def configuration_goals(ctx: PlanningContext, goals: ArrayLike, object_name: str
                             tuple(details))
     idx = np.array(kept)
     return np.clip(G[idx], ctx.wam.q_lower, ctx.wam.q_upper), idx
+
+
+def checked_goal_array(goals: ArrayLike) -> FloatArray:
+    """The caller's goal configurations as a (k, 7) finite array, 1 <= k <=
+    ``MAX_GOAL_CONFIGURATIONS``; INVALID_GOAL otherwise (checked before any work)."""
+    try:
+        G = np.asarray(goals, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"goals are not numeric: {exc}") from None
+    if G.ndim == 1 and G.size == 7:
+        G = G[None]
+    if G.ndim != 2 or G.shape[1] != 7 or len(G) == 0:
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"goals must be a non-empty (k, 7) array, got shape {G.shape}")
+    if len(G) > MAX_GOAL_CONFIGURATIONS:
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
+                            f"goals has {len(G)} configurations; at most "
+                            f"{MAX_GOAL_CONFIGURATIONS} are allowed (1..{MAX_GOAL_CONFIGURATIONS})")
+    if not np.all(np.isfinite(G)):
+        bad = sorted(set(np.flatnonzero(~np.all(np.isfinite(G), axis=1)).tolist()))
+        raise PlanningError(STAGE, ErrorCode.INVALID_GOAL, f"goals {bad} have non-finite values")
+    return G

@@ -37,8 +37,10 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.planners import ompl_adapter as op
 from pregrasp_planner.planners.reach.config import STAGE, ReachConfig
-from pregrasp_planner.planners.reach.goals import (collision_text, configuration_goals,
-                                                   out_of_limits, sample_region_goals)
+from pregrasp_planner.planners.reach.goals import (checked_goal_array, collision_text,
+                                                   configuration_goals, out_of_limits,
+                                                   sample_region_goals)
+from pregrasp_planner.polling import StopPoll
 from pregrasp_planner.trajectory import resample
 
 __all__ = ["ReachResult", "plan_reach"]
@@ -175,6 +177,8 @@ def _checked_start(ctx: PlanningContext, q_start: ArrayLike, goals: ArrayLike | 
     if (goals is None) == (not to_grasp_region):
         raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
                             "give either goal configurations or to_grasp_region=True (not both)")
+    if goals is not None:
+        checked_goal_array(goals)  # shape, count and finiteness before any work
     obj = ctx.object(object_name, STAGE)
     reason = out_of_limits(ctx, q_start, config.limit_tolerance_rad)
     if reason:
@@ -199,11 +203,13 @@ def _plan_path(ctx: PlanningContext, q_start: FloatArray, goals: ArrayLike | Non
                             f"{collision_text(ctx, q_start, object_name)}")
     _check(progress, should_stop, 0.0, "preparing goals")
     rng = np.random.default_rng(int(seed) % 2**64)  # any int, as for OMPL
+    # Goal preparation counts against the time limit (it can take seconds) and is cancelable.
+    poll = StopPoll(STAGE, should_stop, deadline, "goal preparation")
     if to_grasp_region:
-        G = sample_region_goals(ctx, object_name, theta, config, rng, counts)
+        G = sample_region_goals(ctx, object_name, theta, config, rng, counts, poll)
         rows = np.full(len(G), -1)
     else:
-        G, rows = configuration_goals(ctx, goals, object_name, config)
+        G, rows = configuration_goals(ctx, goals, object_name, config, poll)
     counts["goals"] = len(G)
     near = np.linalg.norm(G - q_start, axis=1)
     if near.min() <= 1e-9:  # already there: OMPL would report a degenerate path

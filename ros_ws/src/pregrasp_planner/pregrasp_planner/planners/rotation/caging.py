@@ -34,6 +34,7 @@ import hashlib
 import json
 import math
 from dataclasses import asdict, dataclass
+from typing import Callable
 
 import fcl
 import numpy as np
@@ -270,9 +271,10 @@ def caging_cache_key(wam: WamModel, obj: ObjectModel, config: CagingConfig,
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def compute_caging_set(wam: WamModel, obj: ObjectModel,
-                       config: CagingConfig | None = None) -> CagingSet:
-    """Test every grid candidate of ``obj.caging_region`` (no cache)."""
+def compute_caging_set(wam: WamModel, obj: ObjectModel, config: CagingConfig | None = None,
+                       poll: Callable[[], None] | None = None) -> CagingSet:
+    """Test every grid candidate of ``obj.caging_region`` (no cache); ``poll`` is called
+    before each candidate (the planner's cancel check, which raises)."""
     config = config or CagingConfig()
     region = obj.caging_region
     disp = geo.tsr_grid_displacements(region.bounds, config.grid_counts)
@@ -284,6 +286,8 @@ def compute_caging_set(wam: WamModel, obj: ObjectModel,
     tester = CagingTester(wam, obj, config)
     kept, angles = [], []
     for i, T in enumerate(poses):
+        if poll is not None:
+            poll()
         result = tester.test(T)
         if result is not None:
             kept.append(i)

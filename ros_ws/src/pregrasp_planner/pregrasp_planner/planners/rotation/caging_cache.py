@@ -12,6 +12,7 @@ import logging
 import os
 import tempfile
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -72,8 +73,10 @@ def _load(path: Path, key: str, object_name: str) -> CagingSet:
 
 def load_or_compute_caging_set(wam: WamModel, obj: ObjectModel,
                                config: CagingConfig | None = None,
-                               directory: Path | None = None) -> CagingSet:
-    """The caging set of ``obj`` from the disk cache, computing and storing it on a miss.
+                               directory: Path | None = None,
+                               poll: Callable[[], None] | None = None) -> CagingSet:
+    """The caging set of ``obj`` from the disk cache, computing and storing it on a miss
+    (``poll``: called per candidate of the computation, a cancel check that raises).
 
     An unreadable or inconsistent cache file is logged and recomputed; an unwritable cache
     directory is logged and the set is returned uncached. Never raises for cache trouble.
@@ -86,7 +89,7 @@ def load_or_compute_caging_set(wam: WamModel, obj: ObjectModel,
             return _load(path, key, obj.name)
         except Exception as exc:  # noqa: BLE001 - any corruption means: recompute
             LOG.warning("ignoring unreadable caging cache %s (%s); recomputing", path, exc)
-    cs = compute_caging_set(wam, obj, config)
+    cs = compute_caging_set(wam, obj, config, poll)
     try:
         _save(path, cs)
     except OSError as exc:

@@ -13,9 +13,17 @@ from wam_description.scene import geometry as geo
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 from pregrasp_planner.errors import ErrorCode, PlanningError
 
-__all__ = ["CagingConfig", "RotationConfig", "STAGE"]
+__all__ = ["CagingConfig", "MAX_CAGING_CANDIDATES", "RotationConfig", "STAGE"]
 
 STAGE = "rotation"
+#: Most caging-grid candidates (the product of ``CagingConfig.grid_counts``; the default grid
+#: has 189). Each candidate takes milliseconds of sweeps, so 20 000 is minutes of work once
+#: (then cached); 50 per coordinate on all six would be 1.6e10.
+MAX_CAGING_CANDIDATES = 20_000
+#: Most pivot perturbations (each adds two sweeps per hand perturbation and candidate).
+MAX_PIVOT_PERTURBATIONS = 10
+#: Least pivot sweep step [deg] (the sweep limit, at most 90 deg, over this many steps).
+MIN_SWEEP_STEP_DEG = 0.01
 
 
 @dataclass(frozen=True)
@@ -46,14 +54,22 @@ class CagingConfig:
             (len(self.grid_counts) == 6 and all(isinstance(c, int) and 1 <= c <= 50
                                                  for c in self.grid_counts),
              f"grid_counts must be six integers in [1, 50], got {self.grid_counts}"),
+            (math.prod(self.grid_counts) <= MAX_CAGING_CANDIDATES,
+             f"grid_counts must have a product (candidates) in [1, {MAX_CAGING_CANDIDATES}], "
+             f"got {self.grid_counts} ({math.prod(self.grid_counts)})"),
+            (len(self.pivot_perturbations_deg) <= MAX_PIVOT_PERTURBATIONS,
+             f"pivot_perturbations_deg must have 0 to {MAX_PIVOT_PERTURBATIONS} values (range "
+             f"[0, {MAX_PIVOT_PERTURBATIONS}]), got {len(self.pivot_perturbations_deg)}: "
+             f"{self.pivot_perturbations_deg}"),
             (all(math.isfinite(d) and 0.0 < d < 90.0 for d in self.pivot_perturbations_deg),
              f"pivot_perturbations_deg must be in (0, 90), got {self.pivot_perturbations_deg}"),
             (math.isfinite(self.hand_offset_m) and 0.0 <= self.hand_offset_m <= 0.02,
              f"hand_offset_m must be in [0, 0.02], got {self.hand_offset_m}"),
             (math.isfinite(self.hand_tilt_deg) and 0.0 <= self.hand_tilt_deg <= 15.0,
              f"hand_tilt_deg must be in [0, 15], got {self.hand_tilt_deg}"),
-            (math.isfinite(self.sweep_step_deg) and 0.0 < self.sweep_step_deg <= 5.0,
-             f"sweep_step_deg must be in (0, 5], got {self.sweep_step_deg}"),
+            (math.isfinite(self.sweep_step_deg)
+             and MIN_SWEEP_STEP_DEG <= self.sweep_step_deg <= 5.0,
+             f"sweep_step_deg must be in [{MIN_SWEEP_STEP_DEG}, 5], got {self.sweep_step_deg}"),
             (math.isfinite(self.sweep_limit_deg)
              and max(self.pivot_perturbations_deg, default=0.0) <= self.sweep_limit_deg <= 90.0,
              f"sweep_limit_deg must be in [max perturbation, 90], got {self.sweep_limit_deg}"),

@@ -45,9 +45,10 @@ from wam_description.scene.geometry import wrap_angle
 
 from pregrasp_planner.config_checks import finite_vector
 from pregrasp_planner.context import PlanningContext
-from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.planners.rotation.caging import CagingSet
 from pregrasp_planner.planners.rotation.config import STAGE, RotationConfig
+from pregrasp_planner.polling import StopPoll
 from pregrasp_planner.planners.rotation.steps import (Node, RotationSteps, RotationWorld, densify,
                                                       rotation_world)
 
@@ -120,7 +121,9 @@ class _Search(RotationSteps):
         closed: set[tuple] = set()
         expansions = 0
         best = theta_i
+        poll = StopPoll(STAGE, should_stop)
         while open_list:
+            poll()  # also while nodes are skipped or rejected
             _, _, node = heapq.heappop(open_list)
             if node.theta == theta_goal:
                 if self.path_verified(node):
@@ -138,8 +141,6 @@ class _Search(RotationSteps):
             if not self.path_verified(node):
                 self.rejected_edges += 1
                 continue
-            if should_stop is not None and should_stop():
-                raise PlanningCanceled(STAGE)
             closed.add(key)
             expansions += 1
             if abs(node.theta - theta_i) > abs(best - theta_i):
@@ -223,7 +224,8 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
         q_reference: (7,) configuration [rad] the start configurations should be near (the
             arm's current one: it shortens the approach); default ``ctx.wam.q_home``.
         seed: seeds the random theta steps and neighbour picks (deterministic per seed).
-        should_stop: polled every expansion; True raises ``PlanningCanceled``.
+        should_stop: polled (every <= 50 ms) during the caging-set computation and the
+            search; True raises ``PlanningCanceled``.
         progress: called with (fraction of the turn done, text) after every expansion.
     Raises:
         PlanningError: INVALID_GOAL (non-finite angle or bad q_reference, or the object collides
@@ -240,7 +242,7 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
     q_ref = ctx.wam.q_home if q_reference is None else \
         finite_vector(q_reference, "q_reference", 7, STAGE)
     world = rotation_world(ctx)
-    cs = world.caging_set(ctx, obj, config.caging)
+    cs = world.caging_set(ctx, obj, config.caging, StopPoll(STAGE, should_stop))
     if len(cs) == 0:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no caging grasp on the handle of {object_name!r} passes the caging "

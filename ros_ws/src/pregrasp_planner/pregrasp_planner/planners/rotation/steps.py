@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -59,10 +60,13 @@ class RotationWorld:
         self.grasp_fk = GraspFrameFK(ctx.wam.model)
         self.caging_sets: dict[tuple[str, CagingConfig], CagingSet] = {}
 
-    def caging_set(self, ctx: PlanningContext, obj: ObjectModel, cfg: CagingConfig) -> CagingSet:
+    def caging_set(self, ctx: PlanningContext, obj: ObjectModel, cfg: CagingConfig,
+                   poll: Callable[[], None] | None = None) -> CagingSet:
+        """The caging set of ``obj`` (computed once per context; ``poll`` is the cancel check
+        of a computation, which raises)."""
         key = (obj.name, cfg)
         if key not in self.caging_sets:
-            self.caging_sets[key] = load_or_compute_caging_set(ctx.wam, obj, cfg)
+            self.caging_sets[key] = load_or_compute_caging_set(ctx.wam, obj, cfg, poll=poll)
         return self.caging_sets[key]
 
 

@@ -38,6 +38,10 @@ class TransportConfig:
         carry_height_m / carry_margin_m: how far above the higher end / beside the ends the
             task-space samples may lie.
         max_attempts: planning attempts when a path fails the final verification.
+
+    Every count and step that sizes work is bounded (``__post_init__``): the smallest steps
+    are 1e-4 (m or rad) and the counts at most 100 000, so no setting asks for unbounded
+    memory or an uninterruptible check.
     """
 
     time_limit_s: float = 60.0
@@ -62,30 +66,32 @@ class TransportConfig:
 
     def __post_init__(self) -> None:
         check_fields(STAGE, self, [
-            ("time_limit_s", in_range(self.time_limit_s, 0.0, 1e6, lo_open=True), "positive"),
+            ("time_limit_s", in_range(self.time_limit_s, 0.0, 1e6, lo_open=True),
+             "in (0, 1e6]"),
             ("tolerance_rad", self.tolerance_rad is None or in_range(
                 self.tolerance_rad, 0.0, 0.5 * math.pi, lo_open=True, hi_open=True),
              "in (0, pi/2) rad or None"),
-            ("goal_samples", is_int_in(self.goal_samples, 1, 100_000), "an integer >= 1"),
-            ("max_goals", is_int_in(self.max_goals, 1, 100_000), "an integer >= 1"),
-            ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.0, 1.0, lo_open=True),
-             "in (0, 1]"),
+            ("goal_samples", is_int_in(self.goal_samples, 1, 100_000),
+             "an integer in [1, 100000]"),
+            ("max_goals", is_int_in(self.max_goals, 1, 100_000), "an integer in [1, 100000]"),
+            ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.01, 1.0), "in [0.01, 1]"),
             ("lift_height_m", in_range(self.lift_height_m, 0.0, 0.5), "in [0, 0.5] m"),
             ("place_height_m", in_range(self.place_height_m, 0.0, 0.5), "in [0, 0.5] m"),
-            ("lift_step_m", in_range(self.lift_step_m, 0.0, 0.05, lo_open=True), "in (0, 0.05] m"),
+            ("lift_step_m", in_range(self.lift_step_m, 1e-4, 0.05), "in [0.0001, 0.05] m"),
             ("max_step_rad", in_range(self.max_step_rad, 0.0, 0.5, lo_open=True),
              "in (0, 0.5] rad"),
-            ("edge_check_rad", in_range(self.edge_check_rad, 0.0, self.max_step_rad, lo_open=True),
-             "in (0, max_step_rad]"),
-            ("check_step_rad", in_range(self.check_step_rad, 0.0, self.max_step_rad, lo_open=True),
-             "in (0, max_step_rad]"),
+            ("edge_check_rad", in_range(self.edge_check_rad, 1e-4, self.max_step_rad),
+             "in [0.0001, max_step_rad]"),
+            ("check_step_rad", in_range(self.check_step_rad, 1e-4, self.max_step_rad),
+             "in [0.0001, max_step_rad]"),
             ("margin", in_range(self.margin, 0.0, 1.0, lo_open=True, hi_open=True), "in (0, 1)"),
             ("shortcut_iterations", is_int_in(self.shortcut_iterations, 0, 100_000),
-             "an integer >= 0"),
+             "an integer in [0, 100000]"),
             ("greedy_carry", isinstance(self.greedy_carry, bool), "a bool"),
             ("task_space_bias", in_range(self.task_space_bias, 0.0, 1.0), "in [0, 1]"),
             ("carry_clearance_m", in_range(self.carry_clearance_m, 0.0, 1.0), "in [0, 1] m"),
             ("carry_height_m", in_range(self.carry_height_m, 0.0, 1.0), "in [0, 1] m"),
             ("carry_margin_m", in_range(self.carry_margin_m, 0.0, 1.0), "in [0, 1] m"),
-            ("max_attempts", is_int_in(self.max_attempts, 1, 100_000), "an integer >= 1"),
+            ("max_attempts", is_int_in(self.max_attempts, 1, 100_000),
+             "an integer in [1, 100000]"),
         ])

@@ -49,13 +49,15 @@ def ik_branch(ctx: PlanningContext, Q: np.ndarray) -> np.ndarray:
 
 def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObject,
                         valid: Valid, q_start: np.ndarray, config: TransportConfig, seed: int,
-                        counts: dict[str, int]) -> np.ndarray:
+                        counts: dict[str, int],
+                        poll: Callable[[], None] = lambda: None) -> np.ndarray:
     """Valid IK solutions for object poses sampled in the destination region (at most
     ``max_goals``): the start's IK branch first, nearest to q_start first; typed errors when
-    there are none."""
+    there are none. ``poll`` (the query's cancel and time-limit check, which raises) is
+    called per IK chunk and per solution checked."""
     rng = np.random.default_rng(seed)
     poses = dest.region.sample(rng, config.goal_samples) @ np.linalg.inv(held.T_grasp_object)
-    solutions = ctx.ik.solve_batch(poses, free_step_rad=config.ik_free_step_rad)
+    solutions = ctx.ik.solve_batch(poses, free_step_rad=config.ik_free_step_rad, poll=poll)
     Q = np.concatenate([np.zeros((0, 7))] + [s for s in solutions if len(s)])
     counts["ik_solutions"] = len(Q)
     if len(Q) == 0:
@@ -68,6 +70,7 @@ def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObjec
     Q = Q[np.lexsort((np.linalg.norm(Q - q_start, axis=1), flips))]
     kept = []
     for q in Q:
+        poll()
         if valid(q):
             kept.append(q)
             if len(kept) == config.max_goals:
@@ -81,10 +84,12 @@ def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObjec
 
 
 def raised_goals(ctx: PlanningContext, steer: ConstrainedSteer, goals: np.ndarray,
-                 height_m: float, free_step_rad: float) -> np.ndarray:
+                 height_m: float, free_step_rad: float,
+                 poll: Callable[[], None] = lambda: None) -> np.ndarray:
     """Goal tree roots (k, 7): each goal with the grasp frame raised ``height_m`` (the IK
     solution at the goal's own J3, its continuous neighbour) when that and the joint segment
-    down to the goal (a near-straight vertical descent over a few cm) are valid; else the goal."""
+    down to the goal (a near-straight vertical descent over a few cm) are valid; else the goal.
+    ``poll`` (a cancel check that raises) is called per goal."""
     if height_m <= 0.0:
         return goals.copy()
     fk = GraspFrameFK(ctx.wam.model)
@@ -92,7 +97,8 @@ def raised_goals(ctx: PlanningContext, steer: ConstrainedSteer, goals: np.ndarra
     T[:, 2, 3] += height_m
     roots = goals.copy()
     for i, (g, sols) in enumerate(zip(goals, ctx.ik.solve_batch(
-            T, free_step_rad=free_step_rad, q_seeds=goals))):
+            T, free_step_rad=free_step_rad, q_seeds=goals, poll=poll))):
+        poll()
         if len(sols) and float(np.max(np.abs(sols[0] - g))) <= 0.5 \
                 and steer.upright.satisfied(sols[0]) and steer.edge_valid(g, sols[0]):
             roots[i] = sols[0]

@@ -107,6 +107,16 @@ class _Query:
             self.canceled = bool(self.should_stop())
         return self.canceled or now - self.t0 > self.time_limit_s
 
+    def poll(self) -> None:
+        """For the long loops of goal preparation: raise on a cancel (``PlanningCanceled``) or
+        once out of time (TIMEOUT)."""
+        if self.stop():
+            if self.canceled:
+                raise PlanningCanceled(STAGE)
+            raise PlanningError(STAGE, ErrorCode.TIMEOUT,
+                                f"the time limit ({self.time_limit_s:.1f} s) ran out while "
+                                "preparing the goal configurations")
+
     def report(self, fraction: float, text: str) -> None:
         if self.stop() and self.canceled:
             raise PlanningCanceled(STAGE)
@@ -182,9 +192,11 @@ def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright:
     lift = vertical_lift(ctx.wam, q_grasp, config.lift_height_m, config.lift_step_m, valid,
                          config.max_step_rad)
     query.report(0.05, f"lifted by {len(lift) - 1} steps")
-    goals = goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts)
+    goals = goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts,
+                                query.poll)
     steer = ConstrainedSteer(upright, valid, config.max_step_rad, config.edge_check_rad)
-    roots = raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad)
+    roots = raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad,
+                         query.poll)
     query.report(0.15, f"{len(goals)} goal configurations")
     chain, chain_done = carry_chain(ctx, held, steer, lift[-1], roots, config) \
         if config.greedy_carry else (lift[-1:], False)
