@@ -34,8 +34,10 @@ flush_period_s (0.5 s), chunk_size_bytes (65536), compression (zstd | lz4 | none
 from __future__ import annotations
 
 import importlib
+import math
 import sys
 import threading
+import time
 from collections import deque
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -62,6 +64,7 @@ SUBSCRIPTION_DEPTH = 100  # messages queued per topic; generous so bursts are no
 # Transient local, but history rather than state: repeating another run's last log line at
 # the start of a file would read as if it happened in this run.
 NOT_REPEATED_TOPICS = frozenset({"/rosout"})
+FULL_RESCAN_PERIOD_S = 5.0  # discovery re-reads every offer at least this often (s)
 
 
 def import_message_type(type_name: str) -> type:
@@ -119,6 +122,8 @@ class RecorderNode(Node):
         self._skipped: set[str] = set()
         self._writer: McapRecordingWriter | None = None
         self._definitions = MessageDefinitionSource()
+        self._graph_signature: tuple[tuple[str, tuple[str, ...], int], ...] = ()
+        self._last_full_scan_s = -math.inf
         # Control (services, discovery) is serialized. Each topic has its own exclusive group
         # (see _Topic.group): topics are written in parallel, one topic's messages in order.
         self._control = MutuallyExclusiveCallbackGroup()
@@ -165,8 +170,20 @@ class RecorderNode(Node):
     # -- discovery -----------------------------------------------------------------------------
 
     def discover(self) -> None:
-        """Subscribe to new topics; refresh offers and re-subscribe when they change."""
-        for name, types in self.get_topic_names_and_types():
+        """Subscribe to new topics; refresh offers and re-subscribe when they change.
+
+        The per-topic publisher queries are the cost of a scan; they run only when the topics,
+        their types or their publisher counts changed, or ``FULL_RESCAN_PERIOD_S`` passed (a
+        publisher replaced by one with another QoS keeps the count)."""
+        topics = self.get_topic_names_and_types()
+        signature = tuple((name, tuple(types), self.count_publishers(name))
+                          for name, types in topics)
+        now_s = time.monotonic()
+        if signature == self._graph_signature and \
+                now_s - self._last_full_scan_s < FULL_RESCAN_PERIOD_S:
+            return
+        self._graph_signature, self._last_full_scan_s = signature, now_s
+        for name, types in topics:
             if name in self._skipped:
                 continue
             type_name = types[0]

@@ -3,9 +3,11 @@
     python -m wam_sim.sim_node --ros-args -p scene:=kettle_counter -p rate_hz:=50.0 \
         -p initial_configuration:="[0.0, 0.0, 0.0, 1.57, 0.0, 0.0, 0.0]"
 
-Publishes ``/joint_states`` (all 7 arm + 8 hand joints), ``/objects`` (pregrasp_msgs/ObjectStates)
-at ``rate_hz``; ``/robot_description`` (latched: transient local); ``/scene_markers`` (5 Hz, at
-up to 20 Hz while an object moves, and at once on coupling changes). Serves
+Publishes ``/joint_states`` (all 7 arm + 8 hand joints) at ``rate_hz``; ``/objects``
+(pregrasp_msgs/ObjectStates) at ``rate_hz`` while an object moves or changes coupling, else at
+5 Hz; ``/robot_description`` (latched: transient local); ``/scene_markers`` (1 Hz, at up to
+20 Hz while an object moves, and at once on coupling changes). The idle rates keep an idle
+graph cheap (issue 14) and late joiners served. Serves
 ``/wam/execute_trajectory`` (pregrasp_msgs/action/ExecuteTrajectory).
 
 One timer (the tick) moves the world: it samples the active trajectory at the node-clock time it
@@ -52,7 +54,8 @@ from wam_sim.sim_state import GoalPlan, SimState, build_sim_state
 from wam_sim.trajectory_validation import (RawPoint, SimError, arm_limits, check_configuration,
                                           check_point_count)
 
-MARKER_PERIOD_S = 0.2          # steady marker rate, for late joiners (RViz/Foxglove)
+MARKER_PERIOD_S = 1.0          # steady marker rate, for late joiners (RViz/Foxglove)
+OBJECTS_IDLE_PERIOD_S = 0.2    # /objects while nothing moves (every tick while objects move)
 MARKER_MIN_GAP_S = 0.05        # while objects move: at most 20 Hz of markers
 RESULT_FLUSH_S = 0.3           # at shutdown: time for an aborted goal's result to go out
 
@@ -74,6 +77,8 @@ class WamSimNode(Node):
         self._t_start_ns = 0
         self._last_markers_ns = 0
         self._markers_version = -1
+        self._objects_version: tuple[int, int] = (0, -1)
+        self._last_objects_ns = 0
         self._state, self._scene, urdf, rate_hz = self._configure()
         self._period_s = 1.0 / rate_hz
         self._tick_done = threading.Condition()
@@ -189,24 +194,35 @@ class WamSimNode(Node):
             self._ticker.join(timeout=2.0)
         super().destroy_node()
 
+    def _objects_msg(self, stamp: Any) -> ObjectStates:
+        """Every object's pose, angle and coupling (call under the lock)."""
+        objects = ObjectStates()
+        for o in self._state.objects.values():
+            m = ObjectStateMsg(name=o.name, pose=pose_msg(o.T_world_object),
+                               theta_rad=float(o.theta_rad), coupling=o.coupling)
+            m.header.stamp, m.header.frame_id = stamp, "world"
+            objects.objects.append(m)
+        return objects
+
     def _tick(self) -> None:
         """Advance the active trajectory to now, publish joint and object states."""
         if not self.context.ok():
             return
         now = self.get_clock().now()
+        objects = None
         with self._lock:
             if self._state.trajectory is not None:
                 self._state.advance((now.nanoseconds - self._t_start_ns) * 1e-9)
             joints = self._joint_state_msg(now.to_msg())
-            objects = ObjectStates()
-            for o in self._state.objects.values():
-                m = ObjectStateMsg(name=o.name, pose=pose_msg(o.T_world_object),
-                                   theta_rad=float(o.theta_rad), coupling=o.coupling)
-                m.header.stamp, m.header.frame_id = now.to_msg(), "world"
-                objects.objects.append(m)
+            version = (id(self._state), self._state.objects_version)   # a reset is a change
+            if (version != self._objects_version
+                    or now.nanoseconds - self._last_objects_ns >= OBJECTS_IDLE_PERIOD_S * 1e9):
+                objects = self._objects_msg(now.to_msg())
+                self._objects_version, self._last_objects_ns = version, now.nanoseconds
             moved = self._state.objects_version != self._markers_version
         self._pub_joints.publish(joints)
-        self._pub_objects.publish(objects)
+        if objects is not None:
+            self._pub_objects.publish(objects)
         if moved and now.nanoseconds - self._last_markers_ns >= MARKER_MIN_GAP_S * 1e9:
             self._publish_markers()
         with self._tick_done:
