@@ -48,9 +48,9 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.planners.rotation.caging import CagingSet
 from pregrasp_planner.planners.rotation.config import STAGE, RotationConfig
-from pregrasp_planner.polling import StopPoll
 from pregrasp_planner.planners.rotation.steps import (Node, RotationSteps, RotationWorld, densify,
                                                       rotation_world)
+from pregrasp_planner.polling import StopPoll
 
 __all__ = ["RotationResult", "plan_caging_rotation"]
 
