@@ -79,11 +79,14 @@ def _check(progress: Progress | None, should_stop: Callable[[], bool] | None,
 
 
 def _first_bad_segment(is_valid: Callable[[FloatArray], bool], near: Callable[[], bool],
-                       path: FloatArray, step: float, first: int = 0) -> int:
+                       path: FloatArray, step: float, first: int = 0,
+                       poll: Callable[[], None] = lambda: None) -> int:
     """Index i >= first of the first segment path[i] -> path[i + 1] with an invalid
     configuration when sampled every ``step`` [rad] (and finer where it skims furniture,
-    :func:`.dense_check.segment_clear`); -1 if none."""
+    :func:`.dense_check.segment_clear`); -1 if none. ``poll`` (a cancel check that raises)
+    is called per segment."""
     for i in range(first, len(path) - 1):
+        poll()
         a, d = path[i], path[i + 1] - path[i]
         n = segment_samples(float(np.linalg.norm(d)), step)
         if not segment_clear(lambda s: is_valid(a + s * d), near, n):
@@ -102,9 +105,12 @@ def _verify_and_repair(ctx: PlanningContext, Q: FloatArray, is_valid: Callable[[
     table top); such a segment is re-planned locally, between its two valid end points, with
     motion checks denser than the finest verification, and spliced in."""
     extent = float(np.linalg.norm(ctx.wam.q_upper - ctx.wam.q_lower))  # OMPL's, for the WAM
+    # Cancel only: a found path is verified even past the deadline, as it always was.
+    poll = StopPoll(STAGE, should_stop)
     i = 0
     for attempt in range(_MAX_REPAIRS + 1):
-        i = _first_bad_segment(is_valid, near, Q, config.verify_step_rad, i)  # earlier ones passed
+        i = _first_bad_segment(is_valid, near, Q, config.verify_step_rad, i,  # earlier passed
+                               poll)
         if i < 0:
             return Q
         if attempt == _MAX_REPAIRS:
