@@ -162,26 +162,37 @@ def _check_theta(name: str, value: float) -> float:
 
 
 
+def _cageable_at(search: _Search, theta: float, q_ref: np.ndarray,
+                 poll: Callable[[], None]) -> bool:
+    """True if some caging grasp has a valid configuration at theta [rad] (the first found
+    ends the search); ``poll`` is called per grasp."""
+    for k in range(len(search.cs)):
+        poll()
+        if len(search.configurations(theta, k, q_ref, 1)):
+            return True
+    return False
+
+
 def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, theta_i: float,
-                     theta_t: float, q_ref: np.ndarray
+                     theta_t: float, q_ref: np.ndarray, poll: Callable[[], None]
                      ) -> tuple[list[tuple[np.ndarray, int]], np.ndarray, float]:
     """(start nodes' (q, k), their q (m, 7), the shortest turn theta_t - theta_i wrapped into
     [-pi, pi) [rad]); typed errors when the object collides at either end or no caging
-    configuration exists at either end (a turn of ~0 needs none at theta_t)."""
+    configuration exists at either end (a turn of ~0 needs none at theta_t). ``poll`` (the
+    cancel check, which raises) is called per caging grasp."""
     cfg, n_grasps = search.cfg, len(search.cs)
     for label, th in (("theta_i", theta_i), ("theta_t", theta_t)):
         if world.checker.object_collides(obj.name, obj.T_world_object(th)):
             raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
                                 f"{obj.name!r} collides with the world at {label} = "
                                 f"{math.degrees(th):.1f} deg")
-    starts, start_qs = search.start_states(theta_i, q_ref, cfg.start_solutions_per_grasp)
+    starts, start_qs = search.start_states(theta_i, q_ref, cfg.start_solutions_per_grasp, poll)
     if not starts:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no collision-free caging configuration at theta_i = "
                             f"{math.degrees(theta_i):.1f} deg ({n_grasps} caging grasps)")
     delta = float(wrap_angle(theta_t - theta_i))
-    if abs(delta) > 1e-12 and not any(
-            len(search.configurations(theta_t, k, q_ref, 1)) for k in range(n_grasps)):
+    if abs(delta) > 1e-12 and not _cageable_at(search, theta_t, q_ref, poll):
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no collision-free caging configuration at theta_t = "
                             f"{math.degrees(theta_t):.1f} deg ({n_grasps} caging grasps)")
@@ -242,13 +253,15 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
     q_ref = ctx.wam.q_home if q_reference is None else \
         finite_vector(q_reference, "q_reference", 7, STAGE)
     world = rotation_world(ctx)
-    cs = world.caging_set(ctx, obj, config.caging, StopPoll(STAGE, should_stop))
+    poll = StopPoll(STAGE, should_stop)
+    cs = world.caging_set(ctx, obj, config.caging, poll)
     if len(cs) == 0:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no caging grasp on the handle of {object_name!r} passes the caging "
                             f"test ({cs.num_candidates} candidates)")
     search = _Search(ctx, obj, cs, config, world)
-    starts, start_qs, delta = _feasible_starts(search, world, obj, theta_i, theta_t, q_ref)
+    starts, start_qs, delta = _feasible_starts(search, world, obj, theta_i, theta_t, q_ref,
+                                               poll)
     goal_node, expansions, details = _search_turns(search, starts, theta_i, delta, seed,
                                                    should_stop, progress)
     if goal_node is None:

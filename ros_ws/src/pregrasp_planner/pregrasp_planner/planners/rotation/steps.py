@@ -177,12 +177,15 @@ class RotationSteps:
                     break
         return np.array(kept).reshape(-1, 7)
 
-    def start_states(self, theta: float, q_reference: np.ndarray, per_grasp: int
+    def start_states(self, theta: float, q_reference: np.ndarray, per_grasp: int,
+                     poll: Callable[[], None] = lambda: None
                      ) -> tuple[list[tuple[np.ndarray, int]], np.ndarray]:
         """Start nodes' (q, k) at theta: every caging grasp's valid IK solutions (``per_grasp``
-        nearest q_reference), nearest to q_reference first, and their q as an (m, 7) array."""
+        nearest q_reference), nearest to q_reference first, and their q as an (m, 7) array.
+        ``poll`` (a cancel check that raises) is called per caging grasp."""
         starts, start_qs = [], []
         for k in range(len(self.cs)):
+            poll()
             for q in self.configurations(theta, k, q_reference, per_grasp):
                 starts.append((q, k))
                 start_qs.append(q)
