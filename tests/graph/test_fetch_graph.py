@@ -218,6 +218,34 @@ def test_planner_goals_are_validated_too(kettle_graph, client) -> None:
     _plan_only_ok(client)
 
 
+SPOOFED_JOINT_STATES = [
+    JointState(name=[f"wam_j{i}" for i in range(1, 8)], position=[0.0, 0.1, 0.2]),  # 7 and 3
+    JointState(name=["bh_j11", "bh_j12"], position=[0.0, 0.0]),                  # no arm joints
+    JointState(name=["wam_j1"] * 7, position=[0.0] * 7),                          # repeated name
+]
+
+
+def test_spoofed_joint_states_are_ignored(kettle_graph, client) -> None:
+    # Malformed states at 4x the simulator's rate: before, one of them landing last made the
+    # fetch abort with INTERNAL_ERROR (KeyError 'wam_j1'); now the orchestrator drops them.
+    def start_spoofing():
+        pub = client.node.create_publisher(JointState, "/joint_states", 10)
+        spoofs = iter(SPOOFED_JOINT_STATES * 100_000)
+        return pub, client.node.create_timer(0.005, lambda: pub.publish(next(spoofs)))
+
+    _reset(client)
+    pub, timer = client._in_executor(start_spoofing)
+    try:
+        for _ in range(3):
+            status, result = _fetch(client, object_name="kettle", plan_only=True, seed=3)
+            assert result.error_code != ErrorCode.INTERNAL_ERROR, result.error_message
+            assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+    finally:
+        client._in_executor(lambda: (timer.cancel(), client.node.destroy_timer(timer),
+                                     client.node.destroy_publisher(pub)))
+    _plan_only_ok(client)
+
+
 def test_second_goal_while_busy_is_rejected(kettle_graph, client) -> None:
     _reset(client)
     first = client.send_goal(FetchObject, FETCH, FetchObject.Goal(object_name="kettle", seed=1))

@@ -10,12 +10,14 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any, Callable, Protocol
 
 import numpy as np
 from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
                                   PlanTransport, SelectTransition)
 from pregrasp_msgs.msg import StageResult, StageTiming
+from rclpy.clock import Clock
+from rclpy.publisher import Publisher
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -24,10 +26,12 @@ from wam_description.models import Q_HOME_RAD
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.task.rules import TARGET_REACH_TIME_LIMIT_S
 from pregrasp_planner.task.sequence import FetchRequest, PlannedStage, run_fetch
+from .async_calls import AsyncCalls, SafeActionClient
 from .conversions import configurations_to_msgs, msgs_to_configurations, trajectory_positions
 
 if TYPE_CHECKING:
-    from .orchestrator import OrchestratorNode
+    from rclpy.impl.rcutils_logger import RcutilsLogger
+    from wam_description.scene import Scene
 
 ARM_JOINTS = tuple(f"wam_j{i}" for i in range(1, 8))
 DEFAULT_PLANNING_TIMEOUT_S = 60.0
@@ -39,11 +43,26 @@ PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "tr
             "release": 0.95}
 
 
+class FetchNode(Protocol):
+    """What a run needs of the node it runs in (the orchestrator; a Protocol, so that this
+    module does not import the node that imports it)."""
+
+    scene: Scene
+    calls: AsyncCalls
+    actions: dict[str, tuple[SafeActionClient, str]]  # stage -> (client, action name)
+    stage_results_pub: Publisher
+    joint_state: JointState | None  # the last well-formed /joint_states
+    objects: dict[str, Any]         # object name -> its last pregrasp_msgs/ObjectState
+
+    def get_logger(self) -> RcutilsLogger: ...
+    def get_clock(self) -> Clock: ...
+
+
 class FetchRun:
     """One FetchObject run: the fetch's stages (task.sequence.FetchStages) as planner actions
     executed on the simulator, and their feedback, stage results and timings."""
 
-    def __init__(self, node: OrchestratorNode, gh: Any, result: FetchObject.Result) -> None:
+    def __init__(self, node: FetchNode, gh: Any, result: FetchObject.Result) -> None:
         self.node, self.gh, self.result = node, gh, result
         self.stage = "goal"
         self.plan_timeout = DEFAULT_PLANNING_TIMEOUT_S
@@ -76,7 +95,7 @@ class FetchRun:
         msg.header.stamp = self.node.get_clock().now().to_msg()
         if trajectory is not None:
             msg.trajectory = trajectory
-        self.node._stage_pub.publish(msg)
+        self.node.stage_results_pub.publish(msg)
 
     def timing(self, stage: str, planning_s: float, execution_s: float = 0.0) -> None:
         self.result.timings.append(StageTiming(stage=stage, planning_time_s=float(planning_s),
@@ -87,14 +106,14 @@ class FetchRun:
                           velocity=[0.0] * 7, effort=[0.0] * 7)
 
     async def plan(self, stage: str, goal: Any, status: Callable[[Any], str]) -> Any:
-        client, name = self.node._actions[stage]
+        client, name = self.node.actions[stage]
 
         def on_feedback(msg: Any) -> None:
             fb = msg.feedback
             self.feedback(self.stage, f"{stage}: {status(fb)}",
                           float(getattr(fb, "progress", 0.5)))
 
-        res = await self.node._calls.run_action(client, name, goal, stage,
+        res = await self.node.calls.run_action(client, name, goal, stage,
                                                 self.plan_timeout + 10.0, self.canceled,
                                                 on_feedback)
         if res.error_code != ErrorCode.SUCCESS:
@@ -118,8 +137,8 @@ class FetchRun:
         goal = ExecuteTrajectory.Goal(trajectory=trajectory or JointTrajectory(),
                                       hand_preshape=hand, object_name=object_name,
                                       coupling=coupling)
-        client, name = self.node._actions["execute"]
-        res = await self.node._calls.run_action(client, name, goal, stage,
+        client, name = self.node.actions["execute"]
+        res = await self.node.calls.run_action(client, name, goal, stage,
                                                 min(self.exec_timeout, duration + 30.0),
                                                 self.canceled)
         if res.error_code != ErrorCode.SUCCESS:
@@ -132,7 +151,7 @@ class FetchRun:
     def current_state(self, object_name: str) -> float:
         """Read the arm configuration and the object's orientation from the simulator."""
         node = self.node
-        js = node._joint_state
+        js = node.joint_state
         if js is None:
             if not self.plan_only:
                 raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
@@ -141,7 +160,7 @@ class FetchRun:
         else:
             by_name = dict(zip(js.name, js.position))
             self.q_now = np.array([by_name[n] for n in ARM_JOINTS])
-        state = node._objects.get(object_name)
+        state = node.objects.get(object_name)
         if state is None:
             if not self.plan_only:
                 raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
@@ -165,9 +184,9 @@ class FetchRun:
         self.plan_only = plan_only
         if not plan_only:  # right after start-up the simulator may not be discovered yet
             for _ in range(int(STATE_WAIT_S / 0.1)):
-                if self.node._joint_state is not None and object_name in self.node._objects:
+                if self.node.joint_state is not None and object_name in self.node.objects:
                     break
-                await self.node._calls.sleep(0.1)
+                await self.node.calls.sleep(0.1)
         self.theta_i = self.current_state(object_name)
         self.result.theta_initial_rad = self.result.theta_target_rad = self.theta_i
         outcome = await run_fetch(self, FetchRequest(method, self.theta_i, self.plan_timeout,

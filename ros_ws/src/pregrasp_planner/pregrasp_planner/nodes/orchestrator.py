@@ -35,7 +35,8 @@ from wam_description.scene import SceneError, default_scene_name, load_scene
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
-from .fetch_run import DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S, FetchRun
+from .conversions import joint_state_to_q
+from .fetch_run import ARM_JOINTS, DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S, FetchRun
 from .planner_server import run_node
 
 SERVICE_TIMEOUT_S = 5.0
@@ -50,18 +51,18 @@ class OrchestratorNode(Node):
         except SceneError as err:
             raise ConfigError(f"parameter scene: {err}") from None
         self._group = ReentrantCallbackGroup()
-        self._calls = AsyncCalls(self, self._group)
+        self.calls = AsyncCalls(self, self._group)
         self._lock = threading.Lock()
         self._busy = False
-        self._joint_state: JointState | None = None
-        self._objects: dict[str, Any] = {}
+        self.joint_state: JointState | None = None
+        self.objects: dict[str, Any] = {}
         self.create_subscription(JointState, "/joint_states", self._on_joints, 10,
                                  callback_group=self._group)
         self.create_subscription(ObjectStates, "/objects", self._on_objects, 10,
                                  callback_group=self._group)
-        self._stage_pub = self.create_publisher(StageResult, "/fetch_object/stage_results", 10)
+        self.stage_results_pub = self.create_publisher(StageResult, "/fetch_object/stage_results", 10)
         g = self._group
-        self._actions = {
+        self.actions = {
             "selection": (SafeActionClient(self, SelectTransition, "/select_transition",
                                        callback_group=g), "/select_transition"),
             "rotation": (SafeActionClient(self, PlanRotation, "/plan_rotation", callback_group=g),
@@ -84,10 +85,18 @@ class OrchestratorNode(Node):
 
     # ------------------------------------------------------------------ state
     def _on_joints(self, msg: JointState) -> None:
-        self._joint_state = msg
+        # A malformed state (repeated or missing arm joints, unequal arrays, NaN) is dropped,
+        # not stored: a fetch plans from the last well-formed one, never from a spoof.
+        try:
+            joint_state_to_q(msg, ARM_JOINTS, "goal")
+        except PlanningError as err:
+            self.get_logger().warning(f"ignored a malformed /joint_states: {err.reason}",
+                                      throttle_duration_sec=5.0)
+            return
+        self.joint_state = msg
 
     def _on_objects(self, msg: ObjectStates) -> None:
-        self._objects = {o.name: o for o in msg.objects}
+        self.objects = {o.name: o for o in msg.objects}
 
     def _on_goal(self, goal: FetchObject.Goal) -> GoalResponse:
         with self._lock:
@@ -166,13 +175,13 @@ class OrchestratorNode(Node):
         for _ in range(20):  # a recorder started with the graph may still be discovering
             if self._rec_start.service_is_ready():
                 break
-            await self._calls.sleep(0.1)
+            await self.calls.sleep(0.1)
         if not self._rec_start.service_is_ready():
             self.get_logger().info("no recorder running: this fetch is not recorded")
             return ""
         future = self._rec_start.call_async(StartRecording.Request(label=label))
         try:
-            response = await self._calls.wait(future, SERVICE_TIMEOUT_S, "recording",
+            response = await self.calls.wait(future, SERVICE_TIMEOUT_S, "recording",
                                                "/recorder/start")
         except PlanningError as err:
             self.get_logger().warning(f"recording not started: {err}")
@@ -182,7 +191,7 @@ class OrchestratorNode(Node):
     async def _stop_recording(self) -> None:
         if self._rec_stop.service_is_ready():
             try:
-                await self._calls.wait(self._rec_stop.call_async(StopRecording.Request()),
+                await self.calls.wait(self._rec_stop.call_async(StopRecording.Request()),
                                        SERVICE_TIMEOUT_S, "recording", "/recorder/stop")
             except PlanningError as err:
                 self.get_logger().warning(f"recording not stopped cleanly: {err}")
