@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Iterable, Protocol
 
 import numpy as np
-from wam_description.scene.geometry import wrap_angle
+from wam_description.scene.geometry import SAME_ANGLE_TOL_RAD, same_angle
 
 from pregrasp_planner.errors import ErrorCode
 
@@ -31,16 +31,12 @@ REACH_RETRY_CODES = frozenset({ErrorCode.PLANNING_FAILED, ErrorCode.TIMEOUT,
 #: reach's full limit). In the seed-0 experiments the slowest of 110 successful reaches to q_t
 #: took 4.6 s, while each of the 13 that failed used its whole 60 s before the retry.
 TARGET_REACH_TIME_LIMIT_S = 10.0
-#: Two object orientations closer than this [rad] are the same: no rotation is needed, and the
-#: selection's candidate at that orientation is the one the fallback reuses. Selection samples
-#: theta_i exactly, so anything far above float rounding and far below a sampling step works.
-SAME_ANGLE_TOL_RAD = 1e-9
-
-
-def same_angle(a_rad: float, b_rad: float) -> bool:
-    """True when the two orientations [rad] are the same up to a full turn."""
-    return abs(float(wrap_angle(a_rad - b_rad))) <= SAME_ANGLE_TOL_RAD
-
+# When two orientations are the same (no rotation needed; the fallback reuses the selection's
+# candidate at theta_i) is decided by `same_angle` of the scene geometry, which the rotation
+# planner uses too; re-exported here with the other rules.
+__all__ = ["REACH_RETRY_CODES", "ROTATION_FALLBACK_CODES", "SAME_ANGLE_TOL_RAD",
+           "TARGET_REACH_TIME_LIMIT_S", "OrientationSamples", "direct_configurations",
+           "same_angle"]
 
 class OrientationSamples(Protocol):
     """The pre-planning samples of one orientation (a selection candidate)."""

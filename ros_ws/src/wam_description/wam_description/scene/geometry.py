@@ -33,6 +33,17 @@ def wrap_angle(a: ArrayLike) -> FloatArray:
     return np.mod(np.asarray(a, dtype=float) + math.pi, TWO_PI) - math.pi
 
 
+#: Two object orientations closer than this [rad] (modulo a full turn) are the same one: the
+#: selection's theta_t equals theta_i, no rotation is planned. Far below any sampling step
+#: (the selection's is >= 0.1 deg) and far above the rounding of a wrapped difference.
+SAME_ANGLE_TOL_RAD = 1e-9
+
+
+def same_angle(a_rad: float, b_rad: float) -> bool:
+    """True when the two orientations [rad] are the same up to a full turn."""
+    return abs(float(wrap_angle(a_rad - b_rad))) <= SAME_ANGLE_TOL_RAD
+
+
 def rpy_to_matrix(rpy: ArrayLike) -> FloatArray:
     """Rotation matrices (..., 3, 3) from fixed-axis roll, pitch, yaw (..., 3) in rad."""
     rpy = np.asarray(rpy, dtype=float)

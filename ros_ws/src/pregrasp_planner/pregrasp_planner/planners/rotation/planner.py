@@ -41,7 +41,7 @@ from typing import Callable
 import numpy as np
 
 from wam_description.scene import ObjectModel
-from wam_description.scene.geometry import wrap_angle
+from wam_description.scene.geometry import same_angle, wrap_angle
 
 from pregrasp_planner.config_checks import finite_vector
 from pregrasp_planner.context import PlanningContext
@@ -192,7 +192,7 @@ def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, th
                             f"no collision-free caging configuration at theta_i = "
                             f"{math.degrees(theta_i):.1f} deg ({n_grasps} caging grasps)")
     delta = float(wrap_angle(theta_t - theta_i))
-    if abs(delta) > 1e-12 and not _cageable_at(search, theta_t, q_ref, poll):
+    if not same_angle(theta_t, theta_i) and not _cageable_at(search, theta_t, q_ref, poll):
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no collision-free caging configuration at theta_t = "
                             f"{math.degrees(theta_t):.1f} deg ({n_grasps} caging grasps)")
@@ -205,7 +205,7 @@ def _search_turns(search: _Search, starts: list[tuple[np.ndarray, int]], theta_i
     """The A* toward theta_i + delta and, with ``direction='both'``, then the long way round;
     (goal node or None, expansions over all searches, one line per failed search)."""
     goals = [theta_i + delta]
-    if search.cfg.direction == "both" and abs(delta) > 1e-12:
+    if search.cfg.direction == "both" and not same_angle(delta, 0.0):
         goals.append(theta_i + delta - math.copysign(2.0 * math.pi, delta))
     rng = np.random.default_rng(seed)
     expansions, details = 0, []
