@@ -78,6 +78,19 @@ class CollisionWorld:
         self.object_name = object_name
         gm = pin.buildGeomFromUrdfString(self.model, wam.urdf, pin.COLLISION)
         parent, coll_names = urdf_tree(wam.urdf)
+        self._name_robot_geometry(gm, parent, coll_names)
+        furniture, static_objects = self._add_world_shapes(gm)
+        pairs = self._world_pairs(gm, furniture, static_objects, moving_object, hand_may_touch)
+        pairs |= self._self_pairs(parent, coll_names)
+        for a, b in sorted(pairs):
+            gm.addCollisionPair(pin.CollisionPair(a, b))
+        self.gm = gm
+        self.gd = pin.GeometryData(gm)
+        self.pairs = [(cp.first, cp.second) for cp in gm.collisionPairs]
+
+    def _name_robot_geometry(self, gm: pin.GeometryModel, parent: dict[str, str],
+                             coll_names: dict[str, list[str]]) -> None:
+        """Sets names/link_of of the robot shapes and the wrist-on and hand shape ids."""
         self.link_of: dict[int, str] = {}
         self.names: list[str] = []
         for gid, go in enumerate(gm.geometryObjects):
@@ -91,62 +104,85 @@ class CollisionWorld:
             self.names.append(f"robot/{_strip_part(label)}")
         robot = list(range(len(self.names)))
         self.robot_ids = robot
-        wrist = ET.fromstring(wam.urdf).find(f".//joint[@name='{WRIST_JOINT}']/child")
+        wrist = ET.fromstring(self.wam.urdf).find(f".//joint[@name='{WRIST_JOINT}']/child")
         wrist_link = wrist.get("link")
         self.near_hand = {g for g in robot if self._descends(self.link_of[g], wrist_link, parent)}
         self.hand_ids = [g for g in robot
                          if self._descends(self.link_of[g], HAND_BASE_FRAME, parent)]
 
-        def add(name: str, geom: coal.CollisionGeometry, T: np.ndarray) -> int:
-            gid = gm.addGeometryObject(pin.GeometryObject(name, 0, 0, pin.SE3(T), geom))
-            self.names.append(name)
-            return gid
+    def _add(self, gm: pin.GeometryModel, name: str, geom: coal.CollisionGeometry,
+             T_world_shape: np.ndarray) -> int:
+        """Adds a world-fixed shape (pose 4x4, m) and returns its geometry id."""
+        gid = gm.addGeometryObject(pin.GeometryObject(name, 0, 0, pin.SE3(T_world_shape), geom))
+        self.names.append(name)
+        return gid
 
-        furniture = {b.name: add(f"furniture/{b.name}", coal.Box(*b.size_xyz_m), b.T_world_box)
-                     for b in scene.furniture}
+    def _add_world_shapes(self, gm: pin.GeometryModel) -> tuple[dict[str, int], list[int]]:
+        """Adds furniture and objects at their initial poses; sets ``moving`` (the shapes of
+        object_name). Returns (furniture id by name, ids of the other objects' shapes)."""
+        furniture = {b.name: self._add(gm, f"furniture/{b.name}", coal.Box(*b.size_xyz_m),
+                                       b.T_world_box)
+                     for b in self.scene.furniture}
         static_objects: list[int] = []
         # Shapes of object_name: (geometry id, T_object_prim), re-placed by place().
         self.moving: list[tuple[int, np.ndarray]] = []
-        for name, obj in scene.objects.items():
+        for name, obj in self.scene.objects.items():
             T0 = obj.T_world_object(obj.theta_initial_rad)
             for prim in obj.geometry:
-                gid = add(f"{name}/{prim.name}", coal_geometry(prim.kind, prim.dims),
-                          T0 @ prim.T_object_prim)
-                if name == object_name:
+                gid = self._add(gm, f"{name}/{prim.name}", coal_geometry(prim.kind, prim.dims),
+                                T0 @ prim.T_object_prim)
+                if name == self.object_name:
                     self.moving.append((gid, np.asarray(prim.T_object_prim)))
                 else:
                     static_objects.append(gid)
+        return furniture, static_objects
+
+    def _world_pairs(self, gm: pin.GeometryModel, furniture: dict[str, int],
+                     static_objects: list[int], moving_object: bool,
+                     hand_may_touch: bool) -> set[tuple[int, int]]:
+        """Robot-world and robot-object pairs, plus the moving object's pairs (which adds the
+        lowered copies of the surfaces it may rest on)."""
+        robot = self.robot_ids
         target = [g for g, _ in self.moving]
         pairs: set[tuple[int, int]] = set()
         for r in robot:
             pairs.update((r, w) for w in list(furniture.values()) + static_objects)
             if not (hand_may_touch and r in self.near_hand):
                 pairs.update((r, t) for t in target)
-        if moving_object and object_name is not None:
-            # Surfaces the object may rest on: its support and every destination surface. The
-            # object is checked against copies lowered by SUPPORT_SINK_TOL_M, so standing on
-            # them is fine and sinking into them (or hitting their sides) is not.
-            surfaces = {scene.objects[object_name].support} | {
-                d.surface for d in scene.destinations.values()}
-            world = static_objects + [g for n, g in furniture.items() if n not in surfaces]
-            for box in scene.furniture:
-                if box.name in surfaces:
-                    T = np.array(box.T_world_box)
-                    T[2, 3] -= SUPPORT_SINK_TOL_M
-                    world.append(add(f"furniture/{box.name}", coal.Box(*box.size_xyz_m), T))
+        if moving_object and self.object_name is not None:
+            world = self._moving_object_world(gm, furniture, static_objects)
             for t in target:
                 pairs.update((t, w) for w in world)
                 pairs.update((r, t) for r in robot if r not in self.near_hand)
-        for a in robot:  # self pairs: non-adjacent, not allowed
+        return pairs
+
+    def _moving_object_world(self, gm: pin.GeometryModel, furniture: dict[str, int],
+                             static_objects: list[int]) -> list[int]:
+        """Ids the moving object is checked against; adds the lowered surface copies."""
+        # Surfaces the object may rest on: its support and every destination surface. The
+        # object is checked against copies lowered by SUPPORT_SINK_TOL_M, so standing on
+        # them is fine and sinking into them (or hitting their sides) is not.
+        surfaces = {self.scene.objects[self.object_name].support} | {
+            d.surface for d in self.scene.destinations.values()}
+        world = static_objects + [g for n, g in furniture.items() if n not in surfaces]
+        for box in self.scene.furniture:
+            if box.name in surfaces:
+                T = np.array(box.T_world_box)
+                T[2, 3] -= SUPPORT_SINK_TOL_M
+                world.append(self._add(gm, f"furniture/{box.name}", coal.Box(*box.size_xyz_m), T))
+        return world
+
+    def _self_pairs(self, parent: dict[str, str],
+                    coll_names: dict[str, list[str]]) -> set[tuple[int, int]]:
+        """Robot self pairs: not on adjacent links, not allowed."""
+        robot = self.robot_ids
+        pairs: set[tuple[int, int]] = set()
+        for a in robot:
             for b in robot:
                 if a < b and not self._may_touch(self.link_of[a], self.link_of[b], parent,
                                                  coll_names):
                     pairs.add((a, b))
-        for a, b in sorted(pairs):
-            gm.addCollisionPair(pin.CollisionPair(a, b))
-        self.gm = gm
-        self.gd = pin.GeometryData(gm)
-        self.pairs = [(cp.first, cp.second) for cp in gm.collisionPairs]
+        return pairs
 
     @staticmethod
     def _descends(link: str, ancestor: str, parent: dict[str, str]) -> bool:
