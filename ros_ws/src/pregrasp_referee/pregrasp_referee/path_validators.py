@@ -20,7 +20,7 @@ import pinocchio as pin
 from pregrasp_referee.cage_test import CageTest
 from pregrasp_referee.collision_world import CollisionWorld, Preshape
 from wam_description.models import GRASP_FRAME, WamModel
-from wam_description.scene import Scene
+from wam_description.scene import ObjectModel, Scene
 
 _TWO_PI = 2.0 * math.pi
 
@@ -180,6 +180,27 @@ def check_rotation(path: np.ndarray, object_thetas: Sequence[float], wam: WamMod
     th = np.asarray(object_thetas, dtype=float).reshape(-1)
     if len(th) != len(p):
         return [f"object_thetas has {len(th)} values for {len(p)} path points"]
+    out = _theta_checks(th, theta_i, theta_t, tol_rad, max_theta_step_rad, backtrack_tol_rad)
+    obj = scene.objects[object_name]
+    world = CollisionWorld(wam, scene, preshape, object_name, moving_object=True)
+    cage = CageTest(world)
+    Q, TH, locs = _interpolate(p, resolution_rad, th)
+    hits, caged = _cage_hits(world, cage, obj, object_name, Q, TH, penetration_tol_m)
+    out += _group_runs(hits, locs)
+    candidates = np.nonzero(caged)[0]
+    if len(candidates):
+        picks = candidates[np.unique(np.linspace(0, len(candidates) - 1,
+                                                 min(cage_test_points, len(candidates))).round()
+                                     .astype(int))]
+        for k in picks:
+            out += _escape_test(world, cage, obj, Q[k], float(TH[k]), locs[k], max_escape_rad,
+                                escape_step_m)
+    return out
+
+
+def _theta_checks(th: np.ndarray, theta_i: float, theta_t: float, tol_rad: float,
+                  max_theta_step_rad: float, backtrack_tol_rad: float) -> list[str]:
+    """The object thetas (rad) start/end at theta_i/theta_t and move in small forward steps."""
     out = []
     for label, value, want in (("starts", th[0], theta_i), ("ends", th[-1], theta_t)):
         err = abs(float(wrap(value - want)))
@@ -198,11 +219,15 @@ def check_rotation(path: np.ndarray, object_thetas: Sequence[float], wam: WamMod
                        f"{max_theta_step_rad:.4f} rad")
         elif d * direction < -backtrack_tol_rad:
             out.append(f"point {i}->{i + 1}: object theta turns back by {d:+.4f} rad")
-    obj = scene.objects[object_name]
+    return out
+
+
+def _cage_hits(world: CollisionWorld, cage: CageTest, obj: ObjectModel, object_name: str,
+               Q: np.ndarray, TH: np.ndarray, penetration_tol_m: float
+               ) -> tuple[list[dict[str, float | None]], np.ndarray]:
+    """Per sample (arm q rad, object theta rad): the cage and penetration faults [m], and
+    whether the handle is caged there (the candidates for the escape test)."""
     handle = obj.handle_primitive
-    world = CollisionWorld(wam, scene, preshape, object_name, moving_object=True)
-    cage = CageTest(world)
-    Q, TH, locs = _interpolate(p, resolution_rad, th)
     hits: list[dict[str, float | None]] = []
     caged = np.zeros(len(Q), dtype=bool)
     for k, (q, theta) in enumerate(zip(Q, TH)):
@@ -219,16 +244,7 @@ def check_rotation(path: np.ndarray, object_thetas: Sequence[float], wam: WamMod
             hit[f"{world.names[world.hand_ids[gi]]} penetrates {object_name}/"
                 f"{obj.geometry[pi].name} [m]"] = float(-dist[pi, gi])
         hits.append(hit)
-    out += _group_runs(hits, locs)
-    candidates = np.nonzero(caged)[0]
-    if len(candidates):
-        picks = candidates[np.unique(np.linspace(0, len(candidates) - 1,
-                                                 min(cage_test_points, len(candidates))).round()
-                                     .astype(int))]
-        for k in picks:
-            out += _escape_test(world, cage, obj, Q[k], float(TH[k]), locs[k], max_escape_rad,
-                                escape_step_m)
-    return out
+    return hits, caged
 
 
 def _escape_test(world: CollisionWorld, cage: CageTest, obj: object, q: np.ndarray,
