@@ -13,10 +13,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
 
 from pregrasp_planner.context import PlanningContext  # noqa: E402
 from pregrasp_planner.errors import PlanningError  # noqa: E402
-from pregrasp_planner.selection.transition import SelectionConfig, select_transition  # noqa: E402
+from pregrasp_planner.selection.transition import (  # noqa: E402
+    SelectionConfig, SelectionResult, select_transition)
 from wam_description.scene import SceneError, available_scenes  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -59,6 +61,47 @@ def _draw_posture(ax, ctx: PlanningContext, q: np.ndarray, object_name: str, the
     ax.legend(loc="upper left", fontsize=7)
 
 
+def _plot_scores(ax: Axes, result: SelectionResult, theta_i: float) -> None:
+    """Polar bars of 1/s(theta) with theta_i and theta_t (rad) marked."""
+    cands = result.candidates
+    thetas = np.array([c.theta_rad for c in cands])
+    scores = np.array([c.score for c in cands])
+    finite = np.isfinite(scores)
+    # Plot 1/s so that better orientations stand out (s itself spans orders of magnitude).
+    quality = np.where(finite, 1.0 / np.where(finite, scores, 1.0), 0.0)
+    ax.bar(thetas, quality, width=np.radians(8), color=np.where(finite, "tab:blue", "0.8"))
+    ax.plot([theta_i, theta_i], [0, quality.max()], color="tab:orange", lw=2, label="theta_i")
+    ax.plot([result.theta_target_rad] * 2, [0, quality.max()], color="tab:red", lw=2,
+            label="theta_t")
+    ax.set_title("1 / s(theta): larger is better\n(world yaw of the object)", fontsize=9)
+    ax.legend(loc="lower left", fontsize=7, bbox_to_anchor=(-0.1, -0.15))
+
+
+def _plot_costs(ax: Axes, result: SelectionResult, theta_i: float) -> None:
+    """Payload-cost boxes [1/N] per feasible orientation (deg), 10th percentile in red."""
+    feasible = [c for c in result.candidates if c.num_configurations]
+    ax.boxplot([c.costs for c in feasible], positions=[math.degrees(c.theta_rad) for c in feasible],
+               widths=6, showfliers=False, manage_ticks=False)
+    for c in feasible:
+        ax.plot(math.degrees(c.theta_rad), c.percentile_cost, "_", color="tab:red", ms=10)
+    ax.axvline(math.degrees(theta_i), color="tab:orange", label="theta_i")
+    ax.axvline(math.degrees(result.theta_target_rad), color="tab:red", label="theta_t")
+    ax.set_xlabel("theta [deg]")
+    ax.set_ylabel("payload cost c(q) [1/N] (red: 10th percentile)")
+    ax.set_title("cost distribution per orientation", fontsize=9)
+    ax.legend(fontsize=7)
+
+
+def _plot_winner(ax: Axes, ctx: PlanningContext, result: SelectionResult, object_name: str) -> None:
+    """The best configuration at theta_t with its payload [N] and limiting joint."""
+    best_q = result.target_configurations[0]
+    _draw_posture(ax, ctx, best_q, object_name, result.theta_target_rad)
+    p = ctx.payload.payload_n(best_q)
+    joint = ctx.payload.limiting_joint(best_q) + 1
+    ax.set_title(f"winning posture at theta_t = {math.degrees(result.theta_target_rad):.0f} deg"
+                 f"\npayload p = {p:.1f} N, limiting joint J{joint}", fontsize=9)
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("scene", help=f"one of {', '.join(available_scenes())} or a YAML path")
@@ -79,39 +122,10 @@ def main() -> int:
     except PlanningError as err:
         print(f"plot_selection: {err}", file=sys.stderr)
         return 1
-    cands = result.candidates
-    thetas = np.array([c.theta_rad for c in cands])
-    scores = np.array([c.score for c in cands])
     fig = plt.figure(figsize=(15, 5))
-    ax1 = fig.add_subplot(1, 3, 1, projection="polar")
-    finite = np.isfinite(scores)
-    # Plot 1/s so that better orientations stand out (s itself spans orders of magnitude).
-    quality = np.where(finite, 1.0 / np.where(finite, scores, 1.0), 0.0)
-    ax1.bar(thetas, quality, width=np.radians(8), color=np.where(finite, "tab:blue", "0.8"))
-    ax1.plot([theta_i, theta_i], [0, quality.max()], color="tab:orange", lw=2, label="theta_i")
-    ax1.plot([result.theta_target_rad] * 2, [0, quality.max()], color="tab:red", lw=2,
-             label="theta_t")
-    ax1.set_title("1 / s(theta): larger is better\n(world yaw of the object)", fontsize=9)
-    ax1.legend(loc="lower left", fontsize=7, bbox_to_anchor=(-0.1, -0.15))
-    ax2 = fig.add_subplot(1, 3, 2)
-    feasible = [c for c in cands if c.num_configurations]
-    ax2.boxplot([c.costs for c in feasible], positions=[math.degrees(c.theta_rad) for c in feasible],
-                widths=6, showfliers=False, manage_ticks=False)
-    for c in feasible:
-        ax2.plot(math.degrees(c.theta_rad), c.percentile_cost, "_", color="tab:red", ms=10)
-    ax2.axvline(math.degrees(theta_i), color="tab:orange", label="theta_i")
-    ax2.axvline(math.degrees(result.theta_target_rad), color="tab:red", label="theta_t")
-    ax2.set_xlabel("theta [deg]")
-    ax2.set_ylabel("payload cost c(q) [1/N] (red: 10th percentile)")
-    ax2.set_title("cost distribution per orientation", fontsize=9)
-    ax2.legend(fontsize=7)
-    ax3 = fig.add_subplot(1, 3, 3, projection="3d")
-    best_q = result.target_configurations[0]
-    _draw_posture(ax3, ctx, best_q, name, result.theta_target_rad)
-    p = ctx.payload.payload_n(best_q)
-    ax3.set_title(f"winning posture at theta_t = {math.degrees(result.theta_target_rad):.0f} deg"
-                  f"\npayload p = {p:.1f} N, limiting joint J{ctx.payload.limiting_joint(best_q) + 1}",
-                  fontsize=9)
+    _plot_scores(fig.add_subplot(1, 3, 1, projection="polar"), result, theta_i)
+    _plot_costs(fig.add_subplot(1, 3, 2), result, theta_i)
+    _plot_winner(fig.add_subplot(1, 3, 3, projection="3d"), ctx, result, name)
     fig.suptitle(f"{ctx.scene.name}: {name}, theta_i = {math.degrees(theta_i):.0f} deg -> "
                  f"theta_t = {math.degrees(result.theta_target_rad):.0f} deg "
                  f"({result.planning_time_s:.2f} s)")
@@ -121,7 +135,6 @@ def main() -> int:
     fig.savefig(out, dpi=90)
     print(out)
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())
