@@ -308,6 +308,7 @@ def _comparison(res: rl.Results, t1: dict[str, Any]) -> list[str]:
 
 
 def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
+    """The "Why the numbers differ" section, with this run's counts filled in."""
     rows = t1["rows"]
     extra = [rows[f"online/{g}"]["median_increase"] - rows[f"offline/{g}"]["median_increase"]
              for g in ("reachable", "unreachable")]
@@ -319,21 +320,29 @@ def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
     widened = sum(1 for t in res.of(method="pregrasp") if t.get("reach_widened"))
     pipeline = res.headers[-1]["settings"]["pipeline"] if res.headers else {}
     cap = f"{pipeline.get('target_reach_time_limit_s', 60.0):g}"
+    return (["### Why the numbers differ", ""]
+            + _setup_differences(timeouts, len(res.trials), t1["selection_median_s"], extra,
+                                 closed, n_direct)
+            + _pipeline_differences(cap, widened) + [""])
+
+
+def _setup_differences(timeouts: int, n_trials: int, selection_median_s: Any,
+                       extra: list[float], closed: int, n_direct: int) -> list[str]:
+    """Bullets on planners, selection time (s), the models and the direct baseline."""
     return [
-        "### Why the numbers differ", "",
         "- **Planners and hardware.** The paper planned with OpenRAVE's RRTs on 2010 "
         "hardware; we use OMPL 2 RRT-Connect (reach), a Python CBiRRT with a greedy upright "
         "carry (transport) and pinocchio/coal collision checking on a shared 2-core machine. "
         "Absolute times are not comparable. Time limits are wall-clock, so a busy machine (see "
         f"the load average above) also turns slow successes into time-outs: {timeouts} of "
-        f"{len(res.trials)} trials here ended in one.",
+        f"{n_trials} trials here ended in one.",
         "- **Transition sampling is cheap here.** Our selection (36 orientations × grasps × "
         "every IK solution of an analytic many-solution IK, batched cost evaluation) takes a "
-        f"median {_f(t1['selection_median_s'], '.2f')} s, so counting it online adds "
+        f"median {_f(selection_median_s, '.2f')} s, so counting it online adds "
         f"{_points(extra[0])} / {_points(extra[1])} percentage points (reachable / unreachable) "
-        "to the median increase instead of the paper's ~200 (its sampling took about two direct plans' "
-        "worth of time). The offline rows compare the planning itself: the rotation adds an "
-        "approach RRT query and the A* search.",
+        "to the median increase instead of the paper's ~200 (its sampling took about two "
+        "direct plans' worth of time). The offline rows compare the planning itself: the "
+        "rotation adds an approach RRT query and the A* search.",
         "- **Robot and scenes are reconstructions.** The WAM and BarrettHand model comes from "
         "the published reference numbers and the four scenes from the paper's Fig. 3 "
         "description; base placement, furniture and handle sizes differ, so the orientation "
@@ -343,7 +352,13 @@ def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
         "configuration the RRT reached. One filter is ours: a region goal counts only if the "
         "hand can close there holding the object (an earlier run without it failed a third of "
         "the direct trials at the start of transport, closed fingers in the table top); "
-        f"{closed} of {n_direct} direct trials here failed that way.",
+        f"{closed} of {n_direct} direct trials here failed that way."]
+
+
+def _pipeline_differences(cap: str, widened: int) -> list[str]:
+    """Bullets on our pipeline additions (cap: the reach time limit [s] as text), checks,
+    seeds and the validators."""
+    return [
         "- **Two additions to the pre-grasp pipeline** (both ours, not the paper's): "
         "selection does not count a grasp configuration whose base joint must swing more "
         "than 1 rad further than the orientation's best to reach the destination (the WAM's "
@@ -368,8 +383,7 @@ def _differences(res: rl.Results, t1: dict[str, Any]) -> list[str]:
         "GOAL_IN_COLLISION).",
         "- **Validators' verdicts come from the code of each trial.** A failing plan listed "
         "under Invariants was planned by the code version recorded with its trial; a fix made "
-        "after the run is in the commit history, not in these numbers.",
-        ""]
+        "after the run is in the commit history, not in these numbers."]
 
 
 def write_page(res: rl.Results, path: Path, figures: Sequence[str]) -> Path:
