@@ -193,6 +193,10 @@ BAD_GOALS = [
      "execution_timeout_s must be a finite number"),
     (dict(object_name="kettle", planning_timeout_s=-1.0), ErrorCode.INVALID_GOAL,
      "planning_timeout_s must be a finite number >= 0"),
+    # The stages' own limit (1e6 s): refused before the first stage, so nothing moves (this
+    # one used to fall back to a direct grasp, close the hand and then fail in transport).
+    (dict(object_name="kettle", planning_timeout_s=2e6), ErrorCode.INVALID_GOAL,
+     "planning_timeout_s is passed to every planning stage"),
 ]
 
 
@@ -201,6 +205,7 @@ def test_bad_goals_get_specific_errors(kettle_graph, client, fields, code, text)
     status, result = _fetch(client, **fields)
     assert status == GoalStatus.STATUS_ABORTED
     assert result.error_code == code and text in result.error_message
+    assert result.failed_stage == "goal" and not result.timings  # refused before any stage
     _plan_only_ok(client)
 
 

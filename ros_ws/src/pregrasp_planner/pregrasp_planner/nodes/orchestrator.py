@@ -34,6 +34,8 @@ from sensor_msgs.msg import JointState
 from wam_description.scene import SceneError, default_scene_name, load_scene
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.planners.reach.config import ReachConfig
+from pregrasp_planner.planners.transport.config import TransportConfig
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
 from .conversions import joint_state_to_q
 from .fetch_run import ARM_JOINTS, DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S, FetchRun
@@ -133,6 +135,7 @@ class OrchestratorNode(Node):
                                     f"{name} must be a finite number >= 0 (0 = default "
                                     f"{default:.0f} s), got {value}")
             timeouts.append(value or default)
+        _check_planning_timeout(timeouts[0])
         return destination, method, timeouts[0], timeouts[1]
 
     # ----------------------------------------------------------------- execute
@@ -195,6 +198,19 @@ class OrchestratorNode(Node):
                                        SERVICE_TIMEOUT_S, "recording", "/recorder/stop")
             except PlanningError as err:
                 self.get_logger().warning(f"recording not stopped cleanly: {err}")
+
+
+def _check_planning_timeout(planning_timeout_s: float) -> None:
+    """Refuse, before the first stage, a planning timeout [s] a stage would refuse: the limit
+    goes to every reach and transport goal, so their own configs judge it (a stage refusing it
+    halfway used to leave the arm at a grasp it could not carry away)."""
+    for config in (ReachConfig, TransportConfig):
+        try:
+            config(time_limit_s=planning_timeout_s)
+        except PlanningError as err:
+            raise PlanningError("goal", ErrorCode.INVALID_GOAL,
+                                f"planning_timeout_s is passed to every planning stage as "
+                                f"time_limit_s, and {err.stage}: {err.reason}") from None
 
 
 def main(args: list[str] | None = None) -> int:
