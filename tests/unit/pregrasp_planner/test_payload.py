@@ -2,7 +2,6 @@
 closed forms of a planar 2-link arm, RNEA + bisection on the WAM, finite differences, motor-torque map."""
 from __future__ import annotations
 
-import time
 import types
 import warnings
 
@@ -223,16 +222,14 @@ def test_wam_horizontal_extension_matches_reference(wam):
     assert PayloadModel(wam).payload_n(q0) == pytest.approx(28.5 / 0.492, rel=1e-9)
 
 
-def test_wam_vectorised_costs_fast_and_consistent(wam):
+def test_wam_vectorised_costs_equal_the_per_configuration_costs(wam):
+    # Speed is scripts/bench_selection's business (a timed assertion here failed whenever the
+    # shared machine was loaded); what must hold is that the batch equals the one-by-one cost.
     rng = np.random.default_rng(8)
-    Q = rng.uniform(wam.q_lower, wam.q_upper, size=(10000, 7))
+    Q = rng.uniform(wam.q_lower, wam.q_upper, size=(2000, 7))
     for cfg in (PayloadConfig(), PayloadConfig(subtract_gravity=True, differential_coupling=True)):
         pm = PayloadModel(wam, cfg)
-        pm.costs(Q[:10])
-        t0 = time.perf_counter()
         c = pm.costs(Q)
-        rate = len(Q) / (time.perf_counter() - t0)
-        print(f"\npayload {pm.describe()}: {rate:,.0f} evaluations/s")
-        assert rate >= 20000
-        np.testing.assert_array_equal(c[:20], [pm.cost(q) for q in Q[:20]])
+        assert c.shape == (len(Q),)
+        np.testing.assert_array_equal(c[::10], [pm.cost(q) for q in Q[::10]])
         assert np.all(c >= 0.0)
