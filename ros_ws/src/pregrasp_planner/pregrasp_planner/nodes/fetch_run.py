@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 ARM_JOINTS = tuple(f"wam_j{i}" for i in range(1, 8))
 DEFAULT_PLANNING_TIMEOUT_S = 60.0
 DEFAULT_EXECUTION_TIMEOUT_S = 120.0
-STATE_WAIT_S = 5.0  # how long a fetch waits for the first /joint_states and /objects
+STATE_WAIT_S = 5.0  # how long a fetch waits for a fresh /joint_states and /objects
 # Progress (0..1) at the start of each stage, for the feedback bar.
 # The approach to the first caging grasp reports as part of the rotation stage.
 PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "transport": 0.65,
@@ -52,6 +52,7 @@ class FetchNode(Protocol):
     actions: dict[str, tuple[SafeActionClient, str]]  # stage -> (client, action name)
     stage_results_pub: Publisher
     joint_state: JointState | None  # the last well-formed /joint_states
+    joint_state_received_s: float   # time.monotonic() at its reception
     objects: dict[str, Any]         # object name -> its last pregrasp_msgs/ObjectState
 
     def get_logger(self) -> RcutilsLogger: ...
@@ -182,11 +183,21 @@ class FetchRun:
                     seed: int) -> None:
         self.object_name, self.destination, self.seed = object_name, destination, seed
         self.plan_only = plan_only
-        if not plan_only:  # right after start-up the simulator may not be discovered yet
-            for _ in range(int(STATE_WAIT_S / 0.1)):
-                if self.node.joint_state is not None and object_name in self.node.objects:
+        if not plan_only:
+            # Plan from a state received after this call began (so after the recording
+            # started): the run's file then holds the configuration its plan starts from.
+            # Right after start-up the simulator may not be discovered yet either.
+            called_s = time.monotonic()
+            for _ in range(int(STATE_WAIT_S / 0.02)):
+                if (self.node.joint_state_received_s > called_s
+                        and object_name in self.node.objects):
                     break
-                await self.node.calls.sleep(0.1)
+                await self.node.calls.sleep(0.02)
+            if self.node.joint_state is not None and self.node.joint_state_received_s < called_s:
+                raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
+                                    f"no /joint_states for {STATE_WAIT_S:.0f} s (the last one is "
+                                    f"{time.monotonic() - self.node.joint_state_received_s:.1f} s "
+                                    "old): is wam_sim running?")
         self.theta_i = self.current_state(object_name)
         self.result.theta_initial_rad = self.result.theta_target_rad = self.theta_i
         outcome = await run_fetch(self, FetchRequest(method, self.theta_i, self.plan_timeout,

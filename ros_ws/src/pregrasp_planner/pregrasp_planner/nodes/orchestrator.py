@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import sys
 import threading
+import time
 from typing import Any
 
 from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
@@ -57,6 +58,7 @@ class OrchestratorNode(Node):
         self._lock = threading.Lock()
         self._busy = False
         self.joint_state: JointState | None = None
+        self.joint_state_received_s = -math.inf  # time.monotonic() of its reception
         self.objects: dict[str, Any] = {}
         self.create_subscription(JointState, "/joint_states", self._on_joints, 10,
                                  callback_group=self._group)
@@ -95,7 +97,7 @@ class OrchestratorNode(Node):
             self.get_logger().warning(f"ignored a malformed /joint_states: {err.reason}",
                                       throttle_duration_sec=5.0)
             return
-        self.joint_state = msg
+        self.joint_state, self.joint_state_received_s = msg, time.monotonic()
 
     def _on_objects(self, msg: ObjectStates) -> None:
         self.objects = {o.name: o for o in msg.objects}
