@@ -35,6 +35,7 @@ from builtin_interfaces.msg import Duration
 from pregrasp_msgs.action import ExecuteTrajectory
 from pregrasp_msgs.msg import ObjectState as ObjectStateMsg
 from pregrasp_msgs.msg import ObjectStates
+from pregrasp_runtime.action_qos import action_service_qos
 from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -96,7 +97,8 @@ class WamSimNode(Node):
         self._server = ActionServer(
             self, ExecuteTrajectory, "/wam/execute_trajectory", self._execute,
             callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
-            cancel_callback=self._on_cancel, result_timeout=RESULT_TIMEOUT_S)
+            cancel_callback=self._on_cancel, result_timeout=RESULT_TIMEOUT_S,
+            **action_service_qos())
         self.create_service(Trigger, "/wam_sim/reset", self._on_reset,
                             callback_group=ReentrantCallbackGroup())
         self._stop_ticking = threading.Event()

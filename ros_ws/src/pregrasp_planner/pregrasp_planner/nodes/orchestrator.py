@@ -26,6 +26,7 @@ from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, Pla
                                   PlanTransport, SelectTransition)
 from pregrasp_msgs.msg import ObjectStates, StageResult
 from pregrasp_msgs.srv import StartRecording, StopRecording
+from pregrasp_runtime.action_qos import action_service_qos
 from pregrasp_runtime.node_runtime import ConfigError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -84,7 +85,7 @@ class OrchestratorNode(Node):
                                     execute_callback=self._execute,
                                     goal_callback=self._on_goal,
                                     cancel_callback=lambda _gh: CancelResponse.ACCEPT,
-                                    callback_group=g)
+                                    callback_group=g, **action_service_qos())
         self.get_logger().info(f"/fetch_object ready (scene {self.scene.name})")
 
     # ------------------------------------------------------------------ state
