@@ -25,3 +25,5 @@ unset _pg_src _pg_setup
 export PATH="$PREGRASP_ROOT/scripts/bin:$PATH"
 # Localhost-only discovery unless the user says otherwise: nothing leaves the machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+# A dead node leaves the graph within about 1.2 s instead of 20 s (see the file's comment).
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$PREGRASP_ROOT/ros_ws/src/pregrasp_runtime/config/fastdds_profile.xml}"

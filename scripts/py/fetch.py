@@ -14,9 +14,11 @@ import time
 import rclpy
 from action_msgs.msg import GoalStatus
 from pregrasp_msgs.action import FetchObject
+from pregrasp_runtime.action_qos import action_service_qos
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
+SERVER_GONE_S = 0.5  # s without /fetch_object in the graph before giving up (see the DDS lease)
 STATUS = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",
           GoalStatus.STATUS_CANCELED: "CANCELED"}
 
@@ -25,7 +27,7 @@ def send_fetch(node: Node, goal: FetchObject.Goal, *, timeout_s: float = 900.0,
                server_timeout_s: float = 30.0, out=sys.stderr) -> tuple[int, FetchObject.Result]:
     """Send `goal` to /fetch_object, print feedback to `out`, return (status, result).
     Ctrl-C cancels the goal and waits for it to end."""
-    client = ActionClient(node, FetchObject, "/fetch_object")
+    client = ActionClient(node, FetchObject, "/fetch_object", **action_service_qos())
     if not client.wait_for_server(timeout_sec=server_timeout_s):
         raise RuntimeError("no /fetch_object action server: start the graph with scripts/start")
 
@@ -48,13 +50,28 @@ def send_fetch(node: Node, goal: FetchObject.Goal, *, timeout_s: float = 900.0,
         raise RuntimeError("the orchestrator rejected the goal (another fetch is running?)")
     done = handle.get_result_async()
     deadline = time.monotonic() + timeout_s
+    gone_since: float | None = None
     try:
         while not done.done() and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
+            # The orchestrator's node left the graph (it died, or the graph was stopped): no
+            # result will come, so say so instead of waiting out the timeout.
+            if client.server_is_ready():
+                gone_since = None
+            elif gone_since is None:
+                gone_since = time.monotonic()
+            elif time.monotonic() - gone_since > SERVER_GONE_S and not done.done():
+                print(file=out)
+                raise RuntimeError("the orchestrator (/fetch_object) left the graph during the "
+                                   "fetch, so no result will come: see scripts/start's output "
+                                   "and the node logs in runs/logs/")
     except KeyboardInterrupt:
-        print("\ncanceling...", file=out)
+        print("\ncanceling... (Ctrl-C again to leave without waiting)", file=out)
         handle.cancel_goal_async()
-        rclpy.spin_until_future_complete(node, done, timeout_sec=10.0)
+        try:
+            rclpy.spin_until_future_complete(node, done, timeout_sec=10.0)
+        except KeyboardInterrupt:
+            raise RuntimeError("interrupted; the cancel request was sent") from None
     print(file=out)
     if not done.done():
         handle.cancel_goal_async()
@@ -75,7 +92,7 @@ def format_result(status: int, r: FetchObject.Result) -> str:
                      f"execution {t.execution_time_s:6.2f} s")
     if r.success:
         lines.append(f"transport path cost: {r.transport_path_cost:.4f} rad/N")
-    lines.append(f"recording: {r.mcap_path or '(no recorder running)'}")
+    lines.append(f"recording: {r.mcap_path or '(none)'} ({r.recording_status or 'unknown'})")
     return "\n".join(lines)
 
 
@@ -103,6 +120,9 @@ def main() -> int:
     except RuntimeError as err:
         print(f"fetch: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # before the goal was accepted: nothing to cancel
+        print("\nfetch: interrupted", file=sys.stderr)
+        return 130
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

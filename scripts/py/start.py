@@ -2,8 +2,10 @@
 
     scripts/start [--scene kettle_counter] [--single-process]
 
-Waits until every action server is up and says so; reports a node that dies and shuts the
-rest down; Ctrl-C stops everything. Node logs: runs/logs/<time>/<node>.log.
+Waits until every action server is up and says so. A node that dies is reported (with its last
+log lines) and restarted, up to MAX_RESTARTS times per node, while the rest keep running: the
+fetch it was serving ends with NODE_UNAVAILABLE naming it (the orchestrator sees it leave the
+graph), the next fetch finds it back. Ctrl-C stops everything. Node logs: runs/logs/<time>/<node>.log.
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from pathlib import Path
 from pregrasp_planner.nodes.supervisor import Graph
 from wam_description.scene import SceneError, available_scenes, load_scene
 
+MAX_RESTARTS = 3  # per node: a node that keeps dying is a bug to read about, not to hide
 ROOT = Path(os.environ.get("PREGRASP_ROOT", Path(__file__).resolve().parents[2]))
 
 
@@ -48,13 +51,18 @@ def main() -> int:
         print("start: graph ready; send goals with scripts/fetch OBJECT [DESTINATION]; "
               "Ctrl-C stops", flush=True)
         while not stop["flag"]:
-            died = graph.dead()
-            if died:
-                name, code = died[0]
-                print(f"start: node {name} died (exit code {code}); stopping the graph.\n"
-                      f"{graph.log_tail(name)}", file=sys.stderr)
-                return 1
-            time.sleep(0.5)
+            for name, code in graph.dead():
+                print(f"start: node {name} died (exit code {code}); its last log lines:\n"
+                      f"{graph.log_tail(name)}", file=sys.stderr, flush=True)
+                if graph.restarts.get(name, 0) >= MAX_RESTARTS:
+                    print(f"start: {name} was restarted {MAX_RESTARTS} times already; "
+                          "stopping the graph", file=sys.stderr)
+                    return 1
+                k = graph.restart(name)
+                print(f"start: restarted {name} ({k} of {MAX_RESTARTS}); the other nodes kept "
+                      "running, a fetch it was serving ends with NODE_UNAVAILABLE",
+                      file=sys.stderr, flush=True)
+            time.sleep(0.2)
     except KeyboardInterrupt:
         print("\nstart: stopping", flush=True)
     except RuntimeError as err:

@@ -15,6 +15,7 @@ import pytest
 from action_msgs.msg import GoalStatus
 from pregrasp_msgs.action import FetchObject, PlanReach, PlanTransport
 from pregrasp_msgs.msg import ErrorCode, StageResult
+from pregrasp_msgs.srv import StartRecording, StopRecording
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -97,7 +98,7 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     feedback: list = []
     status, result = _fetch(client, feedback=feedback, object_name="kettle", seed=3)
     assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
-    assert result.success and result.mcap_path
+    assert result.success and result.mcap_path and result.recording_status == "complete"
     stages = {f.stage for f in feedback}
     assert {"selection", "reach", "transport"} <= stages
     positions = np.array([m.position[:7] for m in joints])
@@ -209,6 +210,30 @@ def test_bad_goals_get_specific_errors(kettle_graph, client, fields, code, text)
     _plan_only_ok(client)
 
 
+def test_fetches_neither_stop_nor_join_a_users_recording(kettle_graph, client) -> None:
+    """issue 14: a refused fetch's clean-up used to stop a user's own recording, and a user's
+    start during a fetch cut the fetch's file short."""
+    users = client.call_service(StartRecording, "/recorder/start",
+                                StartRecording.Request(label="mine"))
+    assert users.success, users.message
+    try:
+        status, refused = _fetch(client, object_name="teapot")
+        assert status == GoalStatus.STATUS_ABORTED
+        status, planned = _fetch(client, object_name="kettle", plan_only=True, seed=3)
+        assert status == GoalStatus.STATUS_SUCCEEDED, planned.error_message
+        # The fetch was not given a file of its own, and says why.
+        assert planned.mcap_path == "" and users.path in planned.recording_status
+        intruder = client.call_service(StartRecording, "/recorder/start",
+                                       StartRecording.Request(label="intruder"))
+        assert not intruder.success and intruder.path == users.path
+    finally:
+        stop = client.call_service(StopRecording, "/recorder/stop",
+                                   StopRecording.Request(recording_id=users.recording_id))
+    assert stop.success and stop.path == users.path  # still open after both fetches
+    status, own = _fetch(client, object_name="kettle", plan_only=True, seed=3)
+    assert own.mcap_path and own.recording_status == "complete"
+
+
 def test_planner_goals_are_validated_too(kettle_graph, client) -> None:
     bad_start = JointState(name=["wam_j1"], position=[0.0, 1.0])
     status, result = client.call(PlanReach, "/plan_reach",
@@ -318,8 +343,11 @@ def _kill_mid_fetch(client: GraphClient, tmp_path: Path, node: str,
                     reached: Callable[[list], bool], wait_s: float,
                     poll_s: float) -> FetchObject.Result:
     """Start a graph of its own, send a kettle fetch, SIGKILL ``node`` as soon as
-    ``reached(feedback)`` (within ``wait_s``), check that the fetch aborts with
-    NODE_UNAVAILABLE or TIMEOUT and return its result (the graph is stopped either way)."""
+    ``reached(feedback)`` (within ``wait_s``). The fetch must abort with NODE_UNAVAILABLE
+    naming the node within 2 s of the kill (issue 14; the graph drops a killed node after
+    the 1.2 s DDS lease of pregrasp_runtime/config/fastdds_profile.xml); then, the node restarted
+    the way scripts/start does, the next (plan-only) fetch succeeds. Returns the aborted
+    fetch's result; the graph is stopped either way."""
     graph = _start_graph("kettle_counter", tmp_path, _other_domain())
     try:
         feedback: list = []
@@ -331,9 +359,24 @@ def _kill_mid_fetch(client: GraphClient, tmp_path: Path, node: str,
             assert time.monotonic() < deadline
             time.sleep(poll_s)
         os.killpg(graph.procs[node].pid, signal.SIGKILL)
+        killed_s = time.monotonic()
         status, result = client.result(handle, 90.0)
+        reported_after_s = time.monotonic() - killed_s
+        print(f"{node} killed: the fetch was answered {reported_after_s:.2f} s later")
         assert status == GoalStatus.STATUS_ABORTED
-        assert result.error_code in (ErrorCode.NODE_UNAVAILABLE, ErrorCode.TIMEOUT)
+        assert result.error_code == ErrorCode.NODE_UNAVAILABLE, result.error_message
+        assert node in result.error_message, result.error_message
+        # 2 s is the issue's bound; the margin is for a loaded 2-core machine.
+        assert reported_after_s < 3.0, result.error_message
+        assert graph.procs[node].poll() is not None
+        graph.restart(node)
+        graph.wait_ready(timeout_s=90.0)
+        # wait_ready's probe is a new participant; the orchestrator, like this client, has
+        # been running and may see the restarted node a little later.
+        wait_until(lambda: node in client.node.get_node_names(), 30.0,
+                   what=f"the restarted {node} in a running node's graph")
+        status, again = _fetch(client, object_name="kettle", plan_only=True, seed=3)
+        assert status == GoalStatus.STATUS_SUCCEEDED, again.error_message
         return result
     finally:
         graph.stop()
@@ -346,6 +389,7 @@ def test_a_planner_killed_mid_goal_aborts_the_fetch(own_client, tmp_path) -> Non
         lambda feedback: any(f.stage == "selection" and "theta" in f.message for f in feedback),
         wait_s=60.0, poll_s=0.005)
     assert result.failed_stage == "selection"
+    assert "left the graph" in result.error_message
 
 
 def test_the_simulator_killed_mid_execution_aborts_the_fetch(own_client, tmp_path) -> None:
@@ -353,5 +397,48 @@ def test_the_simulator_killed_mid_execution_aborts_the_fetch(own_client, tmp_pat
         own_client, tmp_path, "wam_sim",
         lambda feedback: any(f.message.startswith("executing") for f in feedback),
         wait_s=120.0, poll_s=0.01)
-    assert "server disappeared" in result.error_message or "did not answer" in \
-        result.error_message
+    assert "left the graph" in result.error_message
+
+
+def test_scripts_fetch_exits_with_a_message_when_the_orchestrator_dies(tmp_path) -> None:
+    """issue 14: `scripts/fetch` used to wait out its 900 s when the graph died mid-fetch."""
+    domain = _other_domain()
+    graph = _start_graph("kettle_counter", tmp_path, domain)
+    try:
+        proc = subprocess.Popen(
+            [os.environ.get("PYTHON", "python"), str(REPO_ROOT / "scripts" / "py" / "fetch.py"),
+             "kettle", "--seed", "3"],
+            env=ros_env({"ROS_DOMAIN_ID": str(domain)}), stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE, text=True)
+        # The fetch's own recording appears once the orchestrator has accepted the goal.
+        wait_until(lambda: any((tmp_path / "runs").glob("*_fetch_kettle*.mcap")), 60.0,
+                   what="the fetch started")
+        os.killpg(graph.procs["orchestrator"].pid, signal.SIGKILL)
+        killed_s = time.monotonic()
+        out, err = proc.communicate(timeout=30.0)
+        exited_after_s = time.monotonic() - killed_s
+    finally:
+        graph.stop()
+    print(f"scripts/fetch exited {exited_after_s:.2f} s after the orchestrator was killed")
+    assert proc.returncode == 1, (out, err)
+    assert "left the graph" in err and "Traceback" not in err, err
+    assert exited_after_s < 5.0
+
+
+def test_a_recorder_killed_mid_fetch_is_reported_in_the_result(own_client, tmp_path) -> None:
+    """The fetch goes on (recording is not what it is for); its result says the file is
+    incomplete and how to repair it."""
+    graph = _start_graph("kettle_counter", tmp_path, _other_domain())
+    try:
+        feedback: list = []
+        own_client.wait_for_server(FetchObject, FETCH, 30.0)
+        handle = own_client.send_goal(FetchObject, FETCH, FetchObject.Goal(
+            object_name="kettle", plan_only=True, seed=3), feedback)
+        wait_until(lambda: bool(feedback), 60.0, what="the fetch under way")
+        os.killpg(graph.procs["recorder"].pid, signal.SIGKILL)
+        status, result = own_client.result(handle, 120.0)
+    finally:
+        graph.stop()
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+    assert result.recording_status.startswith("incomplete"), result.recording_status
+    assert f"ros2 bag recover {result.mcap_path}" in result.recording_status

@@ -272,9 +272,13 @@ class Runs:
     published: dict[str, list[Any]]
 
 
+OWNER = "/recorder_test_graph"  # the test node's fully qualified name
+
+
 @pytest.fixture(scope="module")
 def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Runs]:
-    """Three files by service: start/stop, start/start (implicit stop), stop."""
+    """Three files by service: start/stop, start/start by the same owner (which finalizes the
+    owner's file), stop; between them, starts and stops the ownership rules refuse."""
     out = tmp_path_factory.mktemp("runs")
     with start_recorder(out) as proc:
         try:
@@ -293,22 +297,34 @@ def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run
             graph.fetch()
             path1 = Path(first.path)
             wait_counts(path1, {JS: 20, MARKERS: 3, FEEDBACK: 3, TL: 1})
-            stop1 = graph.call(graph.stop, StopRecording.Request())
+            wrong_stop = graph.call(graph.stop, StopRecording.Request(recording_id="other"))
+            stop1 = graph.call(graph.stop, StopRecording.Request(recording_id=first.recording_id))
             for i in range(3):  # between runs: dropped
                 graph.js.publish(joint_state(i, "between"))
             time.sleep(0.3)
-            second = graph.call(graph.start, StartRecording.Request(label="second"))
+            second = graph.call(graph.start, StartRecording.Request(label="second",
+                                                                    owner=OWNER))
             for i in range(5):
                 graph.js.publish(joint_state(i, "second"))
             wait_counts(Path(second.path), {JS: 5, TL: 1})
-            third = graph.call(graph.start, StartRecording.Request(label="second"))
-            stop3 = graph.call(graph.stop, StopRecording.Request())
-            again = graph.call(graph.stop, StopRecording.Request())
+            intruder = graph.call(graph.start, StartRecording.Request(label="intruder"))
+            retry = graph.call(graph.start, StartRecording.Request(
+                label="second", recording_id=second.recording_id))
+            third = graph.call(graph.start, StartRecording.Request(label="second", owner=OWNER))
+            stop3 = graph.call(graph.stop, StopRecording.Request(recording_id=third.recording_id))
+            again = graph.call(graph.stop, StopRecording.Request(recording_id=third.recording_id))
         except BaseException:
             print(proc.output())
             raise
     assert proc.proc.returncode == 0, proc.output()  # NodeProcess stops it with SIGINT
-    assert all(r.success for r in (first, stop1, second, third, stop3)), proc.output()
+    assert all(r.success for r in (first, stop1, second, retry, third, stop3)), proc.output()
+    assert len({first.recording_id, second.recording_id, third.recording_id}) == 3
+    # Ownership: the wrong id stops nothing, another caller's start is refused and told whose
+    # file is open, a retry with the open id gets the same file.
+    assert not wrong_stop.success and first.recording_id in wrong_stop.message
+    assert not intruder.success and OWNER in intruder.message and not intruder.recording_id
+    assert intruder.path == second.path
+    assert retry.path == second.path and retry.recording_id == second.recording_id
     assert not again.success and again.message == "not recording"
     published[FEEDBACK] = list(graph.feedback_sent)
     yield Runs([path1, Path(second.path), Path(third.path)],
@@ -390,6 +406,29 @@ def test_transient_local_topic_in_every_file(runs: Runs) -> None:
 def _recording_file(directory: Path) -> Path:
     wait_until(lambda: any(directory.glob("*.mcap")), 10.0, what="recording file")
     return next(directory.glob("*.mcap"))
+
+
+@pytest.mark.graph
+def test_a_recording_whose_owner_left_is_finalized_by_the_next_start(graph: Graph,
+                                                                     tmp_path: Path) -> None:
+    owner = Node("short_lived_owner", context=graph.context)
+    with start_recorder(tmp_path) as proc:
+        wait_until(lambda: "short_lived_owner" in graph.node.get_node_names(), 10.0,
+                   what="the owner node in the graph")
+        owned = graph.call(graph.start, StartRecording.Request(label="owned",
+                                                               owner="/short_lived_owner"))
+        refused = graph.call(graph.start, StartRecording.Request(label="other"))
+        owner.destroy_node()
+        wait_until(lambda: "short_lived_owner" not in graph.node.get_node_names(), 10.0,
+                   what="the owner node gone from the graph")
+        time.sleep(0.5)  # the recorder's graph cache sees the same update (localhost)
+        taken = graph.call(graph.start, StartRecording.Request(label="other"))
+        stopped = graph.call(graph.stop, StopRecording.Request(recording_id=taken.recording_id))
+    assert owned.success and not refused.success, proc.output()
+    assert "/short_lived_owner" in refused.message and refused.path == owned.path
+    assert taken.success and "its owner left the graph" in taken.message, taken.message
+    assert summary_of(Path(owned.path)).statistics is not None  # finalized, not torn
+    assert stopped.success and stopped.path == taken.path
 
 
 @pytest.mark.graph

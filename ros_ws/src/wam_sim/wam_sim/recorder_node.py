@@ -6,11 +6,13 @@
 Services (node ``recorder``):
 
 * ``/recorder/start`` (pregrasp_msgs/srv/StartRecording): open ``<output_dir>/<UTC
-  time>_<label>.mcap`` (never overwriting: ``_2``, ``_3`` ... on a name clash). Starting while
-  a file is open first finalizes that file (the reply says so) rather than refusing: the
-  orchestrator starts one file per FetchObject run, and a stop lost to a crashed client must
-  not block every later run.
-* ``/recorder/stop`` (pregrasp_msgs/srv/StopRecording): finalize the file; reply path and count.
+  time>_<label>.mcap`` (never overwriting: ``_2``, ``_3`` ... on a name clash) and reply its
+  recording id. The open recording belongs to its caller (`wam_sim.recording_ownership`):
+  another caller's start is refused while it is open, its owner's start replaces it, a start
+  with its id is answered with the same file, and it is finalized by the next start once its
+  owner has left the graph. An autostarted recording has the id ``autostart``.
+* ``/recorder/stop`` (pregrasp_msgs/srv/StopRecording): finalize the recording with the given
+  id; reply path and count.
 
 Every topic with at least one publisher is subscribed as raw CDR, hidden action topics
 (``/x/_action/feedback``, ``/x/_action/status``) and ``/rosout`` included, with the QoS
@@ -57,6 +59,8 @@ from pregrasp_runtime.node_runtime import print_error, run_nodes
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, RecordingSummary
 from wam_sim.mcap_recovery import unfinished_recordings
 from wam_sim.message_definitions import MessageDefinitionNotFoundError, MessageDefinitionSource
+from wam_sim.recording_ownership import (OpenRecording, StartDecision, decide_start,
+                                         new_recording_id, stop_refusal)
 from wam_sim.recorder_config import (ParameterError, RecorderConfig, default_output_dir,
                                      sanitize_label, validated_config)
 
@@ -64,6 +68,7 @@ SUBSCRIPTION_DEPTH = 100  # messages queued per topic; generous so bursts are no
 # Transient local, but history rather than state: repeating another run's last log line at
 # the start of a file would read as if it happened in this run.
 NOT_REPEATED_TOPICS = frozenset({"/rosout"})
+AUTOSTART_RECORDING_ID = "autostart"  # stop an autostarted recording with this id
 FULL_RESCAN_PERIOD_S = 5.0  # discovery re-reads every offer at least this often (s)
 
 
@@ -121,6 +126,7 @@ class RecorderNode(Node):
         self._topics: dict[str, _Topic] = {}
         self._skipped: set[str] = set()
         self._writer: McapRecordingWriter | None = None
+        self._open: OpenRecording | None = None  # set exactly when _writer is
         self._definitions = MessageDefinitionSource()
         self._graph_signature: tuple[tuple[str, tuple[str, ...], int], ...] = ()
         self._last_full_scan_s = -math.inf
@@ -139,7 +145,7 @@ class RecorderNode(Node):
         self._report_unfinished()
         self.discover()
         if self.config.autostart:
-            self.start_recording(self.config.label)
+            self.start_recording(self.config.label, AUTOSTART_RECORDING_ID)
 
     def _report_unfinished(self) -> None:
         """Warn about recordings an earlier, killed recorder left without footer: mcap and
@@ -279,12 +285,21 @@ class RecorderNode(Node):
         writer.add_topic(topic.name, topic.type_name, topic.definition, topic.offered,
                          topic.type_hash)
 
-    def start_recording(self, label: str) -> tuple[RecordingSummary | None, Path]:
-        """Open a new file (finalizing any open one, returned first). Raises OSError."""
+    def start_recording(self, label: str, recording_id: str = "",
+                        owner: str = "") -> StartReply:
+        """Decide a start by `owner` for `recording_id` (recording_ownership.decide_start) and
+        open a new file unless it is the open one or refused. Raises OSError."""
         with self._lock:
+            decision = decide_start(self._open, recording_id, owner,
+                                    self._live_node_names() if self._open else ())
+            if decision is StartDecision.SAME:
+                return StartReply(decision, None, self._open)
+            if decision is StartDecision.REFUSE:
+                return StartReply(decision, None, self._open)
             previous = self._close_locked()
             stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
             base = f"{stamp}_{sanitize_label(label)}"
+            recording_id = recording_id or new_recording_id()
             for attempt in range(1, 1000):
                 path = self.config.output_dir / (base + (f"_{attempt}" if attempt > 1 else "")
                                                  + ".mcap")
@@ -293,7 +308,8 @@ class RecorderNode(Node):
                         path, chunk_size_bytes=self.config.chunk_size_bytes,
                         flush_period_s=self.config.flush_period_s,
                         compression=self.config.compression,
-                        custom_data={"label": sanitize_label(label), "recorder": "wam_sim"})
+                        custom_data={"label": sanitize_label(label), "recorder": "wam_sim",
+                                     "recording_id": recording_id, "owner": owner})
                     break
                 except FileExistsError:
                     continue
@@ -309,21 +325,29 @@ class RecorderNode(Node):
                 writer.close()  # leave a valid (if short) file rather than a torn one
                 raise
             self._writer = writer
-        self.get_logger().info(f"recording to {path}")
-        return previous, path
+            self._open = OpenRecording(recording_id, owner, str(path))
+        self.get_logger().info(f"recording to {path} (id {recording_id}, owner "
+                               f"{owner or 'anonymous'})")
+        return StartReply(decision, previous, self._open)
 
-    def stop_recording(self) -> RecordingSummary | None:
-        """Finalize the open file; None if none is open."""
+    def _live_node_names(self) -> set[str]:
+        return {(ns.rstrip("/") + "/" + name) for name, ns in
+                self.get_node_names_and_namespaces()}
+
+    def stop_recording(self, recording_id: str) -> RecordingSummary | str:
+        """Finalize the open file if `recording_id` is its id; otherwise why not."""
         with self._lock:
-            return self._close_locked()
+            refusal = stop_refusal(self._open, recording_id)
+            return refusal or self._close_locked()
 
     def prepare_shutdown(self) -> None:
         """Finalize the open file before the executor stops (called by the node runtime on
         SIGINT/SIGTERM), so no message callback races a closing context."""
-        self.stop_recording()
+        with self._lock:
+            self._close_locked()
 
     def _close_locked(self) -> RecordingSummary | None:
-        writer, self._writer = self._writer, None
+        writer, self._writer, self._open = self._writer, None, None
         if writer is None:
             return None
         summary = writer.close()
@@ -333,27 +357,51 @@ class RecorderNode(Node):
     def _on_start(self, request: StartRecording.Request,
                   response: StartRecording.Response) -> StartRecording.Response:
         try:
-            previous, path = self.start_recording(request.label or self.config.label)
+            reply = self.start_recording(request.label or self.config.label,
+                                         request.recording_id, request.owner)
         except OSError as exc:
             response.success, response.message = False, f"cannot start recording: {exc}"
             return response
-        response.success, response.path, response.message = True, str(path), "recording"
-        if previous is not None:
-            response.message += (f" (finalized the previous file {previous.path} first, "
-                                 f"{previous.message_count} messages)")
+        opened = reply.recording
+        response.path, response.recording_id = opened.path, opened.recording_id
+        if reply.decision is StartDecision.REFUSE:
+            response.success = False
+            response.recording_id = ""  # the id is the owner's key: not handed to others
+            response.message = (f"recording {opened.recording_id!r} by "
+                                f"{opened.owner or 'an anonymous caller'} is in progress "
+                                f"({opened.path}); only its owner can stop it")
+            return response
+        response.success = True
+        response.message = ("already recording (this id)" if reply.decision is StartDecision.SAME
+                            else "recording")
+        if reply.previous is not None:
+            why = ("its owner left the graph" if reply.decision is StartDecision.REPLACE_ORPHAN
+                   else "same owner")
+            response.message += (f" (finalized the previous file {reply.previous.path} first, "
+                                 f"{reply.previous.message_count} messages: {why})")
         return response
 
     def _on_stop(self, request: StopRecording.Request,
                  response: StopRecording.Response) -> StopRecording.Response:
-        summary = self.stop_recording()
-        if summary is None:
-            response.success, response.message = False, "not recording"
+        summary = self.stop_recording(request.recording_id)
+        if isinstance(summary, str):
+            response.success, response.message = False, summary
             return response
         response.success, response.path = True, str(summary.path)
         response.message_count = summary.message_count
         response.message = (f"{summary.message_count} messages on "
                             f"{len(summary.topic_message_counts)} topics")
         return response
+
+
+@dataclass(frozen=True)
+class StartReply:
+    """What a start did: its decision, the file it finalized first (if any), and the open
+    recording (the new one, or on SAME/REFUSE the one already open)."""
+
+    decision: StartDecision
+    previous: RecordingSummary | None
+    recording: OpenRecording
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,7 +19,15 @@ from rclpy.task import Future
 from pregrasp_planner.errors import ErrorCode, PlanningError
 
 POLL_PERIOD_S = 0.05
-SERVER_GONE_GRACE_S = 2.0
+# A server absent from the graph this long is dead. The graph drops a killed node's endpoints
+# after the DDS participant lease (1.2 s, pregrasp_runtime/config/fastdds_profile.xml), so a
+# dead server is reported about 1.5-2 s after it died; the grace keeps one missed graph update
+# from failing a stage.
+SERVER_GONE_GRACE_S = 0.25
+SERVER_WAIT_S = 5.0  # a stage's server never seen in the graph this long is reported missing
+# s a dead server may take to reappear before it is reported: a restarted node's endpoints
+# reach a long-running node's graph up to about 2 s after a new node sees them (measured).
+RESTART_GRACE_S = 2.0
 CHILD_STOP_WAIT_S = 1.0  # after canceling a child goal, wait this long for it to end
 
 
@@ -33,6 +41,7 @@ class AsyncCalls:
     def __init__(self, node: Node, group: CallbackGroup) -> None:
         self._node = node
         self._group = group
+        self._server_nodes: dict[str, tuple[str, ...]] = {}  # action -> nodes last serving it
 
     async def sleep(self, seconds: float) -> None:
         """Yield to the executor for `seconds` (s)."""
@@ -47,9 +56,11 @@ class AsyncCalls:
 
     async def wait(self, future: Future, timeout_s: float, stage: str, what: str,
                    is_canceled: Callable[[], bool] = lambda: False,
-                   server_ready: Callable[[], bool] | None = None) -> Any:
+                   server_ready: Callable[[], bool] | None = None,
+                   server_node: str = "") -> Any:
         """Result of `future`; ParentCanceled on cancel; NODE_UNAVAILABLE when there is no
-        answer within `timeout_s` or the server has been gone for SERVER_GONE_GRACE_S.
+        answer within `timeout_s` or the server (`server_node`, for the message) has been gone
+        from the graph for SERVER_GONE_GRACE_S.
         (TIMEOUT is left to mean a planner's own time limit, which the fetch falls back on.)"""
         deadline = time.monotonic() + timeout_s
         gone_since: float | None = None
@@ -67,21 +78,43 @@ class AsyncCalls:
                     gone_since = now
                 elif now - gone_since > SERVER_GONE_GRACE_S:
                     raise PlanningError(stage, ErrorCode.NODE_UNAVAILABLE,
-                                        f"{what}: the server disappeared while working on the "
-                                        "goal (node died?)")
+                                        f"{what}: {server_node or 'its server'} left the graph "
+                                        "while working on the goal (the node died)")
             await self.sleep(POLL_PERIOD_S)
         return future.result()
 
     async def wait_for_server(self, client: ActionClient, timeout_s: float, stage: str,
-                              name: str) -> None:
-        """Wait until an action server is discovered; NODE_UNAVAILABLE after `timeout_s`."""
-        deadline = time.monotonic() + timeout_s
+                              name: str) -> str:
+        """Wait until an action server is discovered; NODE_UNAVAILABLE after `timeout_s`, or
+        at once when the node that served it before has left the graph. Returns the server's
+        node ("the reach_planner node"), named in later errors."""
+        start = time.monotonic()
+        earlier = self._server_nodes.get(name, ())
         while not client.server_is_ready():
-            if time.monotonic() > deadline:
+            # A server seen before whose endpoints are still absent after the grace died: say
+            # so then rather than wait out the timeout. A restarted server's endpoints are
+            # discovered before they are matched, so it is waited for. (DDS endpoints, not
+            # node names: a restarted node's name can reach the graph seconds after its
+            # endpoints, with the reliable writer's next heartbeat.)
+            now = time.monotonic()
+            gone = (bool(earlier) and now - start > RESTART_GRACE_S
+                    and self._node.count_publishers(f"{name}/_action/status") == 0)
+            if gone or now - start > timeout_s:
+                who = (f"{_describe(earlier)}, which served it before, is gone: it died"
+                       if gone else "its node is not running or died")
                 raise PlanningError(stage, ErrorCode.NODE_UNAVAILABLE,
-                                    f"action server {name} is not available (is its node "
-                                    "running? start the graph with scripts/start)")
+                                    f"action server {name} is not in the graph ({who}; "
+                                    "scripts/start restarts a node that died)")
             await self.sleep(0.1)
+        nodes = self.server_nodes(name)
+        if nodes:
+            self._server_nodes[name] = nodes
+        return _describe(nodes)
+
+    def server_nodes(self, action_name: str) -> tuple[str, ...]:
+        """The nodes serving `action_name`, from the graph (its status publishers)."""
+        return tuple(sorted({info.node_name for info in self._node.get_publishers_info_by_topic(
+            f"{action_name}/_action/status")}))
 
     async def run_action(self, client: ActionClient, name: str, goal: Any, stage: str,
                          timeout_s: float, is_canceled: Callable[[], bool],
@@ -89,18 +122,20 @@ class AsyncCalls:
         """Send `goal`, await the result; cancel the child goal if the parent is canceled or
         the wait times out. Returns the action's Result (any status); raises PlanningError
         when the goal is rejected or the server does not answer."""
-        await self.wait_for_server(client, 5.0, stage, name)
+        server_node = await self.wait_for_server(client, SERVER_WAIT_S, stage, name)
         send = client.send_goal_async(goal, feedback_callback=feedback)
         # Not cancelable while the answer is pending: a goal canceled now would still be
         # accepted and run unsupervised. Acceptance takes milliseconds.
-        child = await self.wait(send, 10.0, stage, f"{name} (goal acceptance)")
+        child = await self.wait(send, 10.0, stage, f"{name} (goal acceptance)",
+                                server_ready=client.server_is_ready, server_node=server_node)
         if not child.accepted:
             raise PlanningError(stage, ErrorCode.BUSY,
                                 f"{name} rejected the goal (busy with another goal)")
         result_future = child.get_result_async()
         try:
             response = await self.wait(result_future, timeout_s, stage, name, is_canceled,
-                                       server_ready=client.server_is_ready)
+                                       server_ready=client.server_is_ready,
+                                       server_node=server_node)
         except (ParentCanceled, PlanningError):
             child.cancel_goal_async()
             # Give the child a moment to end, so the next goal does not find it still busy.
@@ -110,6 +145,11 @@ class AsyncCalls:
                 await self.sleep(POLL_PERIOD_S)
             raise
         return response.result
+
+
+def _describe(nodes: tuple[str, ...]) -> str:
+    """("reach_planner",) -> "the reach_planner node" ("" for none)."""
+    return f"the {' / '.join(nodes)} node" if nodes else ""
 
 
 class SafeActionClient(ActionClient):

@@ -9,6 +9,7 @@ import time
 from typing import Any, Callable
 
 import rclpy
+from pregrasp_runtime.action_qos import action_service_qos
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -61,7 +62,7 @@ class GraphClient:
     def action(self, action_type: Any, name: str) -> ActionClient:
         if name not in self._clients:
             self._clients[name] = self._in_executor(
-                lambda: ActionClient(self.node, action_type, name))
+                lambda: ActionClient(self.node, action_type, name, **action_service_qos()))
         return self._clients[name]
 
     def wait_for_server(self, action_type: Any, name: str, timeout_s: float = 30.0) -> None:

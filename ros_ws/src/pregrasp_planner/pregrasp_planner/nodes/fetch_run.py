@@ -36,7 +36,9 @@ if TYPE_CHECKING:
 ARM_JOINTS = tuple(f"wam_j{i}" for i in range(1, 8))
 DEFAULT_PLANNING_TIMEOUT_S = 60.0
 DEFAULT_EXECUTION_TIMEOUT_S = 120.0
-STATE_WAIT_S = 5.0  # how long a fetch waits for a fresh /joint_states and /objects
+# How long a fetch waits for a /joint_states newer than itself (the simulator publishes at
+# 50 Hz): longer means the simulator is gone, reported within 2 s (issue 14).
+STATE_WAIT_S = 2.0
 # Progress (0..1) at the start of each stage, for the feedback bar.
 # The approach to the first caging grasp reports as part of the rotation stage.
 PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "transport": 0.65,
@@ -73,6 +75,7 @@ class FetchRun:
         self.theta_i = 0.0  # presented orientation [rad], read from the simulator
         self.q_now = np.zeros(7)
         self.run_id = f"{time.strftime('%Y%m%dT%H%M%S')}_{gh.request.object_name}"
+        self.goal_id_hex = bytes(gh.goal_id.uuid).hex()  # unique per goal, unlike run_id
 
     # -- helpers
     def canceled(self) -> bool:
@@ -188,10 +191,9 @@ class FetchRun:
             # started): the run's file then holds the configuration its plan starts from.
             # Right after start-up the simulator may not be discovered yet either.
             called_s = time.monotonic()
-            for _ in range(int(STATE_WAIT_S / 0.02)):
-                if (self.node.joint_state_received_s > called_s
-                        and object_name in self.node.objects):
-                    break
+            while time.monotonic() < called_s + STATE_WAIT_S and not (
+                    self.node.joint_state_received_s > called_s
+                    and object_name in self.node.objects):
                 await self.node.calls.sleep(0.02)
             if self.node.joint_state is not None and self.node.joint_state_received_s < called_s:
                 raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,

@@ -20,6 +20,7 @@ import math
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from typing import Any
 
 from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
@@ -44,6 +45,18 @@ from .fetch_run import ARM_JOINTS, DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING
 from .planner_server import run_node
 
 SERVICE_TIMEOUT_S = 5.0
+RECORDING_START_TRIES = 3    # a start whose reply is lost is retried with the same id
+RECORDING_START_TRY_S = 2.0  # s per try: opening a file takes milliseconds
+
+
+@dataclass(frozen=True)
+class Recording:
+    """This run's own file: its path and recorder id ("" when it has none), and the status
+    the result reports ("complete", or why the file is missing or incomplete)."""
+
+    path: str
+    recording_id: str
+    status: str
 
 
 class OrchestratorNode(Node):
@@ -67,18 +80,14 @@ class OrchestratorNode(Node):
                                  callback_group=self._group)
         self.stage_results_pub = self.create_publisher(StageResult, "/fetch_object/stage_results", 10)
         g = self._group
-        self.actions = {
-            "selection": (SafeActionClient(self, SelectTransition, "/select_transition",
-                                       callback_group=g), "/select_transition"),
-            "rotation": (SafeActionClient(self, PlanRotation, "/plan_rotation", callback_group=g),
-                         "/plan_rotation"),
-            "reach": (SafeActionClient(self, PlanReach, "/plan_reach", callback_group=g),
-                      "/plan_reach"),
-            "transport": (SafeActionClient(self, PlanTransport, "/plan_transport",
-                                       callback_group=g), "/plan_transport"),
-            "execute": (SafeActionClient(self, ExecuteTrajectory, "/wam/execute_trajectory",
-                                     callback_group=g), "/wam/execute_trajectory"),
-        }
+        stage_actions = {"selection": (SelectTransition, "/select_transition"),
+                         "rotation": (PlanRotation, "/plan_rotation"),
+                         "reach": (PlanReach, "/plan_reach"),
+                         "transport": (PlanTransport, "/plan_transport"),
+                         "execute": (ExecuteTrajectory, "/wam/execute_trajectory")}
+        self.actions = {stage: (SafeActionClient(self, action_type, name, callback_group=g,
+                                                 **action_service_qos()), name)
+                        for stage, (action_type, name) in stage_actions.items()}
         self._rec_start = self.create_client(StartRecording, "/recorder/start", callback_group=g)
         self._rec_stop = self.create_client(StopRecording, "/recorder/stop", callback_group=g)
         self._server = ActionServer(self, FetchObject, "/fetch_object",
@@ -145,10 +154,13 @@ class OrchestratorNode(Node):
     async def _execute(self, gh: Any) -> FetchObject.Result:
         goal, result = gh.request, FetchObject.Result()
         run = FetchRun(self, gh, result)
+        recording = Recording("", "", "not recorded: the goal was refused")
         try:
             destination, method, plan_timeout, exec_timeout = self._validate(goal)
             run.plan_timeout, run.exec_timeout = plan_timeout, exec_timeout
-            result.mcap_path = await self._start_recording(f"fetch_{goal.object_name}")
+            recording = await self._start_recording(f"fetch_{goal.object_name}",
+                                                    f"{run.run_id}_{run.goal_id_hex[:8]}")
+            result.mcap_path, result.recording_status = recording.path, recording.status
             await run.fetch(goal.object_name, destination, method, goal.plan_only, goal.seed)
             result.success = True
             result.error_code = int(ErrorCode.SUCCESS)
@@ -172,35 +184,60 @@ class OrchestratorNode(Node):
             gh.abort()
         finally:
             run.publish("fetch", result.error_code, result.error_message)
-            await self._stop_recording()
+            result.recording_status = await self._stop_recording(recording)
             with self._lock:
                 self._busy = False
         return result
 
-    async def _start_recording(self, label: str) -> str:
+    async def _start_recording(self, label: str, recording_id: str) -> Recording:
+        """Open this run's own file. A lost reply is retried with the same id, which the
+        recorder answers with the same file (a start-up race can lose the first reply)."""
         for _ in range(20):  # a recorder started with the graph may still be discovering
             if self._rec_start.service_is_ready():
                 break
             await self.calls.sleep(0.1)
         if not self._rec_start.service_is_ready():
             self.get_logger().info("no recorder running: this fetch is not recorded")
-            return ""
-        future = self._rec_start.call_async(StartRecording.Request(label=label))
-        try:
-            response = await self.calls.wait(future, SERVICE_TIMEOUT_S, "recording",
-                                               "/recorder/start")
-        except PlanningError as err:
-            self.get_logger().warning(f"recording not started: {err}")
-            return ""
-        return response.path if response.success else ""
-
-    async def _stop_recording(self) -> None:
-        if self._rec_stop.service_is_ready():
+            return Recording("", "", "not recorded: no recorder is running (/recorder/start)")
+        request = StartRecording.Request(label=label, recording_id=recording_id,
+                                         owner=self.get_fully_qualified_name())
+        error: PlanningError | None = None
+        for _ in range(RECORDING_START_TRIES):
             try:
-                await self.calls.wait(self._rec_stop.call_async(StopRecording.Request()),
-                                       SERVICE_TIMEOUT_S, "recording", "/recorder/stop")
+                response = await self.calls.wait(self._rec_start.call_async(request),
+                                                  RECORDING_START_TRY_S, "recording",
+                                                  "/recorder/start")
             except PlanningError as err:
-                self.get_logger().warning(f"recording not stopped cleanly: {err}")
+                error = err
+                continue
+            if response.success:
+                return Recording(response.path, response.recording_id, "complete")
+            self.get_logger().warning(f"recording not started: {response.message}")
+            return Recording("", "", f"not recorded to its own file: {response.message}")
+        self.get_logger().warning(f"recording not started: {error}")
+        return Recording("", "", f"not recorded: {error}")
+
+    async def _stop_recording(self, recording: Recording) -> str:
+        """Finalize this run's file; the run's recording status."""
+        if not recording.recording_id:
+            return recording.status
+        incomplete = (f"incomplete: the recorder did not finalize {recording.path} ({{}}); "
+                      f"repair it with 'ros2 bag recover {recording.path}'")
+        if not self._rec_stop.service_is_ready():
+            return incomplete.format("/recorder/stop is gone: the recorder died")
+        try:
+            response = await self.calls.wait(
+                self._rec_stop.call_async(StopRecording.Request(
+                    recording_id=recording.recording_id)),
+                SERVICE_TIMEOUT_S, "recording", "/recorder/stop",
+                server_ready=self._rec_stop.service_is_ready)
+        except PlanningError as err:
+            self.get_logger().warning(f"recording not stopped cleanly: {err}")
+            return incomplete.format(err.reason)
+        if not response.success:
+            self.get_logger().warning(f"recording not stopped: {response.message}")
+            return incomplete.format(response.message)
+        return "complete"
 
 
 def _check_planning_timeout(planning_timeout_s: float) -> None:

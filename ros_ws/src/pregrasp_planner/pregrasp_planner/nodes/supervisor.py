@@ -2,8 +2,8 @@
 
 `Graph.start()` spawns every node as `python -m MODULE --ros-args -p scene:=S`, each in its own
 process group with its output in `<log_dir>/<node>.log`; `wait_ready()` waits until every
-action server is discovered; `poll()` reports a node that died; `stop()` sends SIGINT, waits,
-then kills what is left. Used by scripts/start, scripts/demo and the graph tests.
+action server is discovered; `dead()` reports a node that died and `restart()` starts it again
+while the rest keep running; `stop()` sends SIGINT, waits, then kills what is left. Used by scripts/start, scripts/demo and the graph tests.
 """
 from __future__ import annotations
 
@@ -57,26 +57,42 @@ class Graph:
         self.env.setdefault("PYTHONUNBUFFERED", "1")
         self.extra_args = extra_args or {}
         self.procs: dict[str, subprocess.Popen] = {}
+        self.log_paths: dict[str, Path] = {}   # node -> its current log file
+        self.restarts: dict[str, int] = {}     # node -> times restarted
 
     def start(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         for spec in self.nodes:
-            # The recorder is scene-independent; every other node loads the scene.
-            scene_args = [] if spec.name == "recorder" else ["-p", f"scene:={self.scene}"]
-            args = [sys.executable, "-m", spec.module, "--ros-args", *scene_args,
-                    *self.extra_args.get(spec.name, [])]
-            log = open(self.log_dir / f"{spec.name}.log", "wb")
+            self._spawn(spec, self.log_dir / f"{spec.name}.log")
+
+    def _spawn(self, spec: NodeSpec, log_path: Path) -> None:
+        # The recorder is scene-independent; every other node loads the scene.
+        scene_args = [] if spec.name == "recorder" else ["-p", f"scene:={self.scene}"]
+        args = [sys.executable, "-m", spec.module, "--ros-args", *scene_args,
+                *self.extra_args.get(spec.name, [])]
+        with open(log_path, "wb") as log:
             self.procs[spec.name] = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT,
                                                      env=self.env, start_new_session=True,
                                                      preexec_fn=terminate_with_parent)
-            log.close()
+        self.log_paths[spec.name] = log_path
 
     def dead(self) -> list[tuple[str, int]]:
         """(node, exit code) of every node process that has exited."""
         return [(n, p.returncode) for n, p in self.procs.items() if p.poll() is not None]
 
+    def restart(self, name: str) -> int:
+        """Start the exited node `name` again, its output in ``<name>.restart<k>.log``; returns
+        k, its restart count. The other nodes keep running: a goal the dead node was serving
+        is answered NODE_UNAVAILABLE by its caller (see nodes/async_calls), not lost."""
+        spec = next(s for s in self.nodes if s.name == name)
+        if self.procs[name].poll() is None:
+            raise RuntimeError(f"node {name} is still running")
+        self.restarts[name] = self.restarts.get(name, 0) + 1
+        self._spawn(spec, self.log_dir / f"{name}.restart{self.restarts[name]}.log")
+        return self.restarts[name]
+
     def log_tail(self, name: str, lines: int = 15) -> str:
-        path = self.log_dir / f"{name}.log"
+        path = self.log_paths.get(name, self.log_dir / f"{name}.log")
         text = path.read_text(errors="replace") if path.exists() else ""
         return "\n".join(text.splitlines()[-lines:])
 
