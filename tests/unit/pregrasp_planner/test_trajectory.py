@@ -171,12 +171,15 @@ def _check_timing(tp: path_mod.TimedPath, P: np.ndarray, tol: float = 0.01) -> N
     assert np.array_equal(tp.positions[0], P[0]) and np.array_equal(tp.positions[-1], P[-1])
     assert np.all(tp.velocities[0] == 0) and np.all(tp.velocities[-1] == 0)
     assert tp.positions.shape == tp.velocities.shape == tp.accelerations.shape == (len(t), 7)
-    assert np.all(np.abs(tp.velocities) <= (1 + tol) * V_MAX)
+    # Velocity limits hold exactly, up to float rounding (issue 13: an outside check of
+    # /joint_states found 0.16 % overshoots); accelerations within `tol` (sampling).
+    v_exact = V_MAX * (1 + 1e-12)
+    assert np.all(np.abs(tp.velocities) <= v_exact)
     assert np.all(np.abs(tp.accelerations) <= (1 + tol) * A_MAX)
     # Finite differences of the sampled positions (independent of the reported derivatives).
     dt = np.diff(t)
     fv = np.diff(tp.positions, axis=0) / dt[:, None]
-    assert np.all(np.abs(fv) <= (1 + tol) * V_MAX)
+    assert np.all(np.abs(fv) <= v_exact)
     fa = np.diff(fv, axis=0) / (0.5 * (dt[1:] + dt[:-1]))[:, None]
     assert np.all(np.abs(fa) <= (1 + tol) * A_MAX)
     # At rest at both ends: the first and last sample intervals move at most a/2 dt^2.

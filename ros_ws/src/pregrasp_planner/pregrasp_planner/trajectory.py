@@ -10,7 +10,8 @@ the inter-node path distances": ``cost = sum_{k>=1} c(q_k) |q_k - q_{k-1}|`` [ra
 
 Timing: a cubic spline through the resampled waypoints, parameterized by ``toppra`` (TOPP-RA,
 time-optimal under joint velocity and acceleration limits), from rest to rest. If toppra fails
-(it returns no trajectory, or its samples break the limits by more than 1 %), the documented
+(it returns no trajectory, or its samples break the velocity limits at all or the acceleration
+limits by more than 1 %, at 98 % and then 90 % of the limits), the documented
 fallback is a conservative rest-to-rest trapezoidal profile on every straight segment of the
 polyline (it stops at every vertex, so it follows the planned polyline exactly); a warning is
 logged and ``TimedPath.method`` says which one was used.
@@ -36,8 +37,14 @@ STAGE = "timing"
 _LOG = logging.getLogger(__name__)
 #: Consecutive waypoints closer than this [rad] are one point.
 _DUPLICATE_RAD = 1e-9
-#: Sampled velocities/accelerations may exceed the limits by this fraction (discretization).
+#: Sampled accelerations may exceed the limits by this fraction (discretization). Velocities
+#: may not exceed theirs at all, neither the sampled ones nor the finite differences of the
+#: sampled positions (what a controller and an outside check of /joint_states see): a referee
+#: found 0.1-0.16 % overshoots when 1 % was allowed for both (issue 13).
 LIMIT_TOLERANCE = 0.01
+#: TOPP-RA plans at these fractions of the limits, in turn, until the samples hold them: it
+#: enforces the limits at its grid points only, and between them the spline can overshoot.
+_PLANNING_SCALES = (0.98, 0.9)
 
 
 class CostModel(Protocol):
@@ -169,9 +176,12 @@ def _limits(v: ArrayLike, name: str, dof: int) -> FloatArray:
     return a
 
 
-def _within_limits(v: FloatArray, a: FloatArray, v_max: FloatArray, a_max: FloatArray) -> bool:
-    tol = 1.0 + LIMIT_TOLERANCE
-    return bool(np.all(np.abs(v) <= tol * v_max) and np.all(np.abs(a) <= tol * a_max))
+def _within_limits(timed: TimedPath, v_max: FloatArray, a_max: FloatArray) -> bool:
+    dt = np.diff(timed.times_s)[:, None]
+    v_between = np.abs(np.diff(timed.positions, axis=0)) / np.where(dt > 0.0, dt, np.inf)
+    return bool(np.all(np.abs(timed.velocities) <= v_max)
+                and np.all(v_between <= v_max)
+                and np.all(np.abs(timed.accelerations) <= (1.0 + LIMIT_TOLERANCE) * a_max))
 
 
 def time_parameterize(path: ArrayLike, v_max: ArrayLike, a_max: ArrayLike, *,
@@ -232,17 +242,15 @@ def _timed(P: FloatArray, v_max: FloatArray, a_max: FloatArray, period: float,
            waypoint_step: float, grid_step: float) -> TimedPath:
     """TOPP-RA timing of P, or the trapezoidal fallback (logged) when it fails."""
     timed, reason = None, ""
-    # TOPP-RA enforces the limits at its grid points only; between them (at sharp spline
-    # corners) the samples can overshoot slightly, so a second pass plans with 5 % margin.
-    for scale in (1.0, 0.95):
+    for scale in _PLANNING_SCALES:
         try:
             timed = _toppra(P, scale * v_max, scale * a_max, period, waypoint_step, grid_step)
             reason = "" if timed is not None else "toppra found no parameterization"
         except Exception as exc:  # toppra raises assorted numerical errors; the fallback is safe
             timed, reason = None, f"toppra raised {type(exc).__name__}: {exc}"
-        if timed is not None and not _within_limits(timed.velocities, timed.accelerations,
-                                                    v_max, a_max):
-            timed, reason = None, "toppra's samples exceed the limits by more than 1 %"
+        if timed is not None and not _within_limits(timed, v_max, a_max):
+            timed, reason = None, ("toppra's samples exceed the velocity limits or the "
+                                   "acceleration limits by more than 1 %")
         if timed is not None:
             return timed
     _LOG.warning("time_parameterize: %s; falling back to per-segment trapezoidal timing "
