@@ -101,6 +101,8 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     assert result.success and result.mcap_path and result.recording_status == "complete"
     stages = {f.stage for f in feedback}
     assert {"selection", "reach", "transport"} <= stages
+    progress = [f.progress for f in feedback]
+    assert all(b >= a for a, b in zip(progress, progress[1:])) and progress[-1] == 1.0
     positions = np.array([m.position[:7] for m in joints])
     assert np.ptp(positions, axis=0).max() > 0.3, "the arm did not move"
     from mcap.reader import make_reader
@@ -207,6 +209,7 @@ def test_bad_goals_get_specific_errors(kettle_graph, client, fields, code, text)
     assert status == GoalStatus.STATUS_ABORTED
     assert result.error_code == code and text in result.error_message
     assert result.failed_stage == "goal" and not result.timings  # refused before any stage
+    assert result.mcap_path == "" and "fields were refused" in result.recording_status
     _plan_only_ok(client)
 
 

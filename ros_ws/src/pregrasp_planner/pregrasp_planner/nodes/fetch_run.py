@@ -43,6 +43,15 @@ STATE_WAIT_S = 2.0
 # The approach to the first caging grasp reports as part of the rotation stage.
 PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "transport": 0.65,
             "release": 0.95}
+PLANNING_SHARE = 0.5  # of a stage's share of the bar: planning reports below it, execution above
+
+
+
+def stage_progress(stage: str, within: float) -> float:
+    """The bar (0..1) at `within` (clipped to 0..1) of `stage`'s share (PROGRESS)."""
+    stages = list(PROGRESS)
+    nxt = PROGRESS[stages[stages.index(stage) + 1]] if stage != stages[-1] else 1.0
+    return PROGRESS[stage] + min(max(within, 0.0), 1.0) * (nxt - PROGRESS[stage])
 
 
 class FetchNode(Protocol):
@@ -68,6 +77,7 @@ class FetchRun:
     def __init__(self, node: FetchNode, gh: Any, result: FetchObject.Result) -> None:
         self.node, self.gh, self.result = node, gh, result
         self.stage = "goal"
+        self.progress = 0.0  # the furthest feedback progress published (0..1)
         self.plan_timeout = DEFAULT_PLANNING_TIMEOUT_S
         self.exec_timeout = DEFAULT_EXECUTION_TIMEOUT_S
         self.plan_only = False
@@ -82,11 +92,15 @@ class FetchRun:
         return self.gh.is_cancel_requested
 
     def feedback(self, stage: str, message: str, within: float = 0.0) -> None:
+        """Publish feedback at `within` (0..1) of `stage`'s share of the bar (PROGRESS).
+
+        A stage's planning reports in the first half of its share (PLANNING_SHARE) and its
+        execution starts at the second, so executing never reads as going back. The bar
+        shows the furthest point reached: a re-planned stage (the reach retried to the
+        whole grasp region) restarts its planner's progress, not the user's bar."""
         self.stage = stage
-        stages = list(PROGRESS)
-        nxt = PROGRESS[stages[stages.index(stage) + 1]] if stage != stages[-1] else 1.0
-        progress = PROGRESS[stage] + within * (nxt - PROGRESS[stage])
-        self.gh.publish_feedback(FetchObject.Feedback(stage=stage, progress=float(progress),
+        self.progress = max(self.progress, stage_progress(stage, within))
+        self.gh.publish_feedback(FetchObject.Feedback(stage=stage, progress=float(self.progress),
                                                       message=message))
 
     def publish(self, stage: str, code: int, message: str = "", trajectory=None,
@@ -115,7 +129,7 @@ class FetchRun:
         def on_feedback(msg: Any) -> None:
             fb = msg.feedback
             self.feedback(self.stage, f"{stage}: {status(fb)}",
-                          float(getattr(fb, "progress", 0.5)))
+                          PLANNING_SHARE * float(getattr(fb, "progress", 0.5)))
 
         res = await self.node.calls.run_action(client, name, goal, stage,
                                                 self.plan_timeout + 10.0, self.canceled,
@@ -137,7 +151,7 @@ class FetchRun:
                 self.q_now = trajectory_positions(trajectory, ARM_JOINTS, stage)[-1]
             return 0.0
         self.feedback("rotation" if stage == "approach" else stage,
-                      f"executing {stage} ({duration:.1f} s)")
+                      f"executing {stage} ({duration:.1f} s)", PLANNING_SHARE)
         goal = ExecuteTrajectory.Goal(trajectory=trajectory or JointTrajectory(),
                                       hand_preshape=hand, object_name=object_name,
                                       coupling=coupling)

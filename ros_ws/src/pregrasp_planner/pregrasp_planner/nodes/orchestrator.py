@@ -154,7 +154,8 @@ class OrchestratorNode(Node):
     async def _execute(self, gh: Any) -> FetchObject.Result:
         goal, result = gh.request, FetchObject.Result()
         run = FetchRun(self, gh, result)
-        recording = Recording("", "", "not recorded: the goal was refused")
+        # The rule (FetchObject.action): a goal refused for its own fields gets no file.
+        recording = Recording("", "", "not recorded: the goal's fields were refused")
         try:
             destination, method, plan_timeout, exec_timeout = self._validate(goal)
             run.plan_timeout, run.exec_timeout = plan_timeout, exec_timeout
