@@ -51,10 +51,10 @@ from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterVal
                               ParameterException)
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.subscription import Subscription
 from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from pregrasp_msgs.srv import StartRecording, StopRecording
+from pregrasp_runtime.intake import Intake, IntakeSubscription, Ticker
 from pregrasp_runtime.node_runtime import print_error, run_nodes
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, RecordingSummary
 from wam_sim.mcap_recovery import unfinished_recordings
@@ -106,10 +106,8 @@ class _Topic:
     offered: list[OfferedQos]
     msg_type: type
     latched: deque[tuple[bytes, int]] = field(default_factory=lambda: deque(maxlen=1))
-    subscription: Subscription | None = None
-    # One exclusive group per topic: a reentrant group would let two threads take the same
-    # topic's messages and write them out of order.
-    group: MutuallyExclusiveCallbackGroup = field(default_factory=MutuallyExclusiveCallbackGroup)
+    # Served by the node's intake thread (one thread: each topic's messages in order).
+    subscription: IntakeSubscription | None = None
 
 
 class RecorderNode(Node):
@@ -130,20 +128,24 @@ class RecorderNode(Node):
         self._definitions = MessageDefinitionSource()
         self._graph_signature: tuple[tuple[str, tuple[str, ...], int], ...] = ()
         self._last_full_scan_s = -math.inf
-        # Control (services, discovery) is serialized. Each topic has its own exclusive group
-        # (see _Topic.group): topics are written in parallel, one topic's messages in order.
+        # Messages arrive on the intake's thread, not the executor: on the executor a 50 Hz
+        # /joint_states cost 28 % of one core in wait-set rebuilds alone (pregrasp_runtime.intake).
+        self._intake = Intake(self, "messages")
+        # The services are serialized with each other. Discovery and flushing run on ticker
+        # threads (pregrasp_runtime.intake.Ticker: the 10 Hz flush timer alone cost 1.4 % of one
+        # core on the executor), concurrently with the services: every change of recorder
+        # state, theirs and discovery's, is made under `_lock`.
         self._control = MutuallyExclusiveCallbackGroup()
-        self._flusher = MutuallyExclusiveCallbackGroup()
         self.create_service(StartRecording, "~/start", self._on_start,
                             callback_group=self._control)
         self.create_service(StopRecording, "~/stop", self._on_stop, callback_group=self._control)
-        self.create_timer(self.config.discovery_period_s, self.discover,
-                          callback_group=self._control)
-        # Checks 5x per flush period, so a chunk reaches the disk at most 1.2 periods old.
-        self.create_timer(self.config.flush_period_s / 5.0, self._flush,
-                          callback_group=self._flusher)
         self._report_unfinished()
         self.discover()
+        # Started after the first scan, so discover() never runs twice at once.
+        self._tickers = [
+            Ticker(self, "discovery", self.config.discovery_period_s, self.discover),
+            # Checks 5x per flush period, so a chunk reaches the disk at most 1.2 periods old.
+            Ticker(self, "flush", self.config.flush_period_s / 5.0, self._flush)]
         if self.config.autostart:
             self.start_recording(self.config.label, AUTOSTART_RECORDING_ID)
 
@@ -239,15 +241,15 @@ class RecorderNode(Node):
                 if self._writer is not None:
                     self._add_to_writer(self._writer, topic)
         if old is not None:
-            self.destroy_subscription(old)
+            self._intake.unsubscribe(old)
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient_local
                         else DurabilityPolicy.VOLATILE))
-        subscription = self.create_subscription(
-            topic.msg_type, name, self._message_callback(name), qos,
-            callback_group=topic.group, raw=True)
+        subscription = self._intake.subscribe(topic.msg_type, name,
+                                              self._message_callback(name), qos, raw=True,
+                                              with_info=True)
         with self._lock:
             topic.subscription = subscription
         self.get_logger().info(
@@ -257,7 +259,6 @@ class RecorderNode(Node):
     # -- messages ------------------------------------------------------------------------------
 
     def _message_callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
-        # Two positional parameters and no defaults: rclpy then passes the message info too.
         def callback(data: bytes, info: dict[str, Any]) -> None:
             self._on_message(topic, data, info)
         return callback
@@ -278,6 +279,16 @@ class RecorderNode(Node):
         writer = self._writer
         if writer is not None:
             writer.flush_if_due()
+
+    def destroy_node(self) -> None:
+        """Stop the tickers and the intake thread (and its subscriptions) before the node
+        goes."""
+        for ticker in getattr(self, "_tickers", ()):
+            ticker.stop()
+        intake = getattr(self, "_intake", None)   # absent if the parameters were refused
+        if intake is not None:
+            intake.close()
+        super().destroy_node()
 
     # -- recordings ----------------------------------------------------------------------------
 

@@ -28,10 +28,12 @@ from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, Pla
 from pregrasp_msgs.msg import ObjectStates, StageResult
 from pregrasp_msgs.srv import StartRecording, StopRecording
 from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.intake import Intake
 from pregrasp_runtime.node_runtime import ConfigError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
 from wam_description.scene import SceneError, default_scene_name, load_scene
@@ -74,10 +76,12 @@ class OrchestratorNode(Node):
         self.joint_state: JointState | None = None
         self.joint_state_received_s = -math.inf  # time.monotonic() of its reception
         self.objects: dict[str, Any] = {}
-        self.create_subscription(JointState, "/joint_states", self._on_joints, 10,
-                                 callback_group=self._group)
-        self.create_subscription(ObjectStates, "/objects", self._on_objects, 10,
-                                 callback_group=self._group)
+        # Served by a thread of their own, not the executor: there a 50 Hz /joint_states cost
+        # about 20 % of one core in wait-set rebuilds with nothing running (issue 14). Always
+        # subscribed, so a fetch finds fresh states at once (FetchRun.fetch waits for one).
+        self._intake = Intake(self, "states")
+        self._intake.subscribe(JointState, "/joint_states", self._on_joints, QoSProfile(depth=10))
+        self._intake.subscribe(ObjectStates, "/objects", self._on_objects, QoSProfile(depth=10))
         self.stage_results_pub = self.create_publisher(StageResult, "/fetch_object/stage_results", 10)
         g = self._group
         stage_actions = {"selection": (SelectTransition, "/select_transition"),
