@@ -23,6 +23,15 @@ for _pg_setup in "$PREGRASP_ROOT"/ros_ws/src/*/setup.py; do _pg_src="$_pg_src${_
 export PYTHONPATH="$_pg_src:${PYTHONPATH:-}"
 unset _pg_src _pg_setup
 export PATH="$PREGRASP_ROOT/scripts/bin:$PATH"
+# The ROS wheels install their ament index into the venv (share/ament_index): without the venv
+# on AMENT_PREFIX_PATH, ament_index (and a real `ros2 interface show std_srvs/srv/Trigger`) only
+# finds the workspace's own packages.
+if [ -z "${PREGRASP_USE_SYSTEM_ROS:-}" ] && [ -d "$PREGRASP_ROOT/.venv/share/ament_index" ]; then
+  case ":${AMENT_PREFIX_PATH:-}:" in
+    *":$PREGRASP_ROOT/.venv:"*) ;;
+    *) export AMENT_PREFIX_PATH="${AMENT_PREFIX_PATH:+$AMENT_PREFIX_PATH:}$PREGRASP_ROOT/.venv";;
+  esac
+fi
 # Localhost-only discovery unless the user says otherwise: nothing leaves the machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 # A dead node leaves the graph within about 1.2 s instead of 20 s (see the file's comment).
