@@ -143,3 +143,37 @@ def test_ticker_calls_periodically_survives_errors_and_stops(node: Node) -> None
     assert len(calls) == n
     with pytest.raises(ValueError):
         Ticker(node, "bad", 0.0, tick)
+
+
+def test_batched_intake_takes_every_message_in_order_with_reception_stamps(node: Node) -> None:
+    # A pause of 0.2 s: messages queue in rmw meanwhile (depth 1000 holds them all) and are
+    # all delivered, in order, with rmw's reception time on the system clock (the ROS clock
+    # without use_sim_time), which the recorder logs instead of the later time of the take.
+    deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    intake = Intake(node, batch_period_s=0.2)
+    got: list[tuple[str, int, int]] = []
+    sub = intake.subscribe(
+        String, "/intake_batch",
+        lambda m, i: got.append((m.data, i["received_timestamp"], time.time_ns())), deep,
+        with_info=True)
+    pub = node.create_publisher(String, "/intake_batch", deep)
+    assert wait_until(lambda: sub.get_publisher_count() == 1)
+    sent_ns = time.time_ns()
+    n = 3 * 100 + 7   # more than MAX_TAKES_PER_WAKE in one pause: the backlog is taken too
+    for i in range(n):
+        pub.publish(String(data=str(i)))
+    assert wait_until(lambda: len(got) == n), len(got)
+    assert [data for data, _, _ in got] == [str(i) for i in range(n)]
+    assert all(sent_ns <= received <= taken for _, received, taken in got)
+    intake.close()
+    with pytest.raises(ValueError):
+        Intake(node, batch_period_s=-1.0)
+
+
+def test_close_ends_a_batch_pause(node: Node) -> None:
+    intake = Intake(node, batch_period_s=60.0)
+    intake.subscribe(String, "/intake_pause", lambda m: None, RELIABLE)
+    time.sleep(0.3)   # the subscribe wakes the thread, which then pauses for 60 s
+    thread = intake._thread
+    intake.close()    # joins for up to 2 s: only an ended pause lets the thread finish
+    assert not thread.is_alive()

@@ -66,7 +66,16 @@ class Intake:
     docstring). `close()` (also run at context shutdown) stops the thread and destroys the
     subscriptions; call it before the node is destroyed."""
 
-    def __init__(self, node: Node, name: str = "intake") -> None:
+    def __init__(self, node: Node, name: str = "intake", *, batch_period_s: float = 0.0) -> None:
+        """`batch_period_s` [s]: with 0 (the default) the thread wakes for every message;
+        above 0 it wakes at most once per `batch_period_s` and takes what queued meanwhile
+        (each subscription's queue, its QoS depth, must then hold one period of messages), so a
+        50 Hz topic costs one wake-up per period instead of 50 a second. A wake-up that leaves
+        a queue full (`MAX_TAKES_PER_WAKE` taken) is followed by the next at once."""
+        if not batch_period_s >= 0.0:
+            raise ValueError(f"batch_period_s must be >= 0, got {batch_period_s}")
+        self._batch_period_s = batch_period_s
+        self._closing = threading.Event()   # ends a batch pause at once
         self._node = node
         self._context = node.context
         self._lock = threading.Lock()
@@ -117,6 +126,7 @@ class Intake:
                 return
             self._closed = True
             subs, self._subs = self._subs, []
+        self._closing.set()
         for sub in subs:
             sub.handle.destroy_when_not_in_use()
         try:
@@ -142,6 +152,7 @@ class Intake:
         subs: list[IntakeSubscription] = []
         wait_set = None
         while True:
+            woke_s = time.monotonic()
             with self._lock:
                 if self._closed or not self._context.ok():
                     return
@@ -162,18 +173,24 @@ class Intake:
                 wait_set.add_guard_condition(self._wake)
                 wait_set.wait(int(WAIT_TIMEOUT_S * 1e9))
                 ready = set(wait_set.get_ready_entities("subscription"))
+                backlog = False
                 for sub in live:
                     if sub.handle.pointer in ready:
-                        self._deliver(sub)
+                        backlog |= self._deliver(sub)
+            if self._batch_period_s > 0.0 and not backlog:
+                # Let messages queue (in rmw) until the period is over; close() ends the pause.
+                self._closing.wait(max(0.0, woke_s + self._batch_period_s - time.monotonic()))
 
-    def _deliver(self, sub: IntakeSubscription) -> None:
+    def _deliver(self, sub: IntakeSubscription) -> bool:
+        """Take and hand on `sub`'s queued messages, at most MAX_TAKES_PER_WAKE; True if that
+        many were taken (more may be queued)."""
         for _ in range(MAX_TAKES_PER_WAKE):
             with self._lock:
                 if sub not in self._subs:
-                    return           # unsubscribed during this wake
+                    return False     # unsubscribed during this wake
             taken = sub.handle.take_message(sub.msg_type, sub.raw)
             if taken is None:
-                return
+                return False
             try:
                 if sub.with_info:
                     sub.callback(taken[0], taken[1])
@@ -183,6 +200,7 @@ class Intake:
                 self._node.get_logger().error(
                     f"callback for {sub.topic} raised {type(err).__name__}: {err}",
                     throttle_duration_sec=5.0)
+        return True
 
 
 class Ticker:

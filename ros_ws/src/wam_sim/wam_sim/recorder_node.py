@@ -22,8 +22,9 @@ are dropped, except that the latest message of each transient-local topic is kep
 latched publisher) and written at the start of every file, stamped with the file's start time
 as rosbag2's repeat-transient-local design does, so every run's file has
 ``/robot_description``. ``/rosout`` is transient local too but is not repeated (old log lines
-are not state). Log time is the ROS clock at reception; publish time is the DDS
-source timestamp.
+are not state). Log time is the time of reception in rmw (the system clock, which is the
+ROS clock unless use_sim_time; with use_sim_time the ROS clock when taken); publish time is the
+DDS source timestamp. Messages are taken in batches, every 0.1 s (INTAKE_BATCH_PERIOD_S).
 
 The file is finalized on stop, SIGINT and SIGTERM; after SIGKILL it is readable up to its last
 flushed chunk: at most the open chunk is lost (< 64 KiB, at most 1.2 x flush_period_s = 0.6 s of
@@ -64,7 +65,15 @@ from wam_sim.recording_ownership import (OpenRecording, StartDecision, decide_st
 from wam_sim.recorder_config import (ParameterError, RecorderConfig, default_output_dir,
                                      sanitize_label, validated_config)
 
-SUBSCRIPTION_DEPTH = 100  # messages queued per topic; generous so bursts are not dropped
+# The intake wakes at most every INTAKE_BATCH_PERIOD_S [s] and takes what queued meanwhile: one
+# wake-up per period instead of one per message (a 50 Hz /joint_states alone woke it 50 times
+# a second; issue 14). Messages wait in rmw's queue, not lost; the log time is their reception
+# time in rmw, not the (up to one period later) time of the take.
+INTAKE_BATCH_PERIOD_S = 0.1
+# Messages queued per topic. The old intake, taking each message at once, kept bursts of up
+# to 100 queued messages; a batch pause adds at most one period of arrivals, so 1000 keeps the
+# same bursts for any topic up to 9 kHz. Fast DDS allocates the queue as it fills.
+SUBSCRIPTION_DEPTH = 1000
 # Transient local, but history rather than state: repeating another run's last log line at
 # the start of a file would read as if it happened in this run.
 NOT_REPEATED_TOPICS = frozenset({"/rosout"})
@@ -130,7 +139,7 @@ class RecorderNode(Node):
         self._last_full_scan_s = -math.inf
         # Messages arrive on the intake's thread, not the executor: on the executor a 50 Hz
         # /joint_states cost 28 % of one core in wait-set rebuilds alone (pregrasp_runtime.intake).
-        self._intake = Intake(self, "messages")
+        self._intake = Intake(self, "messages", batch_period_s=INTAKE_BATCH_PERIOD_S)
         # The services are serialized with each other. Discovery and flushing run on ticker
         # threads (pregrasp_runtime.intake.Ticker: the 10 Hz flush timer alone cost 1.4 % of one
         # core on the executor), concurrently with the services: every change of recorder
@@ -264,7 +273,14 @@ class RecorderNode(Node):
         return callback
 
     def _on_message(self, name: str, data: bytes, info: dict[str, Any]) -> None:
-        log_time = self.get_clock().now().nanoseconds
+        # Log time [ns]: rmw's reception time of the message (Fast DDS stamps it with the
+        # system clock, CLOCK_REALTIME), which is the ROS clock the recorder read here before
+        # batching (RCL_ROS_TIME is system time unless use_sim_time). Under simulated time, or
+        # without a reception stamp, the ROS clock at the take is used instead.
+        clock = self.get_clock()
+        log_time = int(info.get("received_timestamp") or 0)
+        if not log_time or clock.ros_time_is_active:
+            log_time = clock.now().nanoseconds
         publish_time = int(info.get("source_timestamp") or log_time)
         with self._lock:
             topic = self._topics.get(name)
