@@ -23,6 +23,7 @@ carries no reason in ROS 2.
 """
 from __future__ import annotations
 
+import array
 import math
 import sys
 import threading
@@ -83,6 +84,13 @@ class WamSimNode(Node):
         self._state, self._scene, urdf, rate_hz = self._configure()
         self._period_s = 1.0 / rate_hz
         self._tick_done = threading.Condition()
+        # The tick's /joint_states message, reused (tick thread only): its 15 names are set and
+        # checked once per SimState, not 50 times a second (issue 14, idle cost).
+        self._tick_joints: tuple[SimState | None, JointState] = (None, JointState())
+        # The last MarkerArray and the (state, objects_version) it shows: while nothing moves
+        # the steady 1 Hz markers are restamped, not rebuilt (building costs ~2.6 ms).
+        self._markers_lock = threading.Lock()   # the tick thread and the execute callback
+        self._markers_cache: tuple[SimState | None, int, MarkerArray | None] = (None, -1, None)
 
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -166,13 +174,19 @@ class WamSimNode(Node):
 
     # ------------------------------------------------------------------ publishing
 
-    def _joint_state_msg(self, stamp: Any) -> JointState:
-        msg = JointState()
+    def _joint_state_msg(self, stamp: Any, msg: JointState | None = None) -> JointState:
+        """The joint states at `stamp`: all 15 joints, positions [rad], velocities [rad/s],
+        efforts 0 [N m]; filled into `msg` if given (its names must be the state's). Call
+        under the lock."""
+        if msg is None:
+            msg = JointState()
+            msg.name = list(self._state.joint_names)
         msg.header.stamp = stamp
-        msg.name = list(self._state.joint_names)
-        msg.position = self._state.positions().tolist()
-        msg.velocity = self._state.velocities().tolist()
-        msg.effort = [0.0] * len(msg.name)
+        # array('d') is the generated setters' fast path (no per-element check) and converts
+        # to the C message with one copy.
+        msg.position = array.array("d", self._state.positions().tobytes())
+        msg.velocity = array.array("d", self._state.velocities().tobytes())
+        msg.effort = array.array("d", bytes(8 * len(msg.name)))
         return msg
 
     def _tick_loop(self) -> None:
@@ -215,11 +229,16 @@ class WamSimNode(Node):
         with self._lock:
             if self._state.trajectory is not None:
                 self._state.advance((now.nanoseconds - self._t_start_ns) * 1e-9)
-            joints = self._joint_state_msg(now.to_msg())
+            state, joints = self._tick_joints
+            if state is not self._state:   # first tick, or a reset swapped the state
+                joints = JointState(name=list(self._state.joint_names))
+                self._tick_joints = (self._state, joints)
+            stamp = now.to_msg()
+            joints = self._joint_state_msg(stamp, joints)
             version = (id(self._state), self._state.objects_version)   # a reset is a change
             if (version != self._objects_version
                     or now.nanoseconds - self._last_objects_ns >= OBJECTS_IDLE_PERIOD_S * 1e9):
-                objects = self._objects_msg(now.to_msg())
+                objects = self._objects_msg(stamp)
                 self._objects_version, self._last_objects_ns = version, now.nanoseconds
             moved = self._state.objects_version != self._markers_version
         self._pub_joints.publish(joints)
@@ -234,12 +253,25 @@ class WamSimNode(Node):
         """DELETEALL, then the furniture and every object primitive at its live pose."""
         if not self.context.ok():
             return
-        now = self.get_clock().now()
-        with self._lock:
-            poses = {n: (o.T_world_object.copy(), o.coupling) for n, o in self._state.objects.items()}
-            self._markers_version = self._state.objects_version
-        self._last_markers_ns = now.nanoseconds
-        self._pub_markers.publish(scene_markers(self._scene, poses, now.to_msg()))
+        with self._markers_lock:
+            now = self.get_clock().now()
+            stamp = now.to_msg()
+            cached_state, cached_version, markers = self._markers_cache
+            with self._lock:
+                state, version = self._state, self._state.objects_version
+                self._markers_version = version
+                if markers is None or cached_state is not state or cached_version != version:
+                    poses = {n: (o.T_world_object.copy(), o.coupling)
+                             for n, o in state.objects.items()}
+                    markers = None
+            if markers is None:
+                markers = scene_markers(self._scene, poses, stamp)
+                self._markers_cache = (state, version, markers)
+            else:   # nothing moved since they were built: the same markers, stamped now
+                for marker in markers.markers:
+                    marker.header.stamp = stamp
+            self._last_markers_ns = now.nanoseconds
+            self._pub_markers.publish(markers)
 
     # ------------------------------------------------------------------ action
 
