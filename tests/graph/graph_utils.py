@@ -12,9 +12,12 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 from pregrasp_runtime.child_process import terminate_with_parent
+
+if TYPE_CHECKING:
+    from pregrasp_planner.nodes.supervisor import Graph
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 #: The workspace's plain-Python packages (every folder with a setup.py), imported from source.
@@ -100,3 +103,20 @@ def wait_until(predicate: Callable[[], bool], timeout_s: float, *, period_s: flo
             return
         time.sleep(period_s)
     raise AssertionError(f"timed out after {timeout_s:.1f} s waiting for {what}")
+
+
+def start_graph(scene: str, tmp: Path, domain_id: int | None = None) -> "Graph":
+    """The whole graph (supervisor.Graph) on `scene`, logs and recordings under `tmp`, in this
+    run's domain or `domain_id`; returned once every node is ready (stopped if it is not)."""
+    from pregrasp_planner.nodes.supervisor import Graph
+
+    env = ros_env() if domain_id is None else ros_env({"ROS_DOMAIN_ID": str(domain_id)})
+    graph = Graph(scene, tmp / "logs", env=env,
+                  extra_args={"recorder": ["-p", f"output_dir:={tmp / 'runs'}"]})
+    graph.start()
+    try:
+        graph.wait_ready(timeout_s=90.0)
+    except BaseException:
+        graph.stop()
+        raise
+    return graph

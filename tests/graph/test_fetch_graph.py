@@ -21,7 +21,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from graph_utils import REPO_ROOT, ros_env, wait_until
+from graph_utils import REPO_ROOT, ros_env, start_graph, wait_until
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.nodes.client import GraphClient
 from pregrasp_planner.nodes.supervisor import NODES, Graph
@@ -31,19 +31,6 @@ from wam_description.scene import available_scenes
 pytestmark = pytest.mark.graph
 FETCH = "/fetch_object"
 STAGE_RESULTS = "/fetch_object/stage_results"
-
-
-def _start_graph(scene: str, tmp: Path, domain_id: int | None = None) -> Graph:
-    env = ros_env() if domain_id is None else ros_env({"ROS_DOMAIN_ID": str(domain_id)})
-    graph = Graph(scene, tmp / "logs", env=env,
-                  extra_args={"recorder": ["-p", f"output_dir:={tmp / 'runs'}"]})
-    graph.start()
-    try:
-        graph.wait_ready(timeout_s=90.0)
-    except Exception:
-        graph.stop()
-        raise
-    return graph
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +50,7 @@ def _fetch(client: GraphClient, timeout_s: float = 300.0, feedback=None, **field
 def test_fetch_on_every_scene_matches_the_library(scene, client, tmp_path) -> None:
     ctx = PlanningContext.from_scene(scene)
     obj = ctx.scene.default_task.object
-    graph = _start_graph(scene, tmp_path)
+    graph = start_graph(scene, tmp_path)
     try:
         for method in ("pregrasp", "direct"):
             expected = plan_fetch(ctx, obj, method=method, seed=3)
@@ -87,7 +74,7 @@ def test_fetch_on_every_scene_matches_the_library(scene, client, tmp_path) -> No
 @pytest.fixture(scope="module")
 def kettle_graph(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("kettle_graph")
-    graph = _start_graph("kettle_counter", tmp)
+    graph = start_graph("kettle_counter", tmp)
     yield graph, tmp
     graph.stop()
 
@@ -351,7 +338,7 @@ def _kill_mid_fetch(client: GraphClient, tmp_path: Path, node: str,
     the 1.2 s DDS lease of pregrasp_runtime/config/fastdds_profile.xml); then, the node restarted
     the way scripts/start does, the next (plan-only) fetch succeeds. Returns the aborted
     fetch's result; the graph is stopped either way."""
-    graph = _start_graph("kettle_counter", tmp_path, _other_domain())
+    graph = start_graph("kettle_counter", tmp_path, _other_domain())
     try:
         feedback: list = []
         client.wait_for_server(FetchObject, FETCH, 30.0)
@@ -406,7 +393,7 @@ def test_the_simulator_killed_mid_execution_aborts_the_fetch(own_client, tmp_pat
 def test_scripts_fetch_exits_with_a_message_when_the_orchestrator_dies(tmp_path) -> None:
     """issue 14: `scripts/fetch` used to wait out its 900 s when the graph died mid-fetch."""
     domain = _other_domain()
-    graph = _start_graph("kettle_counter", tmp_path, domain)
+    graph = start_graph("kettle_counter", tmp_path, domain)
     try:
         proc = subprocess.Popen(
             [os.environ.get("PYTHON", "python"), str(REPO_ROOT / "scripts" / "py" / "fetch.py"),
@@ -431,7 +418,7 @@ def test_scripts_fetch_exits_with_a_message_when_the_orchestrator_dies(tmp_path)
 def test_a_recorder_killed_mid_fetch_is_reported_in_the_result(own_client, tmp_path) -> None:
     """The fetch goes on (recording is not what it is for); its result says the file is
     incomplete and how to repair it."""
-    graph = _start_graph("kettle_counter", tmp_path, _other_domain())
+    graph = start_graph("kettle_counter", tmp_path, _other_domain())
     try:
         feedback: list = []
         own_client.wait_for_server(FetchObject, FETCH, 30.0)

@@ -22,7 +22,7 @@ from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.task import Future
 
-from graph_utils import ros_env, wait_until
+from graph_utils import start_graph, wait_until
 from pregrasp_planner.nodes.async_calls import SafeActionClient
 from pregrasp_planner.nodes.supervisor import Graph
 
@@ -80,12 +80,8 @@ class BurstClients:
 
 @pytest.fixture
 def graph(tmp_path: Path) -> Iterator[Graph]:
-    graph = Graph("kettle_counter", tmp_path / "logs",
-                  env=ros_env({"ROS_DOMAIN_ID": str(DOMAIN_ID)}),
-                  extra_args={"recorder": ["-p", f"output_dir:={tmp_path / 'runs'}"]})
-    graph.start()
+    graph = start_graph("kettle_counter", tmp_path, DOMAIN_ID)
     try:
-        graph.wait_ready(timeout_s=90.0)
         yield graph
     finally:
         graph.stop()

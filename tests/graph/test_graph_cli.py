@@ -6,8 +6,7 @@ import subprocess
 import pytest
 import yaml
 
-from graph_utils import REPO_ROOT, ros_env
-from pregrasp_planner.nodes.supervisor import Graph
+from graph_utils import REPO_ROOT, ros_env, start_graph
 
 pytestmark = pytest.mark.graph
 ROS2 = str(REPO_ROOT / "scripts" / "bin" / "ros2")
@@ -16,11 +15,8 @@ ROS2 = str(REPO_ROOT / "scripts" / "bin" / "ros2")
 @pytest.fixture(scope="module")
 def graph(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("cli_graph")
-    g = Graph("kettle_counter", tmp / "logs", env=ros_env(),
-              extra_args={"recorder": ["-p", f"output_dir:={tmp / 'runs'}"]})
-    g.start()
+    g = start_graph("kettle_counter", tmp)
     try:
-        g.wait_ready(timeout_s=90.0)
         yield g
     finally:
         g.stop()

@@ -318,10 +318,8 @@ class RecorderNode(Node):
         open a new file unless it is the open one or refused. Raises OSError."""
         with self._lock:
             decision = decide_start(self._open, recording_id, owner,
-                                    self._live_node_names() if self._open else ())
-            if decision is StartDecision.SAME:
-                return StartReply(decision, None, self._open)
-            if decision is StartDecision.REFUSE:
+                                    self.get_fully_qualified_node_names() if self._open else ())
+            if decision in (StartDecision.SAME, StartDecision.REFUSE):
                 return StartReply(decision, None, self._open)
             previous = self._close_locked()
             stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ")
@@ -356,10 +354,6 @@ class RecorderNode(Node):
         self.get_logger().info(f"recording to {path} (id {recording_id}, owner "
                                f"{owner or 'anonymous'})")
         return StartReply(decision, previous, self._open)
-
-    def _live_node_names(self) -> set[str]:
-        return {(ns.rstrip("/") + "/" + name) for name, ns in
-                self.get_node_names_and_namespaces()}
 
     def stop_recording(self, recording_id: str) -> RecordingSummary | str:
         """Finalize the open file if `recording_id` is its id; otherwise why not."""

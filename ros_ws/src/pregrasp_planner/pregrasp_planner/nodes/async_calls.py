@@ -86,8 +86,8 @@ class AsyncCalls:
     async def wait_for_server(self, client: ActionClient, timeout_s: float, stage: str,
                               name: str) -> str:
         """Wait until an action server is discovered; NODE_UNAVAILABLE after `timeout_s`, or
-        at once when the node that served it before has left the graph. Returns the server's
-        node ("the reach_planner node"), named in later errors."""
+        after RESTART_GRACE_S when the server seen before is still absent from the graph.
+        Returns the server's node ("the reach_planner node"), named in later errors."""
         start = time.monotonic()
         earlier = self._server_nodes.get(name, ())
         while not client.server_is_ready():
