@@ -56,16 +56,19 @@ objects:
     # closing direction). w is the handle frame: origin on the bar axis at its middle,
     # x = up along the bar, z = toward the pivot (approach from outside the handle).
     # Power grasp: bar along hand x, grasp point on the bar axis; the hand may slide 2 cm
-    # along the bar and swing +-45 deg around it (the paper's grasps differ only in roll).
+    # along the bar and swing +-30 deg around it (the paper's grasps differ only in roll).
+    # The roll range follows the paper (Sec. V-B): the skillet's grasp set has the largest
+    # range around its handle; a vertical bar has the body 4 cm behind it, and beyond about
+    # +-25-30 deg of roll the closing fingers meet the body (hand shapes vs object, fcl).
     grasp_regions:
       power:
         T0_w: {xyz: [0.14, 0, 0.13], rpy_deg: [0, -90, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
-        bounds: {xyz: [[-0.02, 0.02], [0, 0], [0, 0]], rpy_deg: [[-45, 45], [0, 0], [0, 0]]}
+        bounds: {xyz: [[-0.02, 0.02], [0, 0], [0, 0]], rpy_deg: [[-30, 30], [0, 0], [0, 0]]}
       power_flipped:   # the same, hand turned 180 deg about its approach axis (thumb swapped)
         T0_w: {xyz: [0.14, 0, 0.13], rpy_deg: [0, -90, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy_deg: [0, 0, 180]}
-        bounds: {xyz: [[-0.02, 0.02], [0, 0], [0, 0]], rpy_deg: [[-45, 45], [0, 0], [0, 0]]}
+        bounds: {xyz: [[-0.02, 0.02], [0, 0], [0, 0]], rpy_deg: [[-30, 30], [0, 0], [0, 0]]}
     # Caging: approach horizontal as above, hand backed off 1 cm (+-1 cm) so the half-closed
     # fingers ring the bar loosely; the bar cannot leave the hand while the kettle pivots.
     caging_region:

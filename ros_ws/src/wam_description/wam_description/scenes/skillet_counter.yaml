@@ -45,16 +45,18 @@ objects:
     # TSRs for the bh_grasp frame. w is the handle frame: origin on the handle axis 0.25 m from
     # the pan centre (the outer half of the handle, where a hand holds it), x = along the
     # handle (outward), z = down (palm from above). Power grasp: handle along hand x, grasp
-    # point on the axis, +-3 cm along the handle, +-45 deg of roll about it.
+    # point on the axis, +-3 cm along the handle, +-90 deg of roll about it: the paper's skillet
+    # grasp set has the largest range of hand poses around the handle (Sec. V-B), from one side
+    # over the top to the other; rolls at which the open hand meets the table are refused by the collision check.
     grasp_regions:
       power:
         T0_w: {xyz: [0.25, 0, 0.045], rpy_deg: [180, 0, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
-        bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-45, 45], [0, 0], [0, 0]]}
+        bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-90, 90], [0, 0], [0, 0]]}
       power_flipped:   # hand turned 180 deg about its approach axis (thumb on the other side)
         T0_w: {xyz: [0.25, 0, 0.045], rpy_deg: [180, 0, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy_deg: [0, 0, 180]}
-        bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-45, 45], [0, 0], [0, 0]]}
+        bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-90, 90], [0, 0], [0, 0]]}
     # Caging from above: hand 1 cm (+-1 cm) higher than the power grasp, fingers half closed
     # round the handle, so pushing it sideways swings the pan about its centre.
     caging_region:
