@@ -67,6 +67,7 @@ class FetchNode(Protocol):
     objects: dict[str, Any]         # object name -> its last pregrasp_msgs/ObjectState
 
     def get_logger(self) -> RcutilsLogger: ...
+    def count_publishers(self, topic_name: str) -> int: ...
     def get_clock(self) -> Clock: ...
 
 
@@ -200,16 +201,19 @@ class FetchRun:
                     seed: int) -> None:
         self.object_name, self.destination, self.seed = object_name, destination, seed
         self.plan_only = plan_only
-        if not plan_only:
-            # Plan from a state received after this call began (so after the recording
-            # started): the run's file then holds the configuration its plan starts from.
-            # Right after start-up the simulator may not be discovered yet either.
+        # Plan from a state received after this call began (so after the recording started):
+        # the run's file then holds the configuration its plan starts from; the orchestrator
+        # subscribes to /joint_states only for a fetch, and right after start-up the simulator
+        # may not be discovered yet either. A plan-only fetch without a simulator plans from
+        # home at once.
+        if not plan_only or self.node.count_publishers("/joint_states") > 0:
             called_s = time.monotonic()
             while time.monotonic() < called_s + STATE_WAIT_S and not (
                     self.node.joint_state_received_s > called_s
                     and object_name in self.node.objects):
                 await self.node.calls.sleep(0.02)
-            if self.node.joint_state is not None and self.node.joint_state_received_s < called_s:
+            if (not plan_only and self.node.joint_state is not None
+                    and self.node.joint_state_received_s < called_s):
                 raise PlanningError("goal", ErrorCode.NODE_UNAVAILABLE,
                                     f"no /joint_states for {STATE_WAIT_S:.0f} s (the last one is "
                                     f"{time.monotonic() - self.node.joint_state_received_s:.1f} s "

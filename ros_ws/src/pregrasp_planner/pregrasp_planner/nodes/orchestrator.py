@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 import sys
 import threading
-import time
-from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,7 +33,6 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from wam_description.scene import SceneError, default_scene_name, load_scene
@@ -44,19 +41,13 @@ from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.planners.reach.config import ReachConfig
 from pregrasp_planner.planners.transport.config import TransportConfig
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
-from .conversions import joint_state_to_q
 from .fetch_run import ARM_JOINTS, DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S, FetchRun
+from .joint_state_watch import JointStateWatch
 from .planner_server import run_node
 
 SERVICE_TIMEOUT_S = 5.0
 RECORDING_START_TRIES = 3    # a start whose reply is lost is retried with the same id
 RECORDING_START_TRY_S = 2.0  # s per try: opening a file takes milliseconds
-# /joint_states kept raw (CDR bytes), newest last, and checked only when a fetch reads them:
-# deserializing and checking every 50 Hz message cost the idle orchestrator about 1 % of one
-# core (issue 14). 50 messages are the last second of the simulator's 50 Hz; a reader looks for
-# the newest well-formed one among them, so malformed states (spoofs) at up to 49 times the
-# simulator's rate cannot hide it.
-RAW_JOINT_STATES_KEPT = 50
 
 
 @dataclass(frozen=True)
@@ -81,22 +72,13 @@ class OrchestratorNode(Node):
         self.calls = AsyncCalls(self, self._group)
         self._lock = threading.Lock()
         self._busy = False
-        # (arrival number, time.monotonic() of reception [s], CDR bytes) of the latest
-        # /joint_states, newest last; `joint_state` reads them (see RAW_JOINT_STATES_KEPT).
-        self._raw_joints: deque[tuple[int, float, bytes]] = deque(maxlen=RAW_JOINT_STATES_KEPT)
-        self._raw_joints_lock = threading.Lock()   # the intake appends, fetches read
-        self._joints_arrived = 0
-        # The newest well-formed state found so far with its reception time [s, monotonic], and
-        # the arrival number of the newest state checked (none is checked twice).
-        self._good_joints: tuple[JointState | None, float] = (None, -math.inf)
-        self._joints_checked = 0
         self.objects: dict[str, Any] = {}
         # Served by a thread of their own, not the executor: there a 50 Hz /joint_states cost
-        # about 20 % of one core in wait-set rebuilds with nothing running (issue 14). Always
-        # subscribed, so a fetch finds fresh states at once (FetchRun.fetch waits for one).
+        # about 20 % of one core in wait-set rebuilds with nothing running (issue 14).
+        # /joint_states only while a fetch runs (`JointStateWatch`); /objects (1 Hz at rest)
+        # always, so a fetch knows the objects at once.
         self._intake = Intake(self, "states")
-        self._intake.subscribe(JointState, "/joint_states", self._on_joints, QoSProfile(depth=10),
-                               raw=True)
+        self._joints = JointStateWatch(self._intake, ARM_JOINTS, self.get_logger())
         self._intake.subscribe(ObjectStates, "/objects", self._on_objects, QoSProfile(depth=10))
         self.stage_results_pub = self.create_publisher(StageResult, "/fetch_object/stage_results", 10)
         g = self._group
@@ -118,52 +100,23 @@ class OrchestratorNode(Node):
         self.get_logger().info(f"/fetch_object ready (scene {self.scene.name})")
 
     # ------------------------------------------------------------------ state
-    def _on_joints(self, raw: bytes) -> None:
-        """Keep a /joint_states as received (CDR bytes); checked when read (`joint_state`)."""
-        with self._raw_joints_lock:
-            self._joints_arrived += 1
-            self._raw_joints.append((self._joints_arrived, time.monotonic(), raw))
-
     @property
     def joint_state(self) -> JointState | None:
-        """The newest well-formed /joint_states received, None before the first one.
-
-        A malformed state (repeated or missing arm joints, unequal arrays, NaN, undecodable
-        bytes) is never returned: a fetch plans from the newest well-formed one, never from a
-        spoof. States are checked here, at the moment of use, newest first, among the last
-        RAW_JOINT_STATES_KEPT received; if none of those is well-formed, the newest well-formed
-        one an earlier read found is returned (older: `joint_state_received_s` says how old)."""
-        return self._read_joints()[0]
+        """The newest well-formed /joint_states received during this fetch, None before the
+        first (`JointStateWatch.latest`: a malformed state is never returned)."""
+        return self._joints.latest()[0]
 
     @property
     def joint_state_received_s(self) -> float:
         """time.monotonic() [s] at the reception of `joint_state` (-inf before the first)."""
-        return self._read_joints()[1]
+        return self._joints.latest()[1]
 
-    def _read_joints(self) -> tuple[JointState | None, float]:
-        with self._raw_joints_lock:
-            pending = [entry for entry in self._raw_joints if entry[0] > self._joints_checked]
-            self._joints_checked = max(self._joints_checked, self._joints_arrived)
-        found = None
-        for _, received_s, raw in reversed(pending):   # newest first
-            try:
-                msg = deserialize_message(raw, JointState)
-                joint_state_to_q(msg, ARM_JOINTS, "goal")
-            except PlanningError as err:
-                self.get_logger().warning(f"ignored a malformed /joint_states: {err.reason}",
-                                          throttle_duration_sec=5.0)
-                continue
-            except Exception as err:  # noqa: BLE001 - undecodable bytes are malformed too
-                self.get_logger().warning(f"ignored an undecodable /joint_states: {err}",
-                                          throttle_duration_sec=5.0)
-                continue
-            found = (msg, received_s)
-            break
-        # Reads run on the executor's threads: the newest result of concurrent reads stays.
-        with self._raw_joints_lock:
-            if found is not None and found[1] > self._good_joints[1]:
-                self._good_joints = found
-            return self._good_joints
+    def watch_joint_states(self, on: bool) -> None:
+        """Subscribe to /joint_states (a fetch begins) or unsubscribe and forget (it ended)."""
+        if on:
+            self._joints.start()
+        else:
+            self._joints.stop()
 
     def _on_objects(self, msg: ObjectStates) -> None:
         self.objects = {o.name: o for o in msg.objects}
@@ -215,6 +168,7 @@ class OrchestratorNode(Node):
         try:
             destination, method, plan_timeout, exec_timeout = self._validate(goal)
             run.plan_timeout, run.exec_timeout = plan_timeout, exec_timeout
+            self.watch_joint_states(True)   # matched long before the recording has started
             recording = await self._start_recording(f"fetch_{goal.object_name}",
                                                     f"{run.run_id}_{run.goal_id_hex[:8]}")
             result.mcap_path, result.recording_status = recording.path, recording.status
@@ -240,6 +194,7 @@ class OrchestratorNode(Node):
             result.failed_stage = run.stage
             gh.abort()
         finally:
+            self.watch_joint_states(False)
             run.publish("fetch", result.error_code, result.error_message)
             result.recording_status = await self._stop_recording(recording)
             with self._lock:
