@@ -203,12 +203,13 @@ class Graph:
         result = goal.result().get_result_async()
         wait_until(result.done, 10.0, what="action result")
 
+    def recorder_on(self, topic: str) -> bool:
+        return any(i.node_name == "recorder"
+                   for i in self.node.get_subscriptions_info_by_topic(topic))
+
     def wait_recorder_on(self, topics: list[str], timeout_s: float = 15.0) -> None:
-        def subscribed() -> bool:
-            return all(any(i.node_name == "recorder"
-                           for i in self.node.get_subscriptions_info_by_topic(t))
-                       for t in topics)
-        wait_until(subscribed, timeout_s, what=f"recorder subscribed to {topics}")
+        wait_until(lambda: all(self.recorder_on(t) for t in topics), timeout_s,
+                   what=f"recorder subscribed to {topics}")
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=2.0)
@@ -282,11 +283,17 @@ def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run
     out = tmp_path_factory.mktemp("runs")
     with start_recorder(out) as proc:
         try:
-            graph.wait_recorder_on([JS, TL, MARKERS, FEEDBACK, STATUS])
+            # Between recordings only the latched topics are subscribed (issue 14: the idle
+            # recorder received /joint_states only to drop it).
+            graph.wait_recorder_on([TL, STATUS])
+            subscribed_idle = {t: graph.recorder_on(t) for t in (JS, MARKERS, FEEDBACK)}
             for i in range(3):  # not recording: dropped
                 graph.js.publish(joint_state(i, "before"))
             time.sleep(0.3)  # let them arrive before the start (localhost delivery ~1 ms)
             first = graph.call(graph.start, StartRecording.Request(label="first run!"))
+            # The reply comes once the new subscriptions have matched: nothing published
+            # from here on is missed.
+            subscribed_recording = {t: graph.recorder_on(t) for t in (JS, MARKERS, FEEDBACK)}
             published: dict[str, list[Any]] = {JS: [], MARKERS: []}
             for i in range(20):
                 published[JS].append(joint_state(i, "first"))
@@ -299,6 +306,7 @@ def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run
             wait_counts(path1, {JS: 20, MARKERS: 3, FEEDBACK: 3, TL: 1})
             wrong_stop = graph.call(graph.stop, StopRecording.Request(recording_id="other"))
             stop1 = graph.call(graph.stop, StopRecording.Request(recording_id=first.recording_id))
+            subscribed_after_stop = {t: graph.recorder_on(t) for t in (JS, MARKERS, FEEDBACK)}
             for i in range(3):  # between runs: dropped
                 graph.js.publish(joint_state(i, "between"))
             time.sleep(0.3)
@@ -318,6 +326,9 @@ def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run
             raise
     assert proc.proc.returncode == 0, proc.output()  # NodeProcess stops it with SIGINT
     assert all(r.success for r in (first, stop1, second, retry, third, stop3)), proc.output()
+    assert not any(subscribed_idle.values()), subscribed_idle
+    assert all(subscribed_recording.values()), subscribed_recording
+    assert not any(subscribed_after_stop.values()), subscribed_after_stop
     assert len({first.recording_id, second.recording_id, third.recording_id}) == 3
     # Ownership: the wrong id stops nothing, another caller's start is refused and told whose
     # file is open, a retry with the open id gets the same file.

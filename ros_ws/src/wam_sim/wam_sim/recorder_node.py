@@ -17,9 +17,12 @@ Services (node ``recorder``):
 Every topic with at least one publisher is subscribed as raw CDR, hidden action topics
 (``/x/_action/feedback``, ``/x/_action/status``) and ``/rosout`` included, with the QoS
 rosbag2 adapts to the offers (reliable / transient local only if every publisher offers it),
-so latched topics such as ``/robot_description`` are received. Between recordings messages
-are dropped, except that the latest message of each transient-local topic is kept (one per
-latched publisher) and written at the start of every file, stamped with the file's start time
+so latched topics such as ``/robot_description`` are received. Between recordings only the
+transient-local topics stay subscribed (a volatile one is subscribed when a recording starts:
+the start rescans the graph and replies once every new subscription has matched its
+publishers, bounded by MATCH_WAIT_S; receiving the 50 Hz /joint_states to drop it was most of
+the idle recorder's cost, issue 14); the latest message of each transient-local topic is kept
+(one per latched publisher) and written at the start of every file, stamped with the file's start time
 as rosbag2's repeat-transient-local design does, so every run's file has
 ``/robot_description``. ``/rosout`` is transient local too but is not repeated (old log lines
 are not state). Log time is the time of reception in rmw (the system clock, which is the
@@ -78,6 +81,9 @@ SUBSCRIPTION_DEPTH = 1000
 # the start of a file would read as if it happened in this run.
 NOT_REPEATED_TOPICS = frozenset({"/rosout"})
 AUTOSTART_RECORDING_ID = "autostart"  # stop an autostarted recording with this id
+# A start waits at most this long [s] for its new subscriptions to match their publishers
+# (local matching takes milliseconds; a publisher that vanished meanwhile must not stall it).
+MATCH_WAIT_S = 1.0
 FULL_RESCAN_PERIOD_S = 5.0  # discovery re-reads every offer at least this often (s)
 
 
@@ -130,6 +136,9 @@ class RecorderNode(Node):
             self.destroy_node()
             raise
         self._lock = threading.RLock()
+        # Serializes graph scans and (un)subscribing: the discovery ticker and a start's
+        # rescan must not both subscribe one topic.
+        self._discovery_lock = threading.RLock()
         self._topics: dict[str, _Topic] = {}
         self._skipped: set[str] = set()
         self._writer: McapRecordingWriter | None = None
@@ -186,17 +195,21 @@ class RecorderNode(Node):
 
     # -- discovery -----------------------------------------------------------------------------
 
-    def discover(self) -> None:
+    def discover(self, force: bool = False) -> None:
         """Subscribe to new topics; refresh offers and re-subscribe when they change.
 
         The per-topic publisher queries are the cost of a scan; they run only when the topics,
         their types or their publisher counts changed, or ``FULL_RESCAN_PERIOD_S`` passed (a
-        publisher replaced by one with another QoS keeps the count)."""
+        publisher replaced by one with another QoS keeps the count) or ``force``."""
+        with self._discovery_lock:
+            self._discover_locked(force)
+
+    def _discover_locked(self, force: bool) -> None:
         topics = self.get_topic_names_and_types()
         signature = tuple((name, tuple(types), self.count_publishers(name))
                           for name, types in topics)
         now_s = time.monotonic()
-        if signature == self._graph_signature and \
+        if not force and signature == self._graph_signature and \
                 now_s - self._last_full_scan_s < FULL_RESCAN_PERIOD_S:
             return
         self._graph_signature, self._last_full_scan_s = signature, now_s
@@ -251,6 +264,12 @@ class RecorderNode(Node):
                     self._add_to_writer(self._writer, topic)
         if old is not None:
             self._intake.unsubscribe(old)
+        if not (transient_local or self._writer is not None):
+            return  # a volatile topic is subscribed when a recording starts
+        self._subscribe(topic)
+
+    def _subscribe(self, topic: _Topic) -> IntakeSubscription:
+        reliable, transient_local, name = topic.reliable, topic.transient_local, topic.name
         qos = QoSProfile(
             history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -261,9 +280,40 @@ class RecorderNode(Node):
                                               with_info=True)
         with self._lock:
             topic.subscription = subscription
-        self.get_logger().info(
-            f"recording {name} [{type_name}] ({'reliable' if reliable else 'best effort'}, "
-            f"{'transient local' if transient_local else 'volatile'})")
+        self.get_logger().debug(
+            f"subscribed to {name} [{topic.type_name}] ({'reliable' if reliable else 'best effort'}"
+            f", {'transient local' if transient_local else 'volatile'})")
+        return subscription
+
+    def _subscribe_volatile(self) -> None:
+        """Subscribe to every known volatile topic not subscribed yet (a recording starts) and
+        wait, at most MATCH_WAIT_S, until each new subscription has matched its publishers."""
+        with self._discovery_lock:
+            self._discover_locked(force=True)
+            with self._lock:
+                missing = [t for t in self._topics.values() if t.subscription is None]
+            new = [(self._subscribe(t), len(t.offered)) for t in missing]
+        deadline_s = time.monotonic() + MATCH_WAIT_S
+        while new and time.monotonic() < deadline_s:
+            new = [(sub, n) for sub, n in new if sub.get_publisher_count() < n]
+            if new:
+                time.sleep(0.002)
+        for sub, n in new:
+            self.get_logger().warning(f"recording {sub.topic}: {sub.get_publisher_count()} of "
+                                      f"{n} publishers matched after {MATCH_WAIT_S:g} s")
+
+    def _unsubscribe_volatile(self) -> None:
+        """Drop the volatile topics' subscriptions (no recording is open)."""
+        with self._discovery_lock, self._lock:
+            if self._writer is not None:
+                return
+            subs = []
+            for topic in self._topics.values():
+                if not topic.transient_local and topic.subscription is not None:
+                    subs.append(topic.subscription)
+                    topic.subscription = None
+        for sub in subs:
+            self._intake.unsubscribe(sub)
 
     # -- messages ------------------------------------------------------------------------------
 
@@ -351,15 +401,21 @@ class RecorderNode(Node):
                 raise
             self._writer = writer
             self._open = OpenRecording(recording_id, owner, str(path))
+        opened = self._open
+        self._subscribe_volatile()
         self.get_logger().info(f"recording to {path} (id {recording_id}, owner "
                                f"{owner or 'anonymous'})")
-        return StartReply(decision, previous, self._open)
+        return StartReply(decision, previous, opened)
 
     def stop_recording(self, recording_id: str) -> RecordingSummary | str:
         """Finalize the open file if `recording_id` is its id; otherwise why not."""
         with self._lock:
             refusal = stop_refusal(self._open, recording_id)
-            return refusal or self._close_locked()
+            if refusal:
+                return refusal
+            summary = self._close_locked()
+        self._unsubscribe_volatile()
+        return summary
 
     def prepare_shutdown(self) -> None:
         """Finalize the open file before the executor stops (called by the node runtime on
