@@ -39,30 +39,23 @@ flush_period_s (0.5 s), chunk_size_bytes (65536), compression (zstd | lz4 | none
 """
 from __future__ import annotations
 
-import importlib
-import math
 import sys
 import threading
-import time
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from datetime import datetime, timezone
-from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from pregrasp_msgs.srv import StartRecording, StopRecording
-from pregrasp_runtime.intake import Intake, IntakeSubscription, Ticker
+from pregrasp_runtime.intake import Intake, Ticker
 from pregrasp_runtime.node_runtime import print_error, run_nodes
-from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos, RecordingSummary
+from wam_sim.mcap_recording import McapRecordingWriter, RecordingSummary
 from wam_sim.mcap_recovery import unfinished_recordings
-from wam_sim.message_definitions import MessageDefinitionNotFoundError, MessageDefinitionSource
+from wam_sim.recorder_topics import RecordedTopic, TopicTable
 from wam_sim.recording_ownership import (OpenRecording, StartDecision, decide_start,
                                          new_recording_id, stop_refusal)
 from wam_sim.recorder_config import (ParameterError, RecorderConfig, default_output_dir,
@@ -73,56 +66,11 @@ from wam_sim.recorder_config import (ParameterError, RecorderConfig, default_out
 # a second; issue 14). Messages wait in rmw's queue, not lost; the log time is their reception
 # time in rmw, not the (up to one period later) time of the take.
 INTAKE_BATCH_PERIOD_S = 0.1
-# Messages queued per topic. The old intake, taking each message at once, kept bursts of up
-# to 100 queued messages; a batch pause adds at most one period of arrivals, so 1000 keeps the
-# same bursts for any topic up to 9 kHz. Fast DDS allocates the queue as it fills.
-SUBSCRIPTION_DEPTH = 1000
 # Transient local, but history rather than state: repeating another run's last log line at
 # the start of a file would read as if it happened in this run.
 NOT_REPEATED_TOPICS = frozenset({"/rosout"})
 AUTOSTART_RECORDING_ID = "autostart"  # stop an autostarted recording with this id
-# A start waits at most this long [s] for its new subscriptions to match their publishers
-# (local matching takes milliseconds; a publisher that vanished meanwhile must not stall it).
-MATCH_WAIT_S = 1.0
-FULL_RESCAN_PERIOD_S = 5.0  # discovery re-reads every offer at least this often (s)
 
-
-def import_message_type(type_name: str) -> type:
-    """Python class of ``pkg/msg/T``, ``pkg/srv/T_Event``, ``pkg/action/T_FeedbackMessage``..."""
-    package, namespace, name = type_name.split("/")
-    module = importlib.import_module(f"{package}.{namespace}")
-    if hasattr(module, name):
-        return getattr(module, name)
-    owner, _, part = name.partition("_")  # e.g. FetchObject + FeedbackMessage (only in Impl)
-    interface = getattr(module, owner)
-    return getattr(getattr(interface, "Impl", interface), part)
-
-
-def offered_qos(profile: QoSProfile) -> OfferedQos:
-    """rclpy's view of a publisher's offer -> rosbag2's string vocabulary."""
-    return OfferedQos(
-        history=profile.history.name.lower(), depth=int(profile.depth),
-        reliability=profile.reliability.name.lower(),
-        durability=profile.durability.name.lower(),
-        deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
-        liveliness=profile.liveliness.name.lower(),
-        liveliness_lease_duration_ns=profile.liveliness_lease_duration.nanoseconds,
-        avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
-
-
-@dataclass
-class _Topic:
-    name: str
-    type_name: str
-    definition: str
-    type_hash: str
-    reliable: bool
-    transient_local: bool
-    offered: list[OfferedQos]
-    msg_type: type
-    latched: deque[tuple[bytes, int]] = field(default_factory=lambda: deque(maxlen=1))
-    # Served by the node's intake thread (one thread: each topic's messages in order).
-    subscription: IntakeSubscription | None = None
 
 
 class RecorderNode(Node):
@@ -136,19 +84,15 @@ class RecorderNode(Node):
             self.destroy_node()
             raise
         self._lock = threading.RLock()
-        # Serializes graph scans and (un)subscribing: the discovery ticker and a start's
-        # rescan must not both subscribe one topic.
-        self._discovery_lock = threading.RLock()
-        self._topics: dict[str, _Topic] = {}
-        self._skipped: set[str] = set()
         self._writer: McapRecordingWriter | None = None
         self._open: OpenRecording | None = None  # set exactly when _writer is
-        self._definitions = MessageDefinitionSource()
-        self._graph_signature: tuple[tuple[str, tuple[str, ...], int], ...] = ()
-        self._last_full_scan_s = -math.inf
         # Messages arrive on the intake's thread, not the executor: on the executor a 50 Hz
         # /joint_states cost 28 % of one core in wait-set rebuilds alone (pregrasp_runtime.intake).
         self._intake = Intake(self, "messages", batch_period_s=INTAKE_BATCH_PERIOD_S)
+        self._table = TopicTable(self, self._intake, self._lock,
+                                 on_message=self._message_callback,
+                                 on_new_topic=self._on_new_topic,
+                                 recording=lambda: self._writer is not None)
         # The services are serialized with each other. Discovery and flushing run on ticker
         # threads (pregrasp_runtime.intake.Ticker: the 10 Hz flush timer alone cost 1.4 % of one
         # core on the executor), concurrently with the services: every change of recorder
@@ -158,10 +102,9 @@ class RecorderNode(Node):
                             callback_group=self._control)
         self.create_service(StopRecording, "~/stop", self._on_stop, callback_group=self._control)
         self._report_unfinished()
-        self.discover()
-        # Started after the first scan, so discover() never runs twice at once.
+        self._table.discover()
         self._tickers = [
-            Ticker(self, "discovery", self.config.discovery_period_s, self.discover),
+            Ticker(self, "discovery", self.config.discovery_period_s, self._table.discover),
             # Checks 5x per flush period, so a chunk reaches the disk at most 1.2 periods old.
             Ticker(self, "flush", self.config.flush_period_s / 5.0, self._flush)]
         if self.config.autostart:
@@ -193,128 +136,6 @@ class RecorderNode(Node):
             raise ParameterError(str(exc)) from None
         return validated_config(get)
 
-    # -- discovery -----------------------------------------------------------------------------
-
-    def discover(self, force: bool = False) -> None:
-        """Subscribe to new topics; refresh offers and re-subscribe when they change.
-
-        The per-topic publisher queries are the cost of a scan; they run only when the topics,
-        their types or their publisher counts changed, or ``FULL_RESCAN_PERIOD_S`` passed (a
-        publisher replaced by one with another QoS keeps the count) or ``force``."""
-        with self._discovery_lock:
-            self._discover_locked(force)
-
-    def _discover_locked(self, force: bool) -> None:
-        topics = self.get_topic_names_and_types()
-        signature = tuple((name, tuple(types), self.count_publishers(name))
-                          for name, types in topics)
-        now_s = time.monotonic()
-        if not force and signature == self._graph_signature and \
-                now_s - self._last_full_scan_s < FULL_RESCAN_PERIOD_S:
-            return
-        self._graph_signature, self._last_full_scan_s = signature, now_s
-        for name, types in topics:
-            if name in self._skipped:
-                continue
-            type_name = types[0]
-            publishers = [p for p in self.get_publishers_info_by_topic(name)
-                          if p.topic_type == type_name]
-            if not publishers:
-                continue  # wait for a publisher: its offer decides reliability and durability
-            if len(types) > 1 and name not in self._topics:
-                self.get_logger().warning(f"{name} has several types {types}; recording "
-                                          f"{type_name} only")
-            try:
-                self._update_topic(name, type_name, publishers)
-            except (ImportError, AttributeError, ValueError,
-                    MessageDefinitionNotFoundError) as exc:
-                self._skipped.add(name)
-                self.get_logger().warning(f"not recording {name} ({type_name}): {exc}")
-
-    def _update_topic(self, name: str, type_name: str,
-                      publishers: Sequence[TopicEndpointInfo]) -> None:
-        offers = [offered_qos(p.qos_profile) for p in publishers]
-        reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
-        latched = [p for p in publishers
-                   if p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL]
-        transient_local = len(latched) == len(publishers)
-        with self._lock:
-            topic = self._topics.get(name)
-            if topic is not None:
-                topic.offered = offers
-                if transient_local and topic.latched.maxlen != len(latched):
-                    topic.latched = deque(topic.latched, maxlen=len(latched))
-                if (topic.reliable, topic.transient_local) == (reliable, transient_local):
-                    return
-                # A new publisher changed what we must request (rosbag2 keeps the first
-                # subscription and silently misses such publishers).
-                old, topic.subscription = topic.subscription, None
-                topic.reliable, topic.transient_local = reliable, transient_local
-                if not transient_local:
-                    topic.latched.clear()
-            else:
-                # Both raise before anything is created, so a bad type is just skipped.
-                msg_type = import_message_type(type_name)
-                topic = _Topic(name, type_name, self._definitions.full_text(type_name),
-                               str(publishers[0].topic_type_hash), reliable, transient_local,
-                               offers, msg_type, deque(maxlen=max(1, len(latched))))
-                old = None
-                self._topics[name] = topic
-                if self._writer is not None:
-                    self._add_to_writer(self._writer, topic)
-        if old is not None:
-            self._intake.unsubscribe(old)
-        if not (transient_local or self._writer is not None):
-            return  # a volatile topic is subscribed when a recording starts
-        self._subscribe(topic)
-
-    def _subscribe(self, topic: _Topic) -> IntakeSubscription:
-        reliable, transient_local, name = topic.reliable, topic.transient_local, topic.name
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
-            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-            durability=(DurabilityPolicy.TRANSIENT_LOCAL if transient_local
-                        else DurabilityPolicy.VOLATILE))
-        subscription = self._intake.subscribe(topic.msg_type, name,
-                                              self._message_callback(name), qos, raw=True,
-                                              with_info=True)
-        with self._lock:
-            topic.subscription = subscription
-        self.get_logger().debug(
-            f"subscribed to {name} [{topic.type_name}] ({'reliable' if reliable else 'best effort'}"
-            f", {'transient local' if transient_local else 'volatile'})")
-        return subscription
-
-    def _subscribe_volatile(self) -> None:
-        """Subscribe to every known volatile topic not subscribed yet (a recording starts) and
-        wait, at most MATCH_WAIT_S, until each new subscription has matched its publishers."""
-        with self._discovery_lock:
-            self._discover_locked(force=True)
-            with self._lock:
-                missing = [t for t in self._topics.values() if t.subscription is None]
-            new = [(self._subscribe(t), len(t.offered)) for t in missing]
-        deadline_s = time.monotonic() + MATCH_WAIT_S
-        while new and time.monotonic() < deadline_s:
-            new = [(sub, n) for sub, n in new if sub.get_publisher_count() < n]
-            if new:
-                time.sleep(0.002)
-        for sub, n in new:
-            self.get_logger().warning(f"recording {sub.topic}: {sub.get_publisher_count()} of "
-                                      f"{n} publishers matched after {MATCH_WAIT_S:g} s")
-
-    def _unsubscribe_volatile(self) -> None:
-        """Drop the volatile topics' subscriptions (no recording is open)."""
-        with self._discovery_lock, self._lock:
-            if self._writer is not None:
-                return
-            subs = []
-            for topic in self._topics.values():
-                if not topic.transient_local and topic.subscription is not None:
-                    subs.append(topic.subscription)
-                    topic.subscription = None
-        for sub in subs:
-            self._intake.unsubscribe(sub)
-
     # -- messages ------------------------------------------------------------------------------
 
     def _message_callback(self, topic: str) -> Callable[[bytes, dict[str, Any]], None]:
@@ -333,7 +154,7 @@ class RecorderNode(Node):
             log_time = clock.now().nanoseconds
         publish_time = int(info.get("source_timestamp") or log_time)
         with self._lock:
-            topic = self._topics.get(name)
+            topic = self._table.topics.get(name)
             if (topic is not None and topic.transient_local
                     and name not in NOT_REPEATED_TOPICS):
                 topic.latched.append((bytes(data), publish_time))
@@ -358,9 +179,13 @@ class RecorderNode(Node):
 
     # -- recordings ----------------------------------------------------------------------------
 
-    def _add_to_writer(self, writer: McapRecordingWriter, topic: _Topic) -> None:
+    def _add_to_writer(self, writer: McapRecordingWriter, topic: RecordedTopic) -> None:
         writer.add_topic(topic.name, topic.type_name, topic.definition, topic.offered,
                          topic.type_hash)
+
+    def _on_new_topic(self, topic: RecordedTopic) -> None:
+        if self._writer is not None:   # called under _lock
+            self._add_to_writer(self._writer, topic)
 
     def start_recording(self, label: str, recording_id: str = "",
                         owner: str = "") -> StartReply:
@@ -392,7 +217,7 @@ class RecorderNode(Node):
                 raise FileExistsError(f"no free file name for {base} in {self.config.output_dir}")
             start_time = self.get_clock().now().nanoseconds
             try:
-                for topic in self._topics.values():
+                for topic in self._table.topics.values():
                     self._add_to_writer(writer, topic)
                     for data, publish_time in topic.latched:
                         writer.write(topic.name, data, start_time, publish_time)
@@ -402,7 +227,7 @@ class RecorderNode(Node):
             self._writer = writer
             self._open = OpenRecording(recording_id, owner, str(path))
         opened = self._open
-        self._subscribe_volatile()
+        self._table.subscribe_volatile()
         self.get_logger().info(f"recording to {path} (id {recording_id}, owner "
                                f"{owner or 'anonymous'})")
         return StartReply(decision, previous, opened)
@@ -414,7 +239,7 @@ class RecorderNode(Node):
             if refusal:
                 return refusal
             summary = self._close_locked()
-        self._unsubscribe_volatile()
+        self._table.unsubscribe_volatile()
         return summary
 
     def prepare_shutdown(self) -> None:
