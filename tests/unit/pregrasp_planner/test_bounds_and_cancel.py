@@ -8,7 +8,6 @@ inner checks and a ``should_stop`` that turns True 0.3 s after the call starts.
 """
 from __future__ import annotations
 
-import math
 import time
 from typing import Callable
 
@@ -60,8 +59,10 @@ BOUNDS = [
     (TransportConfig, "time_limit_s", 1e6, 1.000001e6),
     (CagingConfig, "sweep_step_deg", 0.01, 0.0099),
     (CagingConfig, "pivot_perturbations_deg", tuple(range(1, 11)), tuple(range(1, 12))),
-    # 50 * 50 * 8 = MAX_CAGING_CANDIDATES; 50 * 50 * 9 is the next grid with a third axis.
-    (CagingConfig, "grid_counts", (50, 50, 8, 1, 1, 1), (50, 50, 9, 1, 1, 1)),
+    (CagingConfig, "bar_step_m", 0.001, 0.00099),
+    (CagingConfig, "roll_step_deg", 1.0, 0.9),
+    (CagingConfig, "standoffs_m", tuple(0.01 + 0.001 * i for i in range(10)),
+     tuple(0.01 + 0.001 * i for i in range(11))),
 ]
 
 
@@ -76,8 +77,15 @@ def test_the_extreme_valid_value_is_accepted_and_the_next_refused(cls, name, ok,
     assert "[" in err.value.reason or "(" in err.value.reason  # the valid range is named
 
 
-def test_the_caging_grid_bound_is_the_product():
-    assert math.prod((50, 50, 8, 1, 1, 1)) == MAX_CAGING_CANDIDATES
+def test_the_caging_candidate_bound_is_checked_before_any_work(ctx):
+    # 1 mm along the kettle's bar (39 positions) x 360 rolls x 4 standoffs x 2 sides = 112 320.
+    config = CagingConfig(bar_step_m=0.001, roll_step_deg=1.0)
+    t0 = time.monotonic()
+    with pytest.raises(PlanningError) as err:
+        compute_caging_set(ctx.wam, ctx.scene.objects[OBJECT], config)
+    assert time.monotonic() - t0 < 1.0
+    assert err.value.code == ErrorCode.INVALID_GOAL
+    assert str(MAX_CAGING_CANDIDATES) in err.value.reason
 
 
 def test_theta_step_of_the_issue_is_refused_before_any_work():
@@ -175,8 +183,9 @@ def test_region_goal_sampling_counts_against_the_time_limit(ctx):
 
 
 def test_caging_set_computation_cancels_promptly(ctx):
-    # 4000 candidates (~15 ms each: about a minute), never cached (a cancel stores nothing).
-    config = CagingConfig(grid_counts=(20, 1, 10, 20, 1, 1))
+    # 2 mm along the bar x 3 deg of roll: 20 x 120 x 4 x 2 = 19 200 candidates (tens of
+    # seconds), never cached (a cancel stores nothing).
+    config = CagingConfig(bar_step_m=0.002, roll_step_deg=3.0)
     obj = ctx.scene.objects[OBJECT]
     latency = _cancel_latency_s(lambda stop: compute_caging_set(
         ctx.wam, obj, config, StopPoll("rotation", stop)))
@@ -184,7 +193,7 @@ def test_caging_set_computation_cancels_promptly(ctx):
 
 
 def test_rotation_cancels_during_its_caging_set_computation(ctx):
-    config = RotationConfig(caging=CagingConfig(grid_counts=(20, 1, 10, 21, 1, 1)))
+    config = RotationConfig(caging=CagingConfig(bar_step_m=0.002, roll_step_deg=4.0))
     theta_i = ctx.scene.objects[OBJECT].theta_initial_rad
     latency = _cancel_latency_s(lambda stop: plan_caging_rotation(
         ctx, OBJECT, theta_i, theta_i + 1.0, config=config, should_stop=stop))

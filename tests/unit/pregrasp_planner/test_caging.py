@@ -1,4 +1,6 @@
-"""Caging grasp sets: non-empty per scene object, independently re-checked, disk cache."""
+"""Caging grasp sets generated from the handle's geometry: non-empty per scene object,
+independently re-checked (nominal and perturbed hands, coal on the URDF's hand), approach
+directions beyond the grasp regions', the state check's caged cells, the summary, disk cache."""
 from __future__ import annotations
 
 import dataclasses
@@ -13,7 +15,9 @@ import pytest
 
 from pregrasp_planner.planners.rotation import caging, caging_cache
 from pregrasp_planner.planners.rotation.caging_cache import load_or_compute_caging_set
-from pregrasp_planner.planners.rotation.config import CagingConfig
+from pregrasp_planner.planners.rotation.caging_candidates import (bar_coordinates, bar_frame,
+                                                                  caging_candidates)
+from pregrasp_planner.planners.rotation.config import MAX_CAGING_CANDIDATES, CagingConfig
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from wam_description.models import GRASP_FRAME, load_wam
 from wam_description.models import wam_parameters as wp
@@ -31,8 +35,18 @@ def _cache_dir(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 @pytest.fixture(scope="module")
 def sets() -> dict[tuple[str, str], caging.CagingSet]:
+    """Every scene object's caging set, computed (not cached) once per geometry (the two
+    skillet scenes share one)."""
     wam = load_wam()
-    return {(s, n): caging.compute_caging_set(wam, load_scene(s).objects[n]) for s, n in OBJECTS}
+    by_key: dict[str, caging.CagingSet] = {}
+    out = {}
+    for s, n in OBJECTS:
+        obj = load_scene(s).objects[n]
+        key = caging.caging_cache_key(wam, obj, CagingConfig())
+        if key not in by_key:
+            by_key[key] = caging.compute_caging_set(wam, obj)
+        out[(s, n)] = by_key[key]
+    return out
 
 
 # ------------------------------------------------------------ independent re-check (coal)
@@ -71,8 +85,12 @@ class Recheck:
                      if model.frames[go.parentFrame].name in hand_links]
         assert len(self.hand) >= 7  # palm + 3 x (proximal, distal) at least
 
-    def touches(self, obj, T_object_grasp: np.ndarray, delta: float) -> bool:
+    def touches(self, obj, T_object_grasp: np.ndarray, delta: float,
+                margin_m: float = 0.0) -> bool:
+        """Hand and object in contact (closer than ``margin_m``; negative: penetrating by
+        more than -margin_m) with the object turned by delta [rad]."""
         req, T_obj = coal.CollisionRequest(), _rz(delta)
+        req.security_margin = margin_m
         for prim in obj.geometry:
             g = _geom(prim.kind, prim.dims)
             Tp = _tf(T_obj @ prim.T_object_prim)
@@ -97,31 +115,69 @@ def recheck() -> Recheck:
     return Recheck()
 
 
+def _handle_point(obj, T: np.ndarray) -> np.ndarray:
+    handle = obj.handle_primitive
+    axis, c = handle.T_object_prim[:3, 2], handle.T_object_prim[:3, 3]
+    return c + axis * np.clip(axis @ (T[:3, 3] - c), -handle.dims[1] / 2, handle.dims[1] / 2)
+
+
+def _blocked_both_ways(recheck: Recheck, obj, T: np.ndarray, p_obj: np.ndarray) -> str | None:
+    """None if turning the object either way (0.5 deg steps, up to 30 deg) touches the hand
+    before the handle point leaves the palm/finger region; else what went wrong."""
+    for sign in (-1.0, 1.0):
+        for deg in np.arange(0.5, 30.01, 0.5):
+            delta = sign * math.radians(deg)
+            if recheck.touches(obj, T, delta):
+                break  # blocked: the hand pushes the object from here on
+            p = np.linalg.inv(T) @ _rz(delta) @ np.append(p_obj, 1.0)
+            if not _between_palm_and_fingers(p[:3]):
+                return f"handle escapes at {math.degrees(delta):.1f} deg ({p[:3]})"
+        else:
+            return f"not blocked within 30 deg turning {sign:+.0f}"
+    return None
+
+
+def _perturbations(rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    """n random hand offsets within the tested tolerance (2 mm, 2 deg), grasp frame."""
+    out = []
+    for _ in range(n):
+        d = np.concatenate([rng.uniform(-0.002, 0.002, 3), np.radians(rng.uniform(-2, 2, 3))])
+        T = np.eye(4)
+        T[:3, :3] = pin.exp3(d[3:])
+        T[:3, 3] = d[:3]
+        out.append(T)
+    return out
+
+
 @pytest.mark.parametrize("scene_name,object_name", OBJECTS)
 def test_caging_set_is_non_empty_and_every_grasp_rechecks(sets, recheck, scene_name,
                                                           object_name) -> None:
     cs = sets[(scene_name, object_name)]
     obj = load_scene(scene_name).objects[object_name]
-    assert len(cs) >= 5, f"{object_name}: only {len(cs)} of {cs.num_candidates} cage"
-    assert cs.T_object_grasp.shape == (len(cs), 4, 4) and cs.grid_index.shape == (len(cs), 6)
-    assert np.all(obj.caging_region.contains(cs.T_object_grasp))
+    assert len(cs) >= 50, f"{object_name}: only {len(cs)} of {cs.num_candidates} cage"
+    assert cs.T_object_grasp.shape == (len(cs), 4, 4) and cs.grid_index.shape == (len(cs), 4)
+    # Every grasp holds the bar along the hand's spread axis, its axis straight ahead of the
+    # grasp origin (in the hand's x-z plane) at a configured standoff (independent geometry).
     handle = obj.handle_primitive
     axis, c = handle.T_object_prim[:3, 2], handle.T_object_prim[:3, 3]
-    # Re-check a spread of grasps (all of small sets) to keep the test fast.
+    for T in cs.T_object_grasp:
+        assert abs(abs(T[:3, 0] @ axis) - 1.0) < 1e-9
+        p = np.linalg.inv(T) @ np.append(_handle_point(obj, T), 1.0)
+        assert abs(p[0]) < 1e-9 and abs(p[1]) < 1e-9
+        assert min(abs(p[2] - s) for s in CagingConfig().standoffs_m) < 1e-9
+        assert abs(axis @ (T[:3, 3] - c)) <= handle.dims[1] / 2 - 0.041 + 1e-9  # on the bar
+    # Re-check a spread of grasps (all of small sets) to keep the test fast, nominal and with
+    # the hand perturbed within the tested tolerance.
     rows = np.unique(np.linspace(0, len(cs) - 1, min(len(cs), 25)).round().astype(int))
+    rng = np.random.default_rng(7)
     for i in rows:
         T = cs.T_object_grasp[i]
         assert not recheck.touches(obj, T, 0.0), f"grasp {i} penetrates {object_name} at rest"
-        g = T[:3, 3]
-        p_obj = c + axis * np.clip(axis @ (g - c), -handle.dims[1] / 2, handle.dims[1] / 2)
-        for sign in (-1.0, 1.0):
-            for deg in np.arange(0.5, 5.01, 0.5):
-                delta = sign * math.radians(deg)
-                if recheck.touches(obj, T, delta):
-                    break  # blocked: the hand pushes the object from here on
-                p = np.linalg.inv(T) @ _rz(delta) @ np.append(p_obj, 1.0)
-                assert _between_palm_and_fingers(p[:3]), \
-                    f"grasp {i}: handle escapes at {math.degrees(delta):.1f} deg ({p[:3]})"
+        p_obj = _handle_point(obj, T)
+        assert _blocked_both_ways(recheck, obj, T, p_obj) is None, f"grasp {i}"
+        for D in _perturbations(rng, 2):
+            why = _blocked_both_ways(recheck, obj, T @ D, p_obj)
+            assert why is None, f"grasp {i} perturbed by {D[:3, 3]} m: {why}"
         lo, hi = cs.contact_angles_rad[i]
         assert lo <= 0.0 <= hi
         assert recheck.touches(obj, T, lo) and recheck.touches(obj, T, hi)
@@ -134,21 +190,166 @@ def test_contact_angles_are_where_the_object_first_touches(sets, recheck) -> Non
     for i in range(0, len(cs), 37):
         for angle in cs.contact_angles_rad[i]:
             before = angle - math.copysign(step, angle)
-            if abs(angle) >= step:
-                assert not recheck.touches(obj, cs.T_object_grasp[i], before)
+            if abs(angle) >= step:  # a graze of 1e-7 m (fcl) is a contact for coal
+                assert not recheck.touches(obj, cs.T_object_grasp[i], before, -1e-5)
 
 
-def test_non_caging_hand_poses_are_rejected() -> None:
+def _kettle_pose(u: float, roll_deg: float, standoff: float, side: int = 0) -> np.ndarray:
+    """A kettle hand pose by hand: the bar frame is the power grasp's region frame (x up the
+    bar, z toward the pivot), the hand u up the bar, rolled about it, the bar ``standoff`` in
+    front of the grasp origin."""
+    obj = load_scene("kettle_counter").objects["kettle"]
+    T = obj.grasp_regions[0].T0_w @ np.array([[1, 0, 0, u], [0, 1, 0, 0], [0, 0, 1, 0],
+                                              [0, 0, 0, 1.0]])
+    R = np.eye(4)
+    R[:3, :3] = pin.exp3(np.array([math.radians(roll_deg), 0.0, 0.0]))
+    F = _rz(math.pi * side)
+    B = np.eye(4)
+    B[2, 3] = -standoff
+    return T @ R @ F @ B
+
+
+def test_non_caging_hand_poses_are_rejected(recheck) -> None:
     wam = load_wam()
     obj = load_scene("kettle_counter").objects["kettle"]
     tester = caging.CagingTester(wam, obj, CagingConfig())
-    region = obj.caging_region
-    T_ok = region.pose([0.0, 0.0, -0.01, 0.0, 0.0, 0.0])  # a kept kettle grasp (2 cm back)
-    assert tester.test(T_ok) is not None
-    assert tester.test(region.pose([0.0, 0.0, 0.02, 0.0, 0.0, 0.0])) is None  # into the body
-    assert tester.test(region.pose([0.0, 0.0, -0.09, 0.0, 0.0, 0.0])) is None  # handle at the tips
-    far = region.pose([0.0, 0.0, -0.3, 0.0, 0.0, 0.0])  # nowhere near the handle
+    assert tester.test(_kettle_pose(0.0, 0.0, 0.02)) is not None  # a kept kettle grasp
+    assert tester.test(_kettle_pose(0.0, 0.0, -0.02)) is None  # bar behind the grasp point
+    assert tester.test(_kettle_pose(0.0, 0.0, 0.07)) is None  # handle at the fingertips
+    far = _kettle_pose(0.0, 0.0, 0.3)  # nowhere near the handle
     assert not tester.collides(far) and tester.test(far) is None
+
+
+def test_a_candidate_through_the_body_is_refused(sets, recheck) -> None:
+    """The kettle approached from the body side (roll 180 deg: the palm faces away from the
+    pivot, the fingers reach into the body) is a candidate and is refused; coal agrees that
+    the hand is inside the body."""
+    cs = sets[("kettle_counter", "kettle")]
+    obj = load_scene("kettle_counter").objects["kettle"]
+    g = cs.grid
+    i_roll = int(np.argmin(np.abs(np.abs(g.rolls_rad) - math.pi)))
+    for side in (0, 1):
+        for i_s in range(len(g.standoffs_m)):
+            T = g.poses(np.array([[1, i_roll, i_s, side]]))[0]
+            assert not np.any(np.all(cs.grid_index == [1, i_roll, i_s, side], axis=1))
+            assert caging.CagingTester(load_wam(), obj, CagingConfig()).test(T) is None
+            assert recheck.touches(obj, T, 0.0)
+    np.testing.assert_allclose(_kettle_pose(g.positions_m[1], 180.0, g.standoffs_m[0]),
+                               g.poses(np.array([[1, i_roll, 0, 0]]))[0], atol=1e-12)
+
+
+def _roll_in(region, T: np.ndarray) -> float | None:
+    """The roll [rad] about the bar of hand pose T in a grasp region's family (T0_w Rx(roll)
+    Tw_e up to a translation), or None if T's hand x is not along the region's."""
+    D = np.linalg.inv(region.T0_w) @ T @ np.linalg.inv(region.Tw_e)
+    if D[0, 0] < 0.99:
+        return None
+    return math.atan2(D[2, 1], D[1, 1])
+
+
+#: Objects whose caging grasps reach approach directions their grasp regions do not have. The
+#: watering can's body, 3.3 cm behind its bar, lets the cage roll +-35 deg (fine grid); on the
+#: 10 deg grid that is +-30 deg, its grasp regions' range: no new direction, wider than the
+#: +-20 deg the scene's caging region had.
+NEW_APPROACHES = {"kettle": True, "skillet": True, "watering_can": False}
+
+
+@pytest.mark.parametrize("scene_name,object_name", OBJECTS)
+def test_caging_grasps_approach_where_the_grasp_regions_do_not(sets, scene_name,
+                                                                object_name) -> None:
+    cs = sets[(scene_name, object_name)]
+    obj = load_scene(scene_name).objects[object_name]
+    outside, rolls = 0, []
+    for T in cs.T_object_grasp:
+        inside_any = False
+        for region in obj.grasp_regions:
+            r = _roll_in(region, T)
+            if r is None:
+                continue
+            rolls.append(r)
+            lo, hi = region.bounds[3]
+            inside_any |= lo - 1e-9 <= r <= hi + 1e-9
+        outside += not inside_any
+    assert len(rolls) == len(cs)  # every grasp is in the family of exactly one power region
+    assert (outside > 0) == NEW_APPROACHES[object_name], (object_name, outside)
+    assert max(np.degrees(np.abs(rolls))) >= 30.0 - 1e-6  # beyond the old +-20 deg
+
+
+def test_bar_frame_is_the_grasp_regions_frame() -> None:
+    for s, n in OBJECTS:
+        obj = load_scene(s).objects[n]
+        R_bar, R_region = bar_frame(obj)[:3, :3], obj.grasp_regions[0].T0_w[:3, :3]
+        np.testing.assert_allclose(R_bar, R_region, atol=1e-12)
+
+
+def test_kept_cells_are_the_state_checks_caged_region(sets) -> None:
+    cs = sets[("kettle_counter", "kettle")]
+    cfg = CagingConfig()
+    cells = cs.cells(cfg.hand_offset_m, math.radians(cfg.hand_tilt_deg))
+    assert all(cells.contains(T) for T in cs.T_object_grasp)
+    T = cs.T_object_grasp[0]
+    assert cells.contains(T @ _trans_rot(0.002, 0.0, 0.0, 0.0))  # within the tolerance
+    assert not cells.contains(T @ _trans_rot(0.0, 0.005, 0.0, 0.0))  # bar off the x-z plane
+    assert not cells.contains(T @ _trans_rot(0.0, 0.0, 0.0, math.radians(5.0)))  # tilted
+    # A candidate refused by the test (roll 180: through the body) is outside every cell;
+    # halfway between two kept neighbours along the bar is inside.
+    g = cs.grid
+    assert not cells.contains(g.poses(np.array([[1, 18, 1, 0]]))[0])
+    for row in ([1, 0, 1, 0], [2, 0, 1, 0]):
+        assert np.any(np.all(cs.grid_index == row, axis=1))
+    mid = g.poses(np.array([[1, 0, 1, 0]]))[0].copy()
+    mid[:3, 3] += 0.5 * (g.positions_m[2] - g.positions_m[1]) * g.T_object_bar[:3, 0]
+    assert cells.contains(mid)
+
+
+def _trans_rot(x: float, y: float, z: float, tilt_about_y: float) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = pin.exp3(np.array([0.0, tilt_about_y, 0.0]))
+    T[:3, 3] = (x, y, z)
+    return T
+
+
+def test_neighbours_are_adjacent_on_the_grid_and_the_same_side(sets) -> None:
+    cs = sets[("skillet_counter", "skillet")]
+    n_roll = cs.grid.shape[1]
+    for i in range(0, len(cs), 97):
+        nb = cs.neighbours(i)
+        assert len(nb) > 0 and i not in nb
+        d = np.abs(cs.grid_index[nb] - cs.grid_index[i])
+        d[:, 1] = np.minimum(d[:, 1], n_roll - d[:, 1])
+        assert np.all(d[:, 3] == 0) and np.all(d[:, :3].max(axis=1) == 1)
+        c = bar_coordinates(cs.grid.T_object_bar, cs.T_object_grasp[nb])
+        c0 = bar_coordinates(cs.grid.T_object_bar, cs.T_object_grasp[i])
+        assert np.all(np.abs(c[:, 0] - c0[0]) <= 0.01 + 1e-9)  # one bar step
+        assert np.all(np.abs((c[:, 1] - c0[1] + math.pi) % (2 * math.pi) - math.pi)
+                      <= math.radians(10.0) + 1e-9)  # one roll step, across -180/180 too
+    # Roll wraps: the grasp at roll -180 has neighbours at roll +170.
+    i = int(np.flatnonzero(cs.grid_index[:, 1] == n_roll // 2)[0])
+    assert np.any(cs.grid_index[cs.neighbours(i), 1] == n_roll // 2 - 1)
+
+
+def test_summary_says_where_on_the_handle(sets) -> None:
+    kettle = sets[("kettle_counter", "kettle")].summary()
+    assert kettle.tested == 1152 and kettle.kept == len(sets[("kettle_counter", "kettle")])
+    assert [s.side for s in kettle.sides] == [0, 1]
+    for s in kettle.sides:
+        assert s.roll_arcs_deg == ((-50.0, 50.0),)  # the body blocks the rest
+        assert s.positions_m == pytest.approx((-0.015, 0.015))
+    skillet = sets[("skillet_counter", "skillet")].summary()
+    assert all(s.roll_arcs_deg == ((-180.0, 170.0),) for s in skillet.sides)  # all round
+    text = skillet.text()
+    assert text.startswith("skillet: ") and "side 1" in text and "roll -180..170 deg" in text
+
+
+def test_too_many_candidates_are_refused_before_any_work() -> None:
+    obj = load_scene("skillet_counter").objects["skillet"]
+    config = CagingConfig(bar_step_m=0.001, roll_step_deg=1.0)
+    with pytest.raises(PlanningError) as info:
+        caging_candidates(obj, config, 0.041, (-0.035, 0.062))
+    assert info.value.code == ErrorCode.INVALID_GOAL
+    assert str(MAX_CAGING_CANDIDATES) in info.value.reason
+    with pytest.raises(PlanningError):
+        caging.compute_caging_set(load_wam(), obj, config)
 
 
 def test_cage_volume_matches_the_preshape_note() -> None:
@@ -186,7 +387,9 @@ def test_a_corrupt_cache_file_is_recomputed(_cache_dir: Path, caplog, damage: st
     elif damage == "empty":
         path.write_bytes(b"")
     else:  # a valid file written for different inputs
-        other = dataclasses.replace(obj, handle="handle_top")
+        other = dataclasses.replace(obj, geometry=tuple(  # a thicker handle
+            dataclasses.replace(p, dims=(0.013, p.dims[1])) if p.name == "handle" else p
+            for p in obj.geometry))
         load_or_compute_caging_set(wam, other)
         other_key = caging.caging_cache_key(wam, other, CagingConfig())
         path.write_bytes((_cache_dir / f"{other_key}.npz").read_bytes())
@@ -230,8 +433,10 @@ def test_cache_dir_defaults_to_the_repository(monkeypatch) -> None:
     assert caging_cache.cache_dir() == repo / ".cache" / "caging"
 
 
-@pytest.mark.parametrize("bad", [dict(grid_counts=(0, 1, 1, 1, 1, 1)), dict(hand_offset_m=-1.0),
-                                 dict(sweep_step_deg=0.0), dict(sweep_limit_deg=1.0),
+@pytest.mark.parametrize("bad", [dict(bar_step_m=0.0), dict(roll_step_deg=7.0),
+                                 dict(standoffs_m=()), dict(standoffs_m=(0.02, 0.02)),
+                                 dict(hand_offset_m=-1.0), dict(sweep_step_deg=0.0),
+                                 dict(sweep_limit_deg=1.0),
                                  dict(pivot_perturbations_deg=(math.nan,))])
 def test_bad_config_is_a_typed_error(bad) -> None:
     with pytest.raises(PlanningError) as info:

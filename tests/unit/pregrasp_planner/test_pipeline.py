@@ -118,11 +118,14 @@ def test_bad_target_reach_time_limit(limit) -> None:
 
 
 def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx, referee) -> None:
-    # Presented at 180 deg the kettle cannot be rotated (fallback to q_t(theta_i)), and no
-    # path to those few grid-grasp goals is found; the direct baseline's region goals at
-    # theta_i are reachable, so the plan must not do worse than the baseline.
+    # Presented at 180 deg the kettle is rotated with one expansion only, which fails (since
+    # caging grasps come from the handle's geometry, 180 deg is cageable and the rotation
+    # would succeed): fallback to q_t(theta_i), and no path to those few grid-grasp goals is
+    # found; the direct baseline's region goals at theta_i are reachable, so the plan must not
+    # do worse than the baseline.
     reach = dataclasses.replace(PipelineConfig().reach, time_limit_s=30.0)
-    config = PipelineConfig(reach=reach, target_reach_time_limit_s=4.0)
+    config = PipelineConfig(reach=reach, target_reach_time_limit_s=4.0,
+                            rotation=RotationConfig(max_expansions=1))
     plan = plan_fetch(ctx, OBJECT, theta_initial_rad=math.pi, seed=0, config=config)
     assert plan.rotation_fell_back and plan.reach_widened
     assert plan.success, plan.failure

@@ -1,5 +1,6 @@
 """The disk cache of caging sets (:mod:`.caging`): computing one takes seconds to minutes, and
-it depends only on the object's geometry, its caging region, the hand and the settings.
+it depends only on the object's geometry (its handle fixes the candidate grid), the hand and the
+settings.
 
 A set is stored as ``<key>.npz`` (arrays + JSON metadata), ``key`` being
 :func:`.caging.caging_cache_key`; a file is written atomically. An unreadable or inconsistent
@@ -21,6 +22,7 @@ from wam_description.scene import ObjectModel
 
 from pregrasp_planner.planners.rotation.caging import (ALGORITHM_VERSION, CageVolume, CagingSet,
                                                        caging_cache_key, compute_caging_set)
+from pregrasp_planner.planners.rotation.caging_candidates import CandidateGrid
 from pregrasp_planner.planners.rotation.config import CagingConfig
 
 __all__ = ["cache_dir", "load_or_compute_caging_set"]
@@ -47,8 +49,11 @@ def _save(path: Path, cs: CagingSet) -> None:
     fd, tmp = tempfile.mkstemp(prefix=path.stem + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
+            g = cs.grid
             np.savez(f, meta=np.array(meta), T_object_grasp=cs.T_object_grasp,
-                     grid_index=cs.grid_index, contact_angles_rad=cs.contact_angles_rad)
+                     grid_index=cs.grid_index, contact_angles_rad=cs.contact_angles_rad,
+                     T_object_bar=g.T_object_bar, positions_m=g.positions_m,
+                     rolls_rad=g.rolls_rad, standoffs_m=g.standoffs_m)
         os.replace(tmp, path)  # atomic: readers see the old file or the new one, never half
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -58,17 +63,23 @@ def _save(path: Path, cs: CagingSet) -> None:
 def _load(path: Path, key: str, object_name: str) -> CagingSet:
     with np.load(path, allow_pickle=False) as z:
         meta = json.loads(str(z["meta"]))
-        T, idx, ang = (np.array(z[k]) for k in ("T_object_grasp", "grid_index",
-                                                 "contact_angles_rad"))
+        T, idx, ang, T_bar, u, roll, s = (
+            np.array(z[k]) for k in ("T_object_grasp", "grid_index", "contact_angles_rad",
+                                     "T_object_bar", "positions_m", "rolls_rad", "standoffs_m"))
     n = T.shape[0]
     if meta.get("key") != key or meta.get("version") != ALGORITHM_VERSION:
         raise ValueError("key or version mismatch")
-    if T.shape != (n, 4, 4) or idx.shape != (n, 6) or ang.shape != (n, 2) \
-            or not (np.all(np.isfinite(T)) and np.all(np.isfinite(ang))):
+    grid = CandidateGrid(T_bar, u, roll, s)
+    if T.shape != (n, 4, 4) or idx.shape != (n, 4) or ang.shape != (n, 2) \
+            or T_bar.shape != (4, 4) or min(len(u), len(roll), len(s)) == 0 \
+            or any(a.ndim != 1 for a in (u, roll, s)) \
+            or not all(np.all(np.isfinite(a)) for a in (T, ang, T_bar, u, roll, s)) \
+            or (n and (idx.min() < 0 or np.any(idx.max(axis=0) >= np.array(grid.shape)))) \
+            or int(meta["num_candidates"]) != grid.size:
         raise ValueError("malformed arrays")
     lo, hi = meta["cage_volume"]
     return CagingSet(object_name, key, T, idx.astype(np.int64), ang,
-                     int(meta["num_candidates"]), CageVolume(tuple(lo), tuple(hi)))
+                     int(meta["num_candidates"]), CageVolume(tuple(lo), tuple(hi)), grid)
 
 
 def load_or_compute_caging_set(wam: WamModel, obj: ObjectModel,

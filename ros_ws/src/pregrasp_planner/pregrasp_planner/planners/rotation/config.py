@@ -16,10 +16,12 @@ from pregrasp_planner.errors import ErrorCode, PlanningError
 __all__ = ["CagingConfig", "MAX_CAGING_CANDIDATES", "RotationConfig", "STAGE"]
 
 STAGE = "rotation"
-#: Most caging-grid candidates (the product of ``CagingConfig.grid_counts``; the default grid
-#: has 189). Each candidate takes milliseconds of sweeps, so 20 000 is minutes of work once
-#: (then cached); 50 per coordinate on all six would be 1.6e10.
+#: Most caging candidates of one object (bar positions x rolls x standoffs x 2 sides; the
+#: defaults give 1152 for the kettle, 1728 for the watering can, 3456 for the skillet). Each
+#: candidate takes milliseconds of sweeps, so 20 000 is a few minutes of work once (then cached).
 MAX_CAGING_CANDIDATES = 20_000
+#: Most configured standoffs.
+MAX_STANDOFFS = 10
 #: Most pivot perturbations (each adds two sweeps per hand perturbation and candidate).
 MAX_PIVOT_PERTURBATIONS = 10
 #: Least pivot sweep step [deg] (the sweep limit, at most 90 deg, over this many steps).
@@ -28,11 +30,19 @@ MIN_SWEEP_STEP_DEG = 0.01
 
 @dataclass(frozen=True)
 class CagingConfig:
-    """Settings of the caging-set precomputation.
+    """Settings of the caging-set precomputation (candidates: :mod:`.caging_candidates`).
 
     Attributes:
-        grid_counts: candidates per caging-TSR coordinate (x, y, z [m], roll, pitch, yaw [rad]);
-            degenerate coordinates collapse to one value (``TaskSpaceRegion.grid``).
+        bar_step_m: spacing of the grasp positions along the handle bar [m] (1 cm: a third of
+            the 3.2 cm finger width, so neighbouring grasps overlap on the bar).
+        roll_step_deg: spacing of the approach directions around the bar [deg]; a full circle,
+            so it must divide 360. 10 deg: the kettle cages up to 50 deg of roll (its body
+            blocks more), which is what reaches it with the handle turned 20 deg away; 15 deg
+            steps stop at 45 deg.
+        standoffs_m: distances of the bar axis in front of the grasp origin along the approach
+            [m]; those that would put the bar outside the cage volume are skipped. 1.5-3 cm in
+            5 mm steps: nearer the palm the fingertips reach past the bar into a body 3-4 cm
+            behind it (kettle, watering can), farther out the bar meets the curled distal links.
         pivot_perturbations_deg: pivot-angle perturbations [deg] checked in both directions.
         hand_offset_m: hand translation perturbation along each grasp axis [m].
         hand_tilt_deg: hand rotation perturbation about each grasp axis [deg].
@@ -42,7 +52,9 @@ class CagingConfig:
         sweep_limit_deg: a sweep this long without contact is an escape [deg].
     """
 
-    grid_counts: tuple[int, int, int, int, int, int] = (7, 1, 3, 9, 1, 1)
+    bar_step_m: float = 0.01
+    roll_step_deg: float = 10.0
+    standoffs_m: tuple[float, ...] = (0.015, 0.02, 0.025, 0.03)
     pivot_perturbations_deg: tuple[float, ...] = (2.0, 5.0)
     hand_offset_m: float = 0.003
     hand_tilt_deg: float = 3.0
@@ -50,13 +62,21 @@ class CagingConfig:
     sweep_limit_deg: float = 30.0
 
     def __post_init__(self) -> None:
+        n_roll = 360.0 / self.roll_step_deg if in_range(self.roll_step_deg, 1.0, 180.0) else 0.5
         checks = [
-            (len(self.grid_counts) == 6 and all(isinstance(c, int) and 1 <= c <= 50
-                                                 for c in self.grid_counts),
-             f"grid_counts must be six integers in [1, 50], got {self.grid_counts}"),
-            (math.prod(self.grid_counts) <= MAX_CAGING_CANDIDATES,
-             f"grid_counts must have a product (candidates) in [1, {MAX_CAGING_CANDIDATES}], "
-             f"got {self.grid_counts} ({math.prod(self.grid_counts)})"),
+            (in_range(self.bar_step_m, 0.001, 0.1),
+             f"bar_step_m must be in [0.001, 0.1], got {self.bar_step_m!r}"),
+            (in_range(self.roll_step_deg, 1.0, 180.0) and abs(n_roll - round(n_roll)) < 1e-9,
+             f"roll_step_deg must be in [1, 180] and divide 360, got {self.roll_step_deg!r}"),
+            (1 <= len(self.standoffs_m) <= MAX_STANDOFFS
+             and all(in_range(s, -0.05, 0.1) for s in self.standoffs_m)
+             and len(set(self.standoffs_m)) == len(self.standoffs_m),
+             f"standoffs_m must be 1 to {MAX_STANDOFFS} distinct values in [-0.05, 0.1] m, "
+             f"got {self.standoffs_m!r}"),
+            (round(n_roll) * len(self.standoffs_m) * 2 <= MAX_CAGING_CANDIDATES,
+             f"roll_step_deg and standoffs_m must give at most {MAX_CAGING_CANDIDATES} "
+             f"candidates per bar position (range [1, {MAX_CAGING_CANDIDATES}]), got "
+             f"{round(n_roll)} x {len(self.standoffs_m)} x 2"),
             (len(self.pivot_perturbations_deg) <= MAX_PIVOT_PERTURBATIONS,
              f"pivot_perturbations_deg must have 0 to {MAX_PIVOT_PERTURBATIONS} values (range "
              f"[0, {MAX_PIVOT_PERTURBATIONS}]), got {len(self.pivot_perturbations_deg)}: "
@@ -128,6 +148,11 @@ class RotationConfig:
             experiment rotations had a fingertip graze the table between checked points.
         start_solutions_per_grasp: IK solutions per caging grasp kept as start (and goal
             feasibility) candidates, nearest to the reference configuration first.
+        start_grasps: caging grasps with valid configurations that seed the search: grasps are
+            tried nearest the hand's pose at the reference configuration first (position [m] +
+            0.1 m per rad of rotation), until this many gave starts. The geometric caging sets
+            hold up to thousands of grasps (the skillet's ~2300), and IK for every one of them
+            took seconds; 40 grasps x 3 solutions is still more starts than the search uses.
         direction: 'shortest' or 'both' (module docstring).
         ik_free_step_rad: the IK solver's J3 sweep step [rad].
         caging: the caging-set precomputation settings.
@@ -148,6 +173,7 @@ class RotationConfig:
     verify_step_rad: float = 0.01
     verify_theta_deg: float = 0.5
     start_solutions_per_grasp: int = 3
+    start_grasps: int = 40
     closed_theta_deg: float = 1.0
     closed_q_rad: float = 0.35
     direction: Literal["shortest", "both"] = "shortest"
@@ -178,7 +204,8 @@ _LIMITS: dict[str, tuple[float, float]] = {
     "regrasp_candidates": (0, 50), "ik_solutions": (1, 50), "max_joint_step_rad": (0.01, 3.0),
     "heuristic_weight": (0.0, 100.0), "interpolation_step_rad": (1e-3, 0.5),
     "interpolation_theta_deg": (0.01, 10.0),
-    "verify_step_rad": (1e-4, 0.5), "verify_theta_deg": (0.001, 10.0), "start_solutions_per_grasp": (1, 100),
+    "verify_step_rad": (1e-4, 0.5), "verify_theta_deg": (0.001, 10.0),
+    "start_solutions_per_grasp": (1, 100), "start_grasps": (1, MAX_CAGING_CANDIDATES),
     "ik_free_step_rad": (0.01, 1.0), "closed_theta_deg": (0.01, 45.0),
     "closed_q_rad": (0.01, 10.0),
 }

@@ -4,8 +4,9 @@ Randomized A* over nodes (q, theta, k): arm configuration q [rad], object yaw th
 its pivot, and the index k of the caging grasp (:mod:`.caging`) the hand holds, so the hand is
 at ``T_world_object(theta) @ T_object_grasp[k]``.
 
-- Start nodes: every caging grasp at theta_i with a collision-free IK solution (the few nearest
-  ``q_reference`` per grasp), g = 0.
+- Start nodes: caging grasps at theta_i with a collision-free IK solution (the few nearest
+  ``q_reference`` per grasp), g = 0; grasps are tried nearest the hand's pose at
+  ``q_reference`` first, until ``start_grasps`` of them gave starts.
 - Successors: ``theta_samples`` steps of ``theta_step_deg`` +- ``theta_spread_deg`` (uniform)
   toward the goal, never past it; for each, the current grasp and up to ``grasp_candidates - 1``
   random grid neighbours of it; IK seeded at q, the nearest ``ik_solutions`` solutions tried in
@@ -17,8 +18,9 @@ at ``T_world_object(theta) @ T_object_grasp[k]``.
   motion / ``interpolation_theta_deg`` of object turn; at every point the turning object does
   not hit the world except its support, the arm and hand (cage preshape) hit neither the world
   nor the object (the hand cages without penetrating), no self-collision, and the handle is
-  still caged: the handle point inside the cage volume and the hand within the caging region
-  grown by the hand perturbation the caging test verified.
+  still caged: the handle point inside the cage volume and the hand in the grid cell of a kept
+  caging grasp, on the bar within the hand perturbation the caging test verified
+  (:class:`.caging_candidates.KeptCells`).
 - Final check (lazy): the edge into a node is collision-checked again every
   ``verify_step_rad`` / ``verify_theta_deg`` (finer where the hand skims furniture) when the
   node is expanded or reached as the goal; a failing edge kills its node and the search goes
@@ -75,8 +77,9 @@ class RotationResult:
             most ``max_joint_step_rad``).
         expansions: nodes expanded.
         planning_time_s: wall clock [s], caging set and start search included.
-        start_configurations: (m, 7) every collision-free caging configuration at theta_i that
-            seeded the search; ``path[0]`` is one of them (``start_index``).
+        start_configurations: (m, 7) the collision-free caging configurations at theta_i that
+            seeded the search (``RotationConfig.start_grasps``); ``path[0]`` is one of them
+            (``start_index``).
         start_index: row of ``start_configurations`` the path starts from.
         caging_set: the object's caging grasps.
     """
@@ -186,7 +189,8 @@ def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, th
             raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
                                 f"{obj.name!r} collides with the world at {label} = "
                                 f"{math.degrees(th):.1f} deg")
-    starts, start_qs = search.start_states(theta_i, q_ref, cfg.start_solutions_per_grasp, poll)
+    starts, start_qs = search.start_states(theta_i, q_ref, cfg.start_solutions_per_grasp, poll,
+                                           cfg.start_grasps)
     if not starts:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no collision-free caging configuration at theta_i = "

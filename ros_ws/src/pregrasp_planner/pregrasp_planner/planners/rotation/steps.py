@@ -91,17 +91,20 @@ class RotationSteps:
     def __init__(self, ctx: PlanningContext, obj: ObjectModel, cs: CagingSet,
                  config: RotationConfig, world: RotationWorld) -> None:
         self.ctx, self.obj, self.cs, self.cfg, self.w = ctx, obj, cs, config, world
-        self.region = obj.caging_region
-        self.tol = np.array([config.caging.hand_offset_m] * 3
-                            + [math.radians(config.caging.hand_tilt_deg)] * 3) + 1e-9
+        # Caged: the hand in a kept grasp's grid cell, on the bar within the tolerance the
+        # caging test perturbed the hand by (caging_candidates.KeptCells).
+        self.cells = cs.cells(config.caging.hand_offset_m + 1e-9,
+                              math.radians(config.caging.hand_tilt_deg) + 1e-9)
         self.volume = cs.cage_volume
 
     def state_valid(self, q: np.ndarray, theta: float) -> bool:
         """Object at theta free of the world but its support; arm + caging hand free of the
-        world and the object; handle still caged by the hand at q."""
+        world and the object; handle still caged by the hand at q: the hand in the cell of a
+        kept caging grasp (:class:`.caging_candidates.KeptCells`) and the handle point inside
+        the cage volume."""
         T_wo = self.obj.T_world_object(theta)
         T_og = geo.invert_pose(T_wo) @ self.w.grasp_fk.T_world_grasp(q)
-        if np.any(np.abs(self.region.distance(T_og)) > self.tol):
+        if not self.cells.contains(T_og):
             return False
         p = handle_point(self.obj, T_og)
         if not self.volume.contains((geo.invert_pose(T_og) @ np.append(p, 1.0))[:3]):
@@ -177,21 +180,36 @@ class RotationSteps:
                     break
         return np.array(kept).reshape(-1, 7)
 
+    def grasp_order(self, theta: float, q_reference: np.ndarray) -> np.ndarray:
+        """Caging grasp indices, the one nearest the hand's pose at q_reference first (at
+        theta [rad]; distance = position [m] + 0.1 m per rad of rotation), ties by index."""
+        T_ref = self.w.grasp_fk.T_world_grasp(q_reference)
+        T = self.obj.T_world_object(theta) @ self.cs.T_object_grasp
+        pos = np.linalg.norm(T[:, :3, 3] - T_ref[:3, 3], axis=1)
+        cos = (np.einsum("ij,nij->n", T_ref[:3, :3], T[:, :3, :3]) - 1.0) / 2.0
+        return np.argsort(pos + 0.1 * np.arccos(np.clip(cos, -1.0, 1.0)), kind="stable")
+
     def start_states(self, theta: float, q_reference: np.ndarray, per_grasp: int,
-                     poll: Callable[[], None] = lambda: None
+                     poll: Callable[[], None] = lambda: None, max_grasps: int | None = None
                      ) -> tuple[list[tuple[np.ndarray, int]], np.ndarray]:
-        """Start nodes' (q, k) at theta: every caging grasp's valid IK solutions (``per_grasp``
-        nearest q_reference), nearest to q_reference first, and their q as an (m, 7) array.
+        """Start nodes' (q, k) at theta: the valid IK solutions (``per_grasp`` nearest
+        q_reference) of the caging grasps in :meth:`grasp_order`, until ``max_grasps`` grasps
+        (default: all) gave some; nearest to q_reference first, and their q as an (m, 7) array.
         ``poll`` (a cancel check that raises) is called per caging grasp."""
         starts, start_qs = [], []
-        for k in range(len(self.cs)):
+        found = 0
+        for k in self.grasp_order(theta, q_reference):
             poll()
-            for q in self.configurations(theta, k, q_reference, per_grasp):
-                starts.append((q, k))
+            qs = self.configurations(theta, int(k), q_reference, per_grasp)
+            for q in qs:
+                starts.append((q, int(k)))
                 start_qs.append(q)
+            found += len(qs) > 0
+            if max_grasps is not None and found >= max_grasps:
+                break
         # Nearest to the reference first: equal f values pop in push order.
         order = np.argsort([np.linalg.norm(q - q_reference) for q, _ in starts], kind="stable")
-        return [starts[i] for i in order], np.array([start_qs[i] for i in order])
+        return [starts[i] for i in order], np.array([start_qs[i] for i in order]).reshape(-1, 7)
 
     def successors(self, node: Node, theta_goal: float, sign: float,
                    rng: np.random.Generator) -> list[Node]:
