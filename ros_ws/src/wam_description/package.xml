@@ -3,7 +3,7 @@
 <package format="3">
   <name>wam_description</name>
   <version>0.1.0</version>
-  <description>The robot and its world as plain data: the WAM + BarrettHand kinematics, collision primitives and URDF, and the kitchen scene model (furniture, objects, pivots, grasp and caging regions, upright tolerances) with its scene files and loader. No ROS imports.</description>
+  <description>The robot and its world as plain data: the WAM + BarrettHand kinematics, collision primitives and URDF, and the kitchen scene model (furniture, objects, pivots, grasp regions, upright tolerances) with its scene files and loader. No ROS imports.</description>
   <maintainer email="maintainers@pregrasp-planner.dev">Pregrasp planner maintainers</maintainer>
   <license>BSD-3-Clause</license>
 

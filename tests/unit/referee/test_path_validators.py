@@ -17,11 +17,22 @@ from pregrasp_referee.collision_world import CollisionWorld, collision_free_at
 from pregrasp_referee.path_validators import (check_collision_free, check_continuity, check_limits,
                                               check_rotation, check_transport, validate_plan)
 from wam_description.models import GRASP_FRAME, load_wam
-from wam_description.scene import load_scene
+from wam_description.scene import TaskSpaceRegion, load_scene
+from wam_description.scene import geometry as geo
 from wam_description.scene.model import Box
 
 SCENE = "kettle_counter"
 OBJECT = "kettle"
+
+
+def _cage_region(kettle) -> TaskSpaceRegion:
+    """The hand poses this file's synthetic rotations use (object frame): the kettle's power
+    grasp approach backed off 2 cm +- 1 cm, +-3 cm along the bar, +-20 deg of roll (the caging
+    region the scene file held before caging grasps were generated from the geometry)."""
+    bounds = np.array([[-0.03, 0.03], [0.0, 0.0], [-0.01, 0.01],
+                       [-np.deg2rad(20.0), np.deg2rad(20.0)], [0.0, 0.0], [0.0, 0.0]])
+    return TaskSpaceRegion(kettle.grasp_regions[0].T0_w, geo.translation([0.0, 0.0, -0.01]),
+                           bounds, "cage")
 
 
 @pytest.fixture(scope="module")
@@ -123,9 +134,10 @@ def place(ik, wam, scene):
 @pytest.fixture(scope="module")
 def rotation(ik, wam, scene):
     """A caging rotation of the kettle from 100 to 130 deg (1 deg per point), hand at the
-    centre of the caging region, tracked from a seeded IK solution at 105 deg."""
+    centre of the caging region (:func:`_cage_region`), tracked from a seeded IK solution at
+    105 deg."""
     kettle = scene.objects[OBJECT]
-    centre = kettle.caging_region.pose(np.zeros(6))
+    centre = _cage_region(kettle).pose(np.zeros(6))
     rng = np.random.default_rng(0)
     thetas = np.deg2rad(np.arange(100.0, 130.5, 1.0))
     start = int(np.argmin(np.abs(thetas - np.deg2rad(105.0))))
@@ -308,13 +320,13 @@ def test_half_open_hand_fails_the_escape_test(wam, scene, rotation) -> None:
 
 
 def test_finger_penetrating_the_handle_is_rejected(wam, scene, rotation, ik) -> None:
-    """A hand pose inside the caging TSR (3 cm down the bar, rolled -20 deg) whose F1 distal
+    """A hand pose inside :func:`_cage_region` (3 cm down the bar, rolled -20 deg) whose F1 distal
     link sinks into the handle's lower mount: the planner's check lets the hand touch the
     caged object, this one does not accept penetration."""
     path, thetas = rotation
     kettle = scene.objects[OBJECT]
     d = np.array([-0.03, 0.0, 0.0, np.deg2rad(-20.0), 0.0, 0.0])
-    q = ik.solve(kettle.T_world_object(thetas[10]) @ kettle.caging_region.pose(d), path[10])
+    q = ik.solve(kettle.T_world_object(thetas[10]) @ _cage_region(kettle).pose(d), path[10])
     assert q is not None
     msgs = check_rotation(q[None], thetas[10:11], wam, scene, OBJECT, thetas[10], thetas[10])
     assert any("penetrates kettle/handle_bottom" in m and "robot/bh_link13_distal" in m

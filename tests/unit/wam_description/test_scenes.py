@@ -204,6 +204,10 @@ BROKEN = [  # (mutation, field path expected in the message, words expected in t
     (_set(f"{_KETTLE}.mass_kg", -1.3), f"{_KETTLE}.mass_kg", "must be > 0"),
     (_set(f"{_KETTLE}.mass_kg", True), f"{_KETTLE}.mass_kg", "expected a finite number"),
     (_set(f"{_KETTLE}.colour", "red"), f"{_KETTLE}.colour", "unknown field"),
+    # Caging grasps come from the handle's geometry now (the planner's caging_candidates): a
+    # scene file written for the old format is refused, not silently half-read.
+    (_set(f"{_KETTLE}.caging_region", {"T0_w": {"xyz": [0.14, 0, 0.13], "rpy": [0, 0, 0]}}),
+     f"{_KETTLE}.caging_region", "unknown field"),
     (_set(f"{_KETTLE}.support", _DELETE), f"{_KETTLE}.support", "missing required field"),
     (_set(f"{_KETTLE}.pivot_xy_world", "here"), f"{_KETTLE}.pivot_xy_world", "expected a list"),
     (_set("furniture.counter.size", [1.2, 0.64]), "furniture.counter.size",
@@ -348,7 +352,7 @@ def _regions() -> list[TaskSpaceRegion]:
     for name in FOUR_SCENES:
         scene = load_scene(name)
         for obj in scene.objects.values():
-            out.extend(obj.grasp_regions + (obj.caging_region,))
+            out.extend(obj.grasp_regions)
         out.extend(d.region for d in scene.destinations.values())
     return out
 
@@ -408,12 +412,12 @@ def test_tsr_grid_counts() -> None:
 
 def test_tsr_composition_matches_hand_computation() -> None:
     kettle = load_scene("kettle_counter").objects["kettle"]
-    cage = kettle.caging_region
     # By hand: T0_w = handle frame, x up the bar, z toward the pivot -> columns (0,0,1), (0,1,0),
-    # (-1,0,0) at (0.14, 0, 0.13); Tw_e backs the grasp point 1 cm off along z.
+    # (-1,0,0) at (0.14, 0, 0.13); a Tw_e that backs the grasp point 1 cm off along z.
     T0_w = np.array([[0, 0, -1, 0.14], [0, 1, 0, 0], [1, 0, 0, 0.13], [0, 0, 0, 1.0]])
     Tw_e = _trans(0, 0, -0.01)
-    assert np.allclose(cage.T0_w, T0_w) and np.allclose(cage.Tw_e, Tw_e)
+    assert np.allclose(kettle.grasp_regions[0].T0_w, T0_w)
+    cage = TaskSpaceRegion(kettle.grasp_regions[0].T0_w, Tw_e, np.zeros((6, 2)))
     d = [0.02, 0.0, 0.005, 0.3, 0.0, 0.0]
     expected = T0_w @ _trans(0.02, 0.0, 0.005) @ _rx(0.3) @ Tw_e
     assert np.allclose(cage.pose(d), expected)

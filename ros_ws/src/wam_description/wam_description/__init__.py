@@ -1,7 +1,7 @@
 """The robot and the world it plans in, as plain data (no ROS imports):
 
 * `models` - the WAM + BarrettHand: kinematic parameters, collision primitives, URDF builder
-* `scene`  - furniture, pivoting objects, grasp/caging/destination regions, tolerances, and the
+* `scene`  - furniture, pivoting objects, grasp and destination regions, tolerances, and the
   loader of the scene files in `scenes/`
 * `error_codes` - `ErrorCode`, the plain-Python mirror of ``pregrasp_msgs/msg/ErrorCode``
 * `joint_names` - the one duplicate-name check of joint lists in messages

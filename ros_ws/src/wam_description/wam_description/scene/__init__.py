@@ -1,4 +1,4 @@
-"""Scenes of the transport tasks: furniture, pivoting objects, grasp/caging/destination regions.
+"""Scenes of the transport tasks: furniture, pivoting objects, grasp and destination regions.
 
     from wam_description.scene import load_scene
     scene = load_scene("kettle_counter")          # or load_scene() for the default scene

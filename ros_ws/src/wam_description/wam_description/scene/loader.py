@@ -227,7 +227,6 @@ OBJECT = record({
     "handle_axis": Field(string(("horizontal", "vertical"))),
     "geometry": Field(mapping(PRIMITIVE)),
     "grasp_regions": Field(mapping(TSR)),
-    "caging_region": Field(TSR),
 }, lambda vals, path, file, used: {**vals, "_used": used})
 SCENE = record({
     "version": Field(number()),
@@ -300,7 +299,6 @@ def _build_object(name: str, raw: dict[str, Any], path: str, file: str,
         _fail(file, _join(path, "handle_axis"), f"{raw['handle_axis']!r} does not match primitive "
               f"{handle.name!r}, whose axis is {math.degrees(tilt):.1f} deg from vertical")
     regions = [(f"grasp_regions.{n}", replace(r, name=n)) for n, r in raw["grasp_regions"].items()]
-    regions.append(("caging_region", replace(raw["caging_region"], name="caging")))
     for where, region in regions:
         if not _on_handle(handle, region.T0_w):
             _fail(file, _join(path, f"{where}.T0_w.xyz"),
@@ -310,7 +308,7 @@ def _build_object(name: str, raw: dict[str, Any], path: str, file: str,
         name=name, mass_kg=raw["mass_kg"], geometry=geometry, support=support.name,
         pivot_xy_world=raw["pivot_xy_world"], pivot_z_world=support.top_z,
         theta_initial_rad=float(geo.wrap_angle(raw["theta_initial"])),
-        grasp_regions=tuple(r for _, r in regions[:-1]), caging_region=regions[-1][1],
+        grasp_regions=tuple(r for _, r in regions),
         upright_tolerance_rad=float(raw["upright_tolerance"]),
         handle_axis=raw["handle_axis"], handle=handle.name)
 

@@ -57,7 +57,7 @@ class TaskSpaceRegion:
 
     Attributes:
         T0_w: (4, 4) pose of the region frame w in the reference frame (the object frame for
-            grasp and caging regions, the world for destinations).
+            grasp regions, the world for destinations).
         Tw_e: (4, 4) offset of the end-effector frame e from w (for grasps, e is the robot's
             ``bh_grasp`` frame: z out of the palm, x the F1/F2 spread axis).
         bounds: (6, 2) ``[min, max]`` rows for x, y, z (m) and roll, pitch, yaw (rad) of d,
@@ -208,7 +208,8 @@ class ObjectModel:
         pivot_z_world: world z (m) of the object frame = top of the support (derived on load).
         theta_initial_rad: presented orientation, world yaw of the object frame (rad).
         grasp_regions: power-grasp TSRs for the ``bh_grasp`` frame, relative to the object frame.
-        caging_region: TSR of hand poses (object frame) that cage the handle while it pivots.
+            (Caging grasps are not part of the scene: the planner generates them from the
+            handle's geometry and the hand's.)
         upright_tolerance_rad: allowed tilt of the object z axis during transport (rad).
         handle_axis: 'horizontal' or 'vertical': direction of the handle bar.
         handle: name of the primitive that is the handle.
@@ -222,7 +223,6 @@ class ObjectModel:
     pivot_z_world: float
     theta_initial_rad: float
     grasp_regions: tuple[TaskSpaceRegion, ...]
-    caging_region: TaskSpaceRegion
     upright_tolerance_rad: float
     handle_axis: HandleAxis
     handle: str

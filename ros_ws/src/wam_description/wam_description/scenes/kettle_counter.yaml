@@ -69,12 +69,8 @@ objects:
         T0_w: {xyz: [0.14, 0, 0.13], rpy_deg: [0, -90, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy_deg: [0, 0, 180]}
         bounds: {xyz: [[-0.02, 0.02], [0, 0], [0, 0]], rpy_deg: [[-30, 30], [0, 0], [0, 0]]}
-    # Caging: approach horizontal as above, hand backed off 1 cm (+-1 cm) so the half-closed
-    # fingers ring the bar loosely; the bar cannot leave the hand while the kettle pivots.
-    caging_region:
-      T0_w: {xyz: [0.14, 0, 0.13], rpy_deg: [0, -90, 0]}
-      Tw_e: {xyz: [0, 0, -0.01], rpy: [0, 0, 0]}
-      bounds: {xyz: [[-0.03, 0.03], [0, 0], [-0.01, 0.01]], rpy_deg: [[-20, 20], [0, 0], [0, 0]]}
+    # No caging region: the planner generates caging grasps from the handle's geometry and the
+    # hand's (pregrasp_planner/planners/rotation/caging_candidates.py).
 
 destinations:
   counter:

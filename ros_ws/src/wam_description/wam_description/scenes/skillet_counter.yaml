@@ -57,12 +57,8 @@ objects:
         T0_w: {xyz: [0.25, 0, 0.045], rpy_deg: [180, 0, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy_deg: [0, 0, 180]}
         bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-90, 90], [0, 0], [0, 0]]}
-    # Caging from above: hand 1 cm (+-1 cm) higher than the power grasp, fingers half closed
-    # round the handle, so pushing it sideways swings the pan about its centre.
-    caging_region:
-      T0_w: {xyz: [0.25, 0, 0.045], rpy_deg: [180, 0, 0]}
-      Tw_e: {xyz: [0, 0, -0.01], rpy: [0, 0, 0]}
-      bounds: {xyz: [[-0.04, 0.04], [0, 0], [-0.01, 0.01]], rpy_deg: [[-20, 20], [0, 0], [0, 0]]}
+    # No caging region: the planner generates caging grasps from the handle's geometry and the
+    # hand's (pregrasp_planner/planners/rotation/caging_candidates.py).
 
 destinations:
   counter:
