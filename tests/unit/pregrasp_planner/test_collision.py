@@ -108,8 +108,8 @@ def test_held_object_is_checked_against_the_world() -> None:
     q = checker.wam.q_home
     p = _grasp_position(checker, q)
     table = checker.scene.box(checker.scene.objects["kettle"].support)
-    # A 0.1 m cube hanging from the hand, pushed down into the floor-level region below the
-    # table: free where it is, colliding once pushed into the table top.
+    # A 0.1 m cube held at the grasp point: free where it is (in front of the chest, behind
+    # the table's near edge), colliding once moved into the counter.
     T_grasp_object = np.eye(4)
     cube = (("box", (0.1, 0.1, 0.1), np.eye(4)),)
     held = HeldObject("kettle", cube, T_grasp_object, support_top_z_m=table.top_z)
@@ -123,7 +123,9 @@ def test_held_object_is_checked_against_the_world() -> None:
     T_into_table = np.linalg.inv(T_world_grasp) @ counter.T_world_box
     held_in_counter = HeldObject("kettle", cube, T_into_table, support_top_z_m=table.top_z)
     assert not checker.is_valid(q, held=held_in_counter)
-    assert p[2] < table.top_z  # sanity: home keeps the hand below the table top
+    # sanity: home keeps the cube behind the table's near edge (the hand can no longer hang
+    # below the table top: HERB's Segway base fills that space)
+    assert p[0] + 0.05 < table.T_world_box[0, 3] - 0.5 * table.size_xyz_m[0]
 
 
 def test_object_collides_with_other_furniture_but_not_its_support() -> None:

@@ -51,6 +51,14 @@ def reach(ctx, selection):
                       config=FAST, seed=0)
 
 
+def _on_homes_side(ctx, goals: np.ndarray) -> np.ndarray:
+    """The goals whose J2 has home's sign. The IK lists most grasps twice, (q1, q2, q3) and
+    (q1 +- pi, -q2, q3 +- pi) being one arm pose; going from one copy to the other passes J2
+    through 0 (the upper arm straight forward, over the table), which RRTConnect rarely finds
+    within FAST's 10 s. Tests of the planner's bookkeeping take the copies home is beside."""
+    return goals[np.sign(goals[:, 1]) == np.sign(ctx.wam.q_home[1])]
+
+
 def _fresh_checker_violations(ctx, path: np.ndarray, theta: float) -> list[int]:
     scene = load_scene(SCENE)
     checker = CollisionChecker(ctx.wam, scene, "open")
@@ -118,7 +126,7 @@ def test_same_seed_same_path(ctx, selection, reach) -> None:
 def test_checker_state_is_restored(ctx, selection) -> None:
     ctx.checker.set_hand_preshape("cage")
     try:
-        goal = selection.target_configurations[:1]
+        goal = _on_homes_side(ctx, selection.target_configurations)[:1]
         result = plan_reach(ctx, ctx.wam.q_home, goals=goal, object_name=OBJECT,
                             object_theta_rad=selection.theta_target_rad, config=FAST, seed=3)
         assert result.goal_index == 0 and ctx.checker.hand_preshape == "cage"
@@ -213,7 +221,7 @@ def test_all_goals_in_collision(ctx, selection) -> None:
 
 def test_colliding_goals_are_skipped_and_indices_refer_to_the_callers_array(ctx, selection) -> None:
     bad = _colliding(ctx, selection.theta_target_rad, 2, seed=7)
-    goals = np.concatenate([bad, selection.target_configurations[:3]])
+    goals = np.concatenate([bad, _on_homes_side(ctx, selection.target_configurations)[:3]])
     result = plan_reach(ctx, ctx.wam.q_home, goals=goals, object_name=OBJECT,
                         object_theta_rad=selection.theta_target_rad, config=FAST, seed=2)
     assert result.goal_index >= 2 and np.array_equal(result.q_goal, goals[result.goal_index])

@@ -39,11 +39,18 @@ HAND_BASE_FRAME = "bh_base"  # wrist centre + 0.072 m, yaw +pi/2
 WRIST_FRAME = "wam_link7"  # wrist centre (J5/J6/J7 intersection), as herb_description's wam7
 SHOULDER_FRAME = "wam_shoulder"  # Barrett DH frame 0 (J1/J2 intersection)
 
-# Home posture [rad] (our choice): the arm hangs down in front of the body, elbow bent, hand
-# at about (0.21, 0.18, 0.37) m in herb_base, below table height and behind every table edge, so
-# it is collision-free with >= 10 cm clearance in all four scenes (found by sampling and checked
-# by tests/test_collision.py). Every joint stays >= 0.3 rad inside its limits.
-Q_HOME_RAD: tuple[float, ...] = (-0.19, -1.70, -1.24, 2.20, -0.19, -0.80, -0.20)
+# Home posture [rad] (our choice): the upper arm up, elbow above the right shoulder at about
+# (0.08, -0.21, 1.47) m in herb_base, the grasp point in front of the chest at about
+# (0.29, 0.17, 1.23), behind every table and counter edge, the hand turned as the previous home
+# turned it (within 3 deg: the rotation planner tries the caging grasps nearest the hand's pose
+# at home first). Clearances: >= 11 cm from the world in all four scenes, 7.5 cm from HERB's
+# body; every joint >= 0.4 rad inside its limits. Found by sampling and a local search (checked
+# by tests/unit/pregrasp_planner/test_collision.py and tests/unit/wam_description/
+# test_robot_model.py). The arm cannot hang low any more: with the body modelled, no sampled
+# configuration with the grasp point below 0.78 m is free in all four scenes (the chassis fills
+# the space below the table, counters and a cabinet flank it), and the previous home (-0.19,
+# -1.70, -1.24, 2.20, -0.19, -0.80, -0.20) put the hand inside the Segway base.
+Q_HOME_RAD: tuple[float, ...] = (0.11, 1.60, -2.06, 2.41, -3.07, 0.34, -0.40)
 
 
 def _readonly(values: object) -> np.ndarray:
