@@ -1,11 +1,13 @@
-"""Dense segment checks refined near furniture: the refinement finds thin bands a fixed step
-misses, only where the robot is near; the near test agrees with exact distances."""
+"""Dense segment checks refined near furniture (and HERB's body): the refinement finds thin
+bands a fixed step misses, only where the robot is near; the near test agrees with exact
+distances."""
 from __future__ import annotations
 
+import fcl
 import numpy as np
 import pytest
 
-from pregrasp_planner.collision.checker import NEAR_FURNITURE_M, CollisionChecker
+from pregrasp_planner.collision.checker import NEAR_FURNITURE_M, SELF_QUERIES, CollisionChecker
 from pregrasp_planner.collision.dense_check import segment_clear, segment_samples
 from wam_description.models import load_wam
 from wam_description.scene import load_scene
@@ -59,7 +61,16 @@ def test_only_intervals_next_to_near_samples_are_refined() -> None:
 
 
 def _furniture_distance(checker: CollisionChecker, q: np.ndarray) -> float:
-    return checker.clearance(q, ignore_objects=tuple(checker.scene.objects))
+    """Smallest distance [m] from the arm to what near_obstacle watches without a held
+    object: the furniture, and HERB's body (from the links the body is checked against)."""
+    furniture = checker.clearance(q, ignore_objects=tuple(checker.scene.objects))  # places q
+    groups = {a for a, others in SELF_QUERIES if "body" in others}
+    arm = fcl.DynamicAABBTreeCollisionManager()
+    arm.registerObjects([o for g in groups for o in checker.fcl._groups[g].objects])
+    arm.setup()
+    data = fcl.DistanceData()
+    checker.fcl._groups["body"].manager.distance(arm, data, fcl.defaultDistanceCallback)
+    return min(furniture, data.result.min_distance)
 
 
 def _crossing(f, a: float, b: float, target: float) -> float:

@@ -325,11 +325,12 @@ def _fcl_shape(p: CollisionPrimitive) -> fcl.CollisionGeometry:
 
 
 def _self_clearance(w: WamModel, q: np.ndarray) -> float:
-    """Smallest distance [m] between shapes of pairs that are not allowed to touch."""
+    """Smallest distance [m] between shapes of pairs that are not allowed to touch, HERB's
+    static body included."""
     data = w.model.createData()
     pin.framesForwardKinematics(w.model, data, q)
     objs = []
-    for p in w.collision_primitives:
+    for p in w.collision_primitives + w.body_primitives:
         T = data.oMf[w.model.getFrameId(p.parent)].homogeneous @ p.T_link_shape
         objs.append((p, fcl.CollisionObject(_fcl_shape(p), fcl.Transform(T[:3, :3], T[:3, 3]))))
     return min(fcl.distance(oa, ob, fcl.DistanceRequest(), fcl.DistanceResult())

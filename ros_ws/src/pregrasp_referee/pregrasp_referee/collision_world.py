@@ -2,6 +2,11 @@
 (``buildGeomFromUrdfString``; capsules arrive as a cylinder plus two spheres), plus the scene's
 furniture and objects as coal shapes, with the collision pairs of one query mode. Not the
 planner's python-fcl checker: the two stacks are meant to disagree only by their margins.
+
+The robot's shapes include HERB's static body (links fixed to the world through fixed joints
+only: the chassis, torso, head and resting left arm, and the right wam_base). Those are checked
+against everything that moves (the arm, the hand, a moving or held object) and not against
+the static world nor each other: a plan cannot change a pair that never moves.
 """
 from __future__ import annotations
 
@@ -23,6 +28,22 @@ WRIST_JOINT = "wam_j5"
 #: it counts as a collision: its frame is exactly on the top at rest, so a zero-margin test
 #: would flag mere touching.
 SUPPORT_SINK_TOL_M = 2e-3
+
+
+def static_links(urdf: str) -> frozenset[str]:
+    """Links joined to the URDF root through fixed joints only (they never move)."""
+    root = ET.fromstring(urdf)
+    joints = {j.find("child").get("link"): (j.find("parent").get("link"), j.get("type"))
+              for j in root.iter("joint")}
+    static: set[str] = set()
+    for link in (ln.get("name") for ln in root.iter("link")):
+        chain, fixed = link, True
+        while chain in joints and fixed:
+            chain, kind = joints[chain]
+            fixed = kind == "fixed"
+        if fixed:
+            static.add(link)
+    return frozenset(static)
 
 
 def urdf_tree(urdf: str) -> tuple[dict[str, str], dict[str, list[str]]]:
@@ -104,6 +125,9 @@ class CollisionWorld:
             self.names.append(f"robot/{_strip_part(label)}")
         robot = list(range(len(self.names)))
         self.robot_ids = robot
+        fixed = static_links(self.wam.urdf)
+        #: Robot shapes that never move (HERB's body, the right wam_base).
+        self.static_ids = frozenset(g for g in robot if self.link_of[g] in fixed)
         wrist = ET.fromstring(self.wam.urdf).find(f".//joint[@name='{WRIST_JOINT}']/child")
         wrist_link = wrist.get("link")
         self.near_hand = {g for g in robot if self._descends(self.link_of[g], wrist_link, parent)}
@@ -141,11 +165,16 @@ class CollisionWorld:
                      static_objects: list[int], moving_object: bool,
                      hand_may_touch: bool) -> set[tuple[int, int]]:
         """Robot-world and robot-object pairs, plus the moving object's pairs (which adds the
-        lowered copies of the surfaces it may rest on)."""
+        lowered copies of the surfaces it may rest on). Static robot shapes are paired with the
+        object only if it moves."""
         robot = self.robot_ids
         target = [g for g, _ in self.moving]
         pairs: set[tuple[int, int]] = set()
         for r in robot:
+            if r in self.static_ids:
+                if moving_object:
+                    pairs.update((r, t) for t in target)
+                continue
             pairs.update((r, w) for w in list(furniture.values()) + static_objects)
             if not (hand_may_touch and r in self.near_hand):
                 pairs.update((r, t) for t in target)
@@ -174,13 +203,14 @@ class CollisionWorld:
 
     def _self_pairs(self, parent: dict[str, str],
                     coll_names: dict[str, list[str]]) -> set[tuple[int, int]]:
-        """Robot self pairs: not on adjacent links, not allowed."""
+        """Robot self pairs: not both static, not on adjacent links, not allowed."""
         robot = self.robot_ids
         pairs: set[tuple[int, int]] = set()
         for a in robot:
             for b in robot:
-                if a < b and not self._may_touch(self.link_of[a], self.link_of[b], parent,
-                                                 coll_names):
+                if a < b and not (a in self.static_ids and b in self.static_ids) \
+                        and not self._may_touch(self.link_of[a], self.link_of[b], parent,
+                                                coll_names):
                     pairs.add((a, b))
         return pairs
 

@@ -112,10 +112,13 @@ class ArmGeometry:
 
     Args:
         model: the robot's pinocchio model (shared, not modified).
-        arm: the arm and hand shapes, with the self-collision group of each.
+        arm: the robot's shapes (arm, hand and the static body), with the self-collision
+            group of each.
         hand_groups: groups whose shapes may touch a grasped object (``hand_may_touch``).
         self_queries: (group, other groups) pairs checked for self-collision.
         world: furniture and object shapes.
+        static_groups: groups fixed to the robot base (HERB's body): no pairs with the world
+            (static against static), only self queries and the held object.
         held: an object in the hand, or None.
         margin_m: shapes closer than this [m] count as colliding. coal's and fcl's exact
             tests can disagree on contacts of a few micrometres (seen: 1.5 um between a held
@@ -125,8 +128,8 @@ class ArmGeometry:
 
     def __init__(self, model: pin.Model, arm: Sequence[tuple[CollisionPrimitive, str]],
                  hand_groups: Sequence[str], self_queries: Sequence[tuple[str, Sequence[str]]],
-                 world: Sequence[WorldShape],
-                 held: HeldShapes | None = None, margin_m: float = 0.0) -> None:
+                 world: Sequence[WorldShape], held: HeldShapes | None = None,
+                 margin_m: float = 0.0, static_groups: frozenset[str] = frozenset()) -> None:
         self.model = model
         self.data = model.createData()
         gm = pin.GeometryModel()
@@ -153,7 +156,7 @@ class ArmGeometry:
             tags.append(tag)
 
         for i, group in zip(arm_ids, groups):
-            for j, shape in world_ids:
+            for j, shape in world_ids if group not in static_groups else ():
                 pair(i, j, _Pair("arm_world", shape.owner, group in hand_groups))
         for a, others in self_queries:
             for i, gi in zip(arm_ids, groups):

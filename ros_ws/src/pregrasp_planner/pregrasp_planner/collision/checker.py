@@ -14,25 +14,41 @@ from typing import Iterable
 
 import numpy as np
 
-from wam_description.models import WamModel, wam_collision_primitives
+from wam_description.models import CollisionPrimitive, WamModel, wam_collision_primitives
 from wam_description.scene import Scene
 
 from pregrasp_planner.collision.arm_geometry import ArmGeometry, HeldShapes, WorldShape
 from pregrasp_planner.collision.model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
-                              SUPPORT_CLEARANCE_M, HeldObject, group_of)
+                                              STATIC_GROUPS, SUPPORT_CLEARANCE_M, HeldObject,
+                                              group_of)
 from pregrasp_planner.collision.fcl_backend import FclChecker, make_geometry
 
 __all__ = ["CollisionChecker", "HeldObject", "CONTACT_MARGIN_M", "NEAR_FURNITURE_M",
            "SUPPORT_CLEARANCE_M", "SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM",
            "make_geometry"]
 
-#: Distance under which a path sample counts as skimming [m]: the arm to furniture, or a held
-#: object to anything it is checked against (see :meth:`CollisionChecker.near_obstacle` and
-#: :mod:`.dense_check`).
+#: Distance under which a path sample counts as skimming [m]: the arm to furniture or to HERB's
+#: body, or a held object to anything it is checked against (see
+#: :meth:`CollisionChecker.near_obstacle` and :mod:`.dense_check`).
 NEAR_FURNITURE_M = 0.003
 #: Clearance [m] below which the C++ check (:mod:`.arm_geometry`) reports a collision: coal and
 #: fcl (and the validators) disagree on micrometre contacts, so the planner stays this far off.
 CONTACT_MARGIN_M = 1e-4
+#: The self queries against the static body only (what near_obstacle adds to furniture).
+_BODY_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
+    (a, tuple(o for o in others if o in STATIC_GROUPS)) for a, others in SELF_QUERIES
+    if any(o in STATIC_GROUPS for o in others))
+
+
+def _grown(prim: CollisionPrimitive, by_m: float) -> CollisionPrimitive:
+    """``prim`` with every face moved out by ``by_m`` [m] (box corners grow square)."""
+    if prim.kind == "box":
+        dims = tuple(d + 2 * by_m for d in prim.dims)
+    elif prim.kind == "cylinder":
+        dims = (prim.dims[0] + by_m, prim.dims[1] + 2 * by_m)
+    else:  # sphere (r,), capsule (r, length): the segment stays, the radius grows
+        dims = (prim.dims[0] + by_m, *prim.dims[1:])
+    return dataclasses.replace(prim, dims=dims)
 
 
 class CollisionChecker:
@@ -50,7 +66,7 @@ class CollisionChecker:
         self.scene = scene
         self.model = wam.model
         self.hand_preshape = hand_preshape or wam.hand_preshape
-        self.fcl = FclChecker(self.model, scene, self.hand_preshape)
+        self.fcl = FclChecker(self.model, scene, self.hand_preshape, wam.body_primitives)
         self._arm_geometries: dict[tuple[str, str], ArmGeometry] = {}  # (preshape, kind)
         # kind ('held', 'held_near') -> (preshape, held object, checker): one object at a time
         self._held_geometries: dict[str, tuple[str, HeldObject, ArmGeometry]] = {}
@@ -98,16 +114,19 @@ class CollisionChecker:
         """Use the finger shapes of ``preshape`` ('open', 'cage', 'closed') from now on."""
         self.hand_preshape = preshape
         self.fcl.set_hand_preshape(preshape)
-        self._arm_prims = [(p, group_of(p)) for p in wam_collision_primitives(preshape)]
+        # The arm and hand at this preshape, and HERB's static body (group "body").
+        self._arm_prims = [(p, group_of(p)) for p in
+                           wam_collision_primitives(preshape) + self.wam.body_primitives]
         self._arm_geometry = self._geometry(preshape)
         self._near_geometry = self._geometry(preshape, "near")
 
     def _geometry(self, preshape: str, kind: str = "world",
                   held: HeldObject | None = None) -> ArmGeometry:
         """The C++ checker of this preshape: 'world' (arm vs world and itself), 'near' (arm vs
-        the furniture grown by NEAR_FURNITURE_M), both cached per preshape, 'held' (world plus
-        ``held``) or 'held_near' (the same pairs, closer than NEAR_FURNITURE_M counting as
-        contact); one held object cached at a time."""
+        the furniture and HERB's body grown by NEAR_FURNITURE_M), both cached per preshape,
+        'held' (world plus ``held``) or 'held_near' (the held object's pairs and the arm's with
+        the world and the body, closer than NEAR_FURNITURE_M counting as contact); one held
+        object cached at a time."""
         if held is not None:
             cached = self._held_geometries.get(kind)
             if cached is not None and cached[0] == preshape and cached[1] is held:
@@ -131,10 +150,16 @@ class CollisionChecker:
                     w.name for w in world if w.owner == held.name}),
                 (WorldShape("furniture", f"lowered/{support}", "box", tuple(box.size_xyz_m),
                             T_lowered),))
-        geometry = ArmGeometry(self.model, self._arm_prims, ("wrist_hand",),
-                               SELF_QUERIES if kind != "near" else (), world, held_shapes,
+        prims, queries = self._arm_prims, SELF_QUERIES
+        if kind == "near":  # the body grown like the furniture; of the self pairs only its own
+            prims = [(_grown(p, NEAR_FURNITURE_M) if g in STATIC_GROUPS else p, g)
+                     for p, g in prims]
+            queries = _BODY_QUERIES
+        elif kind == "held_near":  # the margin does the growing
+            queries = _BODY_QUERIES
+        geometry = ArmGeometry(self.model, prims, ("wrist_hand",), queries, world, held_shapes,
                                margin_m=NEAR_FURNITURE_M if kind == "held_near" else
-                               CONTACT_MARGIN_M)
+                               CONTACT_MARGIN_M, static_groups=STATIC_GROUPS)
         if held is not None:
             self._held_geometries[kind] = (preshape, held, geometry)
         else:
@@ -158,7 +183,8 @@ class CollisionChecker:
             ignore_objects: scene objects the whole arm may touch.
             hand_may_touch: scene objects only the wrist and hand may touch (the object being
                 grasped or caged); the rest of the arm is still checked against them.
-            check_self: also check self-collision between non-adjacent links.
+            check_self: also check self-collision between non-adjacent links and of the arm
+                against HERB's static body (chassis, torso, head, left arm).
         Shapes closer than ``CONTACT_MARGIN_M`` count as touching. Joint limits are not
         checked here (see ``RobotKinematics.within_limits``).
         """
@@ -181,15 +207,16 @@ class CollisionChecker:
 
     def near_obstacle(self) -> bool:
         """True if, at the configuration of the last :meth:`is_valid` call, the arm and hand
-        are within about ``NEAR_FURNITURE_M`` of furniture (touching or not; box corners grow
-        square, so a little more there) or, if that call had a held object, anything that call
-        checks is within ``NEAR_FURNITURE_M`` (the held object of the world or of the arm,
-        the arm of the world): one cheap query that tells a path check where to look closer."""
+        are within about ``NEAR_FURNITURE_M`` of furniture or HERB's body (touching or not; box
+        corners grow square, so a little more there) or, if that call had a held object,
+        anything that call checks is within ``NEAR_FURNITURE_M`` (the held object of the world,
+        the arm or the body, the arm of the world or the body): one cheap query that tells a
+        path check where to look closer. (Self queries here are the body's only.)"""
         q, held, ignore, touch = self._last_query
         if held is None:
-            return self._near_geometry.collides(q, check_self=False)
+            return self._near_geometry.collides(q, check_self=True)
         return self._geometry(self.hand_preshape, "held_near", held).collides(
-            q, ignore, touch, check_self=False)
+            q, ignore, touch, check_self=True)
 
     def first_collision(self, q: np.ndarray, *, held: HeldObject | None = None,
                         ignore_objects: Iterable[str] = ()) -> tuple[str, str] | None:

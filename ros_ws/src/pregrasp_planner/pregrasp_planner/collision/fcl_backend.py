@@ -9,7 +9,9 @@ the benchmark's baseline.
 Shapes are grouped so that every query is a manager-vs-manager broadphase query whose every
 candidate pair must be checked (the groups of :mod:`.collision_model`), so no per-pair
 filtering runs in Python: one manager per world owner, one per self-collision group, plus
-managers over unions of groups for the "others" side of each self query.
+managers over unions of groups for the "others" side of each self query. HERB's static body
+(:data:`.model.STATIC_GROUPS`) is placed once and queried through its own manager, never
+against the world.
 """
 from __future__ import annotations
 
@@ -23,7 +25,8 @@ from wam_description.models import CollisionPrimitive, WamModel, wam_collision_p
 from wam_description.scene import Scene
 
 from pregrasp_planner.collision.model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
-                              SUPPORT_CLEARANCE_M, HeldObject, group_of)
+                                              STATIC_GROUPS, SUPPORT_CLEARANCE_M, HeldObject,
+                                              group_of)
 
 __all__ = ["FclChecker", "make_geometry"]
 
@@ -99,10 +102,13 @@ def _object_collides_with(o: fcl.CollisionObject, m: fcl.DynamicAABBTreeCollisio
 
 class FclChecker:
     """python-fcl collision queries for one scene and one hand preshape (exact contact, no
-    margin). Not thread-safe: it keeps fcl objects and a pinocchio Data."""
+    margin), with HERB's static ``body`` shapes (``WamModel.body_primitives``, on fixed frames of
+    ``model``). Not thread-safe: it keeps fcl objects and a pinocchio Data."""
 
-    def __init__(self, model: pin.Model, scene: Scene, hand_preshape: str) -> None:
+    def __init__(self, model: pin.Model, scene: Scene, hand_preshape: str,
+                 body: Sequence[CollisionPrimitive] = ()) -> None:
         self.model = model
+        self._body = tuple(body)
         self.scene = scene
         self.data = model.createData()
         self._names: dict[int, str] = {}
@@ -164,7 +170,8 @@ class FclChecker:
     # ------------------------------------------------------------------ arm
     def set_hand_preshape(self, preshape: str) -> None:
         """Use the finger shapes of ``preshape`` ('open', 'cage', 'closed') from now on."""
-        self._groups = self._make_groups(wam_collision_primitives(preshape))
+        self._groups = self._make_groups(wam_collision_primitives(preshape) + self._body)
+        moving = [g for n, g in self._groups.items() if n not in STATIC_GROUPS]
         # Shapes rigid with the grasp frame (the last link and its fixed children: flange, F/T,
         # palm, locked fingers) can be checked from a hand pose alone, before any IK.
         last_joint = self.model.frames[self._grasp_frame_id].parentJoint
@@ -176,32 +183,45 @@ class FclChecker:
             for fid, T_fs, obj in zip(wrist.frame_ids, wrist.T_frame_shape, wrist.objects)
             if self.model.frames[fid].parentJoint == last_joint
         ]
-        # Every arm shape in one more manager, so a world check is one query per world owner.
-        groups = list(self._groups.values())
-        self._arm_objects = [o for g in groups for o in g.objects]
+        # The static body, placed once (its frames do not move with q).
+        for name in STATIC_GROUPS:
+            group = self._groups[name]
+            for fid, T_fs, obj in zip(group.frame_ids, group.T_frame_shape, group.objects):
+                _place(obj, self.data.oMf[fid].homogeneous @ T_fs)
+            group.manager.update()
+        # Every moving arm shape in one more manager, so a world check is one query per owner.
+        self._arm_objects = [o for g in moving for o in g.objects]
         self._arm_all = fcl.DynamicAABBTreeCollisionManager()
         self._arm_all.registerObjects(self._arm_objects)
         self._arm_all.setup()
-        # Self queries as one manager-vs-manager query each: the "others" side of every query
-        # (and the arm side of held-object checks) gets a manager of its own over the same objects.
+        # Self queries as one manager-vs-manager query each: the moving groups of the "others"
+        # side of every query (and the arm side of held-object checks) get a manager of their own
+        # over the same objects; a static group on that side is queried through its own manager.
         self._union: dict[tuple[str, ...], fcl.DynamicAABBTreeCollisionManager] = {}
         for names in {others for _, others in SELF_QUERIES} | {HELD_OBJECT_VS_ARM}:
             manager = fcl.DynamicAABBTreeCollisionManager()
-            manager.registerObjects([o for n in names for o in self._groups[n].objects])
+            manager.registerObjects([o for n in names if n not in STATIC_GROUPS
+                                     for o in self._groups[n].objects])
             manager.setup()
             self._union[names] = manager
-        self._self_pairs = [(self._groups[a].manager, self._union[others])
-                            for a, others in SELF_QUERIES]
+        self._self_pairs = [(self._groups[a].manager, m) for a, others in SELF_QUERIES
+                            for m in self._vs(others)]
+        self._held_vs_arm = self._vs(HELD_OBJECT_VS_ARM)
         self._arm_managers = ([self._groups[a].manager for a, _ in SELF_QUERIES]
                               + list(self._union.values()) + [self._arm_all])
-        # One batched placement for all shapes: unique parent frames, then one matmul.
-        frame_ids = [f for g in groups for f in g.frame_ids]
+        # One batched placement for all moving shapes: unique parent frames, then one matmul.
+        frame_ids = [f for g in moving for f in g.frame_ids]
         self._unique_frames = sorted(set(frame_ids))
         self._frame_index = np.array([self._unique_frames.index(f) for f in frame_ids])
-        self._T_frame_shape = np.stack([T for g in groups for T in g.T_frame_shape])
+        self._T_frame_shape = np.stack([T for g in moving for T in g.T_frame_shape])
         self._hand_manager = fcl.DynamicAABBTreeCollisionManager()
         self._hand_manager.registerObjects([o for _, o in self._hand_shapes])
         self._hand_manager.setup()
+
+    def _vs(self, names: tuple[str, ...]) -> list[fcl.DynamicAABBTreeCollisionManager]:
+        """Managers covering groups ``names``: their moving union and each static group."""
+        return [self._union[names]] + [self._groups[n].manager for n in names
+                                       if n in STATIC_GROUPS]
 
     def _make_groups(self, prims: Sequence[CollisionPrimitive]) -> dict[str, _Group]:
         items: dict[str, list] = {g: [] for g in SELF_GROUPS}
@@ -289,7 +309,7 @@ class FclChecker:
                     return True
             elif _managers_collide(m, manager):
                 return True
-        return _managers_collide(self._union[HELD_OBJECT_VS_ARM], manager)
+        return any(_managers_collide(m, manager) for m in self._held_vs_arm)
 
     def _lowered_support(self, name: str) -> fcl.CollisionObject:
         """Furniture box ``name`` lowered by SUPPORT_CLEARANCE_M (see :mod:`.collision_model`)."""

@@ -7,9 +7,11 @@ python-fcl) test the same pairs, defined here:
   query can leave out the object being grasped or turned;
 - self: the short list :data:`SELF_QUERIES` of group-vs-groups pairs, groups by physical link
   (:data:`SELF_GROUPS`); no group pair contains a link pair that may touch
-  (``WamModel.allowed_collision_pairs``);
+  (``WamModel.allowed_collision_pairs``). HERB's body (chassis, wheels, torso, head, the resting
+  left arm: ``WamModel.body_primitives``) is the group "body": part of the robot, so checked
+  with self-collision, and static (:data:`STATIC_GROUPS`), so never against the world;
 - held object: shapes rigid with the grasp frame, against the world (its own support lowered
-  by :data:`SUPPORT_CLEARANCE_M`) and the arm groups away from the hand
+  by :data:`SUPPORT_CLEARANCE_M`) and the robot groups away from the hand, the body included
   (:data:`HELD_OBJECT_VS_ARM`).
 """
 from __future__ import annotations
@@ -19,10 +21,10 @@ from typing import Mapping
 
 import numpy as np
 
-from wam_description.models import CollisionPrimitive
+from wam_description.models import BODY_LINKS, CollisionPrimitive
 
-__all__ = ["SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM", "SUPPORT_CLEARANCE_M",
-           "HeldObject", "group_of"]
+__all__ = ["SELF_GROUPS", "SELF_QUERIES", "STATIC_GROUPS", "HELD_OBJECT_VS_ARM",
+           "SUPPORT_CLEARANCE_M", "HeldObject", "group_of"]
 
 #: Self-collision groups by physical link. Links within a group, and groups not paired in
 #: SELF_QUERIES, are adjacent or mechanically unable to meet.
@@ -31,17 +33,28 @@ SELF_GROUPS: Mapping[str, frozenset[str]] = {
     "shoulder": frozenset({"wam_link1", "wam_link2"}),
     "upper_arm": frozenset({"wam_link3"}),
     "forearm": frozenset({"wam_link4"}),
+    # HERB's body and resting left arm, fixed to herb_base.
+    "body": frozenset(BODY_LINKS),
     # Everything from the wrist on: links 5-7, F/T spacer, palm and fingers.
     "wrist_hand": frozenset(),  # filled with whatever is not in another group
 }
-#: (group, groups it is checked against) for self-collision.
+#: (group, groups it is checked against) for self-collision. The body is checked against the
+#: moving links from the upper arm on. Not against "base" (the right wam_base housing sits in the
+#: torso: static vs static) nor "shoulder": the J1 housing always reaches into the torso box and
+#: meets the left mount's boxes at their corners (allowed pairs, see collision_geometry), and the
+#: J2 housing stays inside 0.131 m of the shoulder centre, >= 4 mm from every body shape at any
+#: J1/J2 (tests/unit/pregrasp_planner/test_body_collision.py sweeps both).
 SELF_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("wrist_hand", ("base", "shoulder", "upper_arm")),
-    ("forearm", ("base", "shoulder")),
-    ("upper_arm", ("base",)),
+    ("wrist_hand", ("base", "shoulder", "upper_arm", "body")),
+    ("forearm", ("base", "shoulder", "body")),
+    ("upper_arm", ("base", "body")),
 )
-#: Arm groups the held object is checked against (the hand holds it; the wrist is next to it).
-HELD_OBJECT_VS_ARM: tuple[str, ...] = ("base", "shoulder", "upper_arm", "forearm")
+#: Groups fixed to the robot's base: checked in self queries and against a held object only,
+#: never against the world (static against static; the scene tests check the body clear of the
+#: furniture and above the floor).
+STATIC_GROUPS: frozenset[str] = frozenset({"body"})
+#: Robot groups the held object is checked against (the hand holds it; the wrist is next to it).
+HELD_OBJECT_VS_ARM: tuple[str, ...] = ("base", "shoulder", "upper_arm", "forearm", "body")
 #: How far below its real top the support of a held object is checked [m]: the object starts
 #: resting on it, so resting and lifting off are allowed, while a tilted rim dipping into the
 #: surface or the object hitting its edge are not.

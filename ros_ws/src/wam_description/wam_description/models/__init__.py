@@ -21,13 +21,16 @@ import numpy as np
 import pinocchio as pin
 
 from . import wam_parameters as wp
-from .collision_geometry import (ALLOWED_COLLISION_PAIRS, LINK_COLLISION_PRIMITIVES,
-                                 CollisionPrimitive, is_collision_allowed, wam_collision_primitives)
+from .collision_geometry import (ALLOWED_COLLISION_PAIRS, BODY_LINK, LEFT_ARM_LINK,
+                                 LINK_COLLISION_PRIMITIVES, CollisionPrimitive,
+                                 is_collision_allowed, wam_collision_primitives)
+from .herb_body import BODY_COLLISION_PRIMITIVES, BODY_LINKS
 from .urdf_builder import build_urdf
 
 __all__ = [
     "WamModel", "load_wam", "build_urdf", "CollisionPrimitive", "wam_collision_primitives",
     "LINK_COLLISION_PRIMITIVES", "ALLOWED_COLLISION_PAIRS", "is_collision_allowed",
+    "BODY_COLLISION_PRIMITIVES", "BODY_LINKS", "BODY_LINK", "LEFT_ARM_LINK",
     "GRASP_FRAME", "PALM_FRAME", "FLANGE_FRAME", "HAND_BASE_FRAME", "WRIST_FRAME", "SHOULDER_FRAME",
     "Q_HOME_RAD",
 ]
@@ -74,6 +77,8 @@ class WamModel:
         transmission: ratios and the joint->motor torque map of the J2/J3, J5/J6 differentials.
         armature [kg·m²]: reflected motor inertia, already applied to both models.
         collision_primitives: arm + hand shapes in ``model``'s frames (fingers frozen in bh_base).
+        body_primitives: HERB's static body and resting left arm (:mod:`.herb_body`), on the
+            fixed frames ``herb_body`` / ``herb_left_arm`` (= herb_base).
         allowed_collision_pairs: link pairs whose shapes may overlap.
         urdf: the full URDF text; T_world_base: 4x4 pose of herb_base in world.
         q_home [rad]: collision-free, in-limit home posture; gravity (3,) [m/s²] in world.
@@ -95,6 +100,7 @@ class WamModel:
     transmission: wp.Transmission
     armature: np.ndarray
     collision_primitives: tuple[CollisionPrimitive, ...]
+    body_primitives: tuple[CollisionPrimitive, ...]
     allowed_collision_pairs: frozenset[frozenset[str]]
     urdf: str
     T_world_base: np.ndarray
@@ -178,6 +184,7 @@ def _load_cached(T_key: tuple[float, ...], hand_preshape: str) -> WamModel:
         motor_peak_nm=_readonly(wp.MOTOR_PEAK_NM), transmission=wp.TRANSMISSION,
         armature=_readonly(wp.ARMATURE_KGM2),
         collision_primitives=wam_collision_primitives(hand_preshape),
+        body_primitives=BODY_COLLISION_PRIMITIVES,
         allowed_collision_pairs=ALLOWED_COLLISION_PAIRS,
         urdf=urdf, T_world_base=_readonly(T), q_home=q_home,
         gravity=_readonly(wp.GRAVITY_WORLD_M_S2),

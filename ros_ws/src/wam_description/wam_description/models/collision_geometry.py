@@ -156,6 +156,11 @@ LINK_COLLISION_PRIMITIVES: tuple[CollisionPrimitive, ...] = _build_link_primitiv
 
 HAND_LINKS: tuple[str, ...] = ("bh_base",) + tuple(j.child for j in wp.HAND_JOINTS)
 
+#: HERB's static body (chassis, wheels, torso, head) and resting left arm: fixed links of
+#: herb_base whose shapes :mod:`.herb_body` defines. Named here so the pairs below can cite them.
+BODY_LINK = "herb_body"
+LEFT_ARM_LINK = "herb_left_arm"
+
 _ARM_CHAIN = ("wam_base", *wp.ARM_LINK_NAMES, "wam_ft_sensor", "bh_base")
 _WRIST_STACK = ("wam_link5", "wam_link6", "wam_link7", "wam_ft_sensor", "bh_base")
 
@@ -179,6 +184,19 @@ ALLOWED_COLLISION_PAIRS: frozenset[frozenset[str]] = _pairs([
     # Inside the hand: palm vs fingers and finger vs finger (herb.srdf disables the same pairs;
     # at spread 0 F3 closes between F1 and F2 and their capsules interleave).
     *((a, b) for i, a in enumerate(HAND_LINKS) for b in HAND_LINKS[i + 1:]),
+    # HERB's body (herb_body.py). Static against static: the right wam_base, the body and the
+    # left arm never move relative to each other, so checking them can only report the fixed
+    # overlaps of their margin-padded boxes (the right wam_base housing sits inside the torso box
+    # and touches the mast's foot; the two mounts' housings and the left J1 housing meet at their
+    # corners between the shoulders).
+    ("wam_base", BODY_LINK), ("wam_base", LEFT_ARM_LINK), (BODY_LINK, LEFT_ARM_LINK),
+    # The right J1 housing turns about J1 in front of its mount plate and reaches 3.8 cm into the
+    # torso box's front face (x -0.111 < -0.073) at every J1, as the real housing sits on the
+    # torso; and its square box (corner radius 0.23 m about J1) meets the left arm's mount and J1
+    # housing boxes at some J1, although the real housings turn about J1 axes 0.38 m apart. The
+    # rest of the body and of the left arm stays about 5 cm (>= 4 cm) from it at every J1
+    # (tests/unit/pregrasp_planner/test_body_collision.py sweeps it).
+    ("wam_link1", BODY_LINK), ("wam_link1", LEFT_ARM_LINK),
 ])
 
 

@@ -5,7 +5,9 @@ Tree::
     world -(scene base pose)-> herb_base -(HERB2 right mount)-> wam_base -wam_j1..wam_j7->
     wam_link7 (wrist centre) -> wam_flange (+0.06 z) -> wam_ft_sensor (0.012 m) -> bh_base
     (+0.072 from the wrist centre, yaw +pi/2) -> bh_j11/bh_j21 spread, bh_jk2 proximal,
-    bh_jk3 distal; fixed frames wam_shoulder (DH frame 0), bh_palm, bh_grasp, bh_fingerk_tip.
+    bh_jk3 distal; fixed frames wam_shoulder (DH frame 0), bh_palm, bh_grasp, bh_fingerk_tip;
+    herb_base -(identity)-> herb_body (Segway base, wheels, torso, head) and herb_left_arm (the
+    resting left arm), fixed links carrying HERB's body shapes (:mod:`herb_body`).
 
 Joint origins follow the herb_description form of wam.md §1, which equals the standard DH chain:
 joint i+1 sits at ``Tz(d_i) Tx(a_i) Rx(alpha_i)`` of link i. AC-02 inertials (given in DH frame i)
@@ -22,7 +24,9 @@ from typing import Iterable
 import numpy as np
 
 from . import wam_parameters as wp
-from .collision_geometry import LINK_COLLISION_PRIMITIVES, CollisionPrimitive
+from .collision_geometry import (BODY_LINK, LEFT_ARM_LINK, LINK_COLLISION_PRIMITIVES,
+                                 CollisionPrimitive)
+from .herb_body import BODY_COLLISION_PRIMITIVES
 
 __all__ = ["build_urdf", "matrix_to_rpy"]
 
@@ -107,7 +111,8 @@ def _geometry_elements(prim: CollisionPrimitive, material: str) -> list[str]:
 
 
 def _link(name: str, inertial: list[str] | None = None, material: str = "wam_grey") -> list[str]:
-    shapes = [p for p in LINK_COLLISION_PRIMITIVES if p.parent == name]
+    shapes = [p for p in LINK_COLLISION_PRIMITIVES + BODY_COLLISION_PRIMITIVES
+              if p.parent == name]
     body = (inertial or []) + [line for p in shapes for line in _geometry_elements(p, material)]
     if not body:
         return [f'  <link name="{name}"/>']
@@ -138,17 +143,20 @@ def _dh_transform(row: wp.DHRow) -> np.ndarray:
 
 def _arm() -> list[str]:
     out: list[str] = []
-    parent, origin = "wam_base", _origin(wp.BASE_TO_FRAME0_XYZ_M)
+    origins = wp.arm_joint_origins()
+    parent = "wam_base"
     for i, (row, inertial) in enumerate(zip(wp.DH_TABLE, wp.ARM_LINK_INERTIALS_DH)):
         link = wp.ARM_LINK_NAMES[i]
-        out += _revolute(wp.ARM_JOINT_NAMES[i], parent, link, origin, (0.0, 0.0, 1.0),
-                         wp.Q_LOWER_RAD[i], wp.Q_UPPER_RAD[i], wp.TAU_PEAK_NM[i], wp.V_MAX_RAD_S[i])
-        # AC-02 gives link i's COM/tensor in DH frame i = link frame * Tz(d) Tx(a) Rx(alpha).
+        out += _revolute(wp.ARM_JOINT_NAMES[i], parent, link, _origin(*origins[i]),
+                         (0.0, 0.0, 1.0), wp.Q_LOWER_RAD[i], wp.Q_UPPER_RAD[i],
+                         wp.TAU_PEAK_NM[i], wp.V_MAX_RAD_S[i])
+        # AC-02 gives link i's COM/tensor in DH frame i = link frame * Tz(d) Tx(a) Rx(alpha),
+        # where the next joint sits too.
         out += _link(link, _inertial(inertial, _dh_transform(row)))
-        # The next joint sits on DH frame i too: xyz (a, 0, d), rpy (alpha, 0, 0).
-        parent, origin = link, _origin((row.a_m, 0.0, row.d_m), (row.alpha_rad, 0.0, 0.0))
-    # `origin` now holds DH row 7 (+0.06 z): the tool flange, Barrett frame 7.
-    out += _fixed("wam_flange_joint", "wam_link7", "wam_flange", origin) + _link("wam_flange")
+        parent = link
+    # The last origin is DH row 7 (+0.06 z): the tool flange, Barrett frame 7.
+    out += _fixed("wam_flange_joint", "wam_link7", "wam_flange", _origin(*origins[7])) \
+        + _link("wam_flange")
     return out
 
 
@@ -189,11 +197,14 @@ _HEADER_COMMENT = """\
        cable limits herb_description uses. The continuous joint torques, the per-motor peaks of
        the J2/J3 and J5/J6 cable differentials and the reflected motor inertia (armature) have no
        URDF field: they live in wam_parameters.py and the loader applies the armature.
-       J1 uses the manual's symmetric +-2.6 rad range (q = 0: arm straight forward on HERB). -->"""
+       J1 uses the manual's symmetric +-2.6 rad range (q = 0: arm straight forward on HERB).
+       herb_body and herb_left_arm: HERB 2.5's body and its left arm at relaxed_home as
+       collision primitives (shared/reference/herb.md; wam_description/models/herb_body.py). -->"""
 
 
 def build_urdf(T_world_base: np.ndarray | None = None) -> str:
-    """URDF text of the arm + hand, ``herb_base`` placed at ``T_world_base`` (4x4) in ``world``.
+    """URDF text of the arm + hand and HERB's static body, ``herb_base`` placed at
+    ``T_world_base`` (4x4) in ``world``.
 
     ``None`` means identity. Raises ``ValueError`` if the pose is not a rigid transform.
     """
@@ -206,8 +217,14 @@ def build_urdf(T_world_base: np.ndarray | None = None) -> str:
              '  <material name="wam_grey"><color rgba="0.75 0.75 0.78 1"/></material>',
              '  <material name="ft_black"><color rgba="0.15 0.15 0.15 1"/></material>',
              '  <material name="bh_white"><color rgba="0.92 0.92 0.9 1"/></material>',
+             '  <material name="herb_body_dark"><color rgba="0.3 0.3 0.33 1"/></material>',
              '  <link name="world"/>']
     lines += _fixed("world_to_herb_base", "world", "herb_base", _origin_T(T)) + _link("herb_base")
+    # HERB's static body: fixed links at identity, shapes expressed in herb_base (herb_body.py).
+    lines += _fixed("herb_body_mount", "herb_base", BODY_LINK, _origin((0.0, 0.0, 0.0)))
+    lines += _link(BODY_LINK, material="herb_body_dark")
+    lines += _fixed("herb_left_arm_mount", "herb_base", LEFT_ARM_LINK, _origin((0.0, 0.0, 0.0)))
+    lines += _link(LEFT_ARM_LINK)
     lines += _fixed("herb_right_arm_mount", "herb_base", "wam_base",
                     _origin(wp.herb_mount_xyz_m(), wp.HERB_MOUNT_RPY_RAD))
     # wam_base is fixed to the robot: no inertial (see wam_parameters), only its housing shape.

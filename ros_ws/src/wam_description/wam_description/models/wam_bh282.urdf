@@ -7,10 +7,13 @@
        cable limits herb_description uses. The continuous joint torques, the per-motor peaks of
        the J2/J3 and J5/J6 cable differentials and the reflected motor inertia (armature) have no
        URDF field: they live in wam_parameters.py and the loader applies the armature.
-       J1 uses the manual's symmetric +-2.6 rad range (q = 0: arm straight forward on HERB). -->
+       J1 uses the manual's symmetric +-2.6 rad range (q = 0: arm straight forward on HERB).
+       herb_body and herb_left_arm: HERB 2.5's body and its left arm at relaxed_home as
+       collision primitives (shared/reference/herb.md; wam_description/models/herb_body.py). -->
   <material name="wam_grey"><color rgba="0.75 0.75 0.78 1"/></material>
   <material name="ft_black"><color rgba="0.15 0.15 0.15 1"/></material>
   <material name="bh_white"><color rgba="0.92 0.92 0.9 1"/></material>
+  <material name="herb_body_dark"><color rgba="0.3 0.3 0.33 1"/></material>
   <link name="world"/>
   <joint name="world_to_herb_base" type="fixed">
     <parent link="world"/>
@@ -18,6 +21,398 @@
     <origin xyz="0 0 0" rpy="0 0 0"/>
   </joint>
   <link name="herb_base"/>
+  <joint name="herb_body_mount" type="fixed">
+    <parent link="herb_base"/>
+    <child link="herb_body"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+  </joint>
+  <link name="herb_body">
+    <collision name="herb_body_segway_base">
+      <origin xyz="-0.0712 0 0.30878" rpy="0 0 0"/>
+      <geometry><box size="0.64249 0.50248 0.5091"/></geometry>
+    </collision>
+    <visual name="herb_body_segway_base">
+      <origin xyz="-0.0712 0 0.30878" rpy="0 0 0"/>
+      <geometry><box size="0.64249 0.50248 0.5091"/></geometry>
+      <material name="herb_body_dark"/>
+    </visual>
+    <collision name="herb_body_torso">
+      <origin xyz="-0.23281 0 0.8088" rpy="0 0 0"/>
+      <geometry><box size="0.31917 0.66927 0.49588"/></geometry>
+    </collision>
+    <visual name="herb_body_torso">
+      <origin xyz="-0.23281 0 0.8088" rpy="0 0 0"/>
+      <geometry><box size="0.31917 0.66927 0.49588"/></geometry>
+      <material name="herb_body_dark"/>
+    </visual>
+    <collision name="herb_body_head_mast">
+      <origin xyz="-0.21915 0 1.1437199999999998" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.0372" length="0.18222"/></geometry>
+    </collision>
+    <visual name="herb_body_head_mast">
+      <origin xyz="-0.21915 0 1.1437199999999998" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.0372" length="0.18222"/></geometry>
+      <material name="herb_body_dark"/>
+    </visual>
+    <collision name="herb_body_wheel_left">
+      <origin xyz="0 0.27832 0.23859" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.23828" length="0.09542"/></geometry>
+    </collision>
+    <visual name="herb_body_wheel_left">
+      <origin xyz="0 0.27832 0.23859" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.23828" length="0.09542"/></geometry>
+      <material name="herb_body_dark"/>
+    </visual>
+    <collision name="herb_body_wheel_right">
+      <origin xyz="0 -0.27832 0.23859" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.23828" length="0.09542"/></geometry>
+    </collision>
+    <visual name="herb_body_wheel_right">
+      <origin xyz="0 -0.27832 0.23859" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.23828" length="0.09542"/></geometry>
+      <material name="herb_body_dark"/>
+    </visual>
+    <collision name="herb_body_head_pan">
+      <origin xyz="-0.21904 -0.00345 1.27526" rpy="0 0 0"/>
+      <geometry><box size="0.093 0.20053 0.08393"/></geometry>
+    </collision>
+    <visual name="herb_body_head_pan">
+      <origin xyz="-0.21904 -0.00345 1.27526" rpy="0 0 0"/>
+      <geometry><box size="0.093 0.20053 0.08393"/></geometry>
+      <material name="herb_body_dark"/>
+    </visual>
+    <collision name="herb_body_head">
+      <origin xyz="-0.17813 -0.00635 1.33575" rpy="1.5707963267948966 0.3 0"/>
+      <geometry><box size="0.2559 0.2141 0.2691"/></geometry>
+    </collision>
+    <visual name="herb_body_head">
+      <origin xyz="-0.17813 -0.00635 1.33575" rpy="1.5707963267948966 0.3 0"/>
+      <geometry><box size="0.2559 0.2141 0.2691"/></geometry>
+      <material name="herb_body_dark"/>
+    </visual>
+  </link>
+  <joint name="herb_left_arm_mount" type="fixed">
+    <parent link="herb_base"/>
+    <child link="herb_left_arm"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+  </joint>
+  <link name="herb_left_arm">
+    <collision name="left_wam_base_housing">
+      <origin xyz="-0.18420000000000003 0.192276 0.8745879999999999" rpy="3.141592653589793 -1.5707963267948966 0"/>
+      <geometry><box size="0.39 0.31 0.185"/></geometry>
+    </collision>
+    <visual name="left_wam_base_housing">
+      <origin xyz="-0.18420000000000003 0.192276 0.8745879999999999" rpy="3.141592653589793 -1.5707963267948966 0"/>
+      <geometry><box size="0.39 0.31 0.185"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link1_shoulder">
+      <origin xyz="0.03429999999999993 0.19227599999999995 0.914588" rpy="-1.5707963267948966 -0.9307963267948965 -1.5707963267948968"/>
+      <geometry><box size="0.29 0.36 0.29"/></geometry>
+    </collision>
+    <visual name="left_wam_link1_shoulder">
+      <origin xyz="0.03429999999999993 0.19227599999999995 0.914588" rpy="-1.5707963267948966 -0.9307963267948965 -1.5707963267948968"/>
+      <geometry><box size="0.29 0.36 0.29"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link2_shoulder_pitch">
+      <origin xyz="0.07553846322214232 0.20400676161817952 0.8988323637727234" rpy="2.219443618237589 0.15143375577284338 0.1138647948967422"/>
+      <geometry><box size="0.14 0.18 0.13"/></geometry>
+    </collision>
+    <visual name="left_wam_link2_shoulder_pitch">
+      <origin xyz="0.07553846322214232 0.20400676161817952 0.8988323637727234" rpy="2.219443618237589 0.15143375577284338 0.1138647948967422"/>
+      <geometry><box size="0.14 0.18 0.13"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link3_upper_arm">
+      <origin xyz="0.020996179943207106 0.3741028050817834 0.6703756384772133" rpy="-2.54211934181646 0.3039722568392016 -0.10253149090094142"/>
+      <geometry><cylinder radius="0.06" length="0.38"/></geometry>
+    </collision>
+    <visual name="left_wam_link3_upper_arm">
+      <origin xyz="0.020996179943207106 0.3741028050817834 0.6703756384772133" rpy="-2.54211934181646 0.3039722568392016 -0.10253149090094142"/>
+      <geometry><cylinder radius="0.06" length="0.38"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link3_upper_arm_end_a">
+      <origin xyz="-0.01473841944644011 0.4855450404544894 0.520697094318086" rpy="-2.54211934181646 0.3039722568392016 -0.10253149090094142"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
+    <visual name="left_wam_link3_upper_arm_end_a">
+      <origin xyz="-0.01473841944644011 0.4855450404544894 0.520697094318086" rpy="-2.54211934181646 0.3039722568392016 -0.10253149090094142"/>
+      <geometry><sphere radius="0.06"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link3_upper_arm_end_b">
+      <origin xyz="0.05673077933285432 0.2626605697090774 0.8200541826363406" rpy="-2.54211934181646 0.3039722568392016 -0.10253149090094142"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
+    <visual name="left_wam_link3_upper_arm_end_b">
+      <origin xyz="0.05673077933285432 0.2626605697090774 0.8200541826363406" rpy="-2.54211934181646 0.3039722568392016 -0.10253149090094142"/>
+      <geometry><sphere radius="0.06"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link3_elbow">
+      <origin xyz="0.018569222616766218 0.5104772615579943 0.4678389319300945" rpy="-2.54211934181646 0.3039722568392016 -0.10253149090094142"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
+    <visual name="left_wam_link3_elbow">
+      <origin xyz="0.018569222616766218 0.5104772615579943 0.4678389319300945" rpy="-2.54211934181646 0.3039722568392016 -0.10253149090094142"/>
+      <geometry><sphere radius="0.06"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link4_forearm">
+      <origin xyz="0.1361410724542496 0.49724426952606543 0.43245888038017216" rpy="1.6116354542286007 -1.0017951324634755 -1.9235506461980971"/>
+      <geometry><cylinder radius="0.05" length="0.17"/></geometry>
+    </collision>
+    <visual name="left_wam_link4_forearm">
+      <origin xyz="0.1361410724542496 0.49724426952606543 0.43245888038017216" rpy="1.6116354542286007 -1.0017951324634755 -1.9235506461980971"/>
+      <geometry><cylinder radius="0.05" length="0.17"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link4_forearm_end_a">
+      <origin xyz="0.05543143601978823 0.5238423604131416 0.43058908151935854" rpy="1.6116354542286007 -1.0017951324634755 -1.9235506461980971"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+    <visual name="left_wam_link4_forearm_end_a">
+      <origin xyz="0.05543143601978823 0.5238423604131416 0.43058908151935854" rpy="1.6116354542286007 -1.0017951324634755 -1.9235506461980971"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link4_forearm_end_b">
+      <origin xyz="0.216850708888711 0.4706461786389892 0.4343286792409858" rpy="1.6116354542286007 -1.0017951324634755 -1.9235506461980971"/>
+      <geometry><sphere radius="0.05"/></geometry>
+    </collision>
+    <visual name="left_wam_link4_forearm_end_b">
+      <origin xyz="0.216850708888711 0.4706461786389892 0.4343286792409858" rpy="1.6116354542286007 -1.0017951324634755 -1.9235506461980971"/>
+      <geometry><sphere radius="0.05"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link5_wrist">
+      <origin xyz="0.3118032223410185 0.43935430700713485 0.4365284426066488" rpy="-1.5485201436185956 0.157787804033193 -1.8856396902558217"/>
+      <geometry><sphere radius="0.06"/></geometry>
+    </collision>
+    <visual name="left_wam_link5_wrist">
+      <origin xyz="0.3118032223410185 0.43935430700713485 0.4365284426066488" rpy="-1.5485201436185956 0.157787804033193 -1.8856396902558217"/>
+      <geometry><sphere radius="0.06"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link6_wrist_pitch">
+      <origin xyz="0.32883713775612367 0.3979764347838858 0.43176216356451164" rpy="1.4639287704530917 0.11841406171855987 -2.763741602057097"/>
+      <geometry><cylinder radius="0.045" length="0.02"/></geometry>
+    </collision>
+    <visual name="left_wam_link6_wrist_pitch">
+      <origin xyz="0.32883713775612367 0.3979764347838858 0.43176216356451164" rpy="1.4639287704530917 0.11841406171855987 -2.763741602057097"/>
+      <geometry><cylinder radius="0.045" length="0.02"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_link7_flange">
+      <origin xyz="0.33167612365864124 0.39108012274667764 0.43096778372415545" rpy="-2.940550682375487 1.462490270966136 2.1635150022225895"/>
+      <geometry><cylinder radius="0.045" length="0.015"/></geometry>
+    </collision>
+    <visual name="left_wam_link7_flange">
+      <origin xyz="0.33167612365864124 0.39108012274667764 0.43096778372415545" rpy="-2.940550682375487 1.462490270966136 2.1635150022225895"/>
+      <geometry><cylinder radius="0.045" length="0.015"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_wam_ft_sensor_disc">
+      <origin xyz="0.3367862982831728 0.3786667610797029 0.4295379000115143" rpy="-2.940550682375487 1.462490270966136 2.1635150022225895"/>
+      <geometry><cylinder radius="0.045" length="0.012"/></geometry>
+    </collision>
+    <visual name="left_wam_ft_sensor_disc">
+      <origin xyz="0.3367862982831728 0.3786667610797029 0.4295379000115143" rpy="-2.940550682375487 1.462490270966136 2.1635150022225895"/>
+      <geometry><cylinder radius="0.045" length="0.012"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_base_palm">
+      <origin xyz="0.35544699129187723 0.3336223287351806 0.42937161352785513" rpy="1.6769375071648747 0.021587100718147987 0.3928234655699361"/>
+      <geometry><box size="0.1 0.11 0.085"/></geometry>
+    </collision>
+    <visual name="left_bh_base_palm">
+      <origin xyz="0.35544699129187723 0.3336223287351806 0.42937161352785513" rpy="1.6769375071648747 0.021587100718147987 0.3928234655699361"/>
+      <geometry><box size="0.1 0.11 0.085"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link11_spread">
+      <origin xyz="0.33732078228074436 0.31028508879629824 0.3981911103420539" rpy="-2.940550682375487 1.462490270966136 2.1635150022225895"/>
+      <geometry><box size="0.085 0.035 0.06"/></geometry>
+    </collision>
+    <visual name="left_bh_link11_spread">
+      <origin xyz="0.33732078228074436 0.31028508879629824 0.3981911103420539" rpy="-2.940550682375487 1.462490270966136 2.1635150022225895"/>
+      <geometry><box size="0.085 0.035 0.06"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link12_proximal">
+      <origin xyz="0.3541358473652899 0.2683486556901834 0.3741571913914877" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><cylinder radius="0.016" length="0.064"/></geometry>
+    </collision>
+    <visual name="left_bh_link12_proximal">
+      <origin xyz="0.3541358473652899 0.2683486556901834 0.3741571913914877" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><cylinder radius="0.016" length="0.064"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link12_proximal_end_a">
+      <origin xyz="0.3663992954218221 0.23888420489301607 0.37649256737535874" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><sphere radius="0.016"/></geometry>
+    </collision>
+    <visual name="left_bh_link12_proximal_end_a">
+      <origin xyz="0.3663992954218221 0.23888420489301607 0.37649256737535874" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><sphere radius="0.016"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link12_proximal_end_b">
+      <origin xyz="0.34187239930875774 0.29781310648735076 0.3718218154076166" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><sphere radius="0.016"/></geometry>
+    </collision>
+    <visual name="left_bh_link12_proximal_end_b">
+      <origin xyz="0.34187239930875774 0.29781310648735076 0.3718218154076166" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><sphere radius="0.016"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link13_distal">
+      <origin xyz="0.37115719907447203 0.22884731382845475 0.40212417242644544" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><cylinder radius="0.014" length="0.04"/></geometry>
+    </collision>
+    <visual name="left_bh_link13_distal">
+      <origin xyz="0.37115719907447203 0.22884731382845475 0.40212417242644544" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><cylinder radius="0.014" length="0.04"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link13_distal_end_a">
+      <origin xyz="0.37334315283894653 0.2246680287303748 0.42156009746768147" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><sphere radius="0.014"/></geometry>
+    </collision>
+    <visual name="left_bh_link13_distal_end_a">
+      <origin xyz="0.37334315283894653 0.2246680287303748 0.42156009746768147" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><sphere radius="0.014"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link13_distal_end_b">
+      <origin xyz="0.36897124530999753 0.23302659892653468 0.3826882473852094" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><sphere radius="0.014"/></geometry>
+    </collision>
+    <visual name="left_bh_link13_distal_end_b">
+      <origin xyz="0.36897124530999753 0.23302659892653468 0.3826882473852094" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><sphere radius="0.014"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link21_spread">
+      <origin xyz="0.38350161627526835 0.32942054659670206 0.39711183913462583" rpy="-2.940550682375487 1.462490270966136 2.1635150022225895"/>
+      <geometry><box size="0.085 0.035 0.06"/></geometry>
+    </collision>
+    <visual name="left_bh_link21_spread">
+      <origin xyz="0.38350161627526835 0.32942054659670206 0.39711183913462583" rpy="-2.940550682375487 1.462490270966136 2.1635150022225895"/>
+      <geometry><box size="0.085 0.035 0.06"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link22_proximal">
+      <origin xyz="0.40031668135981385 0.2874841134905872 0.3730779201840596" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><cylinder radius="0.016" length="0.064"/></geometry>
+    </collision>
+    <visual name="left_bh_link22_proximal">
+      <origin xyz="0.40031668135981385 0.2874841134905872 0.3730779201840596" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><cylinder radius="0.016" length="0.064"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link22_proximal_end_a">
+      <origin xyz="0.41258012941634603 0.25801966269341986 0.3754132961679307" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><sphere radius="0.016"/></geometry>
+    </collision>
+    <visual name="left_bh_link22_proximal_end_a">
+      <origin xyz="0.41258012941634603 0.25801966269341986 0.3754132961679307" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><sphere radius="0.016"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link22_proximal_end_b">
+      <origin xyz="0.3880532333032817 0.3169485642877546 0.37074254420018854" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><sphere radius="0.016"/></geometry>
+    </collision>
+    <visual name="left_bh_link22_proximal_end_b">
+      <origin xyz="0.3880532333032817 0.3169485642877546 0.37074254420018854" rpy="1.4977338339597714 0.021587100718147914 0.3928234655699361"/>
+      <geometry><sphere radius="0.016"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link23_distal">
+      <origin xyz="0.41733803306899603 0.24798277162885857 0.4010449012190174" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><cylinder radius="0.014" length="0.04"/></geometry>
+    </collision>
+    <visual name="left_bh_link23_distal">
+      <origin xyz="0.41733803306899603 0.24798277162885857 0.4010449012190174" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><cylinder radius="0.014" length="0.04"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link23_distal_end_a">
+      <origin xyz="0.41952398683347053 0.24380348653077863 0.42048082626025346" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><sphere radius="0.014"/></geometry>
+    </collision>
+    <visual name="left_bh_link23_distal_end_a">
+      <origin xyz="0.41952398683347053 0.24380348653077863 0.42048082626025346" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><sphere radius="0.014"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link23_distal_end_b">
+      <origin xyz="0.4151520793045215 0.2521620567269385 0.3816089761777814" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><sphere radius="0.014"/></geometry>
+    </collision>
+    <visual name="left_bh_link23_distal_end_b">
+      <origin xyz="0.4151520793045215 0.2521620567269385 0.3816089761777814" rpy="0.23710213316128964 0.02158710071814786 0.39282346556993614"/>
+      <geometry><sphere radius="0.014"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link32_proximal">
+      <origin xyz="0.3825542484978719 0.27000549860516204 0.46133631015928717" rpy="-1.856141180369978 -0.02158710071814804 -2.7487691880198573"/>
+      <geometry><cylinder radius="0.016" length="0.064"/></geometry>
+    </collision>
+    <visual name="left_bh_link32_proximal">
+      <origin xyz="0.3825542484978719 0.27000549860516204 0.46133631015928717" rpy="-1.856141180369978 -0.02158710071814804 -2.7487691880198573"/>
+      <geometry><cylinder radius="0.016" length="0.064"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link32_proximal_end_a">
+      <origin xyz="0.39412885681638377 0.24156382349410183 0.45233078079395084" rpy="-1.856141180369978 -0.02158710071814804 -2.7487691880198573"/>
+      <geometry><sphere radius="0.016"/></geometry>
+    </collision>
+    <visual name="left_bh_link32_proximal_end_a">
+      <origin xyz="0.39412885681638377 0.24156382349410183 0.45233078079395084" rpy="-1.856141180369978 -0.02158710071814804 -2.7487691880198573"/>
+      <geometry><sphere radius="0.016"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link32_proximal_end_b">
+      <origin xyz="0.37097964017936 0.29844717371622226 0.4703418395246235" rpy="-1.856141180369978 -0.02158710071814804 -2.7487691880198573"/>
+      <geometry><sphere radius="0.016"/></geometry>
+    </collision>
+    <visual name="left_bh_link32_proximal_end_b">
+      <origin xyz="0.37097964017936 0.29844717371622226 0.4703418395246235" rpy="-1.856141180369978 -0.02158710071814804 -2.7487691880198573"/>
+      <geometry><sphere radius="0.016"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link33_distal">
+      <origin xyz="0.3956660749521608 0.2363089428993805 0.42493773063076307" rpy="-3.1167728811684596 -0.021587100718147994 -2.7487691880198573"/>
+      <geometry><cylinder radius="0.014" length="0.04"/></geometry>
+    </collision>
+    <visual name="left_bh_link33_distal">
+      <origin xyz="0.3956660749521608 0.2363089428993805 0.42493773063076307" rpy="-3.1167728811684596 -0.021587100718147994 -2.7487691880198573"/>
+      <geometry><cylinder radius="0.014" length="0.04"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link33_distal_end_a">
+      <origin xyz="0.3954573715567835 0.2356851976235204 0.40494854893856763" rpy="-3.1167728811684596 -0.021587100718147994 -2.7487691880198573"/>
+      <geometry><sphere radius="0.014"/></geometry>
+    </collision>
+    <visual name="left_bh_link33_distal_end_a">
+      <origin xyz="0.3954573715567835 0.2356851976235204 0.40494854893856763" rpy="-3.1167728811684596 -0.021587100718147994 -2.7487691880198573"/>
+      <geometry><sphere radius="0.014"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+    <collision name="left_bh_link33_distal_end_b">
+      <origin xyz="0.39587477834753804 0.23693268817524063 0.4449269123229585" rpy="-3.1167728811684596 -0.021587100718147994 -2.7487691880198573"/>
+      <geometry><sphere radius="0.014"/></geometry>
+    </collision>
+    <visual name="left_bh_link33_distal_end_b">
+      <origin xyz="0.39587477834753804 0.23693268817524063 0.4449269123229585" rpy="-3.1167728811684596 -0.021587100718147994 -2.7487691880198573"/>
+      <geometry><sphere radius="0.014"/></geometry>
+      <material name="wam_grey"/>
+    </visual>
+  </link>
   <joint name="herb_right_arm_mount" type="fixed">
     <parent link="herb_base"/>
     <child link="wam_base"/>

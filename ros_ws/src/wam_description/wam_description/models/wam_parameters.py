@@ -56,6 +56,20 @@ BASE_TO_FRAME0_XYZ_M: tuple[float, float, float] = (0.22, 0.14, 0.346)
 WRIST_TO_FLANGE_M: float = 0.060
 
 ARM_JOINT_NAMES: tuple[str, ...] = tuple(f"wam_j{i}" for i in range(1, 8))
+
+
+def arm_joint_origins() -> tuple[tuple[tuple[float, float, float], tuple[float, float, float]],
+                                 ...]:
+    """Origins (xyz [m], rpy [rad]) of wam_j1..wam_j7 and of the tool flange, in herb_description
+    form (wam.md §1): each in its parent link frame (wam_base for j1, wam_link{i} for the next),
+    joint axes +z. j1 sits at frame 0 (no rotation); the joint after link i sits on DH frame i,
+    ``Tz(d_i) Tx(a_i) Rx(alpha_i)`` = xyz (a_i, 0, d_i), rpy (alpha_i, 0, 0); the 8th entry (DH
+    row 7) is the flange on wam_link7. The URDF builder and the static left arm of
+    :mod:`.herb_body` both walk the chain through these.
+    """
+    zero = (0.0, 0.0, 0.0)
+    return ((BASE_TO_FRAME0_XYZ_M, zero),
+            *(((row.a_m, 0.0, row.d_m), (row.alpha_rad, 0.0, 0.0)) for row in DH_TABLE))
 ARM_LINK_NAMES: tuple[str, ...] = tuple(f"wam_link{i}" for i in range(1, 8))
 
 # ---------------------------------------------------------------------------------------------
