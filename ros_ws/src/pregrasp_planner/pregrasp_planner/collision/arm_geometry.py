@@ -7,6 +7,13 @@ arm shapes hang off the joints of the robot's pinocchio model, so forward kinema
 placement, the broadphase and the exact tests all run inside one ``pin.computeCollisions``
 call (about 10-15 us).
 
+The broadphase is pinocchio's tree manager: one AABB tree per joint, trees of different joints
+tested against each other, so shapes on one joint (the world, HERB's static body and the arm's
+base all hang on the universe) never cost a test against each other. No pair here joins two
+shapes of one joint (static groups do not meet the world; the constructor checks it): with
+the body modelled, a check of a free configuration costs about 49 us instead of 60 us with one
+AABB tree over all shapes (35 and 38 us without the body; kettle_counter, CPU time, load 0.6).
+
 Every pair that a check may test is a collision pair of the model, tagged with what it is:
 arm vs a world owner ("furniture" or a scene object), arm vs arm (the checker's self queries),
 held object vs a world owner or vs the arm. A query switches pairs on and off by those tags
@@ -152,6 +159,11 @@ class ArmGeometry:
         tags: list[_Pair] = []
 
         def pair(i: int, j: int, tag: _Pair) -> None:
+            objects = gm.geometryObjects
+            if objects[i].parentJoint == objects[j].parentJoint:
+                # The tree broadphase never tests shapes of one joint against each other.
+                raise ValueError(f"collision pair {objects[i].name} / {objects[j].name} is on "
+                                 f"one joint ({objects[i].parentJoint})")
             gm.addCollisionPair(pin.CollisionPair(i, j))
             tags.append(tag)
 
@@ -172,7 +184,7 @@ class ArmGeometry:
         self._tags = tags
         self._active = np.ones(len(tags), dtype=bool)
         self._mode: tuple | None = None
-        self._manager = pin.BroadPhaseManager_DynamicAABBTreeCollisionManager(
+        self._manager = pin.TreeBroadPhaseManager_DynamicAABBTreeCollisionManager(
             model, gm, self.geometry_data)
 
     def set_owner_pose(self, owner: str, T_world_shapes: Sequence[np.ndarray]) -> None:

@@ -34,7 +34,8 @@ NEAR_FURNITURE_M = 0.003
 #: Clearance [m] below which the C++ check (:mod:`.arm_geometry`) reports a collision: coal and
 #: fcl (and the validators) disagree on micrometre contacts, so the planner stays this far off.
 CONTACT_MARGIN_M = 1e-4
-#: The self queries against the static body only (what near_obstacle adds to furniture).
+#: The self queries against the static groups only (what near_obstacle adds to furniture: HERB's
+#: body and the arm's own base housing).
 _BODY_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
     (a, tuple(o for o in others if o in STATIC_GROUPS)) for a, others in SELF_QUERIES
     if any(o in STATIC_GROUPS for o in others))

@@ -49,10 +49,10 @@ SELF_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("forearm", ("base", "shoulder", "body")),
     ("upper_arm", ("base", "body")),
 )
-#: Groups fixed to the robot's base: checked in self queries and against a held object only,
-#: never against the world (static against static; the scene tests check the body clear of the
-#: furniture and above the floor).
-STATIC_GROUPS: frozenset[str] = frozenset({"body"})
+#: Groups fixed to the robot's base (HERB's body, the arm's wam_base housing): checked in self
+#: queries and against a held object only, never against the world (static against static; the
+#: scene tests check them clear of the furniture and above the floor).
+STATIC_GROUPS: frozenset[str] = frozenset({"body", "base"})
 #: Robot groups the held object is checked against (the hand holds it; the wrist is next to it).
 HELD_OBJECT_VS_ARM: tuple[str, ...] = ("base", "shoulder", "upper_arm", "forearm", "body")
 #: How far below its real top the support of a held object is checked [m]: the object starts
