@@ -81,22 +81,24 @@ def kettle() -> tuple[PlanningContext, list[int], list[int]]:
 
 @pytest.mark.slow
 def test_kettle_is_cageable_at_more_orientations(kettle) -> None:
-    """Measured (10 deg steps): before 60-160 and 200-230 deg (15 orientations); after 20-260
-    deg (25): the handle turned away by 20-50 deg (the scene's NOT_CAGEABLE side), the handle
-    pointing at the robot (170-190 deg) and 240-260 deg are new; nothing is lost."""
+    """Measured (10 deg steps, the kettle where scripts/layout_scenes puts it, 0.49 m in front
+    of the base, HERB's body modelled): before 40-140 deg (11 orientations); after 0-160 and
+    340-350 deg (19): the handle turned away (340-30 deg) and 150-160 deg are new; nothing is
+    lost."""
     _, before, after = kettle
     assert set(before) <= set(after)
     new = set(after) - set(before)
-    assert {20, 30, 40, 50} <= new  # the handle turned away: rolls of 40-50 deg reach it
-    assert len(after) >= len(before) + 8
+    assert {340, 350, 0, 10, 20, 30} <= new  # the handle turned away from the robot
+    assert len(after) >= len(before) + 6
 
 
 @pytest.mark.slow
-def test_handle_straight_away_is_still_not_cageable(kettle) -> None:
-    """At 0-10 deg (the scene's 15 deg) the bar faces away from the robot: caging it needs a
-    roll of 60 deg or more, where F3 (or F1/F2) meets the body 3.9 cm behind the bar."""
+def test_handle_straight_away_is_cageable_only_by_the_geometric_grasps(kettle) -> None:
+    """At 0 deg the bar faces straight away from the robot: the old region (the power grasp's
+    approach, +-20 deg of roll) has no reachable cage there; the handle's own caging grasps
+    (rolls up to +-50 deg around the bar) do, so a rotation can start there."""
     _, before, after = kettle
-    assert 0 not in after and 10 not in after and 0 not in before
+    assert 0 in after and 0 not in before
 
 
 @pytest.mark.slow

@@ -221,11 +221,13 @@ def test_all_goals_in_collision(ctx, selection) -> None:
 
 def test_colliding_goals_are_skipped_and_indices_refer_to_the_callers_array(ctx, selection) -> None:
     bad = _colliding(ctx, selection.theta_target_rad, 2, seed=7)
-    goals = np.concatenate([bad, _on_homes_side(ctx, selection.target_configurations)[:3]])
+    good = _on_homes_side(ctx, selection.target_configurations)[:3]
+    assert len(good) >= 1
+    goals = np.concatenate([bad, good])
     result = plan_reach(ctx, ctx.wam.q_home, goals=goals, object_name=OBJECT,
                         object_theta_rad=selection.theta_target_rad, config=FAST, seed=2)
     assert result.goal_index >= 2 and np.array_equal(result.q_goal, goals[result.goal_index])
-    assert result.counts["goals"] == 3
+    assert result.counts["goals"] == len(good)   # the two colliding ones skipped
 
 
 def test_start_out_of_limits_names_the_joint(ctx, selection) -> None:

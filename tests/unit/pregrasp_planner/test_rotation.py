@@ -137,10 +137,11 @@ def test_not_cageable_when_the_object_is_out_of_reach() -> None:
 
 
 def test_not_cageable_at_the_target(ctxs) -> None:
-    # Kettle handle turned away from the robot (15 deg): no caging configuration there.
+    # Kettle handle pointing to the robot's right-rear (250 deg, in the 170-330 deg band no
+    # caging grasp reaches, test_caging_reach): no caging configuration there.
     with pytest.raises(PlanningError) as info:
         plan_caging_rotation(ctxs["kettle_counter"], "kettle", KETTLE_CAGEABLE_THETA,
-                             math.radians(15.0))
+                             math.radians(250.0))
     assert info.value.code == ErrorCode.NOT_CAGEABLE and "theta_t" in info.value.reason
 
 

@@ -225,12 +225,4 @@ def _static_hits(scene_name: str, link: str) -> list[str]:
 def test_static_robot_clears_every_scene(scene_name: str, link: str) -> None:
     """The body, the left arm and the right wam_base never move, so nothing checks them against
     the world while planning: every scene must leave them free (the floor included)."""
-    if scene_name == "watering_can_plant" and link == LEFT_ARM_LINK:
-        # Known conflict, reported, not exempted: the solid counter's front is 0.35 m ahead of
-        # herb_base and the left hand at relaxed_home reaches x = 0.434 at z 0.35..0.49 (the
-        # wrist from x 0.252): HERB cannot stand there with its left arm relaxed. The static
-        # arm is not checked against the world, so planning is unaffected. Once the scene (or
-        # the arm's pose) is fixed this branch fails and must go.
-        assert _static_hits(scene_name, link), "the conflict is gone: remove this branch"
-        pytest.xfail("watering_can_plant: the counter holds the left hand at relaxed_home")
     assert _static_hits(scene_name, link) == []

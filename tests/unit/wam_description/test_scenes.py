@@ -147,17 +147,16 @@ def test_destinations_have_a_free_placement(name: str) -> None:
 @pytest.mark.parametrize("name", FOUR_SCENES)
 def test_handles_reachable_in_some_orientations_only(name: str) -> None:
     """The paper's interesting case: the handle is far at some theta and near at others, and
-    it is not presented at its nearest (a rotation can bring it closer)."""
+    it is not presented at its nearest (a rotation can bring it closer). How far the pivot is
+    from the robot is the layout rule's (test_scene_layout); here only what the turn changes."""
     scene = load_scene(name)
     shoulder = _shoulder(scene)
     for obj in scene.objects.values():
-        pivot = obj.T_world_object(0.0)[:3, 3]
-        assert 0.45 <= np.linalg.norm(pivot - shoulder) <= 0.70
         grip = obj.grasp_regions[0].T0_w[:, 3]
         dist = [np.linalg.norm((obj.T_world_object(t) @ grip)[:3] - shoulder)
                 for t in np.radians(np.arange(0, 360, 10))]
         at_initial = np.linalg.norm((obj.T_world_object_initial @ grip)[:3] - shoulder)
-        assert min(dist) < 0.45 and max(dist) > 0.68
+        assert max(dist) - min(dist) > 0.2   # the grip swings 0.28-0.5 m across the pivot
         assert at_initial > min(dist) + 0.1
 
 

@@ -19,8 +19,9 @@ from wam_sim.trajectory_validation import (ArmLimits, RawPoint, SimError, check_
 ARM = tuple(f"wam_j{i}" for i in range(1, 8))
 # A configuration with the hand 0.27 m from the kettle's pivot axis, so J1 sweeps it around.
 Q_REACH = np.array([0.0, -0.9, 0.0, 1.2, 0.0, 0.5, 0.0])
-# The grasp frame (within 1 mm) at the centre of the kettle's handle, where it may cage or hold it.
-Q_HANDLE = np.array([0.1106, -0.9305, -0.2122, 1.6844, -0.0457, 0.7848, 0.0])
+# The grasp frame (within 1 mm) at the centre of the kettle's handle, where it may cage or hold it
+# (an IK solution of the power region's centre, the kettle where scripts/layout_scenes puts it).
+Q_HANDLE = np.array([-0.9664, 0.8291, -2.55, 1.7569, -0.4909, 1.5888, -2.141])
 
 
 @pytest.fixture(scope="module")

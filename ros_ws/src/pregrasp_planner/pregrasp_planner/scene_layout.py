@@ -11,8 +11,9 @@ the scene file stays as documented:
     pivot's lateral offset, the furniture and the robot stay where the scene file puts them),
     is the NEAREST placement, on a grid of ``LayoutConfig.step_m`` outward from the nearest
     point where the object stands on its support (the footprint of the shapes it rests on,
-    at any yaw, over the support's top; handles and spouts may overhang) and is free of the
-    rest of the world with the handle away, at which NO direct
+    at any yaw, ``edge_margin_m`` inside the support's top edges: set down, not balanced on
+    the edge; handles and spouts may overhang) and is free of the rest of the world with the
+    handle away, at which NO direct
     grasp with the handle pointing straight away from the robot (object +x = herb_base +x)
     has a collision-free IK solution.
 
@@ -50,12 +51,14 @@ class LayoutConfig:
 
     Attributes:
         step_m: spacing of the placements tried [m].
+        edge_margin_m: least distance of the resting footprint from the support's edges [m].
         grasps_per_region: grasps sampled per grasp region over its roll range (a fetch uses 3).
         ik_free_step_rad: the IK free-joint (J3) sweep step [rad] (a fetch uses 0.1).
         max_placements: placements tried before giving up (bounds the work).
     """
 
     step_m: float = 0.01
+    edge_margin_m: float = 0.05
     grasps_per_region: int = 13
     ik_free_step_rad: float = 0.05
     max_placements: int = 200
@@ -63,6 +66,7 @@ class LayoutConfig:
     def __post_init__(self) -> None:
         check_fields(STAGE, self, [
             ("step_m", in_range(self.step_m, 0.001, 0.1), "in [0.001, 0.1]"),
+            ("edge_margin_m", in_range(self.edge_margin_m, 0.0, 0.5), "in [0, 0.5]"),
             ("grasps_per_region", is_int_in(self.grasps_per_region, 1, 100),
              "an integer in [1, 100]"),
             ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.01, 1.0), "in [0.01, 1]"),
@@ -152,12 +156,12 @@ def _footprint_radius_m(scene: Scene, object_name: str) -> float:
 
 
 def nearest_standing_distance_m(scene: Scene, object_name: str, lateral_m: float,
-                                step_m: float) -> float:
-    """The least pivot distance [m] (on the grid of step_m from 0) at which the object's whole
-    footprint, at any yaw, lies over its support."""
+                                step_m: float, edge_margin_m: float) -> float:
+    """The least pivot distance [m] (on the grid of step_m from 0) at which the object's
+    resting footprint, at any yaw, lies edge_margin_m [m] inside its support's top."""
     obj = scene.objects[object_name]
     support = scene.box(obj.support)
-    radius = _footprint_radius_m(scene, object_name)
+    radius = _footprint_radius_m(scene, object_name) + edge_margin_m
     for k in range(int(math.ceil(5.0 / step_m))):
         d = k * step_m
         xy = (scene.T_world_base @ np.array([d, lateral_m, 0.0, 1.0]))[:2]
@@ -177,10 +181,10 @@ def layout_object(scene: Scene, object_name: str | None = None,
     selection = SelectionConfig(grasps_per_region=config.grasps_per_region,
                                 ik_free_step_rad=config.ik_free_step_rad,
                                 carry_travel_slack_rad=math.inf, method="direct")
-    d0 = nearest_standing_distance_m(scene, name, lateral, config.step_m)
+    d0 = nearest_standing_distance_m(scene, name, lateral, config.step_m, config.edge_margin_m)
     tried: list[Placement] = []
     support = scene.box(scene.objects[name].support)
-    radius = _footprint_radius_m(scene, name)
+    radius = _footprint_radius_m(scene, name) + config.edge_margin_m
     for k in range(config.max_placements):
         d = round(d0 + k * config.step_m, 9)
         placed = with_pivot_at(scene, name, d, lateral)

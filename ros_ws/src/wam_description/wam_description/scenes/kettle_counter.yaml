@@ -7,9 +7,10 @@
 #
 # Layout (world = herb_base here): HERB faces +x; its right shoulder (J1/J2) is at
 # (0.079, -0.189, 0.915). The dining table is in front, the kitchen counter on the right.
-# The kettle is presented with its handle turned away to the left (theta_i = 60 deg): a few
-# direct grasps exist, with poor payload margins; with the handle straight away (15 deg) nothing
-# can grasp or even cage it, so no pre-grasp rotation could start there either.
+# The kettle is presented with its handle turned away to the left (theta_i = 60 deg).
+# How far in front of the robot the object stands is not hand-set: scripts/layout_scenes
+# (pregrasp_planner/scene_layout.py) puts it at the nearest placement at which no direct
+# grasp with the handle pointing straight away has a collision-free IK solution (issue 12).
 version: 1
 name: kettle_counter
 description: "Fig. 3(c): kettle from the dining table to the kitchen counter."
@@ -40,7 +41,7 @@ objects:
     # spout opposite the handle. 1.3 kg = 0.8 kg steel + 0.5 l water.
     mass_kg: 1.3
     support: table_top
-    pivot_xy_world: [0.62, -0.20]    # body axis; 0.54 m in front of the right shoulder
+    pivot_xy_world: [0.490, -0.200]  # scripts/layout_scenes: 0.49 m in front of herb_base, -0.200 m to its left
     theta_initial_deg: 60            # world yaw of the object frame (+x = toward the handle)
     upright_tolerance_deg: 6         # paper, Sec. V-A
     handle: handle

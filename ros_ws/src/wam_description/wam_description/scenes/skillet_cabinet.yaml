@@ -6,6 +6,9 @@
 # table in front; to the robot's right an open shelf cabinet whose shelf is at 0.95 m, about
 # shoulder height, opening toward the robot (+y). The pan starts with its handle turned away
 # (theta_i = 25 deg).
+# How far in front of the robot the object stands is not hand-set: scripts/layout_scenes
+# (pregrasp_planner/scene_layout.py) puts it at the nearest placement at which no direct
+# grasp with the handle pointing straight away has a collision-free IK solution (issue 12).
 version: 1
 name: skillet_cabinet
 description: "Fig. 3(a): skillet pan from the dining table into an open cabinet shelf."
@@ -38,7 +41,7 @@ objects:
     # horizontal, radial out from the pan, 0.045 m above the table. 1.2 kg.
     mass_kg: 1.2
     support: table_top
-    pivot_xy_world: [0.66, 0.05]     # pan centre; 0.63 m in front of/left of the right shoulder
+    pivot_xy_world: [0.670, 0.050]   # scripts/layout_scenes: 0.67 m in front of herb_base, +0.050 m to its left
     theta_initial_deg: 25            # handle pointing away from the robot
     upright_tolerance_deg: 10        # paper, Sec. V-A
     handle: handle

@@ -6,6 +6,9 @@
 # table in front, counter on the right. The pan's handle points away from the robot
 # (theta_i = -10 deg): its grip is ~0.85 m from the shoulder horizontally, so the arm would be
 # at full stretch (or out of reach) to grasp it there.
+# How far in front of the robot the object stands is not hand-set: scripts/layout_scenes
+# (pregrasp_planner/scene_layout.py) puts it at the nearest placement at which no direct
+# grasp with the handle pointing straight away has a collision-free IK solution (issue 12).
 version: 1
 name: skillet_counter
 description: "Fig. 3(b): skillet pan from the dining table to the kitchen counter."
@@ -34,7 +37,7 @@ objects:
     # 1.2 kg (aluminium-clad steel).
     mass_kg: 1.2
     support: table_top
-    pivot_xy_world: [0.68, -0.05]    # pan centre; 0.61 m in front of the right shoulder
+    pivot_xy_world: [0.680, -0.050]  # scripts/layout_scenes: 0.68 m in front of herb_base, -0.050 m to its left
     theta_initial_deg: -10           # handle (object +x) pointing away from the robot
     upright_tolerance_deg: 10        # paper, Sec. V-A
     handle: handle

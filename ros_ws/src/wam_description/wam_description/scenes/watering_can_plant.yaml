@@ -2,19 +2,22 @@
 # to the plant. Scene file format version 1; conventions as in kettle_counter.yaml (SI units,
 # world z up, rpy fixed-axis X-Y-Z in rad unless the key ends in _deg).
 #
-# Layout: here HERB does not stand at the world origin. Its base is at (2.0, 1.0) facing world
-# +y (yaw 90 deg), so in the robot's own frame: the counter is in front (front edge 0.35 m
+# Layout: here HERB does not stand at the world origin. Its base is at (2.0, 0.9) facing world
+# +y (yaw 90 deg), so in the robot's own frame: the counter is in front (front edge 0.45 m
 # ahead, wall behind it), the plant on a stand to the right. Right shoulder in the world:
-# (2.189, 1.079, 0.915). The can is presented with its rear handle to the robot's left
-# (theta_i = 190 deg world = 100 deg in the robot frame). With the handle straight away
-# (100 deg world) the hand cannot get behind it (the wall is 0.21 m behind it) and cannot cage
-# it either, so no rotation could start there.
+# (2.189, 0.979, 0.915). HERB stood 0.35 m from the counter until its body was modelled: its
+# left hand, resting at relaxed_home, reaches 0.434 m ahead at knee height, inside a solid
+# counter, so the base stands 0.10 m further back. The can is presented with its rear handle to the robot's left
+# (theta_i = 190 deg world = 100 deg in the robot frame).
+# How far in front of the robot the object stands is not hand-set: scripts/layout_scenes
+# (pregrasp_planner/scene_layout.py) puts it at the nearest placement at which no direct
+# grasp with the handle pointing straight away has a collision-free IK solution (issue 12).
 version: 1
 name: watering_can_plant
 description: "Fig. 3(d): watering can from the kitchen counter to a potted plant on a stand."
 
 robot:
-  base_pose: {xyz: [2.0, 1.0, 0.0], rpy_deg: [0, 0, 90]}
+  base_pose: {xyz: [2.0, 0.9, 0.0], rpy_deg: [0, 0, 90]}
 
 furniture:
   # The floor, 6 x 6 m around the robot, top at z = 0: nothing may pass under the furniture
@@ -37,7 +40,7 @@ objects:
     # 1.5 kg = 0.4 kg can + 1.1 l water.
     mass_kg: 1.5
     support: counter
-    pivot_xy_world: [2.05, 1.60]     # body centre; 0.53 m in front of the right shoulder
+    pivot_xy_world: [2.050, 1.550]   # scripts/layout_scenes: 0.65 m in front of herb_base, -0.050 m to its left
     theta_initial_deg: 190           # world yaw of +x (toward the handle): to the robot's left
     upright_tolerance_deg: 6         # paper, Sec. V-A
     handle: handle
