@@ -271,7 +271,7 @@ def test_busy_rejects_and_cancel_stops(client: Client) -> None:
 
 
 # The grasp frame (within 1 mm) at the kettle's handle in the default scene (kettle_counter).
-Q_HANDLE = np.array([0.1106, -0.9305, -0.2122, 1.6844, -0.0457, 0.7848, 0.0])
+Q_HANDLE = np.array([-0.9664, 0.8291, -2.55, 1.7569, -0.4909, 1.5888, -2.141])
 
 
 def test_hand_and_coupling_goal_without_motion(client: Client) -> None:
