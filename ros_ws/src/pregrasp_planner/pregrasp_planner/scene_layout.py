@@ -117,10 +117,15 @@ def pivot_in_base(scene: Scene, object_name: str) -> tuple[float, float]:
     return float(p[0]), float(p[1])
 
 
+def _pivot_xy_world(scene: Scene, distance_m: float, lateral_m: float) -> np.ndarray:
+    """World xy [m] of the point (distance_m, lateral_m) of herb_base."""
+    return (scene.T_world_base @ np.array([distance_m, lateral_m, 0.0, 1.0]))[:2]
+
+
 def with_pivot_at(scene: Scene, object_name: str, distance_m: float, lateral_m: float) -> Scene:
     """The scene with the object's pivot at (distance_m, lateral_m) in herb_base."""
     obj = scene.objects[object_name]
-    xy = (scene.T_world_base @ np.array([distance_m, lateral_m, 0.0, 1.0]))[:2]
+    xy = _pivot_xy_world(scene, distance_m, lateral_m)
     objects = dict(scene.objects)
     objects[object_name] = replace(obj, pivot_xy_world=xy)
     return replace(scene, objects=objects)
@@ -137,16 +142,15 @@ def _footprint_radius_m(scene: Scene, object_name: str) -> float:
     obj = scene.objects[object_name]
     radius = 0.0
     for prim in obj.geometry:
-        lo, _ = geo.primitive_aabb(prim.kind, prim.dims, prim.T_object_prim)
+        T = prim.T_object_prim
+        lo, hi = geo.primitive_aabb(prim.kind, prim.dims, T)
         if lo[2] > RESTING_TOLERANCE_M:
             continue
-        T = prim.T_object_prim
         centre_m = float(np.hypot(T[0, 3], T[1, 3]))
         vertical = abs(abs(T[2, 2]) - 1.0) < 1e-9
         if prim.kind == "sphere" or (prim.kind in ("cylinder", "capsule") and vertical):
             radius = max(radius, centre_m + prim.dims[0])  # exact at every yaw
         else:  # the corners of a box, or of a lying cylinder's bounding box (an upper bound)
-            lo, hi = geo.primitive_aabb(prim.kind, prim.dims, T)
             corners = np.array([[x, y] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])])
             radius = max(radius, float(np.max(np.linalg.norm(corners, axis=1))))
     if radius == 0.0:
@@ -155,20 +159,25 @@ def _footprint_radius_m(scene: Scene, object_name: str) -> float:
     return radius
 
 
+def _stands(scene: Scene, object_name: str, distance_m: float, lateral_m: float,
+            edge_margin_m: float) -> bool:
+    """Whether the object's resting footprint, at any yaw, lies edge_margin_m [m] inside its
+    support's top with the pivot at (distance_m, lateral_m) in herb_base."""
+    support = scene.box(scene.objects[object_name].support)
+    return support.contains_xy(_pivot_xy_world(scene, distance_m, lateral_m),
+                               margin=_footprint_radius_m(scene, object_name) + edge_margin_m)
+
+
 def nearest_standing_distance_m(scene: Scene, object_name: str, lateral_m: float,
                                 step_m: float, edge_margin_m: float) -> float:
-    """The least pivot distance [m] (on the grid of step_m from 0) at which the object's
-    resting footprint, at any yaw, lies edge_margin_m [m] inside its support's top."""
-    obj = scene.objects[object_name]
-    support = scene.box(obj.support)
-    radius = _footprint_radius_m(scene, object_name) + edge_margin_m
+    """The least pivot distance [m] (on the grid of step_m from 0) at which the object stands
+    (`_stands`)."""
     for k in range(int(math.ceil(5.0 / step_m))):
-        d = k * step_m
-        xy = (scene.T_world_base @ np.array([d, lateral_m, 0.0, 1.0]))[:2]
-        if support.contains_xy(xy, margin=radius):
-            return d
-    raise ValueError(f"{scene.name}: {object_name!r} stands nowhere on {obj.support!r} within "
-                     f"5 m in front of the robot at lateral offset {lateral_m:.3f} m")
+        if _stands(scene, object_name, k * step_m, lateral_m, edge_margin_m):
+            return k * step_m
+    raise ValueError(f"{scene.name}: {object_name!r} stands nowhere on "
+                     f"{scene.objects[object_name].support!r} within 5 m in front of the robot "
+                     f"at lateral offset {lateral_m:.3f} m")
 
 
 def layout_object(scene: Scene, object_name: str | None = None,
@@ -183,13 +192,11 @@ def layout_object(scene: Scene, object_name: str | None = None,
                                 carry_travel_slack_rad=math.inf, method="direct")
     d0 = nearest_standing_distance_m(scene, name, lateral, config.step_m, config.edge_margin_m)
     tried: list[Placement] = []
-    support = scene.box(scene.objects[name].support)
-    radius = _footprint_radius_m(scene, name) + config.edge_margin_m
     for k in range(config.max_placements):
         d = round(d0 + k * config.step_m, 9)
-        placed = with_pivot_at(scene, name, d, lateral)
-        if not support.contains_xy(placed.objects[name].pivot_xy_world, margin=radius):
+        if not _stands(scene, name, d, lateral, config.edge_margin_m):
             break
+        placed = with_pivot_at(scene, name, d, lateral)
         ctx = PlanningContext.from_scene(placed)
         if ctx.checker.object_collides(name, placed.objects[name].T_world_object(base_yaw)):
             break  # the object would stand in the furniture beyond (a wall, the far edge)
@@ -200,5 +207,5 @@ def layout_object(scene: Scene, object_name: str | None = None,
             return LayoutResult(scene.name, name, d, lateral, (float(xy[0]), float(xy[1])),
                                 tuple(tried))
     raise ValueError(f"{scene.name}: a direct grasp of {name!r} with the handle away is "
-                     f"reachable at every free placement on {support.name!r} "
+                     f"reachable at every free placement on {scene.objects[name].support!r} "
                      f"({len(tried)} tried from {d0:.3f} m); the rule has no answer here")
