@@ -173,7 +173,10 @@ def test_region_goal_sampling_cancels_promptly(ctx):
 
 
 def test_region_goal_sampling_counts_against_the_time_limit(ctx):
-    config = ReachConfig(region_goal_samples=2000, time_limit_s=1.0)
+    # The largest valid budget (IK over 100 000 poses takes tens of seconds on any machine we
+    # know) against a 0.5 s limit: only the limit can end it. 2000 poses were once used here
+    # and a faster CI machine finished them inside the limit (GOAL_UNREACHABLE, not TIMEOUT).
+    config = ReachConfig(region_goal_samples=100_000, time_limit_s=0.5)
     t0 = time.monotonic()
     with pytest.raises(PlanningError) as err:
         plan_reach(ctx, ctx.wam.q_home, object_name=OBJECT, object_theta_rad=0.0,
