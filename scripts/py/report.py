@@ -4,10 +4,12 @@ Writes, into --out-dir (default docs/results/): fig4_success.png (success rate v
 orientation, polar, both methods), fig5_transport_cost.png (transport path cost: direct vs
 pregrasp split by rotation / selected direct grasp), fig6_cost_along_path.png (cost along the
 path of each method's median-cost trial) and README.md (tables, the invariants, and our numbers
-beside the paper's). Everything is computed from the results file.
+beside the paper's, the scene layout procedure and, with --baseline-settings-hash, an earlier
+grid's numbers beside these). Everything is computed from the results file and the code.
 
   scripts/report                                   # docs/results/results.jsonl
   scripts/report --results docs/results/quick.jsonl --out-dir /tmp/quick_report
+  scripts/report --settings-hash NEW --baseline-settings-hash OLD   # OLD's numbers beside
 """
 from __future__ import annotations
 
@@ -139,14 +141,23 @@ def main(argv: list[str] | None = None) -> int:
                         "e.g. docs/results/quick/ for quick.jsonl)")
     p.add_argument("--settings-hash", default=None,
                    help="which settings' trials to report (default: the last run's)")
+    p.add_argument("--baseline-settings-hash", default=None, metavar="HASH",
+                   help="also show this settings hash's trials of the same file (an earlier "
+                        "world's grid) beside the reported ones (default: no comparison)")
     args = p.parse_args(argv)
     res = rl.load(args.results, args.settings_hash)
+    baseline = None
+    if args.baseline_settings_hash:
+        baseline = rl.load(args.results, args.baseline_settings_hash)
+        if not baseline.trials:
+            raise SystemExit(f"report: no trials of settings {args.baseline_settings_hash} in "
+                             f"{args.results}")
     out = args.out_dir or (args.results.parent if args.results.stem == "results"
                            else args.results.parent / args.results.stem)
     out.mkdir(parents=True, exist_ok=True)
     for name, draw in zip(FIGURES, (fig4, fig5, fig6)):
         draw(res, out / name)
-    page = write_page(res, out / "README.md", FIGURES)
+    page = write_page(res, out / "README.md", FIGURES, baseline)
     print(f"report: {len(res.trials)} trials (settings {res.settings_hash}"
           f"{', QUICK run' if res.quick else ''}) -> {page} and {', '.join(FIGURES)}")
     return 0
