@@ -96,12 +96,15 @@ def build_config(time_limit_s: float | None = None):  # -> PipelineConfig (lazy 
 def settings_of(time_limit_s: float | None) -> dict[str, Any]:
     """Everything that decides a trial's outcome besides (scene, theta, method, seed)."""
     from pregrasp_planner.collision import checker as collision, dense_check
+    from wam_description.models.urdf_builder import build_urdf
     from wam_description.scene.loader import SCENES_DIR
 
     return {"schema": SCHEMA, "pipeline": dataclasses.asdict(build_config(time_limit_s)),
             # The worlds themselves: a scene file edit (e.g. the floor added) is a new grid.
             "scene_files_sha256": {name: hashlib.sha256(
                 (SCENES_DIR / f"{name}.yaml").read_bytes()).hexdigest()[:16] for name in SCENES},
+            # ... and the robot: its URDF holds the joint limits and HERB's body.
+            "robot_urdf_sha256": hashlib.sha256(build_urdf().encode()).hexdigest()[:16],
             "collision": {"contact_margin_m": collision.CONTACT_MARGIN_M,
                           "near_furniture_m": collision.NEAR_FURNITURE_M,
                           "support_clearance_m": collision.SUPPORT_CLEARANCE_M,

@@ -34,8 +34,8 @@ from wam_sim.trajectory_validation import ArmLimits, RawPoint, validate_trajecto
 pytestmark = pytest.mark.graph
 ARM = [f"wam_j{i}" for i in range(1, 8)]
 V_MAX = np.array([0.75, 0.75, 2.0, 2.0, 2.5, 2.5, 2.5])
-LIMITS = ArmLimits(tuple(ARM), np.array([-2.6, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0]),
-                   np.array([2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0]), V_MAX)
+LIMITS = ArmLimits(tuple(ARM), np.array([0.5416, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0]),
+                   np.array([5.7416, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0]), V_MAX)  # herb.md §4
 TIMEOUT_S = 15.0
 
 
@@ -271,7 +271,7 @@ def test_busy_rejects_and_cancel_stops(client: Client) -> None:
 
 
 # The grasp frame (within 1 mm) at the kettle's handle in the default scene (kettle_counter).
-Q_HANDLE = np.array([-0.9664, 0.8291, -2.55, 1.7569, -0.4909, 1.5888, -2.141])
+Q_HANDLE = np.array([5.3168, 0.8291, -2.55, 1.7569, -0.4909, 1.5888, -2.141])
 
 
 def test_hand_and_coupling_goal_without_motion(client: Client) -> None:
@@ -398,8 +398,10 @@ def test_sigterm_ends_the_running_goal_and_exits_cleanly(sim: NodeProcess, clien
     (["-p", "scene:=/nonexistent/scene.yaml"], "cannot read file"),
     (["-p", "initial_configuration:=[0.0, 0.0, 0.0]"], "needs 7 values"),
     (["-p", "initial_configuration:=[.nan, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]"], "wam_j1 is nan"),
-    (["-p", "initial_configuration:=[0.0, 0.0, 0.0, 3.5, 0.0, 0.0, 0.0]"],
+    (["-p", "initial_configuration:=[3.14, 0.0, 0.0, 3.5, 0.0, 0.0, 0.0]"],
      "wam_j4 = 3.5000 rad is outside [-0.9000, 3.1000] rad"),
+    (["-p", "initial_configuration:=[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]"],
+     "wam_j1 = 0.0000 rad is outside [0.5416, 5.7416] rad"),  # HERB's J1 stop (herb.md §4)
     (["-p", "rate_hz:=0.0"], "rate_hz must be a number in (0, 1000] Hz"),
 ])
 def test_bad_parameter_exits_with_code_2(tmp_path: Path, args: list[str], text: str) -> None:

@@ -1,7 +1,7 @@
 """Analytic WAM IK (pregrasp_planner.kinematics.ik), checked against PINOCCHIO forward kinematics of the real model."""
 from __future__ import annotations
 
-import dataclasses
+import math
 import warnings
 
 import numpy as np
@@ -149,9 +149,9 @@ def test_functional_api_matches_solver(wam, params, solver):
 @pytest.mark.parametrize(
     "q_gen",
     [
-        (0.3, 0.5, 0.2, 1.2, 0.3, 0.0, 0.5),  # wrist singular: J5 and J7 aligned
-        (0.3, 0.0, 0.2, 0.0, 0.3, 0.5, 0.5),  # arm straight along J1: shoulder + elbow singular
-        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),  # both
+        (3.4, 0.5, 0.2, 1.2, 0.3, 0.0, 0.5),  # wrist singular: J5 and J7 aligned
+        (3.4, 0.0, 0.2, 0.0, 0.3, 0.5, 0.5),  # arm straight along J1: shoulder + elbow singular
+        (math.pi, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),  # both (J1 at the centre of HERB's range)
         (1.0, 1.2, -0.4, -0.9, 0.2, 1.6, 3.0),  # on joint limits
     ],
 )
@@ -181,10 +181,11 @@ def test_unreachable_pose_gives_empty(wam, solver):
 
 
 def test_wraps_into_shifted_limits(wam, params):
-    """HERB's re-zeroed J1 range (0.54 .. 5.74 rad) needs the 2 pi wrap."""
+    """HERB's re-zeroed J1 range (0.54 .. 5.74 rad, herb.md §4, the model's) needs the 2 pi wrap:
+    atan2 gives J1 in (-pi, pi]."""
     lo, hi = params.q_lower.copy(), params.q_upper.copy()
-    lo[0], hi[0] = 0.5416, 5.7416
-    shifted = dataclasses.replace(params, q_lower=lo, q_upper=hi)
+    assert (lo[0], hi[0]) == pytest.approx((0.5416, 5.7416), abs=1e-4)
+    shifted = params
     q_gen = np.array([4.0, 0.5, 0.3, 1.0, -0.5, 0.7, 0.2])
     fk = PinFk(wam)
     T = fk(q_gen).homogeneous  # pinocchio ignores limits; q1 = 4.0 is within the shifted range

@@ -63,12 +63,13 @@ def test_same_seed_same_plan(ctx, pregrasp) -> None:
 
 
 def test_rotation_failure_falls_back_to_a_direct_grasp_at_theta_i(ctx, referee) -> None:
-    # One expansion cannot turn the kettle from 150 deg to its target: the rotation fails, as
-    # in the paper's fallback the reach goes to q_t(theta_i) of the same selection (at 150 deg
-    # those goals are reachable; at the scene's 60 deg they are not and the reach widens, the
+    # One expansion cannot turn the kettle from the scene's 60 deg to its target: the rotation
+    # fails, as in the paper's fallback the reach goes to q_t(theta_i) of the same selection
+    # (at 60 deg those goals are reachable; at 150 deg they are not and the reach widens, the
     # next test).
     config = PipelineConfig(rotation=RotationConfig(max_expansions=1))
-    plan = plan_fetch(ctx, OBJECT, config=config, seed=3, theta_initial_rad=math.radians(150))
+    theta_i = ctx.scene.objects[OBJECT].theta_initial_rad
+    plan = plan_fetch(ctx, OBJECT, config=config, seed=3, theta_initial_rad=theta_i)
     assert plan.rotation_fell_back and not plan.rotation_used and not plan.reach_widened
     assert plan.rotation_failure is not None and plan.rotation_failure.stage == "rotation"
     assert plan.theta_target_rad == plan.theta_initial_rad
@@ -120,14 +121,14 @@ def test_bad_target_reach_time_limit(limit) -> None:
 
 
 def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx, referee) -> None:
-    # Presented at the scene's 60 deg the kettle is rotated with one expansion only, which
-    # fails: fallback to q_t(theta_i), and no path to those few grid-grasp goals is found in
-    # the target reach's time; the direct baseline's region goals at theta_i are reachable, so
-    # the plan must not do worse than the baseline.
+    # Presented at 150 deg the kettle is rotated with one expansion only, which fails:
+    # fallback to q_t(theta_i), and no path to those few grid-grasp goals is found in the
+    # target reach's time; the direct baseline's region goals at theta_i are reachable, so the
+    # plan must not do worse than the baseline.
     reach = dataclasses.replace(PipelineConfig().reach, time_limit_s=30.0)
     config = PipelineConfig(reach=reach, target_reach_time_limit_s=4.0,
                             rotation=RotationConfig(max_expansions=1))
-    theta_i = ctx.scene.objects[OBJECT].theta_initial_rad
+    theta_i = math.radians(150)
     plan = plan_fetch(ctx, OBJECT, theta_initial_rad=theta_i, seed=0, config=config)
     assert plan.rotation_fell_back and plan.reach_widened
     assert plan.success, plan.failure

@@ -328,7 +328,9 @@ def test_an_exception_in_the_validity_check_propagates(ctx, selection, monkeypat
 
 def test_ompl_helpers_round_trip_and_seeded_determinism(ctx) -> None:
     space = op.joint_space(ctx.wam.q_lower, ctx.wam.q_upper)
-    q = np.array([0.1, -0.2, 0.3, 1.0, -0.5, 0.25, -1.5])
+    q = np.array([3.4, -0.2, 0.3, 1.0, -0.5, 0.25, -1.5])
+    e1 = np.eye(7)[0]
+    mid = np.full(7, 0.0) + math.pi * e1  # J1 at the centre of its range
     assert np.array_equal(op.from_state(op.to_state(space, q), 7), q)
     ss, _ = op.simple_setup(space, lambda x: True, resolution=0.01, seed=1)
     Q = np.stack([q, q + 0.1, q + 0.2])
@@ -336,11 +338,12 @@ def test_ompl_helpers_round_trip_and_seeded_determinism(ctx) -> None:
 
     def plan(seed: int) -> np.ndarray:
         # A free space with a wall: an RRT path is random, so equal paths mean equal seeds.
-        ss, validity = op.simple_setup(space, lambda x: not (abs(x[0]) < 0.2 and x[1] < 1.0),
-                                       resolution=0.01, seed=seed)
-        ss.setStartState(op.to_state(space, np.full(7, 0.0) - np.eye(7)[0]))
+        ss, validity = op.simple_setup(
+            space, lambda x: not (abs(x[0] - math.pi) < 0.2 and x[1] < 1.0),
+            resolution=0.01, seed=seed)
+        ss.setStartState(op.to_state(space, mid - e1))
         si = ss.getSpaceInformation()
-        ss.setGoal(op.goal_states(si, space, [np.eye(7)[0], np.eye(7)[0] * 1.5]))
+        ss.setGoal(op.goal_states(si, space, [mid + e1, mid + 1.5 * e1]))
         ss.setPlanner(op.rrt_connect(si, 0.3))
         outcome = op.solve(ss, 5.0, validity=validity)
         assert outcome.exact and not outcome.canceled and outcome.validity_checks > 0

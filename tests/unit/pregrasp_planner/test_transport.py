@@ -168,8 +168,9 @@ def test_transport_path_is_upright_collision_free_and_ends_in_the_region(setups,
 
 
 def test_transport_is_deterministic_per_seed(setups):
-    s = get(setups, "skillet_counter")  # here the greedy carry stops and CBiRRT runs
-    a, b = s.plan(seed=5), s.plan(seed=5)
+    s = get(setups, "skillet_counter")
+    config = TransportConfig(greedy_carry=False)  # CBiRRT, the randomized part, plans
+    a, b = s.plan(seed=5, config=config), s.plan(seed=5, config=config)
     assert a.counts["greedy_carry"] == 0
     np.testing.assert_array_equal(a.path, b.path)
     np.testing.assert_array_equal(a.T_grasp_object, b.T_grasp_object)

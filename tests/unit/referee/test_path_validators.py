@@ -352,7 +352,9 @@ def test_agrees_with_the_planner_checker(wam, scene) -> None:
                       f"planner free={theirs[i]} {checker.first_collision(Q[i])}")
     print(f"agreement {1 - len(disagree) / len(Q):.3f}; free {mine.mean():.2f}", *report,
           sep="\n")
-    assert 0.2 < mine.mean() < 0.8, "random configurations should be a mix of free and not"
+    # Only that the sample is informative (18 % free in HERB's J1 range, where random arms
+    # often fold into the body): the agreement below is the check.
+    assert 0.1 < mine.mean() < 0.9, "random configurations should be a mix of free and not"
     assert len(disagree) <= 0.03 * len(Q), report
 
 

@@ -30,9 +30,9 @@ BASE_TO_FRAME0 = np.array([0.22, 0.14, 0.346])
 # §6 HERB2 right shoulder in herb_base; herb_base -> wam_base rotation.
 SHOULDER = np.array([0.079, -0.189, 0.915])
 R_MOUNT = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
-# §2 limits (manual, symmetric J1), HERB velocity limits.
-LOWER = np.array([-2.6, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0])
-UPPER = np.array([2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0])
+# herb.md §4: HERB's position limits (J1 0.5416..5.7416, the rest the manual's), velocity limits.
+LOWER = np.array([0.54159265359, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0])
+UPPER = np.array([5.74159265359, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0])
 VEL = np.array([0.75, 0.75, 2.0, 2.0, 2.5, 2.5, 2.5])
 # §3 consolidated joint-side torque limits.
 PEAK = np.array([75.0, 100.0, 60.0, 28.5, 11.5, 11.5, 2.2])
@@ -237,7 +237,9 @@ def test_urdf_limits_are_joint_side_table_values(wam: WamModel) -> None:
         lim = joints[name].find("limit")
         assert lim is not None
         assert float(lim.get("effort")) == PEAK[i]
-        assert float(lim.get("lower")) == LOWER[i] and float(lim.get("upper")) == UPPER[i]
+        # herb.md quotes J1's limits to 11 decimals (the xacro's 2.6 +- pi)
+        assert float(lim.get("lower")) == pytest.approx(LOWER[i], abs=1e-10)
+        assert float(lim.get("upper")) == pytest.approx(UPPER[i], abs=1e-10)
         assert float(lim.get("velocity")) == VEL[i]
     efforts = [float(joints[n].find("limit").get("effort")) for n in wam.arm_joint_names]
     # Joint side, not herb_description's motor-side 1.8/1.8/1.8/1.6/0.6/0.6/0.174.
@@ -267,7 +269,7 @@ def test_hand_preshapes_within_limits(wam: WamModel) -> None:
     full = wam.full_model
     assert set(wam.hand_preshapes) >= {"open", "cage", "closed"}
     for name in wam.hand_preshapes:
-        q = wam.arm_q_to_full_q(np.zeros(7), name)
+        q = wam.arm_q_to_full_q(wam.q_home, name)
         assert np.all(q >= full.lowerPositionLimit - 1e-12)
         assert np.all(q <= full.upperPositionLimit + 1e-12)
 

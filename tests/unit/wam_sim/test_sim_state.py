@@ -18,10 +18,10 @@ from wam_sim.trajectory_validation import (ArmLimits, RawPoint, SimError, check_
 
 ARM = tuple(f"wam_j{i}" for i in range(1, 8))
 # A configuration with the hand 0.27 m from the kettle's pivot axis, so J1 sweeps it around.
-Q_REACH = np.array([0.0, -0.9, 0.0, 1.2, 0.0, 0.5, 0.0])
+Q_REACH = np.array([math.pi, -0.9, 0.0, 1.2, 0.0, 0.5, 0.0])
 # The grasp frame (within 1 mm) at the centre of the kettle's handle, where it may cage or hold it
 # (an IK solution of the power region's centre, the kettle where scripts/layout_scenes puts it).
-Q_HANDLE = np.array([-0.9664, 0.8291, -2.55, 1.7569, -0.4909, 1.5888, -2.141])
+Q_HANDLE = np.array([5.3168, 0.8291, -2.55, 1.7569, -0.4909, 1.5888, -2.141])
 
 
 @pytest.fixture(scope="module")
@@ -250,8 +250,10 @@ def test_hold_stops_the_arm(sim: SimState) -> None:
 
 def test_check_configuration(sim: SimState) -> None:
     assert check_configuration(Q_REACH.tolist(), sim.limits).shape == (7,)
-    for q, text in [([0.0] * 6, "needs 7 values"), ([0.0] * 6 + [math.nan], "wam_j7 is nan"),
-                    ([0.0, 2.5] + [0.0] * 5, "wam_j2 = 2.5000 rad is outside")]:
+    for q, text in [([math.pi] + [0.0] * 5, "needs 7 values"),
+                    ([math.pi] + [0.0] * 5 + [math.nan], "wam_j7 is nan"),
+                    ([math.pi, 2.5] + [0.0] * 5, "wam_j2 = 2.5000 rad is outside"),
+                    ([0.0] * 7, "wam_j1 = 0.0000 rad is outside")]:  # HERB's J1 stop
         with pytest.raises(ValueError, match=text.replace("[", r"\[")):
             check_configuration(q, sim.limits)
 
@@ -279,15 +281,16 @@ def test_caged_object_follows_the_hand_about_its_pivot(sim_at_handle: SimState) 
     sim = sim_at_handle
     kettle = sim.objects["kettle"]
     pivot, theta0, T0 = kettle.pivot_xy_world().copy(), kettle.theta_rad, kettle.T_world_object.copy()
-    # sweep J1 from -1 to +1 rad and back (the hand swings around the pivot)
+    # sweep J1 from -1.4 to +0.4 rad and back (the hand swings around the pivot; J1 = 5.32 is
+    # 0.42 rad below its upper limit)
     q0 = sim.q.tolist()
-    a, b = _moved(q0, 0, -1.0), _moved(q0, 0, 1.0)
-    sim.apply(sim.prepare(list(ARM), _pts((0.0, q0), (1.5, a), (4.5, b), (6.0, q0)), "cage",
+    a, b = _moved(q0, 0, -1.4), _moved(q0, 0, 0.4)
+    sim.apply(sim.prepare(list(ARM), _pts((0.0, q0), (2.0, a), (5.0, b), (7.0, q0)), "cage",
                           "kettle", CouplingRequest.CAGED, 0.0))
     phi0 = _phi(sim, pivot)
     assert kettle.coupling == CAGED
     span = []
-    for t in np.linspace(0.0, 6.0, 241):
+    for t in np.linspace(0.0, 7.0, 281):
         sim.advance(float(t))
         d_phi = math.remainder(_phi(sim, pivot) - phi0, 2 * math.pi)
         assert kettle.theta_rad - theta0 == pytest.approx(d_phi, abs=1e-9)
@@ -297,7 +300,7 @@ def test_caged_object_follows_the_hand_about_its_pivot(sim_at_handle: SimState) 
         R = kettle.T_world_object[:3, :3] @ T0[:3, :3].T
         assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(d_phi, abs=1e-9)
         assert kettle.T_world_object[2, 3] == pytest.approx(T0[2, 3])
-    assert max(span) - min(span) > 0.5   # the sweep really turned the object (~37 deg)
+    assert max(span) - min(span) > 0.5   # the sweep really turned the object
     assert kettle.theta_rad == pytest.approx(theta0, abs=1e-9)   # back where it started
 
 

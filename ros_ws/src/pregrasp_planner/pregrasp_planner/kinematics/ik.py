@@ -25,6 +25,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from wam_description.models import wam_parameters
 
 __all__ = ["WAM_DH", "DEFAULT_FREE_STEP_RAD", "MIN_SEPARATION_RAD", "WamIkParameters", "IkSolver",
            "dh_forward_kinematics", "solve_ik", "solve_ik_batch"]
@@ -70,8 +71,8 @@ class WamIkParameters:
     T_world_frame0: FloatArray
     T_flange_tool: FloatArray
     dh: tuple[tuple[float, float, float], ...] = WAM_DH
-    q_lower: FloatArray = field(default_factory=lambda: np.array([-2.6, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0]))
-    q_upper: FloatArray = field(default_factory=lambda: np.array([2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0]))
+    q_lower: FloatArray = field(default_factory=lambda: np.array(wam_parameters.Q_LOWER_RAD))
+    q_upper: FloatArray = field(default_factory=lambda: np.array(wam_parameters.Q_UPPER_RAD))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_world_frame0", _as_matrix4(self.T_world_frame0, "T_world_frame0"))

@@ -84,7 +84,7 @@ class FetchRun:
         self.plan_only = False
         self.object_name, self.destination, self.seed = gh.request.object_name, "", 0
         self.theta_i = 0.0  # presented orientation [rad], read from the simulator
-        self.q_now = np.zeros(7)
+        self.q_now = np.array(Q_HOME_RAD)  # until the simulator reports
         self.run_id = f"{time.strftime('%Y%m%dT%H%M%S')}_{gh.request.object_name}"
         self.goal_id_hex = bytes(gh.goal_id.uuid).hex()  # unique per goal, unlike run_id
 

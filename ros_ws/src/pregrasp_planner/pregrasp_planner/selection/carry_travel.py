@@ -5,7 +5,7 @@ its twin with J1 turned by about pi and J2 negated. Both are fine for grasping, 
 metric cannot tell them apart, but from a twin the destination is often only reachable by
 swinging J1 through 4 rad with the object held upright behind the arm: on the skillet scenes the
 transport planner timed out (60 s) from every such grasp and took ~0.3 s from the main family.
-J1 cannot wrap (its range is +-2.6 rad), and leaving the shoulder branch with the object upright
+J1 cannot wrap (its range is 0.54..5.74 rad, herb.md §4), and leaving the shoulder branch with the object upright
 passes a singularity, so the J1 travel to the nearest destination IK solution in the same
 shoulder branch is a cheap, purely kinematic predictor of a long, hard transport.
 

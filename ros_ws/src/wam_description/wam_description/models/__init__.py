@@ -6,9 +6,9 @@ arm joints with the fingers locked at a preshape. Results are cached per (base p
 like pyroboplan's ``models`` module: treat the returned models as read-only and create your own
 ``pin.Data`` from them.
 
-Conventions: SI units; world z up, gravity (0, 0, -9.81) m/s² in world. J1 uses the manual's
-symmetric ±2.6 rad range, NOT HERB's re-zeroed (+pi) one: q = 0 is the arm straight forward
-(world +x for an identity base pose), horizontal at the shoulder height 0.915 m.
+Conventions: SI units; world z up, gravity (0, 0, -9.81) m/s² in world. J1 uses HERB's
+range 0.5416..5.7416 rad (herb.md §4, see :mod:`.wam_parameters`); q = 0 (outside it) is the
+arm straight forward (world +x for an identity base pose), horizontal at the shoulder height.
 """
 
 from __future__ import annotations
@@ -52,8 +52,11 @@ SHOULDER_FRAME = "wam_shoulder"  # Barrett DH frame 0 (J1/J2 intersection)
 # test_robot_model.py). The arm cannot hang low any more: with the body modelled, no sampled
 # configuration with the grasp point below 0.78 m is free in all four scenes (the chassis fills
 # the space below the table, counters and a cabinet flank it), and the previous home (-0.19,
-# -1.70, -1.24, 2.20, -0.19, -0.80, -0.20) put the hand inside the Segway base.
-Q_HOME_RAD: tuple[float, ...] = (0.11, 1.60, -2.06, 2.41, -3.07, 0.34, -0.40)
+# -1.70, -1.24, 2.20, -0.19, -0.80, -0.20) put the hand inside the Segway base. With HERB's J1
+# range this is the shoulder twin (q1 + pi, -q2, q3 + pi) of the posture found then,
+# (0.11, 1.60, -2.06, ...), whose J1 lies in HERB's stop band: links 3..7 are where they were,
+# only the J1/J2 housings turn half a revolution about their axes.
+Q_HOME_RAD: tuple[float, ...] = (3.25, -1.60, 1.08, 2.41, -3.07, 0.34, -0.40)
 
 
 def _readonly(values: object) -> np.ndarray:

@@ -42,8 +42,8 @@ in its kinematics. herb_description's j1 origin has rpy ~0 and the same mount an
 chain, and herb.md's computed poses come out of our chain with HERB's J1 values unchanged:
 J1 = pi, J2 = -pi/2 points up (elbow z 1.465, herb.md §1), and relaxed_home with J1 = 0.64 puts
 the left elbow at (0.019, 0.511, 0.468) (herb.md §3), whereas 0.64 - pi would hold the arm up
-over the head (elbow z 1.36). So HERB's angles are ours modulo 2 pi, and 0.64 is inside our
-symmetric +-2.6 range as it is.
+over the head (elbow z 1.36). So HERB's angles are ours, and so are its J1 limits
+(:data:`.wam_parameters.Q_LOWER_RAD`).
 """
 
 from __future__ import annotations

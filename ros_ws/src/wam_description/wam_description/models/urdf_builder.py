@@ -197,7 +197,7 @@ _HEADER_COMMENT = """\
        cable limits herb_description uses. The continuous joint torques, the per-motor peaks of
        the J2/J3 and J5/J6 cable differentials and the reflected motor inertia (armature) have no
        URDF field: they live in wam_parameters.py and the loader applies the armature.
-       J1 uses the manual's symmetric +-2.6 rad range (q = 0: arm straight forward on HERB).
+       J1 uses HERB's range 0.5416..5.7416 (herb.md section 4; q = 0: arm straight forward).
        herb_body and herb_left_arm: HERB 2.5's body and its left arm at relaxed_home as
        collision primitives (shared/reference/herb.md; wam_description/models/herb_body.py). -->"""
 

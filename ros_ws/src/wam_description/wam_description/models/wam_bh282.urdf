@@ -7,7 +7,7 @@
        cable limits herb_description uses. The continuous joint torques, the per-motor peaks of
        the J2/J3 and J5/J6 cable differentials and the reflected motor inertia (armature) have no
        URDF field: they live in wam_parameters.py and the loader applies the armature.
-       J1 uses the manual's symmetric +-2.6 rad range (q = 0: arm straight forward on HERB).
+       J1 uses HERB's range 0.5416..5.7416 (herb.md section 4; q = 0: arm straight forward).
        herb_body and herb_left_arm: HERB 2.5's body and its left arm at relaxed_home as
        collision primitives (shared/reference/herb.md; wam_description/models/herb_body.py). -->
   <material name="wam_grey"><color rgba="0.75 0.75 0.78 1"/></material>
@@ -440,7 +440,7 @@
     <child link="wam_link1"/>
     <origin xyz="0.22 0.14 0.346" rpy="0 0 0"/>
     <axis xyz="0 0 1.0"/>
-    <limit lower="-2.6" upper="2.6" effort="75.0" velocity="0.75"/>
+    <limit lower="0.541592653589793" upper="5.741592653589793" effort="75.0" velocity="0.75"/>
   </joint>
   <link name="wam_link1">
     <inertial>

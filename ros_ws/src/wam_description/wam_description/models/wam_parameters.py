@@ -5,9 +5,14 @@ comment says "our choice" or "derived". SI units throughout: m, rad, kg, N·m, k
 also carried in the names (``_m``, ``_rad``, ``_rad_s``, ``_nm``, ``_kg``).
 
 Joint conventions: Barrett standard (Spong) DH, ``T_i = Rz(theta_i) Tz(d_i) Tx(a_i) Rx(alpha_i)``,
-theta offsets 0, q = 0 is the arm straight along the wam_base z axis (wam.md §1). J1 uses the
-manual's symmetric ±2.6 rad range, NOT HERB's re-zeroed (+pi) range: on HERB's mount q1 = 0 points
-the arm straight forward (wam.md §2, §6).
+theta offsets 0, q = 0 is the arm straight along the wam_base z axis (wam.md §1). J1 uses HERB's
+range 0.5416..5.7416 rad (herb.md §4: the manual's ±2.6 shifted by +pi), because our chain is
+herb_description's with the same zero: herb.md's computed poses (``vertical`` at J1 = pi,
+``relaxed_home`` at 5.73 / 0.55) come out of it with HERB's J1 values unchanged (see
+:mod:`.herb_body`). On HERB q1 = 0 points the arm straight forward, and the J1 stop sits around
+there: J1 within 0.54 rad of 0 is out of reach. (The manual's symmetric ±2.6, used here before,
+put the stop around pi instead: it allowed the real arm's stop band and forbade 2.6..3.68,
+where herbpy's ``vertical`` and ``carry_pose`` are.)
 
 Nothing in this module imports pinocchio, so planners and tests can read the numbers cheaply.
 """
@@ -76,9 +81,11 @@ ARM_LINK_NAMES: tuple[str, ...] = tuple(f"wam_link{i}" for i in range(1, 8))
 # §2 Joint limits
 # ---------------------------------------------------------------------------------------------
 
-# wam.md §2, Barrett manual AH.00 Table 6 (symmetric J1, see module docstring).
-Q_LOWER_RAD: tuple[float, ...] = (-2.6, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0)
-Q_UPPER_RAD: tuple[float, ...] = (2.6, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0)
+# herb.md §4 (HERB's wam_params.urdf.xacro) = wam.md §2's manual AH.00 Table 6 with J1 + pi
+# (see module docstring).
+J1_OFFSET_RAD: float = math.pi
+Q_LOWER_RAD: tuple[float, ...] = (-2.6 + J1_OFFSET_RAD, -2.0, -2.8, -0.9, -4.76, -1.6, -3.0)
+Q_UPPER_RAD: tuple[float, ...] = (2.6 + J1_OFFSET_RAD, 2.0, 2.8, 3.1, 1.24, 1.6, 3.0)
 # wam.md §2, herb URDF / OWD 2013 defaults (what HERB actually ran with).
 V_MAX_RAD_S: tuple[float, ...] = (0.75, 0.75, 2.0, 2.0, 2.5, 2.5, 2.5)
 # Our choice (wam.md has no acceleration limits): 2x the velocity limit per second, i.e. every
