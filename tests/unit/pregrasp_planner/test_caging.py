@@ -66,16 +66,16 @@ def _rz(a: float) -> np.ndarray:
 
 
 class Recheck:
-    """Hand (URDF collision geometry of the full, fingered model at the 'cage' preshape)
+    """Hand (URDF collision geometry of the full, fingered model at a caging preshape)
     against the object in its frame, with coal: no planner code involved."""
 
-    def __init__(self) -> None:
+    def __init__(self, preshape: str = "cage") -> None:
         wam = load_wam()
         model = wam.full_model
         data = model.createData()
         gm = pin.buildGeomFromUrdfString(model, wam.urdf, pin.COLLISION)
         gd = pin.GeometryData(gm)
-        pin.forwardKinematics(model, data, wam.arm_q_to_full_q(np.zeros(7), "cage"))
+        pin.forwardKinematics(model, data, wam.arm_q_to_full_q(np.zeros(7), preshape))
         pin.updateFramePlacements(model, data)
         pin.updateGeometryPlacements(model, data, gm, gd)
         T_grasp_world = np.linalg.inv(data.oMf[model.getFrameId(GRASP_FRAME)].homogeneous)
@@ -121,16 +121,28 @@ def _handle_point(obj, T: np.ndarray) -> np.ndarray:
     return c + axis * np.clip(axis @ (T[:3, 3] - c), -handle.dims[1] / 2, handle.dims[1] / 2)
 
 
-def _blocked_both_ways(recheck: Recheck, obj, T: np.ndarray, p_obj: np.ndarray) -> str | None:
+def _between_palm_and_spread_fingers(p: np.ndarray) -> bool:
+    """The same for 'spread_cage': F1 and F2 face each other across x from knuckles at
+    +-(spread pivot 0.025 + spread link 0.05) m, F3 lies open, so the region is bounded in x
+    by the knuckles and in z as above; along y (the bar) by the palm's half length 0.055 m."""
+    z_palm = wp.PALM_FACE_FROM_HAND_BASE_M - wp.GRASP_POINT_FROM_HAND_BASE_M
+    z_tips = 0.17 - wp.GRASP_POINT_FROM_HAND_BASE_M
+    return bool(z_palm < p[2] < z_tips + 0.01 and abs(p[0]) < wp.SPREAD_PIVOT_X_M + 0.05
+                and abs(p[1]) < 0.055)
+
+
+def _blocked_both_ways(recheck: Recheck, obj, T: np.ndarray, p_obj: np.ndarray,
+                       inside=_between_palm_and_fingers) -> str | None:
     """None if turning the object either way (0.5 deg steps, up to 30 deg) touches the hand
-    before the handle point leaves the palm/finger region; else what went wrong."""
+    before the handle point leaves the palm/finger region (``inside``); else what went
+    wrong."""
     for sign in (-1.0, 1.0):
         for deg in np.arange(0.5, 30.01, 0.5):
             delta = sign * math.radians(deg)
             if recheck.touches(obj, T, delta):
                 break  # blocked: the hand pushes the object from here on
             p = np.linalg.inv(T) @ _rz(delta) @ np.append(p_obj, 1.0)
-            if not _between_palm_and_fingers(p[:3]):
+            if not inside(p[:3]):
                 return f"handle escapes at {math.degrees(delta):.1f} deg ({p[:3]})"
         else:
             return f"not blocked within 30 deg turning {sign:+.0f}"
@@ -181,6 +193,48 @@ def test_caging_set_is_non_empty_and_every_grasp_rechecks(sets, recheck, scene_n
         lo, hi = cs.contact_angles_rad[i]
         assert lo <= 0.0 <= hi
         assert recheck.touches(obj, T, lo) and recheck.touches(obj, T, hi)
+
+
+@pytest.fixture(scope="module")
+def spread_sets() -> dict[str, caging.CagingSet]:
+    """Each object's 'spread_cage' caging set (the second preshape), by object name."""
+    wam = load_wam()
+    out = {}
+    for s, n in OBJECTS:
+        if n not in out:
+            out[n] = caging.compute_caging_set(wam, load_scene(s).objects[n],
+                                               preshape="spread_cage")
+    return out
+
+
+@pytest.mark.parametrize("object_name", sorted({n for _, n in OBJECTS}))
+def test_the_spread_cage_holds_the_bar_across_the_other_hand_axis(spread_sets,
+                                                                  object_name) -> None:
+    """The second preshape: F1/F2 spread to face each other, F3 open. Its grasps hold the bar
+    along the hand's y axis (the 'cage' grasps: along x), and every re-checked one (coal, the
+    URDF's hand at 'spread_cage') is free at rest and blocks the turning object both ways
+    before the handle leaves the region between the palm and F1/F2."""
+    cs = spread_sets[object_name]
+    scene_name = next(s for s, n in OBJECTS if n == object_name)
+    obj = load_scene(scene_name).objects[object_name]
+    assert cs.preshape == "spread_cage" and len(cs) >= 50, (object_name, len(cs))
+    handle = obj.handle_primitive
+    axis = handle.T_object_prim[:3, 2]
+    for T in cs.T_object_grasp:
+        assert abs(abs(T[:3, 1] @ axis) - 1.0) < 1e-9
+        p = np.linalg.inv(T) @ np.append(_handle_point(obj, T), 1.0)
+        assert abs(p[0]) < 1e-9 and abs(p[1]) < 1e-9
+        assert min(abs(p[2] - s) for s in CagingConfig().standoffs_m) < 1e-9
+    # The cage is F1/F2's: along the bar it is one finger wide, not F3's open length.
+    assert cs.cage_volume.hi[1] < 0.02 < cs.cage_volume.hi[0]
+    recheck = Recheck("spread_cage")
+    rows = np.unique(np.linspace(0, len(cs) - 1, min(len(cs), 12)).round().astype(int))
+    for i in rows:
+        T = cs.T_object_grasp[i]
+        assert not recheck.touches(obj, T, 0.0), f"grasp {i} penetrates {object_name} at rest"
+        why = _blocked_both_ways(recheck, obj, T, _handle_point(obj, T),
+                                 _between_palm_and_spread_fingers)
+        assert why is None, f"grasp {i}: {why}"
 
 
 def test_contact_angles_are_where_the_object_first_touches(sets, recheck) -> None:
@@ -353,7 +407,8 @@ def test_too_many_candidates_are_refused_before_any_work() -> None:
 
 
 def test_cage_volume_matches_the_preshape_note() -> None:
-    vol = caging.cage_volume(caging.hand_shapes_in_grasp_frame(load_wam()))
+    vol, in_cage_frame = caging.cage_volume(caging.hand_shapes_in_grasp_frame(load_wam()))
+    assert in_cage_frame == vol  # 'cage' holds the bar along the grasp frame's x
     assert vol.lo[2] == pytest.approx(-0.035, abs=1e-6)  # palm face, 0.085 m above the base
     assert 0.045 < vol.hi[2] < 0.07  # fingertips ~0.17-0.18 m above the hand base
     assert 0.025 < vol.hi[1] < 0.04 and vol.lo[1] == -vol.hi[1]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.task import PipelineConfig, direct_configurations, plan_fetch
 from pregrasp_planner.planners.rotation.config import RotationConfig
+from pregrasp_planner.planners.rotation.planner import plan_caging_rotation
 from pregrasp_referee.fetch_plan import validate_fetch_plan
 from wam_description.models import load_wam
 from wam_description.scene import load_scene
@@ -132,9 +134,16 @@ def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx, ref
     plan = plan_fetch(ctx, OBJECT, theta_initial_rad=theta_i, seed=0, config=config)
     assert plan.rotation_fell_back and plan.reach_widened
     assert plan.success, plan.failure
-    # The failed first reach (time not in any returned stage) kept to its shorter limit.
+    # The failed first reach kept to its shorter limit: the time in no returned stage is that
+    # reach's and the failed rotation's (timed here again, both preshapes' searches and proofs
+    # that they cannot cage; the caging sets are cached in ctx by now).
+    t0 = time.perf_counter()
+    with pytest.raises(PlanningError):
+        plan_caging_rotation(ctx, OBJECT, theta_i, plan.selection.theta_target_rad,
+                             config=config.rotation, seed=0, q_reference=ctx.wam.q_home)
+    rotation_failure_s = time.perf_counter() - t0
     unaccounted_s = plan.planning_time_s - sum(s.planning_time_s for s in plan.stages)
-    assert unaccounted_s < config.target_reach_time_limit_s + 2.0
+    assert unaccounted_s < config.target_reach_time_limit_s + rotation_failure_s + 1.0
     q_grasp = plan.stage("reach").path[-1]
     q_t = direct_configurations(plan.selection.candidates, theta_i)
     assert np.min(np.max(np.abs(q_t - q_grasp), axis=1)) > 1e-6  # not one of q_t

@@ -50,9 +50,9 @@ def _validate(ctx: PlanningContext, result: RotationResult, object_name: str, th
     assert pv.check_limits(path, ctx.wam) == []
     assert pv.check_continuity(path, cfg.interpolation_step_rad + 1e-9) == []
     assert pv.check_rotation(path, th, ctx.wam, scene, object_name, theta_i, theta_t,
-                             preshape="cage") == []
-    # Stricter than caging needs: the cage-preshape hand does not touch the object at all.
-    assert pv.check_collision_free(path, ctx.wam, scene, preshape="cage",
+                             preshape=result.hand_preshape) == []
+    # Stricter than caging needs: the caging hand does not touch the object at all.
+    assert pv.check_collision_free(path, ctx.wam, scene, preshape=result.hand_preshape,
                                    object_name=object_name, object_thetas=th,
                                    hand_may_touch_object=False) == []
     # At every search node the hand is exactly at its caging grasp on the turned object.
@@ -154,7 +154,10 @@ def test_expansions_exhausted_for_a_large_turn(ctxs, direction: str) -> None:
         plan_caging_rotation(ctx, "skillet", theta_i, theta_i + math.radians(60), config=cfg)
     err = info.value
     assert err.code == ErrorCode.EXPANSIONS_EXHAUSTED and "best theta" in err.reason
-    assert len(err.details) == (2 if direction == "both" else 1)
+    # one line per search: per caging preshape, and per direction with 'both'
+    assert len(err.details) == len(cfg.hand_preshapes) * (2 if direction == "both" else 1)
+    assert [d.split(":")[0] for d in err.details[::len(err.details) // 2]] == list(
+        cfg.hand_preshapes)
 
 
 def test_a_grazing_edge_is_dropped_and_the_search_goes_on(ctxs, monkeypatch) -> None:
@@ -244,3 +247,42 @@ def test_watering_can_turns_past_a_wrist_singularity() -> None:
     result = plan_caging_rotation(ctx, "watering_can", theta_i, theta_t, seed=0)
     assert result.expansions <= 200
     _validate(ctx, result, "watering_can", theta_i, theta_t)
+
+
+def test_the_spread_cage_turns_the_kettle_where_the_hook_cannot(ctxs) -> None:
+    """The second caging preshape (F1/F2 spread to face each other across the bar, F3 open) is
+    tried when the hook cage fails: with the kettle at 220 deg no 'cage' grasp has a
+    collision-free configuration, a 'spread_cage' one does, and that rotation passes the
+    referee's caging test for the preshape it reports."""
+    ctx = ctxs["kettle_counter"]
+    theta_i, theta_t = math.radians(220.0), math.radians(240.0)
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "kettle", theta_i, theta_t,
+                             config=RotationConfig(hand_preshapes=("cage",)))
+    assert info.value.code == ErrorCode.NOT_CAGEABLE and "'cage'" in info.value.reason
+    result = plan_caging_rotation(ctx, "kettle", theta_i, theta_t)
+    assert result.hand_preshape == "spread_cage" == result.caging_set.preshape
+    _validate(ctx, result, "kettle", theta_i, theta_t)
+    # The hook cage's referee test does not accept the spread cage's path: the preshape matters.
+    scene = load_scene(ctx.scene.name)
+    assert pv.check_rotation(result.path, result.object_thetas, ctx.wam, scene, "kettle",
+                             theta_i, theta_t, preshape="cage") != []
+
+
+def test_every_preshape_failing_is_reported_per_preshape(ctxs) -> None:
+    ctx = ctxs["kettle_counter"]
+    theta = math.radians(180.0)  # handle toward the robot: neither preshape cages
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "kettle", theta, theta + math.radians(20.0))
+    err = info.value
+    assert err.code == ErrorCode.NOT_CAGEABLE
+    assert "cage: no collision-free 'cage'" in err.reason
+    assert "spread_cage: no collision-free 'spread_cage'" in err.reason
+
+
+@pytest.mark.parametrize("bad", [(), ("cage", "cage"), ("fist",), ["cage"]])
+def test_bad_hand_preshapes_are_a_typed_error(bad) -> None:
+    with pytest.raises(PlanningError) as info:
+        RotationConfig(hand_preshapes=bad)
+    assert info.value.code == ErrorCode.INVALID_GOAL and "hand_preshapes" in info.value.reason
+    assert "spread_cage" in info.value.reason  # names the valid ones

@@ -309,14 +309,31 @@ def test_rotation_ending_at_the_wrong_theta_is_rejected(wam, scene, rotation) ->
     assert len(turns) == 10 and turns[0].startswith("point 20->21"), msgs
 
 
-def test_half_open_hand_fails_the_escape_test(wam, scene, rotation) -> None:
-    """F3 left open: the handle is still inside the palm/finger hull, but turning the kettle
-    toward F3 lets it out without any contact, which only the Diankov test sees."""
+@pytest.mark.parametrize("preshape, normal_axis", [("cage", 0), ("spread_cage", 1)])
+def test_the_cage_plane_is_where_the_curled_fingers_close(wam, scene, preshape,
+                                                         normal_axis) -> None:
+    """The hook cage closes all three fingers in the grasp frame's y-z plane (F1/F2 side by
+    side along x); the spread cage closes F1 and F2 toward each other in x-z, F3 lying open
+    is no part of it. Either way the polygon has fingers on both sides of the palm axis."""
+    from pregrasp_referee.cage_test import CageTest
+
+    cage = CageTest(CollisionWorld(wam, scene, preshape))
+    assert cage.normal_axis == normal_axis
+    across = cage.polygon[:, 0]  # the plane's in-plane horizontal axis: y for cage, x spread
+    assert across.min() < -0.02 and across.max() > 0.02
+    with pytest.raises(RuntimeError, match="no curled finger"):
+        CageTest(CollisionWorld(wam, scene, "open"))
+
+
+def test_half_open_hand_is_not_a_cage(wam, scene, rotation) -> None:
+    """F3 left open: an open finger encloses nothing, so the cage is F1/F2's and the palm's
+    alone, which the handle's axis passes outside of (and turning the kettle toward F3 lets it
+    out without any contact, the Diankov test)."""
     path, thetas = rotation
     half_open = dict(wam.hand_q("cage")) | {"bh_j32": 0.0, "bh_j33": 0.0}
     msgs = check_rotation(path, thetas, wam, scene, OBJECT, thetas[0], thetas[-1],
                           preshape=half_open, cage_test_points=3)
-    assert msgs and all("escapes the cage" in m for m in msgs), msgs
+    assert msgs and all("not caged" in m or "escapes the cage" in m for m in msgs), msgs
 
 
 def test_finger_penetrating_the_handle_is_rejected(wam, scene, rotation, ik) -> None:

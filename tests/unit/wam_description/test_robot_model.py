@@ -267,7 +267,7 @@ def test_differential_torque_map(wam: WamModel) -> None:
 
 def test_hand_preshapes_within_limits(wam: WamModel) -> None:
     full = wam.full_model
-    assert set(wam.hand_preshapes) >= {"open", "cage", "closed"}
+    assert set(wam.hand_preshapes) >= {"open", "cage", "closed", "spread_cage"}
     for name in wam.hand_preshapes:
         q = wam.arm_q_to_full_q(wam.q_home, name)
         assert np.all(q >= full.lowerPositionLimit - 1e-12)
@@ -276,7 +276,7 @@ def test_hand_preshapes_within_limits(wam: WamModel) -> None:
 
 def test_reduced_model_matches_full_model_at_preshape() -> None:
     rng = np.random.default_rng(5)
-    for preshape in ("open", "cage", "closed"):
+    for preshape in ("open", "cage", "closed", "spread_cage"):
         w = load_wam(hand_preshape=preshape)
         assert w.model.nq == 7 and w.full_model.nq == 15
         assert tuple(w.model.names[1:]) == w.arm_joint_names
@@ -298,7 +298,7 @@ def test_load_wam_is_cached() -> None:
 # ---- collision table and home --------------------------------------------------------------
 
 
-@pytest.mark.parametrize("preshape", ["open", "cage", "closed"])
+@pytest.mark.parametrize("preshape", ["open", "cage", "closed", "spread_cage"])
 def test_collision_primitives_are_well_formed(preshape: str) -> None:
     w = load_wam(hand_preshape=preshape)
     assert len({p.name for p in w.collision_primitives}) == len(w.collision_primitives)
@@ -340,7 +340,7 @@ def _self_clearance(w: WamModel, q: np.ndarray) -> float:
                if not is_collision_allowed(a, b))
 
 
-@pytest.mark.parametrize("preshape", ["open", "cage", "closed"])
+@pytest.mark.parametrize("preshape", ["open", "cage", "closed", "spread_cage"])
 def test_q_home_in_limits_and_self_collision_free(preshape: str) -> None:
     w = load_wam(hand_preshape=preshape)
     assert np.all(w.q_home >= LOWER + 0.3) and np.all(w.q_home <= UPPER - 0.3)

@@ -19,11 +19,16 @@ class CageTest:
     """Independent caging test of one hand preshape (Diankov-style, for a pivoting object).
 
     The cage is the cross-section the palm and the curled fingers enclose, in the plane through
-    ``bh_grasp`` normal to its x axis (the F1/F2 spread axis; the fingers close in y-z). Its
-    polygon is the 2-D convex hull of the finger skeletons projected on that plane: the origin of
-    every link frame from each ``bh_finger{k}_tip`` up to ``bh_base`` (knuckles and joints) and
-    the tip itself, taken from full-model FK. A handle is *in the cage* when its axis segment
-    pierces that plane inside the polygon.
+    ``bh_grasp`` in which those fingers close. A finger is curled when its tip is nearer the
+    palm axis (grasp z), by 5 mm or more, than its farthest joint is (the knuckle); an open
+    finger lying flat, its tip the farthest point out, does not enclose anything.
+    The plane is normal to whichever of the grasp frame's x and y axes the curled fingers'
+    skeletons extend least along: x for the hook cage (F1/F2 beside each other, all three
+    fingers closing in y-z), y when F1 and F2 are spread to face each other across x. Its
+    polygon is the 2-D convex hull of the curled fingers' skeletons projected on that plane: the
+    origin of every link frame from each ``bh_finger{k}_tip`` up to ``bh_base`` (knuckles and
+    joints) and the tip itself, taken from full-model FK. A handle is *in the cage* when its
+    axis segment pierces that plane inside the polygon.
     """
 
     def __init__(self, world: CollisionWorld) -> None:
@@ -38,12 +43,22 @@ class CageTest:
         if not tips:
             raise RuntimeError("no bh_finger{k}_tip frames: cannot build the cage")
         for tip in tips:
-            link = tip
+            link, chain = tip, []
             while link is not None and link != HAND_BASE_FRAME:
-                p = T_grasp_world @ data.oMf[model.getFrameId(link)].homogeneous
-                points.append(p[1:3, 3])
+                chain.append((T_grasp_world @ data.oMf[model.getFrameId(link)].homogeneous)[:3, 3])
                 link = parent.get(link)
-        self.polygon = np.array(points)
+            # chain[0] is the tip; a curled finger's tip is back in from its farthest joint
+            radii = np.hypot(*np.array(chain)[:, :2].T)
+            if radii[0] < radii.max() - 0.005:
+                points.extend(chain)
+        if not points:
+            raise RuntimeError(f"no curled finger in preshape {world.preshape!r}: no cage")
+        skeleton = np.array(points)
+        extent = skeleton.max(axis=0) - skeleton.min(axis=0)
+        #: grasp-frame axis the cage plane is normal to (0: x, 1: y); the plane's two axes
+        self.normal_axis = int(np.argmin(extent[:2]))
+        self.plane_axes = (1 - self.normal_axis, 2)
+        self.polygon = skeleton[:, self.plane_axes]
         hull = ConvexHull(self.polygon)
         self.equations = hull.equations  # unit normals: n . (y, z) + c <= 0 inside
 
@@ -59,14 +74,15 @@ class CageTest:
             a, half = T[:3, 2], 0.5 * dims[1]
         else:
             a, half = T[:3, 2], 0.0
-        c = T[:3, 3]
-        if abs(a[0]) < 1e-6:
+        c, n = T[:3, 3], self.normal_axis
+        if abs(a[n]) < 1e-6:
             return math.inf
-        s = -c[0] / a[0]
+        s = -c[n] / a[n]
         if abs(s) > half:
             return abs(s) - half + 1e-3  # the bar ends before it reaches the fingers' plane
         p = c + s * a
-        return float(np.max(self.equations[:, :2] @ p[1:3] + self.equations[:, 2]))
+        return float(np.max(self.equations[:, :2] @ p[list(self.plane_axes)]
+                            + self.equations[:, 2]))
 
     def hand_distances(self, prims: Iterable[tuple[object, np.ndarray]]) -> np.ndarray:
         """Signed distances [m] (hand shape x primitive) for prims (Primitive, T_world_prim),

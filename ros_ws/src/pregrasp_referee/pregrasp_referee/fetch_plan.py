@@ -19,8 +19,8 @@ def validate_fetch_plan(wam: WamModel, scene: Scene, plan: Any, *,
     """Violations (empty = valid) of a successful FetchPlan, each prefixed by its stage.
 
     The validators' whole-plan check for rotation, reach and transport, the same checks for the
-    approach to the caging grasp (cage preshape, object standing at theta_i), and that the
-    stages chain from home. Tolerances [rad]: max_step_rad between consecutive points (max-norm;
+    approach to the caging grasp (in the caging preshape the plan records, object standing at
+    theta_i), and that the stages chain from home. Tolerances [rad]: max_step_rad between consecutive points (max-norm;
     the 1e-9 absorbs the resampler's rounding), junction_tol_rad where stages meet,
     start_tol_rad from home, collision_resolution_rad between collision samples of the approach.
     """
@@ -33,13 +33,15 @@ def validate_fetch_plan(wam: WamModel, scene: Scene, plan: Any, *,
         theta_i=plan.theta_initial_rad, theta_t=plan.theta_target_rad,
         rotation_path=None if rotation is None else rotation.path,
         rotation_thetas=None if rotation is None else rotation.object_thetas,
+        rotation_preshape="cage" if rotation is None else rotation.hand_preshape,
         reach_path=stage["reach"].path, transport_path=transport.path,
         T_grasp_object=plan.T_grasp_object, max_step_rad=max_step_rad,
         junction_tol_rad=junction_tol_rad)
     first = plan.stages[1] if plan.stages[0].name == "selection" else plan.stages[0]
     approach = stage.get("approach")
     if approach is not None:
-        msgs = (pv.check_collision_free(approach.path, wam, scene, preshape="cage",
+        msgs = (pv.check_collision_free(approach.path, wam, scene,
+                                        preshape=approach.hand_preshape,
                                         object_name=obj, object_thetas=plan.theta_initial_rad,
                                         resolution_rad=collision_resolution_rad)
                 + pv.check_limits(approach.path, wam)

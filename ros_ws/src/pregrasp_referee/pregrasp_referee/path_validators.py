@@ -333,12 +333,14 @@ def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
                   destination: str | None = None, theta_i: float | None = None,
                   theta_t: float | None = None, rotation_path: np.ndarray | None = None,
                   rotation_thetas: Sequence[float] | None = None,
+                  rotation_preshape: Preshape = "cage",
                   reach_path: np.ndarray | None = None, transport_path: np.ndarray | None = None,
                   T_grasp_object: np.ndarray | None = None, tol_rad: float | None = None,
                   max_step_rad: float = 0.05, junction_tol_rad: float = 1e-3) -> list[str]:
     """Every check for a pipeline result given as plain arrays; messages prefixed by stage.
 
-    Stages (each optional): rotation (cage preshape, object turning theta_i -> theta_t), reach
+    Stages (each optional): rotation (caging preshape ``rotation_preshape``, object turning
+    theta_i -> theta_t), reach
     (open hand, object standing at theta_t, or theta_i without a rotation), transport (closed
     hand, object held by T_grasp_object, ending in ``destination``; tol_rad defaults to the
     object's upright tolerance). Consecutive stages must meet within junction_tol_rad.
@@ -356,11 +358,12 @@ def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
         if rotation_thetas is None or theta_t is None:
             raise ValueError("a rotation needs rotation_thetas and theta_t")
         stages.append(("rotation", rotation_path))
-        add("rotation", check_collision_free(rotation_path, wam, scene, preshape="cage",
+        add("rotation", check_collision_free(rotation_path, wam, scene,
+                                             preshape=rotation_preshape,
                                              object_name=object_name,
                                              object_thetas=rotation_thetas))
         add("rotation", check_rotation(rotation_path, rotation_thetas, wam, scene, object_name,
-                                       theta_i, theta_t))
+                                       theta_i, theta_t, preshape=rotation_preshape))
     if reach_path is not None:
         stages.append(("reach", reach_path))
         add("reach", check_collision_free(reach_path, wam, scene, preshape="open",

@@ -106,10 +106,11 @@ class FetchRun:
 
     def publish(self, stage: str, code: int, message: str = "", trajectory=None,
                 thetas=(), theta: float = 0.0, planning_s: float = 0.0,
-                execution_s: float = 0.0) -> None:
+                execution_s: float = 0.0, hand_preshape: str = "") -> None:
         msg = StageResult(run_id=self.run_id, stage=stage, error_code=int(code),
                           error_message=message, theta_rad=float(theta),
                           object_theta_rad=[float(t) for t in thetas],
+                          hand_preshape=hand_preshape,
                           planning_time_s=float(planning_s), execution_time_s=float(execution_s))
         msg.header.stamp = self.node.get_clock().now().to_msg()
         if trajectory is not None:
@@ -278,15 +279,19 @@ class FetchRun:
         E, name = ExecuteTrajectory.Goal, self.object_name
         res, theta = plan
         if stage == "rotation":
-            t_a = await self.run_trajectory("approach", res.approach, "cage", name,
+            if not res.hand_preshape:  # an empty preshape would keep the hand as it is
+                raise PlanningError("rotation", ErrorCode.INTERNAL_ERROR,
+                                    "the rotation planner's result names no hand_preshape")
+            t_a = await self.run_trajectory("approach", res.approach, res.hand_preshape, name,
                                             E.COUPLING_FREE)
             self.publish("approach", 0, trajectory=res.approach, theta=self.theta_i,
-                         execution_s=t_a)
-            t_r = await self.run_trajectory("rotation", res.rotation, "cage", name,
+                         execution_s=t_a, hand_preshape=res.hand_preshape)
+            t_r = await self.run_trajectory("rotation", res.rotation, res.hand_preshape, name,
                                             E.COUPLING_CAGED)
             self.timing("rotation", res.planning_time_s, t_a + t_r)
             self.publish("rotation", 0, trajectory=res.rotation, thetas=res.object_theta_rad,
-                         theta=theta, planning_s=res.planning_time_s, execution_s=t_r)
+                         theta=theta, planning_s=res.planning_time_s, execution_s=t_r,
+                         hand_preshape=res.hand_preshape)
             self.result.rotation_used = True
             self.result.theta_target_rad = theta
             return

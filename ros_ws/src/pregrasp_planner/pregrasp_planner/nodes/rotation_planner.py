@@ -48,8 +48,9 @@ class RotationPlannerNode(PlannerServer):
                               object_theta_rad=goal.theta_initial_rad,
                               config=ReachConfig(time_limit_s=goal.time_limit_s or
                                                  ReachConfig.time_limit_s,
-                                                 hand_preshape="cage"),
+                                                 hand_preshape=rotation.hand_preshape),
                               seed=goal.seed, should_stop=should_stop)
+        result.hand_preshape = rotation.hand_preshape
         result.approach, _ = timed_trajectory(approach.path, self.ctx.wam, names)
         result.rotation, samples = timed_trajectory(path, self.ctx.wam, names)
         result.object_theta_rad = [float(t) for t in values_along(path, thetas, samples)]

@@ -65,12 +65,15 @@ class StagePlan:
         path: (n, 7) joint path [rad] (empty for selection).
         planning_time_s: wall clock [s].
         object_thetas: (n,) object yaw along the path [rad] (rotation only).
+        hand_preshape: the caging preshape the hand holds (approach and rotation; '' for the
+            other stages, whose hand is 'open' for the reach and 'closed' for the transport).
     """
 
     name: str
     path: np.ndarray
     planning_time_s: float
     object_thetas: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    hand_preshape: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,10 +154,12 @@ class _LibraryStages:
                                         seed=self.seed, q_reference=self.q,
                                         should_stop=self._should_stop,
                                         progress=self._report("rotation"))
-        # The hand takes its cage shape before it moves, so the approach ends in a caging grasp.
+        # The hand takes the rotation's caging shape before it moves, so the approach ends in
+        # a caging grasp.
         approach = plan_reach(self.ctx, self.q, goals=rotation.path[:1],
                               object_name=self.object_name, object_theta_rad=theta_initial_rad,
-                              config=dataclasses.replace(self.config.reach, hand_preshape="cage"),
+                              config=dataclasses.replace(self.config.reach,
+                                                         hand_preshape=rotation.hand_preshape),
                               seed=self.seed, should_stop=self._should_stop,
                               progress=self._report("approach"))
         return approach, rotation
@@ -180,9 +185,11 @@ class _LibraryStages:
         """Record the plan and move the start of the next stage to its end."""
         if stage == "rotation":
             approach, rotation = plan
-            self.plans.append(StagePlan("approach", approach.path, approach.planning_time_s))
+            hand = rotation.hand_preshape
+            self.plans.append(StagePlan("approach", approach.path, approach.planning_time_s,
+                                        hand_preshape=hand))
             self.plans.append(StagePlan("rotation", rotation.path, rotation.planning_time_s,
-                                        rotation.object_thetas))
+                                        rotation.object_thetas, hand))
             self.q = rotation.path[-1].copy()
         elif stage == "reach":
             self.plans.append(StagePlan("reach", plan.path, plan.planning_time_s))

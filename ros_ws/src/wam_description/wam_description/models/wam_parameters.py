@@ -307,10 +307,18 @@ def _preshape(spread: float, proximal: float, distal: float) -> Mapping[str, flo
 #           cannot slip out: caged, not squeezed, as the paper's pivoting rotation needs.
 # - closed: proximal 1.75 rad, distal 0.5625 (coupled): the tips pass the palm axis (F3 between F1
 #           and F2) just above the grasp point, a power grasp on a ~3 cm handle at 0.12 m.
+# - spread_cage: spread pi/2 turns F1 and F2 to face each other across the palm along the hand's
+#           x axis (the BarrettHand's spread range is 0..pi, wam.md §5), curled as in 'cage'
+#           (tips 0.04 m either side of the palm axis, 0.05 m above the grasp point); F3 stays
+#           open, flat in the palm plane, so a bar lying along the hand's y axis (through
+#           F3's side of the palm) is held between F1, F2 and the palm: the second caging
+#           preshape (the bar across the other axis of the hand), e.g. around a vertical grip.
 HAND_PRESHAPES: Mapping[str, Mapping[str, float]] = MappingProxyType({
     "open": _preshape(0.0, 0.0, 0.0),
     "cage": _preshape(0.0, 1.45, DISTAL_COUPLING * 1.45),
     "closed": _preshape(0.0, 1.75, DISTAL_COUPLING * 1.75),
+    "spread_cage": MappingProxyType({**_preshape(HALF_PI, 1.45, DISTAL_COUPLING * 1.45),
+                                     "bh_j32": 0.0, "bh_j33": 0.0}),
 })
 
 # ---------------------------------------------------------------------------------------------

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from wam_description.models.wam_parameters import HAND_PRESHAPES
+
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 
 __all__ = ["MAX_GOAL_CONFIGURATIONS", "ReachConfig", "STAGE"]
@@ -77,6 +79,6 @@ class ReachConfig:
             ("ik_free_step_rad", in_range(self.ik_free_step_rad, 0.01, 1.0), "in [0.01, 1]"),
             ("output_step_rad", self.output_step_rad == 0.0
              or in_range(self.output_step_rad, 1e-3, 10.0), "0 or in [0.001, 10]"),
-            ("hand_preshape", self.hand_preshape in ("open", "cage", "closed"),
-             "'open', 'cage' or 'closed'"),
+            ("hand_preshape", self.hand_preshape in HAND_PRESHAPES,
+             f"one of {sorted(HAND_PRESHAPES)}"),
         ])

@@ -3,8 +3,10 @@
 Precomputation, per object, in the OBJECT frame and without the arm: candidate hand poses
 ``T_object_grasp`` (the ``bh_grasp`` frame) are generated from the geometry of the handle bar and
 of the hand (:mod:`.caging_candidates`: every position along the bar, a full circle of approach
-directions around it, a few standoffs, both hand sides); a candidate is kept if the hand in the
-'cage' preshape
+directions around it, a few standoffs, both hand sides), once per caging preshape
+(:data:`.config.CAGING_PRESHAPES`: 'cage', the curled fingers hooked round a bar along the hand's
+x axis from both sides of it, and 'spread_cage', F1 and F2 spread to face each other across a bar
+along the hand's y axis, F3 open); a candidate is kept if the hand in that preshape
 
 1. does not collide with any primitive of the object at rest (no penetration), and
 2. blocks the handle: for every hand perturbation (the nominal pose plus +-``hand_offset_m``
@@ -16,16 +18,20 @@ directions around it, a few standoffs, both hand sides); a candidate is kept if 
    perturbations ``pivot_perturbations_deg`` (2 and 5 deg) are checked explicitly too: at each,
    the handle is either still inside the cage volume or the sweep was blocked before it.
 
-Definitions (grasp frame g = ``bh_grasp``: z out of the palm, x the F1/F2 spread axis, which
-every candidate aligns with the handle bar; y the closing direction, F1/F2 on -y, F3 on +y):
+Definitions (grasp frame g = ``bh_grasp``: z out of the palm, x the F1/F2 spread axis, along
+which every 'cage' candidate holds the handle bar ('spread_cage': along y); y the closing
+direction of the hook, F1/F2 on -y, F3 on +y):
 
 - handle point: the point of the handle's axis nearest to the nominal grasp origin (for a
   sphere or box handle, its centre), a material point of the object tracked through the sweep;
-- cage volume: the axis-aligned box in g between the palm and the fingertips, from the 'cage'
-  hand shapes: ``x`` within the outer faces of the fingers (+-0.041 m), ``y`` between the inner
-  faces of the opposing proximal links (+-0.034 m), ``z`` from the palm face (-0.035 m) to the
-  highest fingertip point (+0.062 m). A handle point outside it has left the hand: between the
-  fingers and the palm is the only place the hand can push it from.
+- cage volume: the axis-aligned box between the palm and the tips of the curled fingers (an
+  open finger encloses nothing), from the preshape's hand shapes in the cage frame (g turned
+  about z so that its x runs along the bar): along the bar within the fingers' outer faces,
+  across it between the inner faces of the opposing proximal links, ``z`` from the palm face
+  to the highest fingertip point. For 'cage' (cage frame = g): x +-0.041 m, y +-0.034 m, z
+  -0.035..+0.062 m; for 'spread_cage': +-0.016 m along the bar (g y; one finger wide), +-0.059 m
+  across (g x). A handle point outside it has left the hand: between the fingers and the palm
+  is the only place the hand can push it from.
 
 The test lives in :mod:`.caging_tester`. :func:`caging_cache_key` is a sha256 of everything the
 result depends on; the disk cache keyed by it is :mod:`.caging_cache`.
@@ -45,18 +51,19 @@ from wam_description.scene import ObjectModel
 from pregrasp_planner.planners.rotation.caging_candidates import (CagingSummary, CandidateGrid,
                                                                   KeptCells, caging_candidates,
                                                                   summarize)
-from pregrasp_planner.planners.rotation.caging_tester import (CAGE_PRESHAPE, CageVolume,
+from pregrasp_planner.planners.rotation.caging_tester import (CAGE_PRESHAPE, CAGING_PRESHAPES,
+                                                              CageVolume,
                                                               CagingTester, cage_volume,
                                                               hand_shapes_in_grasp_frame,
                                                               handle_point)
 from pregrasp_planner.planners.rotation.config import CagingConfig
 
-__all__ = ["ALGORITHM_VERSION", "CAGE_PRESHAPE", "CageVolume", "CagingSet", "CagingTester",
+__all__ = ["ALGORITHM_VERSION", "CAGE_PRESHAPE", "CAGING_PRESHAPES", "CageVolume", "CagingSet", "CagingTester",
            "cage_volume", "caging_cache_key", "candidate_grid", "compute_caging_set",
            "hand_shapes_in_grasp_frame", "handle_point"]
 
 #: Bump when the candidates or the test change, so stale cache files are never read.
-ALGORITHM_VERSION = "caging-geometry-v2"
+ALGORITHM_VERSION = "caging-geometry-v3"
 
 
 @dataclass(frozen=True, eq=False)
@@ -72,8 +79,10 @@ class CagingSet:
         contact_angles_rad: (n, 2) pivot angles [rad] at which the object first touches the
             nominal hand turning negative (<= 0) and positive (>= 0): the play of the cage.
         num_candidates: candidates tested (``grid.size``).
-        cage_volume: the cage volume used.
+        cage_volume: the cage volume used, grasp frame.
         grid: the candidate grid (:mod:`.caging_candidates`).
+        preshape: the hand preshape that cages (a key of
+            :data:`.caging_tester.CAGING_PRESHAPES`).
     """
 
     object_name: str
@@ -84,6 +93,7 @@ class CagingSet:
     num_candidates: int
     cage_volume: CageVolume
     grid: CandidateGrid
+    preshape: str = CAGE_PRESHAPE
 
     def __len__(self) -> int:
         return int(self.T_object_grasp.shape[0])
@@ -131,17 +141,21 @@ def caging_cache_key(wam: WamModel, obj: ObjectModel, config: CagingConfig,
 
 
 def candidate_grid(tester: CagingTester) -> CandidateGrid:
-    """The candidate grid of the tester's object, sized by its hand's cage volume."""
-    vol = tester.volume
-    return caging_candidates(tester.obj, tester.config, vol.hi[0], (vol.lo[2], vol.hi[2]))
+    """The candidate grid of the tester's object, sized by its hand's cage volume (in the cage
+    frame, x along the bar) and turned to its preshape's bar direction."""
+    vol = tester.cage_frame_volume
+    return caging_candidates(tester.obj, tester.config, vol.hi[0], (vol.lo[2], vol.hi[2]),
+                             tester.bar_yaw_rad)
 
 
 def compute_caging_set(wam: WamModel, obj: ObjectModel, config: CagingConfig | None = None,
-                       poll: Callable[[], None] | None = None) -> CagingSet:
-    """Test every candidate of ``obj``'s handle (:mod:`.caging_candidates`; no cache);
-    ``poll`` is called before each candidate (the planner's cancel check, which raises)."""
+                       poll: Callable[[], None] | None = None,
+                       preshape: str = CAGE_PRESHAPE) -> CagingSet:
+    """Test every candidate of ``obj``'s handle (:mod:`.caging_candidates`; no cache) in the
+    hand ``preshape``; ``poll`` is called before each candidate (the planner's cancel check,
+    which raises)."""
     config = config or CagingConfig()
-    tester = CagingTester(wam, obj, config)
+    tester = CagingTester(wam, obj, config, preshape)
     grid = candidate_grid(tester)
     index = grid.index()
     poses = grid.poses(index)
@@ -153,8 +167,8 @@ def compute_caging_set(wam: WamModel, obj: ObjectModel, config: CagingConfig | N
         if result is not None:
             kept.append(i)
             angles.append(result)
-    key = caging_cache_key(wam, obj, config)
+    key = caging_cache_key(wam, obj, config, preshape)
     return CagingSet(obj.name, key, poses[kept].reshape(-1, 4, 4),
                      index[kept].reshape(-1, 4).astype(np.int64),
                      np.array(angles, dtype=float).reshape(-1, 2), len(poses), tester.volume,
-                     grid)
+                     grid, preshape)

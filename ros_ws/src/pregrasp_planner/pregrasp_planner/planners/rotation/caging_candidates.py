@@ -6,8 +6,11 @@ generates a set of caging grasps given the geometry of the object and the end ef
 module generates the candidates; :mod:`.caging` keeps those that pass the caging test (no
 penetration at rest, the pivot sweep blocked while the handle is inside the cage volume).
 
-Candidates, all in the OBJECT frame, for the ``bh_grasp`` frame g (z out of the palm, x the F1/F2
-spread axis, y the closing direction with F3 on +y):
+Candidates, all in the OBJECT frame, for the cage frame c of a caging preshape: the ``bh_grasp``
+frame g turned about its z so that c's x runs along the caged bar (for 'cage' c = g: x the F1/F2
+spread axis, y the closing direction with F3 on +y; for 'spread_cage' c's x is g's y, between F1
+and F2 spread to face each other). Every formula below is in c; ``CandidateGrid.T_cage_grasp``
+turns a pose to g:
 
 - the bar frame b (:func:`bar_frame`): origin at the middle of the handle bar (the handle
   primitive, a cylinder or capsule), x along the bar axis (the primitive's z), z the roll-0
@@ -48,7 +51,7 @@ plane, within the caging test's perturbation tolerance) and its nearest node of 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -108,12 +111,16 @@ class CandidateGrid:
         positions_m: (nu,) grasp positions u along the bar from its middle [m], increasing.
         rolls_rad: (nr,) rolls about the bar [rad], index k = k * step wrapped to [-pi, pi).
         standoffs_m: (ns,) bar axis in front of the grasp origin along the approach [m].
+        T_cage_grasp: (4, 4) the grasp frame in the cage frame, a turn about their common z
+            (identity for 'cage'; the bar lies along the cage frame's x, see
+            ``caging_tester.CAGING_PRESHAPES``). The grid's formulas hold for the cage frame.
     """
 
     T_object_bar: np.ndarray
     positions_m: np.ndarray
     rolls_rad: np.ndarray
     standoffs_m: np.ndarray
+    T_cage_grasp: np.ndarray = field(default_factory=lambda: np.eye(4))
 
     @property
     def shape(self) -> tuple[int, int, int, int]:
@@ -137,7 +144,7 @@ class CandidateGrid:
         back = geo.translation(np.stack([np.zeros(len(idx)), np.zeros(len(idx)),
                                          -self.standoffs_m[idx[:, 2]]], axis=-1))
         return (self.T_object_bar @ u @ _rx(self.rolls_rad[idx[:, 1]])
-                @ geo.Rz(math.pi * idx[:, 3]) @ back)
+                @ geo.Rz(math.pi * idx[:, 3]) @ back @ self.T_cage_grasp)
 
     def half_steps(self) -> tuple[float, float, float]:
         """Half the grid spacing along u [m], roll [rad], standoff [m] (0 for a single value)."""
@@ -148,12 +155,13 @@ class CandidateGrid:
 
 
 def caging_candidates(obj: ObjectModel, config: CagingConfig, hand_half_width_m: float,
-                      cage_z_m: tuple[float, float]) -> CandidateGrid:
+                      cage_z_m: tuple[float, float], bar_yaw_rad: float = 0.0) -> CandidateGrid:
     """The candidate grid of ``obj``'s handle (module docstring).
 
     Args:
-        hand_half_width_m: the hand's half width along its x (spread) axis [m].
+        hand_half_width_m: the caging hand's half width along the bar [m].
         cage_z_m: (palm face, fingertips) z of the cage volume in the grasp frame [m].
+        bar_yaw_rad: the bar's direction in the grasp frame, about its z from x [rad].
     Raises:
         PlanningError(INVALID_GOAL): more than ``MAX_CAGING_CANDIDATES`` candidates, or no
             configured standoff keeps the bar inside the cage.
@@ -171,7 +179,7 @@ def caging_candidates(obj: ObjectModel, config: CagingConfig, hand_half_width_m:
         raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
                             f"no standoff of {config.standoffs_m} m keeps the {2 * r:.3f} m "
                             f"handle of {obj.name!r} inside the cage (z {cage_z_m} m)")
-    grid = CandidateGrid(bar_frame(obj), positions, rolls, standoffs)
+    grid = CandidateGrid(bar_frame(obj), positions, rolls, standoffs, geo.Rz(-bar_yaw_rad))
     if grid.size > MAX_CAGING_CANDIDATES:
         raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
                             f"the caging grid of {obj.name!r} has {grid.size} candidates "
@@ -225,12 +233,14 @@ class KeptCells:
                            g.rolls_rad[idx[idx[:, 3] == side, 1]],
                            g.standoffs_m[idx[idx[:, 3] == side, 2]]) for side in (0, 1)}
         hu, hr, hs = g.half_steps()
+        object.__setattr__(self, "_T_grasp_cage", geo.invert_pose(g.T_cage_grasp))
         object.__setattr__(self, "_per_side", per_side)
         object.__setattr__(self, "_reach", (hu + self.tol_m, hr + self.tol_rad, hs + self.tol_m))
 
     def contains(self, T_object_grasp: np.ndarray) -> bool:
         """True if the hand at T_object_grasp (4, 4) is in a kept candidate's cell."""
-        u, roll, s, side, tilt, lateral = bar_coordinates(self.grid.T_object_bar, T_object_grasp)
+        T_object_cage = np.asarray(T_object_grasp, dtype=float) @ self._T_grasp_cage  # type: ignore[attr-defined]
+        u, roll, s, side, tilt, lateral = bar_coordinates(self.grid.T_object_bar, T_object_cage)
         if tilt > self.tol_rad or abs(lateral) > self.tol_m:
             return False
         us, rolls, ss = self._per_side[int(side)]  # type: ignore[attr-defined]

@@ -15,12 +15,14 @@ from wam_description.scene import ObjectModel
 from wam_description.scene import geometry as geo
 
 from pregrasp_planner.collision.fcl_backend import make_geometry
-from pregrasp_planner.planners.rotation.config import CagingConfig
+from pregrasp_planner.planners.rotation.config import CAGING_PRESHAPES, CagingConfig
 
-__all__ = ["CAGE_PRESHAPE", "CageVolume", "CagingTester", "cage_volume",
+__all__ = ["CAGE_PRESHAPE", "CAGING_PRESHAPES", "CageVolume", "CagingTester", "cage_volume",
            "hand_shapes_in_grasp_frame", "handle_point"]
 
 CAGE_PRESHAPE = "cage"
+#: A finger takes part in the cage when its proximal joint is curled at least this far [rad].
+_CURLED_RAD = 0.5
 
 
 @dataclass(frozen=True)
@@ -57,9 +59,39 @@ def hand_shapes_in_grasp_frame(wam: WamModel, preshape: str = CAGE_PRESHAPE
     return out
 
 
-def cage_volume(shapes: list[tuple[str, str, tuple[float, ...], np.ndarray]]) -> CageVolume:
-    """The cage volume (module docstring) from the hand shapes in the grasp frame."""
-    boxes = {name: geo.primitive_aabb(kind, dims, T) for name, kind, dims, T in shapes}
+def _finger(name: str) -> str | None:
+    """'1', '2', '3' for the finger a hand shape belongs to (``bh_link{k}{2,3}_...``), else None."""
+    if name.startswith("bh_link") and name.endswith(("_proximal", "_distal")):
+        return name[len("bh_link")]
+    return None
+
+
+def cage_volume(shapes: list[tuple[str, str, tuple[float, ...], np.ndarray]],
+                hand_q: dict[str, float] | None = None,
+                bar_yaw_rad: float = 0.0) -> tuple[CageVolume, CageVolume]:
+    """The cage volume (module docstring) from the hand shapes in the grasp frame, as
+    (in the grasp frame, in the cage frame): the cage frame is the grasp frame turned by
+    ``bar_yaw_rad`` (a multiple of pi/2) about z, so its x runs along the caged bar. Only
+    fingers curled >= 0.5 rad (``hand_q``, the preshape's joint angles; None: all) bound it."""
+    quarter = bar_yaw_rad / (0.5 * math.pi)
+    if abs(quarter - round(quarter)) > 1e-9:
+        raise ValueError(f"bar_yaw_rad must be a multiple of pi/2, got {bar_yaw_rad}")
+    T_cage_grasp = geo.Rz(-bar_yaw_rad)
+    curled = None if hand_q is None else {
+        k for k in "123" if hand_q.get(f"bh_j{k}2", 0.0) >= _CURLED_RAD}
+    boxes = {name: geo.primitive_aabb(kind, dims, T_cage_grasp @ T)
+             for name, kind, dims, T in shapes
+             if _finger(name) is None or curled is None or _finger(name) in curled}
+    vol = _volume_from_boxes(boxes)
+    corners = np.array([[x, y, z] for x in (vol.lo[0], vol.hi[0]) for y in (vol.lo[1], vol.hi[1])
+                        for z in (vol.lo[2], vol.hi[2])])
+    in_grasp = corners @ geo.Rz(bar_yaw_rad)[:3, :3].T  # exact: a quarter turn keeps it a box
+    return (CageVolume(tuple(float(v) for v in in_grasp.min(axis=0)),  # type: ignore[arg-type]
+                       tuple(float(v) for v in in_grasp.max(axis=0))), vol)
+
+
+def _volume_from_boxes(boxes: dict[str, tuple[np.ndarray, np.ndarray]]) -> CageVolume:
+    """The cage box in the frame the shapes' bounding boxes are given in (x along the bar)."""
     fingers = [b for n, b in boxes.items() if n.endswith(("_proximal", "_distal"))]
     proximal = [b for n, b in boxes.items() if n.endswith("_proximal")]
     palm = [b for n, b in boxes.items() if "palm" in n]
@@ -97,10 +129,17 @@ class CagingTester:
 
     def __init__(self, wam: WamModel, obj: ObjectModel, config: CagingConfig,
                  preshape: str = CAGE_PRESHAPE) -> None:
+        if preshape not in CAGING_PRESHAPES:
+            raise ValueError(f"unknown caging preshape {preshape!r}; valid: "
+                             f"{sorted(CAGING_PRESHAPES)}")
         self.obj = obj
         self.config = config
+        self.preshape = preshape
+        #: The bar's direction in the grasp frame [rad about z] (:data:`CAGING_PRESHAPES`).
+        self.bar_yaw_rad = CAGING_PRESHAPES[preshape]
         shapes = hand_shapes_in_grasp_frame(wam, preshape)
-        self.volume = cage_volume(shapes)
+        self.volume, self.cage_frame_volume = cage_volume(shapes, dict(wam.hand_q(preshape)),
+                                                          self.bar_yaw_rad)
         self._hand = [fcl.CollisionObject(make_geometry(k, d), fcl.Transform())
                       for _, k, d, _ in shapes]
         self._hand_local = np.array([T for *_, T in shapes])

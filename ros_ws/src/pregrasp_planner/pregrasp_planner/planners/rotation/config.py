@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from types import MappingProxyType
+from typing import Literal, Mapping
 
 import numpy as np
 
@@ -13,7 +14,8 @@ from wam_description.scene import geometry as geo
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 from pregrasp_planner.errors import ErrorCode, PlanningError
 
-__all__ = ["CagingConfig", "MAX_CAGING_CANDIDATES", "RotationConfig", "STAGE"]
+__all__ = ["CAGING_PRESHAPES", "CagingConfig", "MAX_CAGING_CANDIDATES", "RotationConfig",
+           "STAGE"]
 
 STAGE = "rotation"
 #: Most caging candidates of one object (bar positions x rolls x standoffs x 2 sides; the
@@ -26,6 +28,14 @@ MAX_STANDOFFS = 10
 MAX_PIVOT_PERTURBATIONS = 10
 #: Least pivot sweep step [deg] (the sweep limit, at most 90 deg, over this many steps).
 MIN_SWEEP_STEP_DEG = 0.01
+
+
+#: The caging preshapes (``wam_parameters.HAND_PRESHAPES``) -> the bar's direction in the grasp
+#: frame, as the angle [rad] about the grasp z axis from its x axis: 'cage' holds the bar along
+#: the F1/F2 spread axis (x), the curled fingers hooked round it from both sides; 'spread_cage'
+#: holds it along y, between F1 and F2 spread to face each other (F3 open).
+CAGING_PRESHAPES: Mapping[str, float] = MappingProxyType({"cage": 0.0,
+                                                          "spread_cage": 0.5 * math.pi})
 
 
 @dataclass(frozen=True)
@@ -156,6 +166,10 @@ class RotationConfig:
         direction: 'shortest' or 'both' (module docstring).
         ik_free_step_rad: the IK solver's J3 sweep step [rad].
         caging: the caging-set precomputation settings.
+        hand_preshapes: the caging preshapes (:data:`CAGING_PRESHAPES`) tried in this order,
+            each with its own caging set and search; the first that turns the object is the
+            result (a fallback over preshapes: the 'cage' hook first, as before the second
+            preshape existed; a regrasp from one preshape to the other is not modelled).
     """
 
     max_expansions: int = 200
@@ -179,6 +193,7 @@ class RotationConfig:
     direction: Literal["shortest", "both"] = "shortest"
     ik_free_step_rad: float = 0.1
     caging: CagingConfig = field(default_factory=CagingConfig)
+    hand_preshapes: tuple[str, ...] = ("cage", "spread_cage")
 
     def __post_init__(self) -> None:
         check_fields(STAGE, self, [
@@ -193,6 +208,10 @@ class RotationConfig:
              f"at most theta_step_deg ({self.theta_step_deg!r})"),
             ("direction", self.direction in ("shortest", "both"), "'shortest' or 'both'"),
             ("caging", isinstance(self.caging, CagingConfig), "a CagingConfig"),
+            ("hand_preshapes", isinstance(self.hand_preshapes, tuple) and self.hand_preshapes
+             and all(p in CAGING_PRESHAPES for p in self.hand_preshapes)
+             and len(set(self.hand_preshapes)) == len(self.hand_preshapes),
+             f"a non-empty tuple of distinct names from {sorted(CAGING_PRESHAPES)}"),
         ])
 
 

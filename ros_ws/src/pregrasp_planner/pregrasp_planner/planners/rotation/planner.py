@@ -28,6 +28,10 @@ at ``T_world_object(theta) @ T_object_grasp[k]``.
 - Cost g: accumulated joint-space (L2) distance; heuristic h = heuristic_weight * |theta -
   theta_goal|; a closed set on (theta in 1 deg bins, k, q in max_joint_step_rad cells).
 
+Caging preshapes: the search runs with the caging set of each of ``hand_preshapes`` in turn
+('cage', then 'spread_cage'), and the first that turns the object is the result
+(``RotationResult.hand_preshape``); a preshape change during the turn is not modelled.
+
 The search turns the shortest way by default; ``direction='both'`` retries the long way round
 (with its own expansion budget) if the shortest way exhausts its expansions. Object angles on the
 returned path are unwrapped (continuous) from theta_i, so the last one equals theta_t modulo 2 pi.
@@ -94,6 +98,11 @@ class RotationResult:
     start_configurations: np.ndarray
     start_index: int
     caging_set: CagingSet
+
+    @property
+    def hand_preshape(self) -> str:
+        """The caging preshape the hand holds during the rotation (and the approach to it)."""
+        return self.caging_set.preshape
 
 
 class _Search(RotationSteps):
@@ -193,13 +202,15 @@ def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, th
                                            cfg.start_grasps)
     if not starts:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
-                            f"no collision-free caging configuration at theta_i = "
-                            f"{math.degrees(theta_i):.1f} deg ({n_grasps} caging grasps)")
+                            f"no collision-free {search.cs.preshape!r} caging configuration "
+                            f"at theta_i = {math.degrees(theta_i):.1f} deg ({n_grasps} caging "
+                            f"grasps)")
     delta = float(wrap_angle(theta_t - theta_i))
     if not same_angle(theta_t, theta_i) and not _cageable_at(search, theta_t, q_ref, poll):
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
-                            f"no collision-free caging configuration at theta_t = "
-                            f"{math.degrees(theta_t):.1f} deg ({n_grasps} caging grasps)")
+                            f"no collision-free {search.cs.preshape!r} caging configuration "
+                            f"at theta_t = {math.degrees(theta_t):.1f} deg ({n_grasps} caging "
+                            f"grasps)")
     return starts, start_qs, delta
 
 
@@ -258,11 +269,34 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
         finite_vector(q_reference, "q_reference", 7, STAGE)
     world = rotation_world(ctx)
     poll = StopPoll(STAGE, should_stop)
-    cs = world.caging_set(ctx, obj, config.caging, poll)
+    failures: list[PlanningError] = []
+    for preshape in config.hand_preshapes:  # a fallback over preshapes (RotationConfig)
+        try:
+            return _rotate_in(ctx, obj, world, preshape, theta_i, theta_t, q_ref, config, seed,
+                              poll, should_stop, progress, start_time)
+        except PlanningError as err:
+            if err.code not in (ErrorCode.NOT_CAGEABLE, ErrorCode.EXPANSIONS_EXHAUSTED):
+                raise  # the goal itself is bad (or canceled): no other preshape helps
+            failures.append(err)
+    exhausted = [e for e in failures if e.code == ErrorCode.EXPANSIONS_EXHAUSTED]
+    code = ErrorCode.EXPANSIONS_EXHAUSTED if exhausted else ErrorCode.NOT_CAGEABLE
+    lines = tuple(f"{p}: {e.reason}" for p, e in zip(config.hand_preshapes, failures))
+    first = (exhausted or failures)[0]
+    raise PlanningError(STAGE, code, "; ".join(lines) if len(lines) > 1 else first.reason,
+                        tuple(f"{p}: {d}" for p, e in zip(config.hand_preshapes, failures)
+                              for d in e.details) or lines)
+
+
+def _rotate_in(ctx: PlanningContext, obj: ObjectModel, world: RotationWorld, preshape: str,
+               theta_i: float, theta_t: float, q_ref: np.ndarray, config: RotationConfig,
+               seed: int, poll: StopPoll, should_stop: Callable[[], bool] | None,
+               progress: Progress | None, start_time: float) -> RotationResult:
+    """:func:`plan_caging_rotation` with the caging set of one hand preshape."""
+    cs = world.caging_set(ctx, obj, config.caging, poll, preshape)
     if len(cs) == 0:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
-                            f"no caging grasp on the handle of {object_name!r} passes the caging "
-                            f"test ({cs.num_candidates} candidates)")
+                            f"no {preshape!r} caging grasp on the handle of {obj.name!r} passes "
+                            f"the caging test ({cs.num_candidates} candidates)")
     search = _Search(ctx, obj, cs, config, world)
     starts, start_qs, delta = _feasible_starts(search, world, obj, theta_i, theta_t, q_ref,
                                                poll)
@@ -270,7 +304,7 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
                                                    should_stop, progress)
     if goal_node is None:
         raise PlanningError(STAGE, ErrorCode.EXPANSIONS_EXHAUSTED,
-                            f"no caging rotation of {object_name!r} from "
+                            f"no {preshape!r} caging rotation of {obj.name!r} from "
                             f"{math.degrees(theta_i):.1f} to {math.degrees(theta_t):.1f} deg "
                             f"within {config.max_expansions} expansions; {details[-1]}",
                             tuple(details))

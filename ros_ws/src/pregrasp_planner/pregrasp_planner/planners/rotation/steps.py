@@ -52,21 +52,24 @@ class Node:
 
 
 class RotationWorld:
-    """Per-context state: a cage-preshape checker of our own (the shared one stays 'open'),
-    the hand pose's forward kinematics, and the caging sets by object name."""
+    """Per-context state: a caging-preshape checker of our own (the shared one stays 'open';
+    :class:`RotationSteps` sets it to its caging set's preshape), the hand pose's forward
+    kinematics, and the caging sets by (object name, config, preshape)."""
 
     def __init__(self, ctx: PlanningContext) -> None:
         self.checker = CollisionChecker(ctx.wam, ctx.scene, CAGE_PRESHAPE)
         self.grasp_fk = GraspFrameFK(ctx.wam.model)
-        self.caging_sets: dict[tuple[str, CagingConfig], CagingSet] = {}
+        self.caging_sets: dict[tuple[str, CagingConfig, str], CagingSet] = {}
 
     def caging_set(self, ctx: PlanningContext, obj: ObjectModel, cfg: CagingConfig,
-                   poll: Callable[[], None] | None = None) -> CagingSet:
-        """The caging set of ``obj`` (computed once per context; ``poll`` is the cancel check
-        of a computation, which raises)."""
-        key = (obj.name, cfg)
+                   poll: Callable[[], None] | None = None,
+                   preshape: str = CAGE_PRESHAPE) -> CagingSet:
+        """The caging set of ``obj`` in ``preshape`` (computed once per context; ``poll`` is
+        the cancel check of a computation, which raises)."""
+        key = (obj.name, cfg, preshape)
         if key not in self.caging_sets:
-            self.caging_sets[key] = load_or_compute_caging_set(ctx.wam, obj, cfg, poll=poll)
+            self.caging_sets[key] = load_or_compute_caging_set(ctx.wam, obj, cfg, poll=poll,
+                                                               preshape=preshape)
         return self.caging_sets[key]
 
 
@@ -91,6 +94,8 @@ class RotationSteps:
     def __init__(self, ctx: PlanningContext, obj: ObjectModel, cs: CagingSet,
                  config: RotationConfig, world: RotationWorld) -> None:
         self.ctx, self.obj, self.cs, self.cfg, self.w = ctx, obj, cs, config, world
+        if world.checker.hand_preshape != cs.preshape:  # geometry cached per preshape: cheap
+            world.checker.set_hand_preshape(cs.preshape)
         # Caged: the hand in a kept grasp's grid cell, on the bar within the tolerance the
         # caging test perturbed the hand by (caging_candidates.KeptCells).
         self.cells = cs.cells(config.caging.hand_offset_m + 1e-9,
