@@ -51,6 +51,10 @@ def _validate(ctx: PlanningContext, result: RotationResult, object_name: str, th
     assert pv.check_continuity(path, cfg.interpolation_step_rad + 1e-9) == []
     assert pv.check_rotation(path, th, ctx.wam, scene, object_name, theta_i, theta_t,
                              preshape=result.hand_preshape) == []
+    # The hand can open at the end for the reach that follows (the referee's coal check of
+    # the open hand, the object standing at theta_t; it may touch the object, not the world).
+    assert pv.check_collision_free(path[-1:], ctx.wam, scene, preshape="open",
+                                   object_name=object_name, object_thetas=th[-1:]) == []
     # Stricter than caging needs: the caging hand does not touch the object at all.
     assert pv.check_collision_free(path, ctx.wam, scene, preshape=result.hand_preshape,
                                    object_name=object_name, object_thetas=th,
@@ -286,3 +290,20 @@ def test_bad_hand_preshapes_are_a_typed_error(bad) -> None:
         RotationConfig(hand_preshapes=bad)
     assert info.value.code == ErrorCode.INVALID_GOAL and "hand_preshapes" in info.value.reason
     assert "spread_cage" in info.value.reason  # names the valid ones
+
+
+def test_the_turn_ends_where_the_hand_can_open() -> None:
+    """The grid's first run turned the skillet in the cabinet scene from 130 to 70 deg (that
+    trial's seed) and ended with F3 curled under the handle: opening the hand put its distal
+    link into the table top, and the reach refused the start. A goal node where the open hand
+    collides is not a goal."""
+    import zlib
+
+    ctx = PlanningContext.from_scene("skillet_cabinet")
+    seed = zlib.crc32(b"skillet_cabinet|130.000|0")  # experiments_lib.Trial.plan_seed
+    theta_i, theta_t = math.radians(130.0), math.radians(70.0)
+    result = plan_caging_rotation(ctx, "skillet", theta_i, theta_t, seed=seed)
+    scene = load_scene(ctx.scene.name)
+    assert pv.check_collision_free(result.path[-1:], ctx.wam, scene, preshape="open",
+                                   object_name="skillet",
+                                   object_thetas=result.object_thetas[-1:]) == []

@@ -25,6 +25,10 @@ at ``T_world_object(theta) @ T_object_grasp[k]``.
   ``verify_step_rad`` / ``verify_theta_deg`` (finer where the hand skims furniture) when the
   node is expanded or reached as the goal; a failing edge kills its node and the search goes
   on from the open list, so every returned edge passed it.
+- Goal: a node at theta_t at which the hand can open for the reach that follows (the reach's
+  start check with the hand open and the object at theta_t); a goal node where it cannot is
+  searched on from (re-grasps at theta_t) instead. Without this the reach refused 13 of the
+  first 52 pregrasp trials of the grid: F3 opening into the table under the skillet's handle.
 - Cost g: accumulated joint-space (L2) distance; heuristic h = heuristic_weight * |theta -
   theta_goal|; a closed set on (theta in 1 deg bins, k, q in max_joint_step_rad cells).
 
@@ -111,6 +115,8 @@ class _Search(RotationSteps):
 
     #: Popped nodes whose edge from their parent failed the final dense check.
     rejected_edges: int = 0
+    #: Goal nodes at which the hand could not open for the reach (searched on from).
+    shut_goals: int = 0
 
     def run(self, starts: list[tuple[np.ndarray, int]], theta_i: float, theta_goal: float,
             rng: np.random.Generator, should_stop: Callable[[], bool] | None,
@@ -138,10 +144,14 @@ class _Search(RotationSteps):
             poll()  # also while nodes are skipped or rejected
             _, _, node = heapq.heappop(open_list)
             if node.theta == theta_goal:
-                if self.path_verified(node):
+                if not self.hand_opens(node.q, theta_goal):
+                    # The reach could not start here: search on (regrasps at the goal)
+                    self.shut_goals += 1
+                elif self.path_verified(node):
                     return node, expansions, theta_goal
-                self.rejected_edges += 1
-                continue
+                else:
+                    self.rejected_edges += 1
+                    continue
             key = (round(math.degrees(node.theta) / cfg.closed_theta_deg), node.k,
                    tuple(np.floor(node.q / cfg.closed_q_rad).astype(int)))
             if key in closed:
@@ -235,7 +245,8 @@ def _search_turns(search: _Search, starts: list[tuple[np.ndarray, int]], theta_i
                        f"best theta {math.degrees(best):.1f} deg "
                        f"({math.degrees(abs(best - theta_i)):.1f} of "
                        f"{math.degrees(abs(goal - theta_i)):.1f} deg; "
-                       f"{search.rejected_edges} edges failed the dense check)")
+                       f"{search.rejected_edges} edges failed the dense check; at "
+                       f"{search.shut_goals} goal nodes the hand could not open)")
     return None, expansions, details
 
 

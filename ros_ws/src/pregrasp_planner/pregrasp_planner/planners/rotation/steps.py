@@ -31,9 +31,14 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.kinematics.forward import GraspFrameFK
 from pregrasp_planner.planners.rotation.caging import CAGE_PRESHAPE, CagingSet, handle_point
 from pregrasp_planner.planners.rotation.caging_cache import load_or_compute_caging_set
+from pregrasp_planner.planners.reach.config import ReachConfig
 from pregrasp_planner.planners.rotation.config import CagingConfig, RotationConfig
 
-__all__ = ["Node", "RotationWorld", "rotation_world", "RotationSteps", "densify"]
+__all__ = ["Node", "RELEASE_PRESHAPE", "RotationWorld", "rotation_world", "RotationSteps",
+           "densify"]
+
+#: The hand after the rotation: it opens for the reach (``ReachConfig.hand_preshape``).
+RELEASE_PRESHAPE = ReachConfig().hand_preshape
 
 
 @dataclass
@@ -58,6 +63,8 @@ class RotationWorld:
 
     def __init__(self, ctx: PlanningContext) -> None:
         self.checker = CollisionChecker(ctx.wam, ctx.scene, CAGE_PRESHAPE)
+        #: The reach's hand ('open') at the end of a turn: the hand must open there.
+        self.open_checker = CollisionChecker(ctx.wam, ctx.scene, RELEASE_PRESHAPE)
         self.grasp_fk = GraspFrameFK(ctx.wam.model)
         self.caging_sets: dict[tuple[str, CagingConfig, str], CagingSet] = {}
 
@@ -115,6 +122,14 @@ class RotationSteps:
         if not self.volume.contains((geo.invert_pose(T_og) @ np.append(p, 1.0))[:3]):
             return False
         return self.collision_free(q, theta)
+
+    def hand_opens(self, q: np.ndarray, theta: float) -> bool:
+        """The reach that follows the rotation can start here: with the hand open
+        (``RELEASE_PRESHAPE``) and the object at theta, q passes the reach's own start check
+        (the hand may touch the object, as at a reach's start)."""
+        chk = self.w.open_checker
+        chk.set_object_pose(self.obj.name, self.obj.T_world_object(theta))
+        return chk.is_valid(q, hand_may_touch=(self.obj.name,))
 
     def collision_free(self, q: np.ndarray, theta: float) -> bool:
         """Object at theta free of the world but its support; arm and caging hand free of the
