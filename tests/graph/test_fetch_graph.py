@@ -113,6 +113,26 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     planned = {m.ros_msg.stage for m in stage_msgs if m.ros_msg.trajectory.points}
     moving = {"reach", "transport"} | ({"approach", "rotation"} if result.rotation_used else set())
     assert moving <= planned, planned
+    # Grasp and release have stage results too, with the hand they leave.
+    hands = {m.ros_msg.stage: m.ros_msg.hand_preshape for m in stage_msgs}
+    assert hands["grasp"] == "closed" and hands["release"] == "open", hands
+    if result.rotation_used:
+        assert hands["rotation"] in ("cage", "spread_cage") and hands["approach"] == hands[
+            "rotation"]
+    # The goal and the result are in the file too (issue 13 item 7), equal to what was sent
+    # and what the action returned.
+    runs = [m.ros_msg for m in read_ros2_messages(result.mcap_path,
+                                                  topics=["/fetch_object/runs"])]
+    assert [r.event for r in runs] == ["goal", "result"], [r.event for r in runs]
+    goal_rec, result_rec = runs
+    assert (goal_rec.object_name, goal_rec.seed, goal_rec.method, goal_rec.plan_only) == (
+        "kettle", 3, "", False)
+    assert goal_rec.goal_id == result_rec.goal_id and len(goal_rec.goal_id) == 32
+    for name in ("success", "error_code", "failed_stage", "theta_initial_rad",
+                 "theta_target_rad", "rotation_used", "rotation_fell_back",
+                 "transport_path_cost", "mcap_path"):
+        assert getattr(result_rec, name) == getattr(result, name), name
+    assert result_rec.transport_path_cost > 0.0
     js_times = [m.log_time_ns for m in read_ros2_messages(result.mcap_path,
                                                            topics=["/joint_states"])]
     assert min(js_times) <= stage_msgs[0].log_time_ns

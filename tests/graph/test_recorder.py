@@ -443,6 +443,38 @@ def test_a_recording_whose_owner_left_is_finalized_by_the_next_start(graph: Grap
 
 
 @pytest.mark.graph
+def test_a_stop_waits_for_the_messages_its_caller_published(graph: Graph,
+                                                           tmp_path: Path) -> None:
+    """Issue 13: the end of a run must not be cut off by the recorder's receive lag. A burst
+    published right before the stop is all in the file when the stop names its count; a count
+    that never arrives is reported as missing after the timeout, and the file is finalized."""
+    with start_recorder(tmp_path) as proc:
+        started = graph.call(graph.start, StartRecording.Request(label="burst"))
+        assert started.success, proc.output()
+        for i in range(40):
+            graph.js.publish(joint_state(i, "burst"))
+        stopped = graph.call(graph.stop, StopRecording.Request(
+            recording_id=started.recording_id, expect_topics=[JS], expect_counts=[40],
+            expect_timeout_s=5.0))
+        again = graph.call(graph.start, StartRecording.Request(label="short"))
+        graph.js.publish(joint_state(0, "short"))
+        t0 = time.monotonic()
+        short = graph.call(graph.stop, StopRecording.Request(
+            recording_id=again.recording_id, expect_topics=[JS], expect_counts=[5],
+            expect_timeout_s=0.5))
+        waited_s = time.monotonic() - t0
+        bad = graph.call(graph.stop, StopRecording.Request(
+            recording_id="nothing-open", expect_topics=[JS], expect_counts=[]))
+    assert stopped.success and stopped.missing == "", stopped.missing
+    counts = summary_of(Path(stopped.path)).statistics.channel_message_counts
+    channels = summary_of(Path(stopped.path)).channels
+    assert {channels[c].topic: n for c, n in counts.items()}[JS] == 40
+    assert short.success and short.missing == f"{JS}: 1 of 5 messages after 0.5 s", short.missing
+    assert waited_s >= 0.5 and summary_of(Path(short.path)).statistics is not None
+    assert not bad.success and "equal lengths" in bad.message
+
+
+@pytest.mark.graph
 def test_sigterm_finalizes_the_file(graph: Graph, tmp_path: Path) -> None:
     with start_recorder(tmp_path, "autostart:=true", "label:=term") as proc:
         graph.wait_recorder_on([JS])

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from graph_utils import NodeProcess, ros_env, wait_until
 
@@ -28,7 +29,7 @@ from std_msgs.msg import String  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
-from wam_description.scene import available_scenes  # noqa: E402
+from wam_description.scene import available_scenes, scene_path  # noqa: E402
 from wam_sim.trajectory_validation import ArmLimits, RawPoint, validate_trajectory  # noqa: E402
 
 pytestmark = pytest.mark.graph
@@ -301,7 +302,11 @@ def test_hand_and_coupling_goal_without_motion(client: Client) -> None:
     wait_until(lambda: client.markers is not None, 5.0, what="/scene_markers")
     markers = client.markers.markers
     assert markers[0].action == Marker.DELETEALL
-    assert {m.ns for m in markers[1:]} >= {"furniture", "object/kettle"}
+    # Every marker is named as in the scene file (independent: read from the YAML here).
+    raw = yaml.safe_load((scene_path("kettle_counter")).read_text())
+    expected = ({f"furniture/{name}" for name in raw["furniture"]}
+                | {f"object/kettle/{name}" for name in raw["objects"]["kettle"]["geometry"]})
+    assert {m.ns for m in markers[1:]} == expected
     assert all(m.header.frame_id == "world" for m in markers)
 
 

@@ -16,6 +16,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TransitionCandidate.msg"
   "msg/StageTiming.msg"
   "msg/StageResult.msg"
+  "msg/FetchRecord.msg"
   "msg/ObjectState.msg"
   "msg/ObjectStates.msg"
   "action/ExecuteTrajectory.action"

@@ -1,8 +1,9 @@
 """The simulator's world as RViz/Foxglove markers and poses as geometry_msgs (m, world frame).
 
 The furniture is drawn as boxes and every object primitive at its live pose, colored by its
-coupling (free, caged, fixtured); there is no capsule marker type, so a capsule is a cylinder
-plus two end spheres (ids 3 i, 3 i + 1, 3 i + 2 of primitive i).
+coupling (free, caged, fixtured). Every marker's namespace is the name the scene file gives it:
+``furniture/<box>`` and ``object/<object>/<primitive>``. There is no capsule marker type, so a
+capsule is a cylinder plus two end spheres (ids 0, 1, 2 in its namespace).
 """
 from __future__ import annotations
 
@@ -50,12 +51,12 @@ def scene_markers(scene: Any, object_poses: Mapping[str, tuple[np.ndarray, str]]
     clear = Marker(action=Marker.DELETEALL)
     clear.header.frame_id, clear.header.stamp = "world", stamp
     markers = [clear]
-    for i, box in enumerate(scene.furniture):
-        markers += _marker("furniture", i, "box", box.size_xyz_m, box.T_world_box,
+    for box in scene.furniture:
+        markers += _marker(f"furniture/{box.name}", 0, "box", box.size_xyz_m, box.T_world_box,
                            _COLORS["furniture"], stamp)
     for name, (T, coupling) in object_poses.items():
-        for i, prim in enumerate(scene.objects[name].geometry):
-            markers += _marker(f"object/{name}", 3 * i, prim.kind, prim.dims,
+        for prim in scene.objects[name].geometry:
+            markers += _marker(f"object/{name}/{prim.name}", 0, prim.kind, prim.dims,
                                T @ prim.T_object_prim, _COLORS[coupling], stamp)
     return MarkerArray(markers=markers)
 

@@ -39,11 +39,13 @@ flush_period_s (0.5 s), chunk_size_bytes (65536), compression (zstd | lz4 | none
 """
 from __future__ import annotations
 
+import math
 import sys
 import threading
+import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
@@ -70,6 +72,7 @@ INTAKE_BATCH_PERIOD_S = 0.1
 # the start of a file would read as if it happened in this run.
 NOT_REPEATED_TOPICS = frozenset({"/rosout"})
 AUTOSTART_RECORDING_ID = "autostart"  # stop an autostarted recording with this id
+MAX_EXPECT_TIMEOUT_S = 30.0  # longest wait for a stop's expected messages [s]
 
 
 
@@ -232,15 +235,37 @@ class RecorderNode(Node):
                                f"{owner or 'anonymous'})")
         return StartReply(decision, previous, opened)
 
-    def stop_recording(self, recording_id: str) -> RecordingSummary | str:
-        """Finalize the open file if `recording_id` is its id; otherwise why not."""
+    def stop_recording(self, recording_id: str, expected: Mapping[str, int] | None = None,
+                       timeout_s: float = 0.0) -> tuple[RecordingSummary, str] | str:
+        """Finalize the open file if `recording_id` is its id, after waiting up to `timeout_s`
+        [s] for the `expected` message counts per topic (what the caller published); the
+        summary and which expected messages did not arrive ('' = none), or why not."""
         with self._lock:
             refusal = stop_refusal(self._open, recording_id)
             if refusal:
                 return refusal
+            writer = self._writer
+        missing = self._wait_for(writer, dict(expected or {}), timeout_s)
+        with self._lock:
             summary = self._close_locked()
         self._table.unsubscribe_volatile()
-        return summary
+        if missing:
+            self.get_logger().warning(f"finalized {summary.path} without {missing}")
+        return summary, missing
+
+    @staticmethod
+    def _wait_for(writer: McapRecordingWriter, expected: dict[str, int],
+                  timeout_s: float) -> str:
+        """Poll (every 10 ms, the messages arrive on other threads) until the file holds the
+        expected counts or `timeout_s` passed; what is still missing ('' = nothing)."""
+        deadline = time.monotonic() + max(0.0, timeout_s)
+        while True:
+            counts = writer.summary().topic_message_counts
+            short = {t: (n, counts.get(t, 0)) for t, n in expected.items() if counts.get(t, 0) < n}
+            if not short or time.monotonic() >= deadline:
+                return "; ".join(f"{t}: {got} of {n} messages after {timeout_s:g} s"
+                                 for t, (n, got) in sorted(short.items()))
+            time.sleep(0.01)
 
     def prepare_shutdown(self) -> None:
         """Finalize the open file before the executor stops (called by the node runtime on
@@ -285,10 +310,22 @@ class RecorderNode(Node):
 
     def _on_stop(self, request: StopRecording.Request,
                  response: StopRecording.Response) -> StopRecording.Response:
-        summary = self.stop_recording(request.recording_id)
-        if isinstance(summary, str):
-            response.success, response.message = False, summary
+        if len(request.expect_topics) != len(request.expect_counts) \
+                or not math.isfinite(request.expect_timeout_s) \
+                or not 0.0 <= request.expect_timeout_s <= MAX_EXPECT_TIMEOUT_S:
+            response.success = False
+            response.message = (f"expect_topics ({len(request.expect_topics)}) and expect_counts "
+                                f"({len(request.expect_counts)}) need equal lengths and "
+                                f"expect_timeout_s must be in [0, {MAX_EXPECT_TIMEOUT_S:g}] s, "
+                                f"got {request.expect_timeout_s}")
             return response
+        reply = self.stop_recording(request.recording_id,
+                                    dict(zip(request.expect_topics, request.expect_counts)),
+                                    request.expect_timeout_s)
+        if isinstance(reply, str):
+            response.success, response.message = False, reply
+            return response
+        summary, response.missing = reply
         response.success, response.path = True, str(summary.path)
         response.message_count = summary.message_count
         response.message = (f"{summary.message_count} messages on "

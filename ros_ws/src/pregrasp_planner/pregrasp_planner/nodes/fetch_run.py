@@ -17,7 +17,6 @@ from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, Pla
                                   PlanTransport, SelectTransition)
 from pregrasp_msgs.msg import StageResult, StageTiming
 from rclpy.clock import Clock
-from rclpy.publisher import Publisher
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
@@ -54,6 +53,9 @@ def stage_progress(stage: str, within: float) -> float:
     return PROGRESS[stage] + min(max(within, 0.0), 1.0) * (nxt - PROGRESS[stage])
 
 
+STAGE_RESULTS_TOPIC = "/fetch_object/stage_results"
+
+
 class FetchNode(Protocol):
     """What a run needs of the node it runs in (the orchestrator; a Protocol, so that this
     module does not import the node that imports it)."""
@@ -61,12 +63,12 @@ class FetchNode(Protocol):
     scene: Scene
     calls: AsyncCalls
     actions: dict[str, tuple[SafeActionClient, str]]  # stage -> (client, action name)
-    stage_results_pub: Publisher
     joint_state: JointState | None  # the last well-formed /joint_states
     joint_state_received_s: float   # time.monotonic() at its reception
     objects: dict[str, Any]         # object name -> its last pregrasp_msgs/ObjectState
 
     def get_logger(self) -> RcutilsLogger: ...
+    def publish_recorded(self, topic: str, msg: Any) -> None: ...
     def count_publishers(self, topic_name: str) -> int: ...
     def get_clock(self) -> Clock: ...
 
@@ -115,7 +117,7 @@ class FetchRun:
         msg.header.stamp = self.node.get_clock().now().to_msg()
         if trajectory is not None:
             msg.trajectory = trajectory
-        self.node.stage_results_pub.publish(msg)
+        self.node.publish_recorded(STAGE_RESULTS_TOPIC, msg)
 
     def timing(self, stage: str, planning_s: float, execution_s: float = 0.0) -> None:
         self.result.timings.append(StageTiming(stage=stage, planning_time_s=float(planning_s),
@@ -305,15 +307,18 @@ class FetchRun:
 
     async def grasp(self) -> None:
         self.feedback("grasp", "closing the hand")
-        await self.run_trajectory("grasp", None, "closed", self.object_name,
-                                  ExecuteTrajectory.Goal.COUPLING_FIXTURED)
-        self.timing("grasp", 0.0)
+        t = await self.run_trajectory("grasp", None, "closed", self.object_name,
+                                      ExecuteTrajectory.Goal.COUPLING_FIXTURED)
+        self.timing("grasp", 0.0, t)
+        self.publish("grasp", 0, theta=self.result.theta_target_rad, execution_s=t,
+                     hand_preshape="closed")
 
     async def release(self) -> None:
         self.feedback("release", "opening the hand")
-        await self.run_trajectory("release", None, "open", self.object_name,
-                                  ExecuteTrajectory.Goal.COUPLING_FREE)
-        self.timing("release", 0.0)
+        t = await self.run_trajectory("release", None, "open", self.object_name,
+                                      ExecuteTrajectory.Goal.COUPLING_FREE)
+        self.timing("release", 0.0, t)
+        self.publish("release", 0, execution_s=t, hand_preshape="open")
         self.feedback("release", "done", 1.0)
 
 

@@ -24,7 +24,7 @@ from typing import Any
 
 from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
                                   PlanTransport, SelectTransition)
-from pregrasp_msgs.msg import ObjectStates, StageResult
+from pregrasp_msgs.msg import FetchRecord, ObjectStates, StageResult
 from pregrasp_msgs.srv import StartRecording, StopRecording
 from pregrasp_runtime.action_qos import action_service_qos
 from pregrasp_runtime.intake import Intake
@@ -41,11 +41,16 @@ from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.planners.reach.config import ReachConfig
 from pregrasp_planner.planners.transport.config import TransportConfig
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
-from .fetch_run import ARM_JOINTS, DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S, FetchRun
+from .fetch_run import (ARM_JOINTS, DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S,
+                        STAGE_RESULTS_TOPIC, FetchRun)
 from .joint_state_watch import JointStateWatch
 from .planner_server import run_node
 
+RUNS_TOPIC = "/fetch_object/runs"  # FetchRecord: the goal and the result of every fetch
 SERVICE_TIMEOUT_S = 5.0
+#: How long the recorder may take, at a stop, to receive what this fetch published [s]: the
+#: receive lag on a loaded 2-core machine reached 1.27 s (issue 13).
+RECORDING_CATCH_UP_S = 5.0
 RECORDING_START_TRIES = 3    # a start whose reply is lost is retried with the same id
 RECORDING_START_TRY_S = 2.0  # s per try: opening a file takes milliseconds
 
@@ -80,7 +85,12 @@ class OrchestratorNode(Node):
         self._intake = Intake(self, "states")
         self._joints = JointStateWatch(self._intake, ARM_JOINTS, self.get_logger())
         self._intake.subscribe(ObjectStates, "/objects", self._on_objects, QoSProfile(depth=10))
-        self.stage_results_pub = self.create_publisher(StageResult, "/fetch_object/stage_results", 10)
+        # What a fetch publishes for its recording, and how many since the recording started
+        # (the stop waits for the recorder to hold them all).
+        self._recorded_pubs = {STAGE_RESULTS_TOPIC: self.create_publisher(
+                                   StageResult, STAGE_RESULTS_TOPIC, 10),
+                               RUNS_TOPIC: self.create_publisher(FetchRecord, RUNS_TOPIC, 10)}
+        self.published_since_start: dict[str, int] = {}
         g = self._group
         stage_actions = {"selection": (SelectTransition, "/select_transition"),
                          "rotation": (PlanRotation, "/plan_rotation"),
@@ -165,13 +175,17 @@ class OrchestratorNode(Node):
         run = FetchRun(self, gh, result)
         # The rule (FetchObject.action): a goal refused for its own fields gets no file.
         recording = Recording("", "", "not recorded: the goal's fields were refused")
+        goal_recorded = False
         try:
             destination, method, plan_timeout, exec_timeout = self._validate(goal)
             run.plan_timeout, run.exec_timeout = plan_timeout, exec_timeout
             self.watch_joint_states(True)   # matched long before the recording has started
             recording = await self._start_recording(f"fetch_{goal.object_name}",
                                                     f"{run.run_id}_{run.goal_id_hex[:8]}")
+            self.published_since_start = {}  # one fetch at a time (_busy)
             result.mcap_path, result.recording_status = recording.path, recording.status
+            self._publish_record(run, "goal", result)
+            goal_recorded = True
             await run.fetch(goal.object_name, destination, method, goal.plan_only, goal.seed)
             result.success = True
             result.error_code = int(ErrorCode.SUCCESS)
@@ -196,10 +210,34 @@ class OrchestratorNode(Node):
         finally:
             self.watch_joint_states(False)
             run.publish("fetch", result.error_code, result.error_message)
+            if not goal_recorded:  # refused for its own fields: no file, still on the topic
+                self._publish_record(run, "goal", result)
+            self._publish_record(run, "result", result)
             result.recording_status = await self._stop_recording(recording)
             with self._lock:
                 self._busy = False
         return result
+
+    def _publish_record(self, run: FetchRun, event: str, result: FetchObject.Result) -> None:
+        """The run's goal, or its result so far, on /fetch_object/runs (FetchRecord.msg)."""
+        g = run.gh.request
+        msg = FetchRecord(run_id=run.run_id, goal_id=run.goal_id_hex, event=event,
+                          object_name=g.object_name, destination=g.destination,
+                          method=g.method, plan_only=g.plan_only, seed=g.seed,
+                          planning_timeout_s=g.planning_timeout_s,
+                          execution_timeout_s=g.execution_timeout_s)
+        if event == "result":
+            for name in ("success", "error_code", "error_message", "failed_stage",
+                         "theta_initial_rad", "theta_target_rad", "rotation_used",
+                         "rotation_fell_back", "transport_path_cost", "mcap_path"):
+                setattr(msg, name, getattr(result, name))
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.publish_recorded(RUNS_TOPIC, msg)
+
+    def publish_recorded(self, topic: str, msg: Any) -> None:
+        """Publish on one of the fetch's recorded topics, counted for the recording's stop."""
+        self._recorded_pubs[topic].publish(msg)
+        self.published_since_start[topic] = self.published_since_start.get(topic, 0) + 1
 
     async def _start_recording(self, label: str, recording_id: str) -> Recording:
         """Open this run's own file. A lost reply is retried with the same id, which the
@@ -237,11 +275,15 @@ class OrchestratorNode(Node):
                       f"repair it with 'ros2 bag recover {recording.path}'")
         if not self._rec_stop.service_is_ready():
             return incomplete.format("/recorder/stop is gone: the recorder died")
+        topics = sorted(self.published_since_start)
+        request = StopRecording.Request(
+            recording_id=recording.recording_id, expect_topics=topics,
+            expect_counts=[self.published_since_start[t] for t in topics],
+            expect_timeout_s=RECORDING_CATCH_UP_S)
         try:
             response = await self.calls.wait(
-                self._rec_stop.call_async(StopRecording.Request(
-                    recording_id=recording.recording_id)),
-                SERVICE_TIMEOUT_S, "recording", "/recorder/stop",
+                self._rec_stop.call_async(request),
+                SERVICE_TIMEOUT_S + RECORDING_CATCH_UP_S, "recording", "/recorder/stop",
                 server_ready=self._rec_stop.service_is_ready)
         except PlanningError as err:
             self.get_logger().warning(f"recording not stopped cleanly: {err}")
@@ -249,6 +291,9 @@ class OrchestratorNode(Node):
         if not response.success:
             self.get_logger().warning(f"recording not stopped: {response.message}")
             return incomplete.format(response.message)
+        if response.missing:
+            return (f"incomplete: {recording.path} is finalized but lacks messages this fetch "
+                    f"published ({response.missing})")
         return "complete"
 
 
