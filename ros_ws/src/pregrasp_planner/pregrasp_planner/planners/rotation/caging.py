@@ -51,14 +51,13 @@ from wam_description.scene import ObjectModel
 from pregrasp_planner.planners.rotation.caging_candidates import (CagingSummary, CandidateGrid,
                                                                   KeptCells, caging_candidates,
                                                                   summarize)
-from pregrasp_planner.planners.rotation.caging_tester import (CAGE_PRESHAPE, CAGING_PRESHAPES,
-                                                              CageVolume,
+from pregrasp_planner.planners.rotation.caging_tester import (CAGE_PRESHAPE, CageVolume,
                                                               CagingTester, cage_volume,
                                                               hand_shapes_in_grasp_frame,
                                                               handle_point)
 from pregrasp_planner.planners.rotation.config import CagingConfig
 
-__all__ = ["ALGORITHM_VERSION", "CAGE_PRESHAPE", "CAGING_PRESHAPES", "CageVolume", "CagingSet", "CagingTester",
+__all__ = ["ALGORITHM_VERSION", "CAGE_PRESHAPE", "CageVolume", "CagingSet", "CagingTester",
            "cage_volume", "caging_cache_key", "candidate_grid", "compute_caging_set",
            "hand_shapes_in_grasp_frame", "handle_point"]
 
@@ -82,7 +81,7 @@ class CagingSet:
         cage_volume: the cage volume used, grasp frame.
         grid: the candidate grid (:mod:`.caging_candidates`).
         preshape: the hand preshape that cages (a key of
-            :data:`.caging_tester.CAGING_PRESHAPES`).
+            :data:`.config.CAGING_PRESHAPES`).
     """
 
     object_name: str

@@ -113,7 +113,7 @@ class CandidateGrid:
         standoffs_m: (ns,) bar axis in front of the grasp origin along the approach [m].
         T_cage_grasp: (4, 4) the grasp frame in the cage frame, a turn about their common z
             (identity for 'cage'; the bar lies along the cage frame's x, see
-            ``caging_tester.CAGING_PRESHAPES``). The grid's formulas hold for the cage frame.
+            ``config.CAGING_PRESHAPES``). The grid's formulas hold for the cage frame.
     """
 
     T_object_bar: np.ndarray

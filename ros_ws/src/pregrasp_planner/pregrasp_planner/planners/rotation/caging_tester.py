@@ -17,7 +17,7 @@ from wam_description.scene import geometry as geo
 from pregrasp_planner.collision.fcl_backend import make_geometry
 from pregrasp_planner.planners.rotation.config import CAGING_PRESHAPES, CagingConfig
 
-__all__ = ["CAGE_PRESHAPE", "CAGING_PRESHAPES", "CageVolume", "CagingTester", "cage_volume",
+__all__ = ["CAGE_PRESHAPE", "CageVolume", "CagingTester", "cage_volume",
            "hand_shapes_in_grasp_frame", "handle_point"]
 
 CAGE_PRESHAPE = "cage"
