@@ -137,10 +137,34 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
                                                            topics=["/joint_states"])]
     assert min(js_times) <= stage_msgs[0].log_time_ns
     assert max(js_times) >= stage_msgs[-1].log_time_ns - int(0.1e9)
+    _check_fingers_and_rotation_end(result)
     # The kettle now stands on the counter: a new fetch is refused until the world is reset.
     status, again = _fetch(client, object_name="kettle", plan_only=True)
     assert status == GoalStatus.STATUS_ABORTED and "/wam_sim/reset" in again.error_message
     _plan_only_ok(client)
+
+
+def _check_fingers_and_rotation_end(result) -> None:
+    """Issue 13.2 and 13.3, from the recording alone: the fingers move (open -> cage -> open ->
+    closed -> open) no faster than the BarrettHand's 2 rad/s, sample to sample at the joint
+    states' own stamps; and the kettle ends its caging rotation exactly at theta_t."""
+    from mcap_ros2.reader import read_ros2_messages
+    js = [m.ros_msg for m in read_ros2_messages(result.mcap_path, topics=["/joint_states"])]
+    # Stamps as integer ns: seconds since 1970 as a float lose 0.2 us, 1e-5 of a 20 ms step.
+    t_ns = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in js])
+    hand = np.array([m.position[7:] for m in js])
+    speed = np.abs(np.diff(hand, axis=0)) / (1e-9 * np.diff(t_ns))[:, None]
+    assert np.ptp(hand, axis=0).max() >= 1.7  # the fingers did close
+    assert speed.max() <= 2.0 * (1 + 1e-6), speed.max()
+    assert speed.max() > 1.5  # and at about their limit, not in jumps between samples
+    assert result.rotation_used  # the kettle's scene presents it for a rotation
+    objects = [(m.log_time_ns, o) for m in read_ros2_messages(result.mcap_path,
+                                                              topics=["/objects"])
+               for o in m.ros_msg.objects if o.name == "kettle"]
+    caged = [o for _, o in objects if o.coupling == "caged"]
+    assert caged, "no /objects sample of the caged kettle"
+    end = math.remainder(caged[-1].theta_rad - result.theta_target_rad, 2 * math.pi)
+    assert abs(end) < 1e-9, f"the rotation ended {math.degrees(end):.4f} deg off theta_t"
 
 
 def test_replay_republishes_the_fetchs_own_recording(kettle_graph, client) -> None:

@@ -53,6 +53,7 @@ class FakeStages:
     selection: _Selection = field(default_factory=_selection)
     rotation_code: ErrorCode | None = None
     reach_codes: list[ErrorCode] = field(default_factory=list)
+    rotation_end_error_rad: float = 0.0  # where the executed rotation leaves the object
     calls: list[tuple] = field(default_factory=list)
 
     async def select(self) -> _Selection:
@@ -82,6 +83,9 @@ class FakeStages:
     async def execute(self, stage, plan) -> None:
         self.calls.append(("execute", stage, plan))
 
+    async def object_theta_now(self, planned_theta_rad: float) -> float:
+        return planned_theta_rad + self.rotation_end_error_rad
+
     async def grasp(self) -> None:
         self.calls.append(("grasp",))
 
@@ -110,6 +114,19 @@ def test_a_rotation_runs_before_the_reach_to_q_t() -> None:
     reach = stages.calls[3]
     assert reach[1] is Q_T and reach[2] == THETA_T and reach[3] == 10.0  # the short first try
     assert stages.calls[6] == ("plan_transport", THETA_T)
+
+
+def test_after_a_rotation_that_ends_off_theta_t_reach_and_transport_plan_for_the_object() -> None:
+    # Issue 13.3: an object left 1.2 deg short. q_t grasps it at theta_t, so the reach goes to
+    # the grasp region at the measured angle, and the transport carries it from there.
+    short = -np.radians(1.2)
+    stages = FakeStages(rotation_end_error_rad=short)
+    outcome = run_sync(run_fetch(stages, REQUEST))
+    assert outcome.failure is None and outcome.rotation_used
+    assert outcome.theta_target_rad == pytest.approx(THETA_T + short)
+    reach = next(c for c in stages.calls if c[0] == "plan_reach")
+    assert reach[1] is None and reach[2] == pytest.approx(THETA_T + short) and reach[3] == 60.0
+    assert stages.calls[-3] == ("plan_transport", pytest.approx(THETA_T + short))
 
 
 @pytest.mark.parametrize("code", [c for c in ErrorCode if c != ErrorCode.SUCCESS])
@@ -191,7 +208,7 @@ def test_the_library_and_the_orchestrator_run_this_one_sequence() -> None:
     assert fetch_run.run_fetch is sequence.run_fetch
     assert pipeline.run_fetch is sequence.run_fetch
     protocol = {n for n, f in inspect.getmembers(FetchStages, inspect.iscoroutinefunction)}
-    assert len(protocol) == 8
+    assert len(protocol) == 9
     for implementation in (fetch_run.FetchRun, pipeline._LibraryStages):
         for name in protocol:
             assert inspect.iscoroutinefunction(getattr(implementation, name)), name

@@ -4,6 +4,7 @@ for the code mirror."""
 from __future__ import annotations
 
 import math
+from re import escape as re_escape
 
 import numpy as np
 import pytest
@@ -148,9 +149,10 @@ def test_hand_only_goal_needs_no_points(sim_at_handle: SimState) -> None:
     plan = sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0)
     assert plan.trajectory is None
     sim.apply(plan)
-    assert sim.hand_preshape == "closed" and sim.objects["kettle"].coupling == FIXTURED
+    assert sim.hand_preshape == "closed" and sim.moving
+    assert sim.advance(sim.motion_duration_s)  # the closing takes time (the test below)
+    assert sim.objects["kettle"].coupling == FIXTURED
     np.testing.assert_array_equal(sim.hand_q, sim.hand_preshapes["closed"])
-    assert sim.advance(0.0)
 
 
 def test_velocity_slack_and_custom_start_tolerance(sim: SimState) -> None:
@@ -285,7 +287,8 @@ def test_caged_object_follows_the_hand_about_its_pivot(sim_at_handle: SimState) 
     # 0.42 rad below its upper limit)
     q0 = sim.q.tolist()
     a, b = _moved(q0, 0, -1.4), _moved(q0, 0, 0.4)
-    sim.apply(sim.prepare(list(ARM), _pts((0.0, q0), (2.0, a), (5.0, b), (7.0, q0)), "cage",
+    _cage_first(sim)  # so that the arm starts at once
+    sim.apply(sim.prepare(list(ARM), _pts((0.0, q0), (2.0, a), (5.0, b), (7.0, q0)), "",
                           "kettle", CouplingRequest.CAGED, 0.0))
     phi0 = _phi(sim, pivot)
     assert kettle.coupling == CAGED
@@ -331,6 +334,7 @@ def test_fixtured_object_keeps_its_pose_in_the_hand(sim_at_handle: SimState) -> 
     sim = sim_at_handle
     kettle = sim.objects["kettle"]
     sim.apply(sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0))
+    sim.advance(sim.motion_duration_s)
     T_hand_obj = np.linalg.inv(sim.hand_pose()) @ kettle.T_world_object
     rng = np.random.default_rng(3)
     lo, hi = sim.limits.q_lower, sim.limits.q_upper
@@ -359,3 +363,119 @@ def test_fixtured_object_keeps_its_pose_in_the_hand(sim_at_handle: SimState) -> 
     # the pivot axis moved with the object
     pivot = (T_put @ np.array([0.0, 0.0, 0.0, 1.0]))[:2]
     np.testing.assert_allclose(kettle.pivot_xy_world(), pivot, atol=1e-12)
+
+
+# --- the hand moves at the fingers' speed (issue 13.2) and a caged object can follow the plan
+# (issue 13.3)
+
+def _finger_speeds(sim: SimState, t_end: float, n: int = 400) -> tuple[np.ndarray, np.ndarray]:
+    """(times, hand positions) advancing the active goal from 0 to t_end in n steps."""
+    ts = np.linspace(0.0, t_end, n)
+    qs = []
+    for t in ts:
+        sim.advance(float(t))
+        qs.append(sim.hand_q.copy())
+    return ts, np.array(qs)
+
+
+def test_the_hand_closes_at_the_finger_speed_limit_then_holds(sim_at_handle: SimState) -> None:
+    sim = sim_at_handle
+    v_max = sim.hand_v_max_rad_s
+    open_q, closed_q = sim.hand_preshapes["open"], sim.hand_preshapes["closed"]
+    expected_s = float(np.max(np.abs(closed_q - open_q))) / v_max  # 1.75 rad / 2 rad/s
+    sim.apply(sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0))
+    assert sim.motion_duration_s == pytest.approx(expected_s) and sim.moving
+    assert sim.objects["kettle"].coupling == FREE  # holds only once closed
+    sim.advance(0.5 * expected_s)
+    np.testing.assert_allclose(sim.hand_q, 0.5 * (open_q + closed_q), atol=1e-12)
+    np.testing.assert_allclose(sim.velocities()[7:], (closed_q - open_q) / expected_s)
+    ts, qs = _finger_speeds(sim, expected_s)
+    speeds = np.abs(np.diff(qs, axis=0)) / np.diff(ts)[:, None]
+    assert speeds.max() <= v_max * (1 + 1e-9) and speeds.max() > 0.99 * v_max
+    assert not sim.moving and sim.objects["kettle"].coupling == FIXTURED
+    np.testing.assert_array_equal(sim.hand_q, closed_q)
+    assert not sim.velocities()[7:].any()
+
+
+def test_a_release_lets_go_before_the_hand_opens(sim_at_handle: SimState) -> None:
+    sim = sim_at_handle
+    sim.apply(sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0))
+    sim.advance(10.0)
+    sim.apply(sim.prepare([], [], "open", "kettle", CouplingRequest.FREE, 0.0))
+    assert sim.objects["kettle"].coupling == FREE and sim.moving
+    sim.advance(10.0)
+    np.testing.assert_array_equal(sim.hand_q, sim.hand_preshapes["open"])
+
+
+def test_the_arm_waits_for_the_hand(sim_at_handle: SimState) -> None:
+    sim = sim_at_handle
+    q0 = sim.q.tolist()
+    plan = sim.prepare(list(ARM), _pts((0.0, q0), (1.0, _moved(q0, 0, 0.2))), "cage", "", 0, 0.0)
+    sim.apply(plan)
+    hand_s = sim.motion_duration_s - 1.0
+    assert hand_s == pytest.approx(1.45 / sim.hand_v_max_rad_s)
+    sim.advance(0.9 * hand_s)
+    np.testing.assert_array_equal(sim.q, q0)
+    sim.advance(hand_s + 0.5)
+    assert sim.q[0] == pytest.approx(q0[0] + 0.1)
+    assert sim.advance(hand_s + 1.0) and not sim.moving
+
+
+def test_a_canceled_close_stops_the_fingers_and_does_not_fixture(sim_at_handle: SimState) -> None:
+    sim = sim_at_handle
+    sim.apply(sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0))
+    sim.advance(0.3)
+    sim.hold()
+    q_hand = sim.hand_q.copy()
+    assert not sim.moving and not sim.velocities().any()
+    assert sim.objects["kettle"].coupling == FREE
+    assert 0.0 < q_hand.max() < sim.hand_preshapes["closed"].max()
+
+
+def _cage_first(sim: SimState) -> None:
+    sim.apply(sim.prepare([], [], "cage", "", 0, 0.0))
+    sim.advance(10.0)
+
+
+def test_a_caged_object_follows_its_planned_yaw(sim_at_handle: SimState) -> None:
+    # The hand sweeps J1 by 0.3 rad; the plan turns the kettle by 0.25 rad (the planner's hand
+    # slides in the cage): the object follows the plan, not the hand's angle, and ends where it
+    # says. Linear in time between points.
+    sim = sim_at_handle
+    _cage_first(sim)
+    kettle = sim.objects["kettle"]
+    theta0, pivot = kettle.theta_rad, kettle.pivot_xy_world().copy()
+    q0 = sim.q.tolist()
+    points = _pts((0.0, q0), (1.0, _moved(q0, 0, 0.15)), (2.0, _moved(q0, 0, 0.3)))
+    thetas = [theta0, theta0 + 0.1, theta0 + 0.25]
+    sim.apply(sim.prepare(list(ARM), points, "", "kettle", CouplingRequest.CAGED, 0.0, thetas))
+    sim.advance(0.5)
+    assert kettle.theta_rad == pytest.approx(theta0 + 0.05, abs=1e-12)
+    sim.advance(1.5)
+    assert kettle.theta_rad == pytest.approx(theta0 + 0.175, abs=1e-12)
+    sim.advance(2.0)
+    assert kettle.theta_rad == pytest.approx(theta0 + 0.25, abs=1e-12) and not sim.moving
+    np.testing.assert_allclose(kettle.pivot_xy_world(), pivot, atol=1e-12)
+    R = kettle.T_world_object[:3, :3]
+    assert math.atan2(R[1, 0], R[0, 0]) == pytest.approx(theta0 + 0.25, abs=1e-9)
+
+
+def test_a_planned_yaw_is_refused_unless_it_fits(sim_at_handle: SimState) -> None:
+    sim = sim_at_handle
+    _cage_first(sim)
+    theta0 = sim.objects["kettle"].theta_rad
+    q0 = sim.q.tolist()
+    points = _pts((0.0, q0), (1.0, _moved(q0, 0, 0.1)))
+    cases = [
+        ([theta0 + 0.01, theta0 + 0.1], "object_theta_rad starts at"),
+        ([theta0], "one finite value per trajectory point (2), got 1"),
+        ([theta0, math.nan], "one finite value per trajectory point"),
+        # the plan turns the kettle away from the hand: 1 rad further than J1 moves it
+        ([theta0, theta0 + 1.1], "a caged object cannot turn there"),
+    ]
+    for thetas, text in cases:
+        with pytest.raises(SimError, match=re_escape(text)) as err:
+            sim.prepare(list(ARM), points, "", "kettle", CouplingRequest.CAGED, 0.0, thetas)
+        assert err.value.code == ErrorCode.INVALID_GOAL
+    with pytest.raises(SimError, match="for a caged trajectory"):
+        sim.prepare(list(ARM), points, "", "kettle", CouplingRequest.FREE, 0.0, [theta0] * 2)

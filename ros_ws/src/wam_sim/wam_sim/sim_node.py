@@ -227,7 +227,7 @@ class WamSimNode(Node):
         now = self.get_clock().now()
         objects = None
         with self._lock:
-            if self._state.trajectory is not None:
+            if self._state.moving:
                 self._state.advance((now.nanoseconds - self._t_start_ns) * 1e-9)
             state, joints = self._tick_joints
             if state is not self._state:   # first tick, or a reset swapped the state
@@ -314,9 +314,9 @@ class WamSimNode(Node):
 
     def _feedback(self, order: list[int]) -> ExecuteTrajectory.Feedback:
         """Desired == actual (perfect tracking), in the goal's joint order. Call under the lock."""
-        traj, q, qd = self._state.trajectory, self._state.q, self._state.qd
+        q, qd, duration_s = self._state.q, self._state.qd, self._state.motion_duration_s
         t = (self.get_clock().now().nanoseconds - self._t_start_ns) * 1e-9
-        frac = 1.0 if traj is None else min(max(t / max(traj.duration_s, 1e-9), 0.0), 1.0)
+        frac = 1.0 if not self._state.moving else min(max(t / max(duration_s, 1e-9), 0.0), 1.0)
         point = JointTrajectoryPoint(positions=q[order].tolist(), velocities=qd[order].tolist(),
                                      time_from_start=_duration(max(t, 0.0)))
         return ExecuteTrajectory.Feedback(desired=point, actual=point, fraction_done=frac)
@@ -349,7 +349,8 @@ class WamSimNode(Node):
         with self._lock:
             state = self._state
         return state.prepare(list(goal.trajectory.joint_names), points, goal.hand_preshape,
-                             goal.object_name, int(goal.coupling), goal.start_tolerance_rad)
+                             goal.object_name, int(goal.coupling), goal.start_tolerance_rad,
+                             goal.object_theta_rad)
 
     def _run(self, gh: ServerGoalHandle) -> ExecuteTrajectory.Result:
         goal: ExecuteTrajectory.Goal = gh.request
@@ -383,7 +384,7 @@ class WamSimNode(Node):
                 self.get_logger().info("goal canceled: the arm holds its current position")
                 return self._result(ErrorCode.CANCELED, "canceled by the client")
             with self._lock:
-                done = self._state.trajectory is None
+                done = not self._state.moving
                 feedback = self._feedback(order)
             gh.publish_feedback(feedback)
             if done:

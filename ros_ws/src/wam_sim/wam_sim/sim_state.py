@@ -4,7 +4,11 @@ Units: rad, rad/s, s, m. Poses are 4x4 arrays ``T_a_b`` (frame b in frame a), wo
 Trajectories are checked by `wam_sim.trajectory_validation` before they become active.
 
 The arm follows a validated trajectory perfectly (a kinematic simulator: desired == actual).
-The hand jumps to its preshape. Each scene object is in one of three couplings:
+The hand moves to a new preshape along a straight line in joint space at the fingers' speed
+limit (``hand_v_max_rad_s``, the slowest-moving joint sets the time: the BarrettHand's fingers
+take about 0.9 s from open to closed), before the arm trajectory starts; a change to ``free``
+happens before it (a release lets go, then opens), ``caged`` and ``fixtured`` after it (a grasp
+closes, then holds). Each scene object is in one of three couplings:
 
 - ``free``: the object stays where it is.
 - ``caged`` (pre-grasp rotation): the object turns about the vertical axis through its pivot,
@@ -13,6 +17,10 @@ The hand jumps to its preshape. Each scene object is in one of three couplings:
   and the pose is the cage-start pose rotated about the pivot axis by the same change. ``phi`` is
   unwrapped step by step, so a sweep through +-pi (or several turns) keeps counting; while the
   grasp point is within 1e-4 m of the axis its angle is undefined and the object holds still.
+  A goal may instead give the object's planned yaw at every trajectory point (the rotation
+  planner's path of object and hand together): the object then follows that yaw in time (linear
+  between points), so it ends where the plan says; the goal is refused unless the yaw starts at
+  the object's own and the hand is at the handle at every point.
 - ``fixtured`` (after closing): ``T_world_object = T_world_hand @ T_hand_object`` with
   ``T_hand_object`` captured when fixturing began (hand = the grasp frame). ``theta`` is the
   world yaw of the object's x axis (as in ``ObjectModel.T_world_object(theta)``), unwrapped.
@@ -28,7 +36,7 @@ pivot is fixed in the object frame), so an object put down elsewhere can be cage
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
 from typing import Any, Callable, Mapping, Sequence
 
@@ -37,14 +45,17 @@ from numpy.typing import NDArray
 
 from wam_description.error_codes import ErrorCode
 from wam_description.scene.geometry import wrap_angle
+from wam_sim.sim_objects import CAGED, FIXTURED, FREE, ObjectSpec, ObjectState, handle_ends
 from wam_sim.trajectory_validation import (DEFAULT_START_TOLERANCE_RAD, MAX_START_TOLERANCE_RAD,
                                           ArmLimits, RawPoint, SimError, Trajectory, arm_limits,
                                           validate_trajectory)
 
 FloatArray = NDArray[np.float64]
 
-_AXIS_EPS_M = 1e-4              # grasp point this close to the pivot axis: angle undefined
 MAX_COUPLING_DISTANCE_M = 0.05  # caging/fixturing: grasp frame to the handle's axis segment
+# A planned caging turn must start at the object's yaw: the orchestrator plans from the yaw the
+# simulator reports, so anything more is a plan for another state.
+PLANNED_THETA_START_TOL_RAD = 1e-3
 
 
 class CouplingRequest(IntEnum):
@@ -56,116 +67,44 @@ class CouplingRequest(IntEnum):
     FIXTURED = 3
 
 
-FREE, CAGED, FIXTURED = "free", "caged", "fixtured"
 _COUPLING_NAMES = {CouplingRequest.FREE: FREE, CouplingRequest.CAGED: CAGED,
                    CouplingRequest.FIXTURED: FIXTURED}
 
 
-def _rot_about_z_axis(xy: FloatArray, angle: float) -> FloatArray:
-    """World transform rotating by ``angle`` (rad) about the vertical line through ``xy`` (m)."""
-    c, s = math.cos(angle), math.sin(angle)
-    T = np.eye(4)
-    T[:2, :2] = [[c, -s], [s, c]]
-    T[:2, 3] = xy - T[:2, :2] @ xy
-    return T
+__all__ = ["CAGED", "FIXTURED", "FREE", "CouplingRequest", "GoalPlan", "ObjectSpec",
+           "ObjectState", "SimState", "build_sim_state", "MAX_COUPLING_DISTANCE_M",
+           "PLANNED_THETA_START_TOL_RAD"]
 
-
-# ----------------------------------------------------------------------------- objects
-
-@dataclass(frozen=True)
-class ObjectSpec:
-    """A scene object at start-up: its pose (world) and the pivot axis through it.
-
-    ``pivot_xy_world`` (m) is where the vertical pivot axis meets the world xy plane;
-    ``theta_rad`` is the object's yaw about that axis in ``T_world_object``;
-    ``handle_ends_in_object`` (2, 3) (m, object frame) are the ends of the handle's axis.
-    """
-
-    name: str
-    T_world_object: FloatArray
-    pivot_xy_world: FloatArray
-    theta_rad: float
-    handle_ends_in_object: FloatArray
-
-
-@dataclass
-class ObjectState:
-    """Live state of one object (see the module docstring for the coupling rules)."""
-
-    name: str
-    T_world_object: FloatArray
-    theta_rad: float
-    pivot_in_object: FloatArray          # a point of the pivot axis, object frame (m)
-    handle_ends_in_object: FloatArray    # (2, 3) ends of the handle's axis, object frame (m)
-    coupling: str = FREE
-    _T_ref: FloatArray = field(default_factory=lambda: np.eye(4))   # pose when coupling began
-    _theta_ref: float = 0.0
-    _phi_prev: float | None = None       # caged: last grasp-point angle about the axis (rad)
-    _delta: float = 0.0                  # caged: unwrapped angle change since caging (rad)
-    _T_hand_object: FloatArray = field(default_factory=lambda: np.eye(4))
-
-    def pivot_xy_world(self) -> FloatArray:
-        """Where the pivot axis currently is (m, world xy)."""
-        return (self.T_world_object @ np.append(self.pivot_in_object, 1.0))[:2]
-
-    def hand_to_handle_m(self, T_world_hand: FloatArray) -> float:
-        """Distance (m) from the grasp frame's origin to the handle's axis segment."""
-        p = (np.linalg.inv(self.T_world_object) @ np.append(T_world_hand[:3, 3], 1.0))[:3]
-        a, b = self.handle_ends_in_object
-        ab = b - a
-        s = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
-        return float(np.linalg.norm(p - (a + s * ab)))
-
-    def _hand_angle(self, T_world_hand: FloatArray) -> float | None:
-        """atan2 angle (rad) of the hand position about the pivot axis; None on the axis."""
-        rel = T_world_hand[:2, 3] - self.pivot_xy_world()
-        return math.atan2(rel[1], rel[0]) if math.hypot(rel[0], rel[1]) >= _AXIS_EPS_M else None
-
-    def couple(self, coupling: str, T_world_hand: FloatArray) -> None:
-        """Switch coupling, capturing the references the new coupling measures from."""
-        self.coupling = coupling
-        self._T_ref = self.T_world_object.copy()
-        self._theta_ref = self.theta_rad
-        self._delta = 0.0
-        self._phi_prev = None
-        if coupling == CAGED:
-            self._phi_prev = self._hand_angle(T_world_hand)
-        elif coupling == FIXTURED:
-            self._T_hand_object = np.linalg.inv(T_world_hand) @ self.T_world_object
-
-    def follow(self, T_world_hand: FloatArray) -> bool:
-        """Move with the hand according to the coupling; True if the pose changed."""
-        if self.coupling == CAGED:
-            phi, prev = self._hand_angle(T_world_hand), self._phi_prev
-            self._phi_prev = phi
-            # on the axis the angle is undefined: restart measuring once the hand is off it
-            if phi is None or prev is None or phi == prev:
-                return False
-            self._delta += float(wrap_angle(phi - prev))
-            pivot = (self._T_ref @ np.append(self.pivot_in_object, 1.0))[:2]
-            self.T_world_object = _rot_about_z_axis(pivot, self._delta) @ self._T_ref
-            self.theta_rad = self._theta_ref + self._delta
-            return True
-        if self.coupling == FIXTURED:
-            T = T_world_hand @ self._T_hand_object
-            changed = not np.array_equal(T, self.T_world_object)
-            # theta = world yaw of the object x axis (as for T_world_object(theta)), unwrapped
-            self.theta_rad += float(wrap_angle(math.atan2(T[1, 0], T[0, 0]) - self.theta_rad))
-            self.T_world_object = T
-            return changed
-        return False
-
-
-# ----------------------------------------------------------------------------- simulator
 
 @dataclass(frozen=True)
 class GoalPlan:
-    """A validated goal: what to apply before moving and the trajectory (None: no motion)."""
+    """A validated goal: the hand preshape and coupling to apply, the arm trajectory (None:
+    no arm motion) and, for a planned caging turn, the object's yaw at each of the
+    trajectory's points (rad, continuous from the object's yaw now)."""
 
     hand_preshape: str
     object_name: str
     coupling: CouplingRequest
     trajectory: Trajectory | None
+    object_thetas: FloatArray | None = None
+
+
+@dataclass
+class _Motion:
+    """The active goal's motion: the hand from ``hand_from`` to ``hand_to`` over
+    ``hand_s`` [s], then ``coupling`` (caged/fixtured) takes hold, then the arm trajectory."""
+
+    hand_from: FloatArray
+    hand_to: FloatArray
+    hand_s: float
+    coupling: CouplingRequest
+    plan: GoalPlan
+    hand_done: bool = False
+
+    @property
+    def duration_s(self) -> float:
+        traj = self.plan.trajectory
+        return self.hand_s + (traj.duration_s if traj is not None else 0.0)
 
 
 class SimState:
@@ -175,6 +114,7 @@ class SimState:
         limits: arm joint names and limits.
         hand_joint_names: the 8 hand joint names, in the order of the preshape vectors.
         hand_preshapes: preshape name -> hand joint positions (rad).
+        hand_v_max_rad_s: the fingers' joint speed limit (rad/s); preshape changes move at it.
         fk_hand: q_arm (rad, 7) -> T_world_hand (the grasp frame).
         objects: the scene objects at start-up.
         q_initial: arm start (rad); must be within limits.
@@ -184,8 +124,12 @@ class SimState:
     def __init__(self, limits: ArmLimits, hand_joint_names: Sequence[str],
                  hand_preshapes: Mapping[str, FloatArray],
                  fk_hand: Callable[[FloatArray], FloatArray], objects: Sequence[ObjectSpec],
-                 q_initial: FloatArray, preshape_initial: str = "open") -> None:
+                 q_initial: FloatArray, preshape_initial: str = "open",
+                 hand_v_max_rad_s: float = 2.0) -> None:
+        if not (math.isfinite(hand_v_max_rad_s) and hand_v_max_rad_s > 0.0):
+            raise ValueError(f"hand_v_max_rad_s must be > 0, got {hand_v_max_rad_s}")
         self.limits = limits
+        self.hand_v_max_rad_s = float(hand_v_max_rad_s)
         self.hand_joint_names = tuple(hand_joint_names)
         self.hand_preshapes = {k: np.asarray(v, dtype=float) for k, v in hand_preshapes.items()}
         self._fk = fk_hand
@@ -193,6 +137,7 @@ class SimState:
         self.qd = np.zeros_like(self.q)
         self.hand_preshape = preshape_initial
         self.hand_q = self.hand_preshapes[preshape_initial].copy()
+        self.hand_qd = np.zeros_like(self.hand_q)
         self.objects: dict[str, ObjectState] = {}
         for o in objects:
             T = np.asarray(o.T_world_object, dtype=float)
@@ -200,7 +145,8 @@ class SimState:
             self.objects[o.name] = ObjectState(
                 o.name, T.copy(), float(o.theta_rad), (np.linalg.inv(T) @ axis_pt)[:3],
                 np.asarray(o.handle_ends_in_object, dtype=float).reshape(2, 3))
-        self.trajectory: Trajectory | None = None
+        self.trajectory: Trajectory | None = None   # the arm's, while it runs
+        self._motion: _Motion | None = None
         self.objects_version = 0   # bumped whenever an object moves or changes coupling
 
     @property
@@ -213,18 +159,30 @@ class SimState:
         return np.concatenate([self.q, self.hand_q])
 
     def velocities(self) -> FloatArray:
-        """All 15 joint velocities (rad/s); the hand changes preshape instantly, so 0."""
-        return np.concatenate([self.qd, np.zeros(len(self.hand_q))])
+        """All 15 joint velocities (rad/s), the hand's while it moves between preshapes."""
+        return np.concatenate([self.qd, self.hand_qd])
+
+    @property
+    def moving(self) -> bool:
+        """A goal's hand or arm motion is under way."""
+        return self._motion is not None
+
+    @property
+    def motion_duration_s(self) -> float:
+        """Duration [s] of the active goal's motion (hand, then arm); 0 when none."""
+        return 0.0 if self._motion is None else self._motion.duration_s
 
     def hand_pose(self) -> FloatArray:
         """T_world_hand (grasp frame) at the current arm configuration."""
         return self._fk(self.q)
 
     def prepare(self, joint_names: Sequence[str], points: Sequence[RawPoint], hand_preshape: str,
-                object_name: str, coupling: int, start_tolerance_rad: float) -> GoalPlan:
+                object_name: str, coupling: int, start_tolerance_rad: float,
+                object_thetas: Sequence[float] = ()) -> GoalPlan:
         """Validate a whole ExecuteTrajectory goal against the current state; no side effects.
 
         ``start_tolerance_rad == 0`` means the default; at most ``MAX_START_TOLERANCE_RAD``.
+        ``object_thetas``: caged only, the object's planned yaw at each point (module doc).
         Raises ``SimError``.
         """
         if hand_preshape and hand_preshape not in self.hand_preshapes:
@@ -250,6 +208,9 @@ class SimState:
                            f"{MAX_START_TOLERANCE_RAD}] rad (0 = default "
                            f"{DEFAULT_START_TOLERANCE_RAD})")
         tol = tol or DEFAULT_START_TOLERANCE_RAD
+        if len(object_thetas) and (coupling != CouplingRequest.CAGED or not points):
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           "object_theta_rad is for a caged trajectory (coupling 2 with points)")
         if not points:
             if not hand_preshape and coupling == CouplingRequest.KEEP:
                 raise SimError(ErrorCode.INVALID_GOAL,
@@ -257,7 +218,40 @@ class SimState:
                                "coupling change")
             return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), None)
         traj = validate_trajectory(joint_names, points, self.q, self.qd, self.limits, tol)
-        return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), traj)
+        thetas = self._planned_thetas(object_name, object_thetas, traj, len(points)) \
+            if len(object_thetas) else None
+        return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), traj, thetas)
+
+    def _planned_thetas(self, object_name: str, object_thetas: Sequence[float],
+                        traj: Trajectory, n_points: int) -> FloatArray:
+        """The planned yaw at each of ``traj``'s points (its prepended start included):
+        INVALID_GOAL unless one finite value per goal point, starting at the object's yaw
+        (within ``PLANNED_THETA_START_TOL_RAD``), with the hand at the handle at every point."""
+        th = np.asarray(object_thetas, dtype=float)
+        if th.shape != (n_points,) or not np.all(np.isfinite(th)):
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"object_theta_rad needs one finite value per trajectory point "
+                           f"({n_points}), got {len(th)}")
+        obj = self.objects[object_name]
+        offset = float(wrap_angle(th[0] - obj.theta_rad))
+        if abs(offset) > PLANNED_THETA_START_TOL_RAD:
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"object_theta_rad starts at {math.degrees(th[0]):.3f} deg but "
+                           f"{object_name!r} is at {math.degrees(obj.theta_rad):.3f} deg")
+        th = th - th[0] + obj.theta_rad  # continuous from the object's own yaw
+        if len(traj.times_s) == n_points + 1:  # the current state was prepended
+            th = np.concatenate([[obj.theta_rad], th])
+        for i, (q, theta) in enumerate(zip(traj.positions, th)):
+            turned = ObjectState(obj.name, obj.pose_at(float(theta)), float(theta),
+                                 obj.pivot_in_object, obj.handle_ends_in_object)
+            d_m = turned.hand_to_handle_m(self._fk(q))
+            if d_m > MAX_COUPLING_DISTANCE_M:
+                raise SimError(ErrorCode.INVALID_GOAL,
+                               f"at trajectory point {i} the hand is {d_m:.3f} m from "
+                               f"{object_name!r}'s handle at its planned yaw "
+                               f"{math.degrees(theta):.2f} deg (over MAX_COUPLING_DISTANCE_M = "
+                               f"{MAX_COUPLING_DISTANCE_M} m): a caged object cannot turn there")
+        return th
 
     def _check_hand_holds(self, object_name: str, coupling: CouplingRequest) -> None:
         """INVALID_GOAL unless the grasp frame is at the object's handle (see the module doc)."""
@@ -269,32 +263,68 @@ class SimState:
                            f"MAX_COUPLING_DISTANCE_M = {MAX_COUPLING_DISTANCE_M} m")
 
     def apply(self, plan: GoalPlan) -> None:
-        """Apply the preshape and coupling of ``plan`` and make its trajectory active."""
+        """Start ``plan``: a change to free at once, then (in :meth:`advance`) the hand's
+        motion to its preshape, the caged/fixtured coupling, the arm trajectory."""
+        coupling = plan.coupling
+        if coupling == CouplingRequest.FREE:
+            self._couple(plan.object_name, coupling)
+            coupling = CouplingRequest.KEEP
+        target = self.hand_q if not plan.hand_preshape else \
+            self.hand_preshapes[plan.hand_preshape]
         if plan.hand_preshape:
             self.hand_preshape = plan.hand_preshape
-            self.hand_q = self.hand_preshapes[plan.hand_preshape].copy()
-        if plan.coupling != CouplingRequest.KEEP:
-            self.objects[plan.object_name].couple(_COUPLING_NAMES[plan.coupling], self.hand_pose())
-            self.objects_version += 1
+        hand_s = float(np.max(np.abs(target - self.hand_q), initial=0.0)) / self.hand_v_max_rad_s
+        self._motion = _Motion(self.hand_q.copy(), target.copy(), hand_s, coupling, plan)
         self.trajectory = plan.trajectory
+        self.advance(0.0)
+
+    def _couple(self, object_name: str, coupling: CouplingRequest) -> None:
+        self.objects[object_name].couple(_COUPLING_NAMES[coupling], self.hand_pose())
+        self.objects_version += 1
 
     def advance(self, t_s: float) -> bool:
-        """Move the arm to the active trajectory at ``t_s`` (s since it started).
-
-        Returns True when there is no active trajectory or it has ended (then it is cleared).
-        """
-        if self.trajectory is None:
+        """Move the hand, then the arm, to where the active goal has them at ``t_s`` (s since
+        it started). Returns True when there is no active motion or it has ended (then it is
+        cleared)."""
+        m = self._motion
+        if m is None:
             return True
-        q, qd = self.trajectory.sample(t_s)
-        done = t_s >= self.trajectory.duration_s
-        self._set_arm(q, qd)
+        t_s = max(t_s, 0.0)  # a start stamped in the future: hold until then
+        if t_s < m.hand_s:
+            self.hand_q = m.hand_from + (t_s / m.hand_s) * (m.hand_to - m.hand_from)
+            self.hand_qd = (m.hand_to - m.hand_from) / m.hand_s
+            return False
+        if not m.hand_done:
+            m.hand_done = True
+            self.hand_q, self.hand_qd = m.hand_to.copy(), np.zeros_like(self.hand_q)
+            if m.coupling != CouplingRequest.KEEP:
+                self._couple(m.plan.object_name, m.coupling)
+            if m.plan.object_thetas is not None:
+                self.objects[m.plan.object_name].planned = True
+        traj, t_arm = m.plan.trajectory, t_s - m.hand_s
+        done = traj is None or t_arm >= traj.duration_s
+        if traj is not None:
+            q, qd = traj.sample(t_arm)
+            self._set_arm(q, qd)
+            if m.plan.object_thetas is not None:
+                theta = float(np.interp(t_arm, traj.times_s, m.plan.object_thetas))
+                self.objects[m.plan.object_name].turn_to(theta)
+                self.objects_version += 1
         if done:
-            self.trajectory = None
+            self._end_motion()
         return done
 
+    def _end_motion(self) -> None:
+        m = self._motion
+        if m is not None and m.plan.object_thetas is not None:
+            self.objects[m.plan.object_name].planned = False  # later motions: follow the hand
+        self._motion, self.trajectory = None, None
+        self.hand_qd = np.zeros_like(self.hand_q)
+
     def hold(self) -> None:
-        """Stop where the arm is now (cancel): drop the trajectory, zero the velocity."""
-        self.trajectory = None
+        """Stop where the arm and hand are now (cancel): drop the motion, zero the velocity
+        (a coupling that waited for the hand does not take hold)."""
+        self._end_motion()
         self._set_arm(self.q, np.zeros_like(self.q))
 
     def _set_arm(self, q: FloatArray, qd: FloatArray) -> None:
@@ -306,20 +336,6 @@ class SimState:
                 self.objects_version += 1
 
 
-def _handle_ends(handle: Any) -> FloatArray:
-    """(2, 3) ends (m, object frame) of a handle primitive's axis: its z for a cylinder or
-    capsule, its longest side for a box, its centre (twice) for a sphere."""
-    T = handle.T_object_prim
-    if handle.kind in ("cylinder", "capsule"):
-        half = 0.5 * handle.length * T[:3, 2]
-    elif handle.kind == "box":
-        k = int(np.argmax(handle.dims))
-        half = 0.5 * handle.dims[k] * T[:3, k]
-    else:
-        half = np.zeros(3)
-    return np.array([T[:3, 3] - half, T[:3, 3] + half])
-
-
 def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = None) -> SimState:
     """A ``SimState`` for a ``WamModel`` (built with the scene's base pose) and a ``Scene``.
 
@@ -329,6 +345,7 @@ def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = No
     import pinocchio as pin
 
     from wam_description.models import GRASP_FRAME
+    from wam_description.models.wam_parameters import FINGER_V_MAX_RAD_S
 
     model = wam.model
     data = model.createData()
@@ -340,11 +357,11 @@ def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = No
 
     objects = [ObjectSpec(o.name, np.asarray(o.T_world_object(o.theta_initial_rad)),
                           np.asarray(o.pivot_xy_world, dtype=float), float(o.theta_initial_rad),
-                          _handle_ends(o.handle_primitive))
+                          handle_ends(o.handle_primitive))
                for o in scene.objects.values()]
     q0 = wam.q_home if q_initial is None else q_initial
     # preshapes are joint-name -> angle mappings; the state keeps them as hand-order vectors
     shapes = {k: np.array([wam.hand_q(k)[n] for n in wam.hand_joint_names])
               for k in wam.hand_preshapes}
     return SimState(arm_limits(wam), wam.hand_joint_names, shapes, fk_hand, objects,
-                    np.asarray(q0, dtype=float))
+                    np.asarray(q0, dtype=float), hand_v_max_rad_s=FINGER_V_MAX_RAD_S)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Protocol
+from typing import TYPE_CHECKING, Any, Callable, Protocol, Sequence
 
 import numpy as np
 from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
@@ -21,6 +21,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from wam_description.models import Q_HOME_RAD
+from wam_description.scene.geometry import wrap_angle
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.task.rules import TARGET_REACH_TIME_LIMIT_S
@@ -66,6 +67,7 @@ class FetchNode(Protocol):
     joint_state: JointState | None  # the last well-formed /joint_states
     joint_state_received_s: float   # time.monotonic() at its reception
     objects: dict[str, Any]         # object name -> its last pregrasp_msgs/ObjectState
+    objects_received_s: float       # time.monotonic() at the last /objects
 
     def get_logger(self) -> RcutilsLogger: ...
     def publish_recorded(self, topic: str, msg: Any) -> None: ...
@@ -143,7 +145,8 @@ class FetchRun:
         return res
 
     async def run_trajectory(self, stage: str, trajectory: JointTrajectory | None, hand: str,
-                             object_name: str, coupling: int) -> float:
+                             object_name: str, coupling: int,
+                             object_thetas: Sequence[float] = ()) -> float:
         """Run one trajectory (or only a hand/coupling change) on the simulator; returns the
         executed duration [s]. Plan-only runs just advance q_now."""
         duration = 0.0
@@ -158,7 +161,8 @@ class FetchRun:
                       f"executing {stage} ({duration:.1f} s)", PLANNING_SHARE)
         goal = ExecuteTrajectory.Goal(trajectory=trajectory or JointTrajectory(),
                                       hand_preshape=hand, object_name=object_name,
-                                      coupling=coupling)
+                                      coupling=coupling,
+                                      object_theta_rad=[float(t) for t in object_thetas])
         client, name = self.node.actions["execute"]
         res = await self.node.calls.run_action(client, name, goal, stage,
                                                 min(self.exec_timeout, duration + 30.0),
@@ -288,8 +292,9 @@ class FetchRun:
                                             E.COUPLING_FREE)
             self.publish("approach", 0, trajectory=res.approach, theta=self.theta_i,
                          execution_s=t_a, hand_preshape=res.hand_preshape)
+            # The object follows the planned yaw (the plan moves hand and object together).
             t_r = await self.run_trajectory("rotation", res.rotation, res.hand_preshape, name,
-                                            E.COUPLING_CAGED)
+                                            E.COUPLING_CAGED, res.object_theta_rad)
             self.timing("rotation", res.planning_time_s, t_a + t_r)
             self.publish("rotation", 0, trajectory=res.rotation, thetas=res.object_theta_rad,
                          theta=theta, planning_s=res.planning_time_s, execution_s=t_r,
@@ -304,6 +309,21 @@ class FetchRun:
             self.result.transport_path_cost = float(res.path_cost)
         self.publish(stage, 0, trajectory=res.trajectory, theta=theta,
                      planning_s=res.planning_time_s, execution_s=t_exec)
+
+    async def object_theta_now(self, planned_theta_rad: float) -> float:
+        """The object's yaw [rad] from the first /objects after this call (continuous with
+        the plan's); the plan's own in a plan-only run."""
+        if self.plan_only:
+            return planned_theta_rad
+        asked_s = time.monotonic()
+        while time.monotonic() < asked_s + STATE_WAIT_S:
+            state = self.node.objects.get(self.object_name)
+            if self.node.objects_received_s > asked_s and state is not None:
+                return planned_theta_rad + float(wrap_angle(state.theta_rad - planned_theta_rad))
+            await self.node.calls.sleep(0.02)
+        raise PlanningError("rotation", ErrorCode.NODE_UNAVAILABLE,
+                            f"no /objects for {STATE_WAIT_S:.0f} s after the rotation: is wam_sim "
+                            "running?")
 
     async def grasp(self) -> None:
         self.feedback("grasp", "closing the hand")

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import sys
 import threading
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -78,6 +79,7 @@ class OrchestratorNode(Node):
         self._lock = threading.Lock()
         self._busy = False
         self.objects: dict[str, Any] = {}
+        self.objects_received_s = 0.0  # time.monotonic() of the last /objects
         # Served by a thread of their own, not the executor: there a 50 Hz /joint_states cost
         # about 20 % of one core in wait-set rebuilds with nothing running (issue 14).
         # /joint_states only while a fetch runs (`JointStateWatch`); /objects (1 Hz at rest)
@@ -130,6 +132,7 @@ class OrchestratorNode(Node):
 
     def _on_objects(self, msg: ObjectStates) -> None:
         self.objects = {o.name: o for o in msg.objects}
+        self.objects_received_s = time.monotonic()
 
     def _on_goal(self, goal: FetchObject.Goal) -> GoalResponse:
         with self._lock:

@@ -199,6 +199,10 @@ class _LibraryStages:
             self.evaluation = evaluate_path(plan.path, self.ctx.payload)
             self.T_grasp_object = plan.T_grasp_object
 
+    async def object_theta_now(self, planned_theta_rad: float) -> float:
+        """Planning only: the object is where the rotation plan ends."""
+        return planned_theta_rad
+
     async def grasp(self) -> None:
         """Planning only: closing the hand needs no plan."""
 

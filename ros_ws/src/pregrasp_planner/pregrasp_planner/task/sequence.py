@@ -59,6 +59,9 @@ class FetchStages(Protocol):
         `retry_of` is the failure of the first reach when this is its retry."""
     async def plan_transport(self, object_theta_rad: float) -> Any: ...
     async def execute(self, stage: PlannedStage, plan: Any) -> None: ...
+    async def object_theta_now(self, planned_theta_rad: float) -> float:
+        """The object's yaw [rad] after the rotation executed: measured where the stages
+        run on a robot (the simulator's /objects), the plan's end where they only plan."""
     async def grasp(self) -> None: ...
     async def release(self) -> None: ...
 
@@ -116,9 +119,10 @@ async def run_fetch(stages: FetchStages, request: FetchRequest) -> FetchOutcome:
 
 
 async def _select_and_rotate(stages: FetchStages, request: FetchRequest,
-                             outcome: FetchOutcome) -> np.ndarray:
+                             outcome: FetchOutcome) -> np.ndarray | None:
     """Selection, then the rotation to theta_t unless theta_t = theta_i; returns the reach's
-    goals: q_t(theta_t), or q_t(theta_i) of the same selection after a fallback."""
+    goals: q_t(theta_t), or q_t(theta_i) of the same selection after a fallback, or None (the
+    grasp region) when the object ended the rotation measurably off theta_t."""
     selection = await stages.select()
     outcome.selection = selection
     theta_i, theta_t = request.theta_initial_rad, selection.theta_target_rad
@@ -139,7 +143,11 @@ async def _select_and_rotate(stages: FetchStages, request: FetchRequest,
         return goals
     await stages.execute("rotation", rotation)
     outcome.rotation_used = True
-    outcome.theta_target_rad = theta_t
+    # Reach and transport plan for where the object is, not where the rotation meant it to be.
+    theta_now = await stages.object_theta_now(theta_t)
+    outcome.theta_target_rad = theta_now
+    if not same_angle(theta_now, theta_t):
+        return None  # q_t grasps the object at theta_t: use the grasp region where it is
     return selection.target_configurations
 
 
