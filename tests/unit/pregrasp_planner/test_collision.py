@@ -9,9 +9,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from pregrasp_planner.collision.checker import (CONTACT_MARGIN_M, HELD_OBJECT_VS_ARM, SELF_GROUPS,
-                                        SELF_QUERIES, SUPPORT_CLEARANCE_M, CollisionChecker,
-                                        HeldObject, make_geometry)
+from pregrasp_planner.collision.checker import (CONTACT_MARGIN_M, HELD_CLEARANCE_M,
+                                                HELD_OBJECT_VS_ARM, NEAR_FURNITURE_M,
+                                                SELF_GROUPS, SELF_QUERIES, SUPPORT_CLEARANCE_M,
+                                                CollisionChecker, HeldObject, make_geometry)
 from wam_description.models import is_collision_allowed, load_wam
 from wam_description.scene import available_scenes, load_scene
 from wam_description.scene.model import Box
@@ -161,11 +162,54 @@ def test_held_object_may_rest_on_its_support_but_not_dip_into_it() -> None:
     assert checker.is_valid(q, held=held_at(lifted))
 
 
+def test_a_carried_object_keeps_the_held_clearance_from_every_surface() -> None:
+    """A 0.1 m cube held over the middle of a furniture top, its base placed analytically:
+    carried (after the lift), 4 mm above the top is a collision and 6 mm is free, over its own
+    support and over other furniture alike, for coal and python-fcl; resting (the lift rule),
+    4 mm over its support is free. near_obstacle flags the carried cube within the clearance +
+    NEAR_FURNITURE_M (7 mm) and not beyond it (9 mm)."""
+    assert HELD_CLEARANCE_M == 0.005
+    checker = CollisionChecker(load_wam(load_scene("kettle_counter").robot_base_pose),
+                               load_scene("kettle_counter"), "closed")
+    q = checker.wam.q_home
+    data = checker.model.createData()
+    pin.framesForwardKinematics(checker.model, data, q)
+    T_world_grasp = data.oMf[checker.model.getFrameId("bh_grasp")].homogeneous
+    support = checker.scene.objects["kettle"].support
+    cube = (("box", (0.1, 0.1, 0.1), pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.05])).homogeneous),)
+
+    def held_over(box: Box, gap_m: float) -> HeldObject:
+        T = np.eye(4)
+        T[:3, 3] = [box.T_world_box[0, 3], box.T_world_box[1, 3], box.top_z + gap_m]
+        return HeldObject("kettle", cube, np.linalg.inv(T_world_grasp) @ T,
+                          support_top_z_m=checker.scene.box(support).top_z)
+
+    for name in (support, "counter"):
+        box = checker.scene.box(name)
+        for gap, free in ((0.004, False), (0.006, True)):
+            held = held_over(box, gap)
+            assert checker.is_valid(q, held=held, carried=True) == free, (name, gap)
+            assert checker.is_valid_fcl(q, held=held, carried=True) == free, (name, gap)
+            assert (checker.first_collision(q, held=held, carried=True) is None) == free
+            assert checker.fcl.held_clearance(q, held) == pytest.approx(gap, abs=1e-6)
+        assert checker.is_valid(q, held=held_over(box, 0.0069), carried=True)
+        assert checker.near_obstacle(), name
+        assert checker.is_valid(q, held=held_over(box, 0.0091), carried=True)
+        assert not checker.near_obstacle(), name
+    resting = held_over(checker.scene.box(support), 0.004)
+    assert checker.is_valid(q, held=resting) and checker.is_valid_fcl(q, held=resting)
+    assert checker.is_valid(q, held=held_over(checker.scene.box(support), 0.0))
+    assert not checker.is_valid(q, held=held_over(checker.scene.box(support), 0.0), carried=True)
+    assert HELD_CLEARANCE_M + NEAR_FURNITURE_M < 0.0091
+
+
 def _reference_is_valid(checker: CollisionChecker, q: np.ndarray,
-                        held: HeldObject | None = None) -> bool:
+                        held: HeldObject | None = None, carried: bool = False) -> bool:
     """The same question answered without culling: every shape placed and fcl's broadphase
     managers for the arm (what first_collision uses); the held object by brute force over
-    every pair (its support lowered by SUPPORT_CLEARANCE_M, the arm groups away from the hand)."""
+    every pair (resting: its support lowered by SUPPORT_CLEARANCE_M; carried: every world
+    shape at least HELD_CLEARANCE_M away by fcl's signed distance; the arm groups away from the
+    hand)."""
     if checker.first_collision(q, ignore_objects=(held.name,) if held else ()) is not None:
         return False  # (a held object's scene copy is not in the world)
     if held is None:
@@ -178,15 +222,21 @@ def _reference_is_valid(checker: CollisionChecker, q: np.ndarray,
     others = []
     for box in checker.scene.furniture:
         T = np.array(box.T_world_box)
-        if box.name == checker.scene.objects[held.name].support:
+        if box.name == checker.scene.objects[held.name].support and not carried:
             T[2, 3] -= SUPPORT_CLEARANCE_M
         others.append(fcl.CollisionObject(fcl.Box(*box.size_xyz_m), fcl.Transform(T[:3, :3],
                                                                                   T[:3, 3])))
     others += [o for name, shapes in checker.fcl._world_objects.items() if name != held.name
                for o, _ in shapes]
-    others += [o for g in HELD_OBJECT_VS_ARM for o in checker.fcl._groups[g].objects]
+    arm = [o for g in HELD_OBJECT_VS_ARM for o in checker.fcl._groups[g].objects]
+    if carried:
+        signed = fcl.DistanceRequest(enable_signed_distance=True)
+        if any(fcl.distance(a, b, signed, fcl.DistanceResult()) < HELD_CLEARANCE_M
+               for a in held_objs for b in others):
+            return False
+        others = []
     return not any(fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
-                   for a in held_objs for b in others)
+                   for a in held_objs for b in others + arm)
 
 
 def _edge_of_contact(checker: CollisionChecker, rng: np.random.Generator,
@@ -218,15 +268,15 @@ def _held_test_object(checker: CollisionChecker) -> HeldObject:
 def _query_kinds(held: HeldObject) -> list[dict]:
     name = held.name
     return [{}, dict(hand_may_touch=(name,)), dict(ignore_objects=(name,)),
-            dict(check_self=False), dict(held=held)]
+            dict(check_self=False), dict(held=held), dict(held=held, carried=True)]
 
 
 @pytest.mark.parametrize("scene_name", available_scenes())
 def test_the_cpp_check_agrees_with_python_fcl(scene_name: str, monkeypatch) -> None:
     """Without its contact margin, is_valid (pinocchio + coal broadphase) gives python-fcl's
     verdict for every query kind: plain, an object only the hand may touch, an ignored
-    object, no self-collision, and an object in the hand (also against a brute-force pairwise
-    check)."""
+    object, no self-collision, and an object in the hand, resting or carried (also against a
+    brute-force pairwise check)."""
     import pregrasp_planner.collision.checker as collision
 
     monkeypatch.setattr(collision, "CONTACT_MARGIN_M", 0.0)
@@ -239,6 +289,8 @@ def test_the_cpp_check_agrees_with_python_fcl(scene_name: str, monkeypatch) -> N
         assert disagree == [], kwargs
     assert [q for q in Q if checker.is_valid(q, held=held)
             != _reference_is_valid(checker, q, held)] == []
+    assert [q for q in Q if checker.is_valid(q, held=held, carried=True)
+            != _reference_is_valid(checker, q, held, carried=True)] == []
 
 
 @pytest.mark.parametrize("scene_name", available_scenes())

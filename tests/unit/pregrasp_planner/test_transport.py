@@ -2,7 +2,9 @@
 
 Paths are checked independently of the planner: tilt from pinocchio FK directly, limits,
 continuity and collisions (held object, closed hand) with the referee's validators
-(``pregrasp_referee.path_validators``: coal, no planner code) and with a fresh python-fcl checker.
+(``pregrasp_referee.path_validators``: coal, no planner code), the held object's clearance
+from the world after the lift with the referee's python-fcl distances
+(``pregrasp_referee.held_clearance``), and with a fresh python-fcl checker.
 
 Start configurations: the selection's target configurations come in shoulder "twins"
 (q1 +- pi, -q2, q3 +- pi: the same arm pose, the same payload cost). In the skillet scenes the
@@ -22,18 +24,21 @@ import pinocchio as pin
 import pytest
 
 from pregrasp_referee import path_validators as pv
+from pregrasp_referee.held_clearance import measure_held_clearance
 from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.selection.transition import select_transition
 from pregrasp_planner.collision.held import held_object
 from pregrasp_planner.planners.transport.config import TransportConfig
+from pregrasp_planner.planners.transport.cbirrt import verified_path
 from pregrasp_planner.planners.transport.planner import plan_transport
 from pregrasp_planner.planners.transport.upright_constraint import UprightConstraint
 from wam_description.models import GRASP_FRAME
 from wam_description.scene.model import Destination, TaskSpaceRegion
 
-SCENES = ("kettle_counter", "skillet_counter", "skillet_cabinet")
+SCENES = ("kettle_counter", "skillet_counter", "skillet_cabinet", "watering_can_plant")
+HELD_CLEARANCE_M = 0.005  # what issue 13 asks the carried object to keep (stated here again)
 DENSE_RAD = 0.005  # tilt re-sampling step of the tests [rad], finer than the planner's 0.01
 
 
@@ -150,21 +155,70 @@ def test_transport_path_is_upright_collision_free_and_ends_in_the_region(setups,
     assert r.lift_points >= 2
     np.testing.assert_allclose(lift[:, :2, 3], lift[:1, :2, 3].repeat(len(lift), 0), atol=1e-6)
     assert np.all(np.diff(lift[:, 2, 3]) > 0.0)
-    # Independent checks: limits, steps, collisions (coal) and the transport validator.
+    # Set down the held clearance above the destination surface, not onto it.
+    surface = s.ctx.scene.box(s.ctx.scene.destinations[s.destination].surface)
+    assert T_end[2, 3] - surface.top_z >= HELD_CLEARANCE_M
+    # Independent checks: limits, steps, collisions (coal) and the transport validator, which
+    # also holds the held object to the clearance after the lift (python-fcl distances).
     assert pv.check_limits(path, wam) == []
     assert pv.check_continuity(path, max_step_rad=0.05 + 1e-9) == []
     assert pv.check_collision_free(path, wam, s.ctx.scene, preshape="closed",
                                    object_name=s.obj.name, T_grasp_object=r.T_grasp_object) == []
     assert pv.check_transport(path, wam, s.ctx.scene, s.obj.name, r.T_grasp_object,
-                              s.destination, tol, theta_start=s.theta) == []
-    # A fresh python-fcl checker (not the planner's cached one) at every 0.01 rad.
+                              s.destination, tol, theta_start=s.theta,
+                              lift_points=r.lift_points) == []
+    # The clearance itself, every 0.0025 rad, with no allowance: >= 5 mm after the lift, and
+    # the lift as the referee would infer it (no lift_points given) is the planner's.
+    m = measure_held_clearance(path, wam, s.ctx.scene, s.obj.name, r.T_grasp_object,
+                               lift_points=r.lift_points)
+    assert m.min_after_lift_m >= HELD_CLEARANCE_M, m
+    assert m.min_m >= -1e-9, m  # resting on the support at the grasp, penetrating nowhere
+    assert measure_held_clearance(path, wam, s.ctx.scene, s.obj.name,
+                                  r.T_grasp_object).lift_points == r.lift_points
+    # A fresh python-fcl checker (not the planner's cached one) at every 0.01 rad: the lift's
+    # segments with the object resting, every later one carried.
     fresh = CollisionChecker(wam, s.ctx.scene, "closed")
     held = held_object(s.ctx.wam, s.ctx.scene, s.obj, s.q_grasp, s.obj.T_world_object(s.theta))
-    for a, b in zip(path[:-1], path[1:]):
+    for i, (a, b) in enumerate(zip(path[:-1], path[1:])):
+        carried = i + 1 >= r.lift_points
         n = max(1, math.ceil(float(np.max(np.abs(b - a))) / 0.01))
         for t in np.arange(n + 1) / n:
-            assert fresh.is_valid(a + t * (b - a), held=held)
+            assert fresh.is_valid_fcl(a + t * (b - a), held=held, carried=carried), (i, t)
     assert fractions and fractions[-1] == 1.0 and fractions == sorted(fractions)
+
+
+def test_the_dense_check_uses_the_lift_rule_on_the_lift_only(setups):
+    """The planned path verifies again with its lift under the resting rule; handed to the
+    verification with no lift (every segment carried), its first point, the object resting on
+    its support, fails the clearance and no repair can move a path's start."""
+    s = get(setups, "skillet_counter")
+    r = s.plan(seed=0)
+    checker = CollisionChecker(s.ctx.wam, s.ctx.scene, "closed")
+    held = held_object(s.ctx.wam, s.ctx.scene, s.obj, s.q_grasp, s.obj.T_world_object(s.theta))
+    up = UprightConstraint(s.ctx.wam, held.T_grasp_object, s.obj.upright_tolerance_rad)
+
+    def run(lift_rows: int):
+        return verified_path(
+            r.path, up, lambda q: checker.is_valid(q, held=held, carried=True), 0.05, 0.01,
+            np.random.default_rng(0), lambda: False, near=checker.near_obstacle,
+            lift_rows=lift_rows, lift_valid=lambda q: checker.is_valid(q, held=held))
+
+    checked = run(r.lift_points)
+    assert checked is not None
+    path, _, repairs, lift_points = checked
+    assert repairs == 0 and lift_points == r.lift_points
+    np.testing.assert_array_equal(path, r.path)
+    assert run(1) is None
+
+
+def test_a_lift_too_low_to_clear_the_support_is_refused(setups):
+    """A 2 mm lift leaves the object inside the 5 mm clearance of its support: the carry
+    cannot start (the resting rule ends with the lift)."""
+    s = get(setups, "kettle_counter")
+    with pytest.raises(PlanningError) as err:
+        s.plan(config=TransportConfig(lift_height_m=0.002))
+    assert err.value.code == ErrorCode.START_IN_COLLISION
+    assert "held clearance" in err.value.reason and "5 mm" in err.value.reason
 
 
 def test_transport_is_deterministic_per_seed(setups):

@@ -14,6 +14,8 @@ import pinocchio as pin
 import pytest
 
 from pregrasp_referee.collision_world import CollisionWorld, collision_free_at
+from pregrasp_referee.held_clearance import (check_held_clearance, inferred_lift_points,
+                                             measure_held_clearance, sampling_allowance_m)
 from pregrasp_referee.path_validators import (check_collision_free, check_continuity, check_limits,
                                               check_rotation, check_transport, validate_plan)
 from wam_description.models import GRASP_FRAME, load_wam
@@ -122,13 +124,21 @@ def lift(ik, wam, scene):
     return path, T_go, theta
 
 
-@pytest.fixture(scope="module")
-def place(ik, wam, scene):
-    """The kettle held 0.1 m above the counter destination, put down onto it (touching)."""
+PLACE_GAP_M = 0.006  # the put-down ends this far above the counter (the clearance is 5 mm)
+
+
+def _put_down(ik, wam, scene, gap_m: float):
+    """The kettle held 0.1 m above the counter destination, lowered to ``gap_m`` above it."""
     T = scene.objects[OBJECT].T_world_object(np.deg2rad(90.0))
-    T[:3, 3] = (0.35, -0.78, scene.box("counter").top_z)
+    T[:3, 3] = (0.35, -0.78, scene.box("counter").top_z + gap_m)
     path, T_go = _held_line(ik, wam, scene, T, 0.10, np.random.default_rng(4))
     return path[::-1].copy(), T_go
+
+
+@pytest.fixture(scope="module")
+def place(ik, wam, scene):
+    """The kettle put down to PLACE_GAP_M above the counter destination."""
+    return _put_down(ik, wam, scene, PLACE_GAP_M)
 
 
 @pytest.fixture(scope="module")
@@ -252,6 +262,58 @@ def test_held_object_dragged_through_furniture_is_rejected(wam, scene, lift) -> 
     assert any("kettle/body" in m and "furniture/table_top" in m for m in msgs), msgs
     assert check_collision_free(sink[:1], wam, scene, preshape="closed", object_name=OBJECT,
                                 T_grasp_object=T_go) == []
+
+
+def test_held_clearance_is_measured_after_the_lift(wam, scene, lift, place) -> None:
+    """The lift starts resting on the table (distance 0, exempt) and its inferred length is
+    the rows up to 5 cm (1 cm steps: rows 0-5); the put-down is measured at its end, 6 mm
+    above the counter, and passes; told that the lift has one row, the lift path fails at
+    its start."""
+    path, T_go, _ = lift
+    m = measure_held_clearance(path, wam, scene, OBJECT, T_go)
+    assert m.lift_points == 6
+    assert abs(m.min_m) < 1e-6 and m.min_at == "point 0" and m.min_nearest == "furniture/table_top"
+    assert m.min_after_lift_m > 0.04  # 5 cm up, clear of everything
+    assert check_held_clearance(path, wam, scene, OBJECT, T_go) == []
+    msgs = check_held_clearance(path, wam, scene, OBJECT, T_go, lift_points=1)
+    assert len(msgs) == 1 and msgs[0].startswith("point 0:") and "furniture/table_top" in msgs[0]
+    path, T_go = place
+    m = measure_held_clearance(path, wam, scene, OBJECT, T_go)
+    assert m.lift_points == 1  # it starts in the air and goes down: no lift
+    assert m.min_after_lift_m == pytest.approx(PLACE_GAP_M, abs=1e-5)
+    assert m.at == f"point {len(path) - 1}" and m.nearest == "furniture/counter"
+    assert 0.0 < HELD_CLEARANCE - m.required_m < 5e-4
+
+
+HELD_CLEARANCE = 0.005  # the planner's promise, stated here again
+
+
+def test_a_put_down_that_comes_to_3_mm_or_into_the_counter_is_rejected(wam, scene, ik) -> None:
+    tol = scene.objects[OBJECT].upright_tolerance_rad
+    path, T_go = _put_down(ik, wam, scene, 0.003)
+    msgs = check_transport(path, wam, scene, OBJECT, T_go, "counter", tol)
+    assert len(msgs) == 1, msgs
+    assert f"point {len(path) - 1}:" in msgs[0] and "3.000 mm from furniture/counter" in msgs[0]
+    assert "held clearance" in msgs[0]
+    # The same path held to a stated 2.5 mm passes; into the counter fails whatever is asked.
+    assert check_held_clearance(path, wam, scene, OBJECT, T_go, held_clearance_m=0.0025) == []
+    path, T_go = _put_down(ik, wam, scene, -0.001)
+    msgs = check_held_clearance(path, wam, scene, OBJECT, T_go, held_clearance_m=0.0)
+    assert len(msgs) == 1 and "penetrates furniture/counter by 1.000 mm" in msgs[0], msgs
+
+
+def test_the_sampling_allowance_follows_from_the_planner_steps() -> None:
+    """5 mm - sqrt(5^2 - (v h / 2)^2) with h = 0.0025 rad, + 0.02 mm; 0.5 mm at most."""
+    assert sampling_allowance_m(1.0) == pytest.approx(
+        0.005 - np.sqrt(0.005 ** 2 - (1.0 * 0.0025 / 2) ** 2) + 2e-5, abs=1e-9)
+    assert sampling_allowance_m(1.0) == pytest.approx(1.788e-4, abs=1e-7)
+    assert sampling_allowance_m(0.0) == pytest.approx(2e-5)
+    assert sampling_allowance_m(3.0) == 5e-4
+    poses = np.repeat(np.eye(4)[None], 4, axis=0)
+    poses[:, 2, 3] = [0.0, 0.02, 0.051, 0.06]
+    assert inferred_lift_points(poses, 0.05) == 3
+    poses[1, 0, 3] = 0.002  # moved across: the lift ends at row 0
+    assert inferred_lift_points(poses, 0.05) == 1
 
 
 def test_tilted_held_object_is_rejected(wam, scene, lift) -> None:

@@ -6,6 +6,8 @@
 * `collision_world` - pinocchio's geometry of the robot from the URDF + coal shapes of the scene
   (not the planner's python-fcl checker)
 * `cage_test`       - is a handle inside the cage of the hand's palm and curled fingers
+* `held_clearance`  - how close the carried object comes to the world (python-fcl distances)
+* `sampling`        - samples along a path and how the validators name them
 
 It shares no code with the planner: it reads the robot and the world from `wam_description`
 only, so a planner bug cannot hide in code both sides use (tests/unit/test_import_layers.py

@@ -3,7 +3,9 @@
 Nothing here imports ``pregrasp_planner``. Robot data comes from ``wam_description.models`` (URDF
 text, limits, frame names, the allowed-pair table) and the world from ``wam_description.scene``.
 Collision checking uses pinocchio's own stack (``collision_world``: ``buildGeomFromUrdfString`` +
-coal, the FCL successor), not the planner's python-fcl checker; caging uses ``cage_test``.
+coal, the FCL successor), not the planner's python-fcl checker; caging uses ``cage_test``; the
+carried object's clearance from the world (5 mm after the lift, nothing penetrated anywhere) is
+measured with python-fcl distances by ``held_clearance`` (the planner holds it with coal).
 
 Every check returns a list of human-readable violation strings (empty = valid) naming the point
 (``point 3`` or ``point 3+0.40`` = 40 % of the way from point 3 to point 4), the joint or shapes,
@@ -19,52 +21,10 @@ import pinocchio as pin
 
 from pregrasp_referee.cage_test import CageTest
 from pregrasp_referee.collision_world import CollisionWorld, Preshape
+from pregrasp_referee.held_clearance import check_held_clearance
+from pregrasp_referee.sampling import as_path as _as_path, interpolate as _interpolate, wrap
 from wam_description.models import GRASP_FRAME, WamModel
 from wam_description.scene import ObjectModel, Scene
-
-_TWO_PI = 2.0 * math.pi
-
-
-def wrap(a: float | np.ndarray) -> float | np.ndarray:
-    """Angle(s) wrapped into [-pi, pi) [rad]."""
-    return np.mod(np.asarray(a, dtype=float) + math.pi, _TWO_PI) - math.pi
-
-
-def _loc(i: int, s: float) -> str:
-    return f"point {i}" if s < 1e-9 else f"point {i}+{s:.2f}"
-
-
-def _as_path(path: np.ndarray, finite: bool = True) -> np.ndarray:
-    p = np.asarray(path, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 7 or len(p) == 0:
-        raise ValueError(f"a path is an (n, 7) array with n >= 1, got shape {p.shape}")
-    if finite and not np.all(np.isfinite(p)):
-        raise ValueError("the path has non-finite values (check_limits names them)")
-    return p
-
-
-def _interpolate(path: np.ndarray, resolution_rad: float, thetas: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray | None, list[str]]:
-    """Samples every <= resolution_rad (max-norm, joints and pivot angle) along the polyline.
-
-    Returns (Q (m, 7), thetas (m,) or None, location strings)."""
-    Q: list[np.ndarray] = []
-    T: list[float] = []
-    locs: list[str] = []
-    th = np.zeros(len(path)) if thetas is None else np.asarray(thetas, dtype=float)
-    for i in range(len(path) - 1):
-        dq = path[i + 1] - path[i]
-        dth = float(wrap(th[i + 1] - th[i]))
-        n = max(1, math.ceil(max(float(np.max(np.abs(dq))), abs(dth)) / resolution_rad))
-        for k in range(n):
-            Q.append(path[i] + (k / n) * dq)
-            T.append(th[i] + (k / n) * dth)
-            locs.append(_loc(i, k / n))
-    Q.append(path[-1])
-    T.append(float(th[-1]))
-    locs.append(_loc(len(path) - 1, 0.0))
-    return np.array(Q), (np.array(T) if thetas is not None else None), locs
-
 
 def _group_runs(hits: Sequence[dict[str, float | None]], locs: Sequence[str]) -> list[str]:
     """One message per run of consecutive samples sharing a key: 'key from A to B (n samples;
@@ -284,11 +244,15 @@ def check_transport(path: np.ndarray, wam: WamModel, scene: Scene, object_name: 
                     T_grasp_object: np.ndarray, destination: str, tol_rad: float, *,
                     resolution_rad: float = 0.01, region_tol_m: float = 1e-3,
                     region_tol_rad: float = 1e-3, theta_start: float | None = None,
-                    start_tol_m: float = 5e-3) -> list[str]:
+                    start_tol_m: float = 5e-3, lift_points: int | None = None,
+                    held_clearance_m: float | None = None) -> list[str]:
     """Held object upright within tol_rad at every sample and, at the last point, inside
     ``scene.destinations[destination].region`` (+- region_tol_m / region_tol_rad per
     coordinate). Object pose = FK(bh_grasp) @ T_grasp_object. With ``theta_start``, the first
-    point must also hold the object where it stands (at that yaw on its pivot, +- start_tol_m)."""
+    point must also hold the object where it stands (at that yaw on its pivot, +- start_tol_m).
+    The held object penetrates nothing and, after the lift (the first ``lift_points`` rows;
+    None: inferred), keeps ``held_clearance_m`` (None: 5 mm less the sampling allowance) from
+    furniture and other objects (:mod:`.held_clearance`, python-fcl distances)."""
     p = _as_path(path)
     if destination not in scene.destinations:
         return [f"unknown destination {destination!r}; scene has {sorted(scene.destinations)}"]
@@ -324,7 +288,8 @@ def check_transport(path: np.ndarray, wam: WamModel, scene: Scene, object_name: 
         if err > start_tol_m:
             out.append(f"point 0: the grasp holds {object_name} {err:.4f} m away from where it "
                        f"stands (theta {theta_start:.4f} rad)")
-    return out
+    return out + check_held_clearance(p, wam, scene, object_name, T_go, lift_points=lift_points,
+                                      held_clearance_m=held_clearance_m)
 
 
 # --------------------------------------------------------------------------- whole plan
@@ -336,14 +301,17 @@ def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
                   rotation_preshape: Preshape = "cage",
                   reach_path: np.ndarray | None = None, transport_path: np.ndarray | None = None,
                   T_grasp_object: np.ndarray | None = None, tol_rad: float | None = None,
-                  max_step_rad: float = 0.05, junction_tol_rad: float = 1e-3) -> list[str]:
+                  max_step_rad: float = 0.05, junction_tol_rad: float = 1e-3,
+                  transport_lift_points: int | None = None) -> list[str]:
     """Every check for a pipeline result given as plain arrays; messages prefixed by stage.
 
     Stages (each optional): rotation (caging preshape ``rotation_preshape``, object turning
     theta_i -> theta_t), reach
     (open hand, object standing at theta_t, or theta_i without a rotation), transport (closed
     hand, object held by T_grasp_object, ending in ``destination``; tol_rad defaults to the
-    object's upright tolerance). Consecutive stages must meet within junction_tol_rad.
+    object's upright tolerance; ``transport_lift_points``: its leading rows that lift the
+    object off its support, None = inferred). Consecutive stages must meet within
+    junction_tol_rad.
     """
     obj = scene.objects[object_name]
     theta_i = obj.theta_initial_rad if theta_i is None else theta_i
@@ -377,7 +345,8 @@ def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
                                               T_grasp_object=T_grasp_object))
         add("transport", check_transport(
             transport_path, wam, scene, object_name, T_grasp_object, destination,
-            obj.upright_tolerance_rad if tol_rad is None else tol_rad, theta_start=standing))
+            obj.upright_tolerance_rad if tol_rad is None else tol_rad, theta_start=standing,
+            lift_points=transport_lift_points))
     for stage, path in stages:
         add(stage, check_limits(path, wam) + check_continuity(path, max_step_rad,
                                                                wam.arm_joint_names))

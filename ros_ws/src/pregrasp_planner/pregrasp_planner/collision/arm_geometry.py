@@ -23,7 +23,7 @@ pairs whose state changes are touched, so repeated queries of one kind cost noth
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import coal
 import numpy as np
@@ -131,12 +131,18 @@ class ArmGeometry:
             tests can disagree on contacts of a few micrometres (seen: 1.5 um between a held
             skillet and the shoulder, free here, colliding for fcl and for the validators),
             so the planner keeps this much clearance and errs on the safe side.
+        pair_margins_m: a margin [m] per pair kind ("arm_world", "self", "held_world",
+            "held_arm") instead of ``margin_m``: coal keeps one CollisionRequest per pair, so
+            a carried object can keep its clearance from the world while the arm keeps only
+            the contact margin (pinocchio's broadphase grows each shape's AABB by half of the
+            largest margin of its pairs, so no pair within its margin is culled).
     """
 
     def __init__(self, model: pin.Model, arm: Sequence[tuple[CollisionPrimitive, str]],
                  hand_groups: Sequence[str], self_queries: Sequence[tuple[str, Sequence[str]]],
                  world: Sequence[WorldShape], held: HeldShapes | None = None,
-                 margin_m: float = 0.0, static_groups: frozenset[str] = frozenset()) -> None:
+                 margin_m: float = 0.0, static_groups: frozenset[str] = frozenset(),
+                 pair_margins_m: Mapping[str, float] | None = None) -> None:
         self.model = model
         self.data = model.createData()
         gm = pin.GeometryModel()
@@ -179,8 +185,9 @@ class ArmGeometry:
             _add_held(model, gm, held, world_ids, list(zip(arm_ids, groups)), pair)
         self.geometry_model = gm
         self.geometry_data = pin.GeometryData(gm)
-        for request in self.geometry_data.collisionRequests:
-            request.security_margin = float(margin_m)
+        margins = dict(pair_margins_m or {})
+        for request, tag in zip(self.geometry_data.collisionRequests, tags):
+            request.security_margin = float(margins.get(tag.kind, margin_m))
         self._tags = tags
         self._active = np.ones(len(tags), dtype=bool)
         self._mode: tuple | None = None

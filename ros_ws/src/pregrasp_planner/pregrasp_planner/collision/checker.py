@@ -6,6 +6,10 @@ is_valid`, runs in C++ on a pinocchio GeometryModel with coal shapes and its bro
 pose alone, object on its pivot, the colliding pair's names, clearance) and a second answer to
 ``is_valid`` for the tests go to python-fcl (:mod:`.fcl_checker`). What is checked against what
 is defined once, in :mod:`.collision_model`.
+
+A held object is checked by one of two rules (:mod:`.model`): resting (``carried=False``: the
+grasp and the vertical lift, its support lowered) or carried (``carried=True``: everything after
+the lift, :data:`HELD_CLEARANCE_M` from furniture and the other objects).
 """
 from __future__ import annotations
 
@@ -18,13 +22,13 @@ from wam_description.models import CollisionPrimitive, WamModel, wam_collision_p
 from wam_description.scene import Scene
 
 from pregrasp_planner.collision.arm_geometry import ArmGeometry, HeldShapes, WorldShape
-from pregrasp_planner.collision.model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
-                                              STATIC_GROUPS, SUPPORT_CLEARANCE_M, HeldObject,
-                                              group_of)
+from pregrasp_planner.collision.model import (HELD_CLEARANCE_M, HELD_OBJECT_VS_ARM,
+                                              SELF_GROUPS, SELF_QUERIES, STATIC_GROUPS,
+                                              SUPPORT_CLEARANCE_M, HeldObject, group_of)
 from pregrasp_planner.collision.fcl_backend import FclChecker, make_geometry
 
 __all__ = ["CollisionChecker", "HeldObject", "CONTACT_MARGIN_M", "NEAR_FURNITURE_M",
-           "SUPPORT_CLEARANCE_M", "SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM",
+           "SUPPORT_CLEARANCE_M", "HELD_CLEARANCE_M", "SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM",
            "make_geometry"]
 
 #: Distance under which a path sample counts as skimming [m]: the arm to furniture or to HERB's
@@ -69,11 +73,13 @@ class CollisionChecker:
         self.hand_preshape = hand_preshape or wam.hand_preshape
         self.fcl = FclChecker(self.model, scene, self.hand_preshape, wam.body_primitives)
         self._arm_geometries: dict[tuple[str, str], ArmGeometry] = {}  # (preshape, kind)
-        # kind ('held', 'held_near') -> (preshape, held object, checker): one object at a time
+        # kind ('held', 'held_near', 'carried', 'carried_near') -> (preshape, held object,
+        # checker): one object at a time
         self._held_geometries: dict[str, tuple[str, HeldObject, ArmGeometry]] = {}
+        # (q, held, ignore, touch, carried) of the last is_valid call, for near_obstacle
         self._last_query: tuple[np.ndarray, HeldObject | None, frozenset[str],
-                                frozenset[str]] = (np.zeros(self.model.nq), None, frozenset(),
-                                                   frozenset())
+                                frozenset[str], bool] = (np.zeros(self.model.nq), None,
+                                                         frozenset(), frozenset(), False)
         # T_world_object of each scene object (FclChecker has placed them there already)
         self._object_poses: dict[str, np.ndarray] = {
             name: obj.T_world_object(obj.theta_initial_rad) for name, obj in scene.objects.items()}
@@ -125,9 +131,11 @@ class CollisionChecker:
                   held: HeldObject | None = None) -> ArmGeometry:
         """The C++ checker of this preshape: 'world' (arm vs world and itself), 'near' (arm vs
         the furniture and HERB's body grown by NEAR_FURNITURE_M), both cached per preshape,
-        'held' (world plus ``held``) or 'held_near' (the held object's pairs and the arm's with
-        the world and the body, closer than NEAR_FURNITURE_M counting as contact); one held
-        object cached at a time."""
+        'held' (world plus ``held`` resting: its support lowered) or 'held_near' (the held
+        object's pairs and the arm's with the world and the body, closer than NEAR_FURNITURE_M
+        counting as contact); 'carried' / 'carried_near' the same with ``held`` carried: its
+        support ordinary furniture, held-vs-world pairs HELD_CLEARANCE_M (+ NEAR_FURNITURE_M
+        for near); one held object cached per kind."""
         if held is not None:
             cached = self._held_geometries.get(kind)
             if cached is not None and cached[0] == preshape and cached[1] is held:
@@ -139,6 +147,11 @@ class CollisionChecker:
         if kind == "near":
             world = [dataclasses.replace(w, dims=tuple(np.asarray(w.dims) + 2 * NEAR_FURNITURE_M))
                      for w in world if w.owner == "furniture"]
+        elif held is not None and kind.startswith("carried"):
+            held_shapes = HeldShapes(
+                tuple(held.primitives), WamModel.GRASP_FRAME, held.T_grasp_object,
+                frozenset(HELD_OBJECT_VS_ARM),
+                frozenset(w.name for w in world if w.owner == held.name), ())
         elif held is not None:  # held, held_near
             support = self.scene.objects[held.name].support
             box = self.scene.box(support)
@@ -156,11 +169,16 @@ class CollisionChecker:
             prims = [(_grown(p, NEAR_FURNITURE_M) if g in STATIC_GROUPS else p, g)
                      for p, g in prims]
             queries = _BODY_QUERIES
-        elif kind == "held_near":  # the margin does the growing
+        elif kind in ("held_near", "carried_near"):  # the margin does the growing
             queries = _BODY_QUERIES
+        near = kind.endswith("_near")
+        # Held-vs-arm pairs keep the contact margin: the hand holds the object next to the wrist
+        # and forearm, and a 5 mm rule there would forbid wrist turns that touch nothing.
+        pair_margins = {"held_world": HELD_CLEARANCE_M + (NEAR_FURNITURE_M if near else 0.0)} \
+            if kind.startswith("carried") else None
         geometry = ArmGeometry(self.model, prims, ("wrist_hand",), queries, world, held_shapes,
-                               margin_m=NEAR_FURNITURE_M if kind == "held_near" else
-                               CONTACT_MARGIN_M, static_groups=STATIC_GROUPS)
+                               margin_m=NEAR_FURNITURE_M if near else CONTACT_MARGIN_M,
+                               static_groups=STATIC_GROUPS, pair_margins_m=pair_margins)
         if held is not None:
             self._held_geometries[kind] = (preshape, held, geometry)
         else:
@@ -175,12 +193,16 @@ class CollisionChecker:
 
     def is_valid(self, q: np.ndarray, *, held: HeldObject | None = None,
                  ignore_objects: Iterable[str] = (), hand_may_touch: Iterable[str] = (),
-                 check_self: bool = True) -> bool:
+                 check_self: bool = True, carried: bool = False) -> bool:
         """True if configuration ``q`` (7 joint angles, rad) is collision-free.
 
         Args:
             held: an object fixtured in the hand, checked against the world (its own scene copy
                 left out) and against the arm links away from the hand.
+            carried: ``held`` is off its support (after the lift): it must stay
+                HELD_CLEARANCE_M from all furniture, its support included, and the other
+                objects; else (at the grasp, lifting) it may rest on its support (lowered by
+                SUPPORT_CLEARANCE_M) and only touching counts.
             ignore_objects: scene objects the whole arm may touch.
             hand_may_touch: scene objects only the wrist and hand may touch (the object being
                 grasped or caged); the rest of the arm is still checked against them.
@@ -192,38 +214,44 @@ class CollisionChecker:
         self.checks += 1
         ignore = frozenset(ignore_objects) | ({held.name} if held is not None else frozenset())
         touch = frozenset(hand_may_touch) - ignore
-        self._last_query = (q, held, ignore, touch)
+        carried = carried and held is not None
+        self._last_query = (q, held, ignore, touch, carried)
         geometry = self._arm_geometry if held is None else \
-            self._geometry(self.hand_preshape, "held", held)
+            self._geometry(self.hand_preshape, "carried" if carried else "held", held)
         return not geometry.collides(q, ignore, touch, check_self)
 
     def is_valid_fcl(self, q: np.ndarray, *, held: HeldObject | None = None,
                      ignore_objects: Iterable[str] = (), hand_may_touch: Iterable[str] = (),
-                     check_self: bool = True) -> bool:
+                     check_self: bool = True, carried: bool = False) -> bool:
         """:meth:`is_valid` answered by python-fcl instead (every shape placed, broadphase
-        managers, no margin): a second implementation for the tests and the benchmark's
-        baseline."""
+        managers, no contact margin; a carried object's clearance by fcl distance queries): a
+        second implementation for the tests and the benchmark's baseline."""
         return self.fcl.is_valid(q, held=held, ignore_objects=ignore_objects,
-                                 hand_may_touch=hand_may_touch, check_self=check_self)
+                                 hand_may_touch=hand_may_touch, check_self=check_self,
+                                 carried=carried)
 
     def near_obstacle(self) -> bool:
         """True if, at the configuration of the last :meth:`is_valid` call, the arm and hand
         are within about ``NEAR_FURNITURE_M`` of furniture or HERB's body (touching or not; box
         corners grow square, so a little more there) or, if that call had a held object,
         anything that call checks is within ``NEAR_FURNITURE_M`` (the held object of the world,
-        the arm or the body, the arm of the world or the body): one cheap query that tells a
-        path check where to look closer. (Self queries here are the body's only.)"""
-        q, held, ignore, touch = self._last_query
+        the arm or the body, the arm of the world or the body; a carried object within
+        HELD_CLEARANCE_M + NEAR_FURNITURE_M of the world): one cheap query that tells a path
+        check where to look closer. (Self queries here are the body's only.)"""
+        q, held, ignore, touch, carried = self._last_query
         if held is None:
             return self._near_geometry.collides(q, check_self=True)
-        return self._geometry(self.hand_preshape, "held_near", held).collides(
-            q, ignore, touch, check_self=True)
+        return self._geometry(self.hand_preshape, "carried_near" if carried else "held_near",
+                              held).collides(q, ignore, touch, check_self=True)
 
     def first_collision(self, q: np.ndarray, *, held: HeldObject | None = None,
-                        ignore_objects: Iterable[str] = ()) -> tuple[str, str] | None:
-        """Names of one colliding shape pair at ``q`` (python-fcl, exact contact), or None: for
-        error messages and tests (slower than :meth:`is_valid`)."""
-        return self.fcl.first_collision(q, held=held, ignore_objects=ignore_objects)
+                        ignore_objects: Iterable[str] = (),
+                        carried: bool = False) -> tuple[str, str] | None:
+        """Names of one colliding shape pair at ``q`` (python-fcl, exact contact; a carried
+        object within HELD_CLEARANCE_M counts), or None: for error messages and tests (slower
+        than :meth:`is_valid`)."""
+        return self.fcl.first_collision(q, held=held, ignore_objects=ignore_objects,
+                                        carried=carried)
 
     def clearance(self, q: np.ndarray, ignore_objects: Iterable[str] = ()) -> float:
         """Smallest distance [m] between the arm/hand and the world at ``q`` (<= 0 in contact)."""

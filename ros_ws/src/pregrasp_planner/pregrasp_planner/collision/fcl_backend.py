@@ -24,9 +24,9 @@ import pinocchio as pin
 from wam_description.models import CollisionPrimitive, WamModel, wam_collision_primitives
 from wam_description.scene import Scene
 
-from pregrasp_planner.collision.model import (HELD_OBJECT_VS_ARM, SELF_GROUPS, SELF_QUERIES,
-                                              STATIC_GROUPS, SUPPORT_CLEARANCE_M, HeldObject,
-                                              group_of)
+from pregrasp_planner.collision.model import (HELD_CLEARANCE_M, HELD_OBJECT_VS_ARM,
+                                              SELF_GROUPS, SELF_QUERIES, STATIC_GROUPS,
+                                              SUPPORT_CLEARANCE_M, HeldObject, group_of)
 
 __all__ = ["FclChecker", "make_geometry"]
 
@@ -98,6 +98,14 @@ def _object_collides_with(o: fcl.CollisionObject, m: fcl.DynamicAABBTreeCollisio
     data = [fcl.CollisionRequest(), fcl.CollisionResult(), False]
     m.collide(o, data, _stop_at_first)
     return data[2]
+
+
+def _managers_distance(a: fcl.DynamicAABBTreeCollisionManager,
+                       b: fcl.DynamicAABBTreeCollisionManager) -> float:
+    """Smallest signed distance [m] between the shapes of two managers (< 0: penetrating)."""
+    data = fcl.DistanceData(fcl.DistanceRequest(enable_signed_distance=True))
+    a.distance(b, data, fcl.defaultDistanceCallback)
+    return float(data.result.min_distance)
 
 
 class FclChecker:
@@ -259,9 +267,10 @@ class FclChecker:
 
     def is_valid(self, q: np.ndarray, *, held: HeldObject | None = None,
                  ignore_objects: Iterable[str] = (), hand_may_touch: Iterable[str] = (),
-                 check_self: bool = True) -> bool:
+                 check_self: bool = True, carried: bool = False) -> bool:
         """True if ``q`` is collision-free: the arguments and answer of
-        :meth:`.CollisionChecker.is_valid`, with exact contact (no margin)."""
+        :meth:`.CollisionChecker.is_valid`, with exact contact (no margin; a carried object
+        HELD_CLEARANCE_M from the world by fcl's signed distance)."""
         self._place_arm(q)
         ignore = set(ignore_objects)
         if held is not None:
@@ -275,7 +284,7 @@ class FclChecker:
             return False
         if check_self and any(_managers_collide(a, b) for a, b in self._self_pairs):
             return False
-        return held is None or not self._held_collides(held, world)
+        return held is None or not self._held_collides(held, world, carried)
 
     def _held_objects(self, held: HeldObject) -> fcl.DynamicAABBTreeCollisionManager:
         """The held object's shapes (one held object cached at a time) where the hand holds
@@ -294,9 +303,13 @@ class FclChecker:
         manager.update()
         return manager
 
-    def _held_collides(self, held: HeldObject,
-                       world: list[fcl.DynamicAABBTreeCollisionManager]) -> bool:
+    def _held_collides(self, held: HeldObject, world: list[fcl.DynamicAABBTreeCollisionManager],
+                       carried: bool = False) -> bool:
         manager = self._held_objects(held)
+        if carried:  # every world owner, the support among the furniture, at the clearance
+            if any(_managers_distance(m, manager) < HELD_CLEARANCE_M for m in world):
+                return True
+            return any(_managers_collide(m, manager) for m in self._held_vs_arm)
         support = self.scene.objects[held.name].support
         if _object_collides_with(self._lowered_support(support), manager):
             return True
@@ -331,8 +344,10 @@ class FclChecker:
         return cached
 
     def first_collision(self, q: np.ndarray, *, held: HeldObject | None = None,
-                        ignore_objects: Iterable[str] = ()) -> tuple[str, str] | None:
-        """Names of one colliding shape pair at ``q``, or None."""
+                        ignore_objects: Iterable[str] = (),
+                        carried: bool = False) -> tuple[str, str] | None:
+        """Names of one colliding shape pair at ``q`` (a carried object: within
+        HELD_CLEARANCE_M of the world), or None."""
         self._place_arm(q)
         ignore = set(ignore_objects) | ({held.name} if held else set())
         pairs = [(m, self._arm_all) for m in self._world_managers(ignore)]
@@ -343,9 +358,20 @@ class FclChecker:
             if data[1]:
                 c = data[1][0]
                 return (self._names.get(id(c.o1), "?"), self._names.get(id(c.o2), "?"))
-        if held is not None and self._held_collides(held, self._world_managers(ignore)):
-            return (f"held/{held.name}", "world or arm")
+        if held is not None and self._held_collides(held, self._world_managers(ignore), carried):
+            what = f"world within {HELD_CLEARANCE_M * 1e3:g} mm, or arm" if carried else \
+                "world or arm"
+            return (f"held/{held.name}", what)
         return None
+
+    def held_clearance(self, q: np.ndarray, held: HeldObject) -> float:
+        """Smallest signed distance [m] of ``held`` at ``q`` to furniture (its support
+        included) and the other scene objects (< 0: penetrating): what the carried rule
+        keeps >= HELD_CLEARANCE_M."""
+        self._place_arm(q)
+        manager = self._held_objects(held)
+        return min(_managers_distance(m, manager)
+                   for m in self._world_managers({held.name}))
 
     def clearance(self, q: np.ndarray, ignore_objects: Iterable[str] = ()) -> float:
         """Smallest distance [m] between the arm/hand and the world at ``q`` (<= 0 in contact)."""

@@ -10,9 +10,12 @@ python-fcl) test the same pairs, defined here:
   (``WamModel.allowed_collision_pairs``). HERB's body (chassis, wheels, torso, head, the resting
   left arm: ``WamModel.body_primitives``) is the group "body": part of the robot, so checked
   with self-collision, and static (:data:`STATIC_GROUPS`), so never against the world;
-- held object: shapes rigid with the grasp frame, against the world (its own support lowered
-  by :data:`SUPPORT_CLEARANCE_M`) and the robot groups away from the hand, the body included
-  (:data:`HELD_OBJECT_VS_ARM`).
+- held object: shapes rigid with the grasp frame, against the world and the robot groups away
+  from the hand, the body included (:data:`HELD_OBJECT_VS_ARM`). Two rules for the world:
+  *resting* (the grasp, the vertical lift off the support): its own support lowered by
+  :data:`SUPPORT_CLEARANCE_M`, contact margin only; *carried* (everything after the lift, the
+  destination goals and the final descent included): its support is furniture like any other
+  and every held-vs-world pair keeps :data:`HELD_CLEARANCE_M`.
 """
 from __future__ import annotations
 
@@ -24,7 +27,7 @@ import numpy as np
 from wam_description.models import BODY_LINKS, CollisionPrimitive
 
 __all__ = ["SELF_GROUPS", "SELF_QUERIES", "STATIC_GROUPS", "HELD_OBJECT_VS_ARM",
-           "SUPPORT_CLEARANCE_M", "HeldObject", "group_of"]
+           "SUPPORT_CLEARANCE_M", "HELD_CLEARANCE_M", "HeldObject", "group_of"]
 
 #: Self-collision groups by physical link. Links within a group, and groups not paired in
 #: SELF_QUERIES, are adjacent or mechanically unable to meet.
@@ -59,6 +62,15 @@ HELD_OBJECT_VS_ARM: tuple[str, ...] = ("base", "shoulder", "upper_arm", "forearm
 #: resting on it, so resting and lifting off are allowed, while a tilted rim dipping into the
 #: surface or the object hitting its edge are not.
 SUPPORT_CLEARANCE_M = 0.002
+#: Clearance [m] the carried object keeps from furniture and the other scene objects once it is
+#: lifted off its support (its support included), to the end of the transport: a tilted pan
+#: rim 0.56 mm into the table top and a watering can 0.87 mm into the plant stand passed the
+#: resting rule above, which applied to the whole carry. The destination goals keep it too, so
+#: the object is set down this far above the destination surface and the release drops it
+#: from there. A constant of the collision model, as the arm's margins are, not a planner
+#: setting: the holding checker (shared by the reach and the transport) builds its coal pairs
+#: with it, and the referee checks the same figure on its own.
+HELD_CLEARANCE_M = 0.005
 
 
 def group_of(prim: CollisionPrimitive) -> str:

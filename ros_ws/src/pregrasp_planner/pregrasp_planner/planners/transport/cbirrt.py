@@ -193,66 +193,89 @@ def shortcut(steer: ConstrainedSteer, path: np.ndarray, rng: np.random.Generator
 
 
 def _densify(path: np.ndarray, upright: UprightConstraint, valid: Valid, max_step: float,
-             check_step: float, near: Callable[[], bool]
-             ) -> tuple[FloatArray, float, int | None] | None:
+             check_step: float, near: Callable[[], bool], lift_rows: int = 1,
+             lift_valid: Valid | None = None
+             ) -> tuple[FloatArray, float, int | None, int] | None:
     """Output points <= max_step apart (inserted points projected), then every check_step
     sample of every segment checked, and ``REFINE`` times finer next to samples where
-    ``near()`` (:func:`.dense_check.segment_clear`): valid and within tol. Returns (points,
-    max tilt, index i of the first failing segment points[i] -> points[i + 1] or None), or
-    None if an inserted point cannot be projected."""
+    ``near()`` (:func:`.dense_check.segment_clear`): within tol and valid, by ``lift_valid``
+    on the segments between the first ``lift_rows`` rows of ``path`` (the lift), by ``valid``
+    after. Returns (points, max tilt, index i of the first failing segment points[i] ->
+    points[i + 1] or None, rows of points that are the lift), or None if an inserted point
+    cannot be projected."""
     out = [path[0]]
-    for a, b in zip(path[:-1], path[1:]):
+    lift_points = 1
+    for row, (a, b) in enumerate(zip(path[:-1], path[1:]), start=1):
         n = max(1, int(math.ceil(float(np.max(np.abs(b - a))) / max_step - 1e-9)))
         for k in range(1, n + 1):
             q = b if k == n else upright.project(a + (b - a) * (k / n))
             if q is None:
                 return None
             out.append(q)
+        if row < lift_rows:
+            lift_points = len(out)
     points, worst = np.array(out), upright.tilt(path[0])
     for i, (a, b) in enumerate(zip(points[:-1], points[1:])):
         span = float(np.max(np.abs(b - a)))
         if span > max_step + 1e-9:
-            return points, worst, i
+            return points, worst, i, lift_points
         tilts: list[float] = []
+        rule = lift_valid if lift_valid is not None and i + 1 < lift_points else valid
 
-        def valid_at(s: float, a: np.ndarray = a, d: np.ndarray = b - a) -> bool:
+        def valid_at(s: float, a: np.ndarray = a, d: np.ndarray = b - a,
+                     rule: Valid = rule) -> bool:
             q = a + d * s
             tilts.append(upright.tilt(q))
-            return tilts[-1] <= upright.tolerance_rad and valid(q)
+            return tilts[-1] <= upright.tolerance_rad and rule(q)
 
         if not segment_clear(valid_at, near, segment_samples(span, check_step)):
-            return points, worst, i
+            return points, worst, i, lift_points
         worst = max(worst, *tilts)
-    return points, worst, None
+    return points, worst, None, lift_points
 
 
 def verified_path(path: np.ndarray, upright: UprightConstraint, valid: Valid, max_step: float,
                   check_step: float, rng: np.random.Generator, stop: Stop, max_repairs: int = 5,
-                  repair_time_s: float = 2.0, near: Callable[[], bool] = lambda: False
-                  ) -> tuple[FloatArray, float, int] | None:
+                  repair_time_s: float = 2.0, near: Callable[[], bool] = lambda: False,
+                  lift_rows: int = 1, lift_valid: Valid | None = None
+                  ) -> tuple[FloatArray, float, int, int] | None:
     """The path densified to steps <= max_step [rad] (inserted points projected) with every
     check_step sample of every segment valid and within tol, and the samples next to those
-    where ``near()`` (called right after ``valid``: e.g. the arm close to furniture) checked
-    ``REFINE`` times finer. A failing segment (a graze between the planner's step checks) is
-    repaired by a local CBiRRT checked every check_step / REFINE, between the points two
-    before and after it, sampling within 0.3 rad of them (at most ``max_repairs`` times,
-    ``repair_time_s`` each). Returns (points, max tilt [rad], repairs), or None."""
+    where ``near()`` (called right after the validity test: e.g. the arm close to furniture)
+    checked ``REFINE`` times finer. The segments between the first ``lift_rows`` rows (the
+    lift off the support) are checked by ``lift_valid`` (None: ``valid``), the rest by
+    ``valid``. A failing segment (a graze between the planner's step checks) is repaired by a
+    local CBiRRT checked every check_step / REFINE, between the points two before and after
+    it, sampling within 0.3 rad of them (at most ``max_repairs`` times, ``repair_time_s``
+    each); the window stays on the failing segment's side of the lift's top, and is checked by
+    that side's rule, so a repair never hands lift rows to the stricter rule nor carry rows to
+    the laxer one. Returns (points, max tilt [rad], repairs, rows that are the lift), or None.
+    """
+    lift_rule = valid if lift_valid is None else lift_valid
     fine = ConstrainedSteer(upright, valid, max_step, check_step / REFINE)
+    fine_lift = ConstrainedSteer(upright, lift_rule, max_step, check_step / REFINE)
     for repairs in range(max_repairs + 1):
-        checked = _densify(path, upright, valid, max_step, check_step, near)
+        checked = _densify(path, upright, valid, max_step, check_step, near, lift_rows,
+                           lift_rule)
         if checked is None:
             return None
-        points, worst, bad = checked
+        points, worst, bad, lift_rows = checked
         if bad is None:
-            return points, worst, repairs
-        i, j = max(0, bad - 2), min(len(points) - 1, bad + 3)
+            return points, worst, repairs, lift_rows
+        top = lift_rows - 1  # the lift's top: the first carried point
+        if bad < top:
+            i, j, steer = max(0, bad - 2), min(top, bad + 3), fine_lift
+        else:
+            i, j, steer = max(top, bad - 2), min(len(points) - 1, bad + 3), fine
         lo = np.minimum(points[i], points[j]) - 0.3
         hi = np.maximum(points[i], points[j]) + 0.3
         deadline = time.perf_counter() + repair_time_s
-        local = cbirrt(fine, points[i], points[j][None], rng,
+        local = cbirrt(steer, points[i], points[j][None], rng,
                        lambda: stop() or time.perf_counter() > deadline,
                        sample=lambda r: upright.project(r.uniform(lo, hi)))
         if local is None:
             return None
         path = np.vstack([points[:i], local, points[j + 1:]])
+        if bad < top:
+            lift_rows += len(local) - (j - i + 1)
     return None

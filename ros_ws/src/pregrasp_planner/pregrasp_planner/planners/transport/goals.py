@@ -21,6 +21,7 @@ import numpy as np
 from wam_description.scene.model import Destination
 
 from pregrasp_planner.collision.checker import HeldObject
+from pregrasp_planner.collision.model import HELD_CLEARANCE_M
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.kinematics.forward import GraspFrameFK
@@ -52,11 +53,13 @@ def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObjec
                         counts: dict[str, int],
                         poll: Callable[[], None] = lambda: None) -> np.ndarray:
     """Valid IK solutions for object poses sampled in the destination region (at most
-    ``max_goals``): the start's IK branch first, nearest to q_start first; typed errors when
+    ``max_goals``; poses closer to the surface than the held clearance raised to it, where the
+    region allows): the start's IK branch first, nearest to q_start first; typed errors when
     there are none. ``poll`` (the query's cancel and time-limit check, which raises) is
     called per IK chunk and per solution checked."""
     rng = np.random.default_rng(seed)
-    poses = dest.region.sample(rng, config.goal_samples) @ np.linalg.inv(held.T_grasp_object)
+    poses = _clear_of_surface(ctx, dest, dest.region.sample(rng, config.goal_samples)) \
+        @ np.linalg.inv(held.T_grasp_object)
     solutions = ctx.ik.solve_batch(poses, free_step_rad=config.ik_free_step_rad, poll=poll)
     Q = np.concatenate([np.zeros((0, 7))] + [s for s in solutions if len(s)])
     counts["ik_solutions"] = len(Q)
@@ -81,6 +84,26 @@ def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObjec
                             f"{dest.name!r} collide")
     counts["goals"] = len(kept)
     return np.array(kept)
+
+
+#: How far above the held clearance a goal puts the object's frame over the destination surface
+#: [m]: a goal exactly at the clearance would fail it by rounding.
+_GOAL_SLACK_M = 0.001
+
+
+def _clear_of_surface(ctx: PlanningContext, dest: Destination, T: np.ndarray) -> np.ndarray:
+    """Object poses (k, 4, 4) sampled in ``dest.region``, those whose frame lies less than
+    HELD_CLEARANCE_M (+ _GOAL_SLACK_M) above the destination surface raised to that height
+    when the region reaches it (the carried object keeps the clearance, so such goals would
+    only be refused; the object frame is its base, z = 0 on its support, so that is the
+    object's lowest point when upright). The release drops it from there."""
+    floor = ctx.scene.box(dest.surface).top_z + HELD_CLEARANCE_M + _GOAL_SLACK_M
+    T = np.array(T, dtype=float)
+    raised = T.copy()
+    raised[:, 2, 3] = np.maximum(T[:, 2, 3], floor)
+    inside = np.asarray(dest.region.contains(raised, tol=1e-9), dtype=bool).reshape(-1)
+    T[inside] = raised[inside]
+    return T
 
 
 def raised_goals(ctx: PlanningContext, steer: ConstrainedSteer, goals: np.ndarray,

@@ -9,17 +9,23 @@ constraint ``f(q) = max(0, tilt(q) - tol (1 - margin))``: zero on the whole allo
 projection (damped Gauss-Newton with the analytic Jacobian) only moves what is outside it.
 
 1. Lift: a straight vertical segment (``lift_height_m``, orientation held), so that the search
-   starts with the object clear of its support instead of scraping along it.
+   starts with the object clear of its support instead of scraping along it. The lift is
+   checked with the held object resting (its support lowered by 2 mm: it starts on it);
+   everything after it with the object carried (:data:`.collision.model.HELD_CLEARANCE_M`
+   from all furniture and other objects, its support included), so the lift must end with
+   the object that far clear (else START_IN_COLLISION).
 2. Goals: object poses sampled in the destination TSR (upright by construction), grasp poses
    ``T_world_object @ inv(T_grasp_object)``, IK, kept if valid with the held object; those in the
    start's IK branch first, nearest first. The goal tree's roots are the goals raised by
-   ``place_height_m``: the path ends with a short vertical descent onto the destination.
+   ``place_height_m``: the path ends with a short vertical descent to the destination, the
+   object left the held clearance above its surface (the release drops it from there).
 3. Greedy carry: constrained walks up from the start, across at carry height and down to the
    roots (often a complete path at once); else CBiRRT, seeded with the greedy walk, sampling
    comfortable upright configurations over the route as well as uniform ones; then shortcuts.
    (The goals and the carry heuristics of steps 2-3 are in :mod:`.goals`.)
-4. Verify: every segment is re-sampled at ``check_step_rad``; each sample must be valid and
-   within ``tol``. A failing path is discarded and planning repeats, so the RESULT satisfies it.
+4. Verify: every segment is re-sampled at ``check_step_rad``; each sample must be valid (the
+   lift's segments by the resting rule, the rest by the carried one) and within ``tol``. A
+   failing path is discarded and planning repeats, so the RESULT satisfies it.
 
 Why not OMPL's ``ProjectedStateSpace`` (tried first, RRTConnect with this constraint as a Python
 ``ob.Constraint``): its interpolation walks a discrete geodesic to each random sample (up to
@@ -41,6 +47,7 @@ from wam_description.scene import Destination, ObjectModel
 
 from pregrasp_planner.collision.checker import CollisionChecker, HeldObject
 from pregrasp_planner.collision.held import held_object
+from pregrasp_planner.collision.model import HELD_CLEARANCE_M
 from pregrasp_planner.config_checks import finite_vector, limit_violation
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
@@ -69,7 +76,10 @@ class TransportResult:
         T_world_object_goal: 4x4 object pose at q_goal (inside the destination region).
         planning_time_s: wall clock [s].
         max_tilt_rad: largest object tilt over the densely re-sampled path [rad].
-        lift_points: leading rows of ``path`` that are the vertical lift (q_grasp included).
+        lift_points: leading rows of ``path`` that are the vertical lift (q_grasp included),
+            checked with the object resting; every later row and segment keeps the held
+            clearance. (Should the dense check repair a graze inside the lift, the detour's
+            rows count as lift too: they were checked by its rule.)
         counts: work done ('goals', 'ik_solutions', 'greedy_carry' (1 if the greedy walk was
             the path), 'attempts', 'repairs', 'collision_checks', 'projected_steps').
     """
@@ -141,7 +151,8 @@ class _Problem:
 
     held: HeldObject
     upright: UprightConstraint
-    valid: Valid
+    valid: Valid  # carried: the held clearance kept
+    lift_valid: Valid  # resting: may touch its support
     checker: CollisionChecker
     steer: ConstrainedSteer
     lift: np.ndarray
@@ -182,15 +193,25 @@ def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright:
     """Steps 1-3 of the module docstring up to the search: lift, goals, roots, greedy carry,
     task-space sampler."""
 
-    def valid(q: np.ndarray) -> bool:
+    def lift_valid(q: np.ndarray) -> bool:
         return checker.is_valid(q, held=held, hand_may_touch=())
 
-    if not valid(q_grasp):
+    def valid(q: np.ndarray) -> bool:
+        return checker.is_valid(q, held=held, hand_may_touch=(), carried=True)
+
+    if not lift_valid(q_grasp):
         raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
                             f"the grasp configuration collides with the object held: "
                             f"{checker.first_collision(q_grasp, held=held)}")
-    lift = vertical_lift(ctx.wam, q_grasp, config.lift_height_m, config.lift_step_m, valid,
+    lift = vertical_lift(ctx.wam, q_grasp, config.lift_height_m, config.lift_step_m, lift_valid,
                          config.max_step_rad)
+    if not valid(lift[-1]):
+        clear = checker.fcl.held_clearance(lift[-1], held)
+        raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
+                            f"the lift ({len(lift) - 1} steps) leaves {held.name!r} "
+                            f"{clear * 1e3:.2f} mm from the world, inside the held clearance "
+                            f"{HELD_CLEARANCE_M * 1e3:g} mm, or touching the arm: "
+                            f"{checker.first_collision(lift[-1], held=held, carried=True)}")
     query.report(0.05, f"lifted by {len(lift) - 1} steps")
     goals = goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts,
                                 query.poll)
@@ -204,8 +225,8 @@ def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright:
     query.report(0.25, "greedy carry " + ("reached the destination" if chain_done else "stopped"))
     sampler = carry_sampler(ctx, held, valid, lift[-1], roots, config) \
         if config.task_space_bias > 0.0 else None
-    return _Problem(held, upright, valid, checker, steer, lift, goals, roots, chain, chain_done,
-                    sampler)
+    return _Problem(held, upright, valid, lift_valid, checker, steer, lift, goals, roots, chain,
+                    chain_done, sampler)
 
 
 def _attempt(ctx: PlanningContext, pb: _Problem, planned: np.ndarray, rng: np.random.Generator,
@@ -219,13 +240,12 @@ def _attempt(ctx: PlanningContext, pb: _Problem, planned: np.ndarray, rng: np.ra
     tail = pb.goals[k:k + 1] if np.any(pb.roots[k] != pb.goals[k]) else pb.goals[:0]  # descent
     checked = verified_path(np.vstack([pb.lift, planned[1:], tail]), pb.upright, pb.valid,
                             config.max_step_rad, config.check_step_rad, rng, query.stop,
-                            near=pb.checker.near_obstacle)
+                            near=pb.checker.near_obstacle, lift_rows=len(pb.lift),
+                            lift_valid=pb.lift_valid)
     if checked is None:
         return None
-    path, worst, repairs = checked
+    path, worst, repairs, n_lift = checked
     counts["repairs"] = counts.get("repairs", 0) + repairs
-    n = min(len(pb.lift), len(path))  # a repair may have replaced part of the lift
-    n_lift = int(np.cumprod(np.all(path[:n] == pb.lift[:n], axis=1)).sum())
     T_goal = GraspFrameFK(ctx.wam.model).T_world_grasp(path[-1]) @ pb.held.T_grasp_object
     counts["collision_checks"] = pb.checker.checks - checks0
     counts["projected_steps"] = pb.steer.steps
