@@ -117,8 +117,10 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     hands = {m.ros_msg.stage: m.ros_msg.hand_preshape for m in stage_msgs}
     assert hands["grasp"] == "closed" and hands["release"] == "open", hands
     if result.rotation_used:
-        assert hands["rotation"] in ("cage", "spread_cage") and hands["approach"] == hands[
-            "rotation"]
+        # In half closed, closed to the cage for the turn (issue 13.1: curled fingers would
+        # have to pass through the handle on the way in).
+        assert hands["rotation"] in ("cage", "spread_cage")
+        assert hands["approach"] == "pre_" + hands["rotation"]
     # The goal and the result are in the file too (issue 13 item 7), equal to what was sent
     # and what the action returned.
     runs = [m.ros_msg for m in read_ros2_messages(result.mcap_path,

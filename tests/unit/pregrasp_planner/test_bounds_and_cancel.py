@@ -152,7 +152,7 @@ def _colliding_configuration(ctx) -> np.ndarray:
     rng = np.random.default_rng(0)
     while True:
         q = rng.uniform(ctx.wam.q_lower, ctx.wam.q_upper)
-        if not ctx.checker.is_valid(q, hand_may_touch=(OBJECT,)):
+        if not ctx.checker.is_valid(q):
             return q
 
 

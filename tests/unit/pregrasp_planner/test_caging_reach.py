@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.planners.rotation.caging import CagingTester
 from pregrasp_planner.planners.rotation.config import CagingConfig, RotationConfig
 from pregrasp_planner.planners.rotation.planner import plan_caging_rotation
@@ -102,10 +103,27 @@ def test_handle_straight_away_is_cageable_only_by_the_geometric_grasps(kettle) -
 
 
 @pytest.mark.slow
-def test_kettle_rotates_from_an_orientation_that_was_not_cageable(kettle) -> None:
+def test_kettle_at_a_newly_cageable_orientation_is_refused_for_want_of_an_approach(kettle
+                                                                                   ) -> None:
+    """Measured, issue 13: at 30 deg (handle turned away) caging configurations exist, but at
+    none of them can the approach's half-closed hand arrive and close to the cage without
+    touching the kettle or the counter (at every orientation from 340 to 20 deg and at 150-160
+    deg it is so): the rotation is refused before anything moves, and says why."""
     ctx, before, after = kettle
     theta_i = math.radians(30.0)
     assert 30 in after and 30 not in before
+    theta_t = select_transition(ctx, "kettle", theta_i).theta_target_rad
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "kettle", theta_i, theta_t, seed=0)
+    assert info.value.code == ErrorCode.NOT_CAGEABLE
+    assert "'pre_cage' hand can arrive at and close from" in info.value.reason
+    assert "'pre_spread_cage' hand can arrive at and close from" in info.value.reason
+
+
+def test_kettle_rotates_from_an_orientation_of_the_old_band(kettle) -> None:
+    ctx, before, after = kettle
+    theta_i = math.radians(80.0)
+    assert 80 in after and 80 in before
     theta_t = select_transition(ctx, "kettle", theta_i).theta_target_rad
     result = plan_caging_rotation(ctx, "kettle", theta_i, theta_t, seed=0)
     scene = load_scene("kettle_counter")  # fresh scene, the referee's own checkers

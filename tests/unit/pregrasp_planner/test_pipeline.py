@@ -14,6 +14,7 @@ from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.task import PipelineConfig, direct_configurations, plan_fetch
 from pregrasp_planner.planners.rotation.config import RotationConfig
 from pregrasp_planner.planners.rotation.planner import plan_caging_rotation
+from pregrasp_planner.selection.transition import select_transition
 from pregrasp_referee.fetch_plan import validate_fetch_plan
 from wam_description.models import load_wam
 from wam_description.scene import load_scene
@@ -131,17 +132,21 @@ def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx, ref
     config = PipelineConfig(reach=reach, target_reach_time_limit_s=4.0,
                             rotation=RotationConfig(max_expansions=1))
     theta_i = math.radians(150)
+    # The failed rotation's own time (both preshapes' searches and proofs that they cannot
+    # cage), timed first, so that it includes what the first use of a context builds and
+    # keeps (caging sets, the fingers' sweep shapes); the plan's rotation then costs no more.
+    selection = select_transition(ctx, OBJECT, theta_i, config.selection)
+    t0 = time.perf_counter()
+    with pytest.raises(PlanningError):
+        plan_caging_rotation(ctx, OBJECT, theta_i, selection.theta_target_rad,
+                             config=config.rotation, seed=0, q_reference=ctx.wam.q_home)
+    rotation_failure_s = time.perf_counter() - t0
     plan = plan_fetch(ctx, OBJECT, theta_initial_rad=theta_i, seed=0, config=config)
     assert plan.rotation_fell_back and plan.reach_widened
     assert plan.success, plan.failure
+    assert plan.selection.theta_target_rad == selection.theta_target_rad
     # The failed first reach kept to its shorter limit: the time in no returned stage is that
-    # reach's and the failed rotation's (timed here again, both preshapes' searches and proofs
-    # that they cannot cage; the caging sets are cached in ctx by now).
-    t0 = time.perf_counter()
-    with pytest.raises(PlanningError):
-        plan_caging_rotation(ctx, OBJECT, theta_i, plan.selection.theta_target_rad,
-                             config=config.rotation, seed=0, q_reference=ctx.wam.q_home)
-    rotation_failure_s = time.perf_counter() - t0
+    # reach's and the failed rotation's.
     unaccounted_s = plan.planning_time_s - sum(s.planning_time_s for s in plan.stages)
     assert unaccounted_s < config.target_reach_time_limit_s + rotation_failure_s + 1.0
     q_grasp = plan.stage("reach").path[-1]

@@ -64,7 +64,8 @@ def _fresh_checker_violations(ctx, path: np.ndarray, theta: float) -> list[int]:
     checker = CollisionChecker(ctx.wam, scene, "open")
     checker.set_object_pose(OBJECT, scene.objects[OBJECT].T_world_object(theta))
     dense = resample(path, 0.01)
-    return [k for k, q in enumerate(dense) if not checker.is_valid(q, hand_may_touch=(OBJECT,))]
+    # The whole object is an obstacle, the hand included (issue 13.1).
+    return [k for k, q in enumerate(dense) if not checker.is_valid(q)]
 
 
 def _independent_violations(ctx, path: np.ndarray, theta: float) -> list[str]:
@@ -87,7 +88,7 @@ def _colliding(ctx, theta: float, n: int, seed: int, shape: str = "") -> np.ndar
     found = []
     while len(found) < n:
         for q in _random_configurations(ctx, rng, 200):
-            if not checker.is_valid(q, hand_may_touch=(OBJECT,)):
+            if not checker.is_valid(q):
                 pair = checker.first_collision(q)
                 if pair and shape in " ".join(pair):
                     found.append(q)
@@ -158,7 +159,7 @@ def test_a_segment_that_grazes_an_obstacle_is_repaired_locally(ctx) -> None:
     theta = ctx.scene.objects[OBJECT].theta_initial_rad  # the checker's world between queries
 
     def is_valid(q: np.ndarray) -> bool:
-        return ctx.checker.is_valid(q, hand_may_touch=(OBJECT,))
+        return ctx.checker.is_valid(q)
 
     rng = np.random.default_rng(14)
     lo, hi = ctx.wam.q_lower, ctx.wam.q_upper

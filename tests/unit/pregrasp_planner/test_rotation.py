@@ -51,10 +51,12 @@ def _validate(ctx: PlanningContext, result: RotationResult, object_name: str, th
     assert pv.check_continuity(path, cfg.interpolation_step_rad + 1e-9) == []
     assert pv.check_rotation(path, th, ctx.wam, scene, object_name, theta_i, theta_t,
                              preshape=result.hand_preshape) == []
-    # The hand can open at the end for the reach that follows (the referee's coal check of
-    # the open hand, the object standing at theta_t; it may touch the object, not the world).
+    # The hand can open at the end for the reach that follows, and the approach's hand is
+    # free at the start (the referee's coal check, touching neither the world nor the object).
     assert pv.check_collision_free(path[-1:], ctx.wam, scene, preshape="open",
                                    object_name=object_name, object_thetas=th[-1:]) == []
+    assert pv.check_collision_free(path[:1], ctx.wam, scene, preshape=result.approach_preshape,
+                                   object_name=object_name, object_thetas=th[:1]) == []
     # Stricter than caging needs: the caging hand does not touch the object at all.
     assert pv.check_collision_free(path, ctx.wam, scene, preshape=result.hand_preshape,
                                    object_name=object_name, object_thetas=th,
@@ -115,11 +117,11 @@ def test_deterministic_for_a_seed(ctxs) -> None:
 
 
 def test_reference_configuration_picks_the_start(ctxs) -> None:
-    ctx = ctxs["skillet_counter"]
-    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
-    r = plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.3, seed=0)
+    ctx = ctxs["kettle_counter"]
+    theta_i = math.radians(80.0)
+    r = plan_caging_rotation(ctx, "kettle", theta_i, theta_i + 0.3, seed=0)
     far = r.start_configurations[-1]
-    r2 = plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.3, seed=0, q_reference=far)
+    r2 = plan_caging_rotation(ctx, "kettle", theta_i, theta_i + 0.3, seed=0, q_reference=far)
     np.testing.assert_array_equal(r2.start_configurations[0], far)
 
 
@@ -158,10 +160,13 @@ def test_expansions_exhausted_for_a_large_turn(ctxs, direction: str) -> None:
         plan_caging_rotation(ctx, "skillet", theta_i, theta_i + math.radians(60), config=cfg)
     err = info.value
     assert err.code == ErrorCode.EXPANSIONS_EXHAUSTED and "best theta" in err.reason
-    # one line per search: per caging preshape, and per direction with 'both'
-    assert len(err.details) == len(cfg.hand_preshapes) * (2 if direction == "both" else 1)
-    assert [d.split(":")[0] for d in err.details[::len(err.details) // 2]] == list(
-        cfg.hand_preshapes)
+    # One line per search (per direction with 'both'), or the reason of a preshape that never
+    # searched: over the table the 'cage' fingers cannot close from the approach's shape
+    # (they sweep into it), so only 'spread_cage' searches.
+    searches = 2 if direction == "both" else 1
+    assert [d.split(":")[0] for d in err.details] == ["cage"] + ["spread_cage"] * searches
+    assert "can arrive at and close from" in err.details[0]
+    assert all("turning" in d for d in err.details[1:])
 
 
 def test_a_grazing_edge_is_dropped_and_the_search_goes_on(ctxs, monkeypatch) -> None:
@@ -243,33 +248,38 @@ def test_cancel_and_progress(ctxs) -> None:
     assert seen and all(0.0 <= f <= 1.0 for f in seen) and seen == sorted(seen)
 
 
-def test_watering_can_turns_past_a_wrist_singularity() -> None:
-    """190 -> 240 deg passes close to q6 = 0 (the wrist singularity): the step halving and the
-    greedy heuristic get through within the paper's 200 expansions."""
+def test_watering_can_turns_with_the_spread_cage() -> None:
+    """190 -> 230 deg within the paper's 200 expansions. The hook cannot start it (its fingers
+    cannot close from the approach's shape there); the spread cage can. Before issue 13 this
+    test turned 190 -> 240 deg past the wrist singularity (q6 = 0); that turn now reaches
+    240 deg but the hand cannot open to the flat open hand there, and this one stays 0.86 rad
+    from q6 = 0, so the step halving near the singularity is not exercised here any more."""
     ctx = PlanningContext.from_scene("watering_can_plant")
-    theta_i, theta_t = math.radians(190.0), math.radians(240.0)
+    theta_i, theta_t = math.radians(190.0), math.radians(230.0)
     result = plan_caging_rotation(ctx, "watering_can", theta_i, theta_t, seed=0)
-    assert result.expansions <= 200
+    assert result.expansions <= 200 and result.hand_preshape == "spread_cage"
     _validate(ctx, result, "watering_can", theta_i, theta_t)
 
 
-def test_the_spread_cage_turns_the_kettle_where_the_hook_cannot(ctxs) -> None:
+def test_the_spread_cage_turns_the_skillet_where_the_hook_cannot(ctxs) -> None:
     """The second caging preshape (F1/F2 spread to face each other across the bar, F3 open) is
-    tried when the hook cage fails: with the kettle at 220 deg no 'cage' grasp has a
-    collision-free configuration, a 'spread_cage' one does, and that rotation passes the
-    referee's caging test for the preshape it reports."""
-    ctx = ctxs["kettle_counter"]
-    theta_i, theta_t = math.radians(220.0), math.radians(240.0)
+    tried when the hook cage fails: with the skillet's handle just over the counter the hook's
+    fingers cannot close from the approach's shape without sweeping into it at any caging
+    grasp, the spread cage's can, and that rotation passes the referee's caging test for the
+    preshape it reports."""
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    theta_t = theta_i + math.radians(60.0)
     with pytest.raises(PlanningError) as info:
-        plan_caging_rotation(ctx, "kettle", theta_i, theta_t,
+        plan_caging_rotation(ctx, "skillet", theta_i, theta_t,
                              config=RotationConfig(hand_preshapes=("cage",)))
     assert info.value.code == ErrorCode.NOT_CAGEABLE and "'cage'" in info.value.reason
-    result = plan_caging_rotation(ctx, "kettle", theta_i, theta_t)
+    result = plan_caging_rotation(ctx, "skillet", theta_i, theta_t, seed=0)
     assert result.hand_preshape == "spread_cage" == result.caging_set.preshape
-    _validate(ctx, result, "kettle", theta_i, theta_t)
+    _validate(ctx, result, "skillet", theta_i, theta_t)
     # The hook cage's referee test does not accept the spread cage's path: the preshape matters.
     scene = load_scene(ctx.scene.name)
-    assert pv.check_rotation(result.path, result.object_thetas, ctx.wam, scene, "kettle",
+    assert pv.check_rotation(result.path, result.object_thetas, ctx.wam, scene, "skillet",
                              theta_i, theta_t, preshape="cage") != []
 
 

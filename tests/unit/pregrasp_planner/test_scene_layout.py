@@ -41,12 +41,13 @@ def _direct_grasps_with_handle_away(ctx: PlanningContext, name: str, config: Lay
     obj = ctx.scene.objects[name]
     theta = float(geo.yaw_of(ctx.scene.T_world_base))
     count = 0
+    ctx.checker.set_object_pose(name, obj.T_world_object(theta))  # the open hand avoids it too
     for region in obj.grasp_regions_world(theta):
         for T in region.grid((1, 1, 1, config.grasps_per_region, 1, 1)):
-            if ctx.checker.hand_collides(T, ignore_objects=(name,)):
+            if ctx.checker.hand_collides(T):
                 continue
             for q in ctx.ik.solve(T, free_step_rad=config.ik_free_step_rad):
-                count += bool(ctx.checker.is_valid(q, hand_may_touch=(name,)))
+                count += bool(ctx.checker.is_valid(q))
     return count
 
 

@@ -65,7 +65,7 @@ def test_target_configurations_are_real_grasps(kettle) -> None:
         err = min(np.linalg.norm(T[:3, 3] - G[:3, 3]) +
                   np.linalg.norm(pin.log3(G[:3, :3].T @ T[:3, :3])) for G in targets)
         assert err < 1e-6
-        assert checker.is_valid(q, hand_may_touch=("kettle",))
+        assert checker.is_valid(q)  # the open hand clear of the kettle too (a reach goal)
         assert cost == pytest.approx(_paper_cost(wam.model, wam.tau_peak_nm, q), rel=1e-9)
 
 

@@ -171,7 +171,7 @@ def rotation(ik, wam, scene):
         if np.max(np.abs(np.diff(Q, axis=0))) > 0.05:
             continue
         if not check_collision_free(Q, wam, scene, preshape="cage", object_name=OBJECT,
-                                    object_thetas=thetas):
+                                    object_thetas=thetas, hand_may_touch_object=True):
             return Q, thetas
     pytest.fail("no caging rotation found for the synthetic test")
 
@@ -342,8 +342,12 @@ def test_transport_ending_outside_the_destination_is_rejected(wam, scene, place)
 
 def test_good_rotation_is_accepted(wam, scene, rotation) -> None:
     path, thetas = rotation
+    # The caging hand may touch the kettle it turns (a fingertip rests on its body here); how
+    # deep is check_rotation's question, and no contact is allowed where the hand is free.
     assert check_collision_free(path, wam, scene, preshape="cage", object_name=OBJECT,
-                                object_thetas=thetas) == []
+                                object_thetas=thetas, hand_may_touch_object=True) == []
+    assert check_collision_free(path, wam, scene, preshape="cage", object_name=OBJECT,
+                                object_thetas=thetas) != []
     assert check_rotation(path, thetas, wam, scene, OBJECT, thetas[0], thetas[-1]) == []
     assert validate_plan(wam, scene, OBJECT, theta_i=thetas[0], theta_t=thetas[-1],
                          rotation_path=path, rotation_thetas=thetas) == []

@@ -7,7 +7,7 @@ int32 error_code              # pregrasp_msgs/ErrorCode
 string error_message
 trajectory_msgs/JointTrajectory trajectory  # planned arm trajectory (empty for selection/grasp)
 float64[] object_theta_rad    # object orientation along `trajectory` (rotation), rad
-string hand_preshape          # approach, rotation: the caging preshape (cage | spread_cage);
+string hand_preshape          # approach: pre_cage | pre_spread_cage (it closes to the cage where it ends); rotation: cage | spread_cage;
                               # grasp: closed; release: open; '' for reach (open) and transport (closed)
 float64 theta_rad             # selection: theta_t; otherwise the object's orientation, rad
 float64 planning_time_s       # s

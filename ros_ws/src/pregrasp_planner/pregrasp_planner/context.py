@@ -11,6 +11,7 @@ from wam_description.scene import Scene, load_scene
 from wam_description.scene.model import ObjectModel, Destination
 
 from pregrasp_planner.collision.checker import CollisionChecker
+from pregrasp_planner.collision.hand_sweep import HandSweep
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.kinematics.ik import IkSolver, WamIkParameters
 from pregrasp_planner.kinematics.payload import PayloadConfig, PayloadModel
@@ -44,6 +45,18 @@ class PlanningContext:
         reach's test that the hand can close at a grasp), made on first use, so that
         ``checker``'s preshape is left alone."""
         return CollisionChecker(self.wam, self.scene, "closed")
+
+    @functools.cached_property
+    def _hand_sweeps(self) -> dict[tuple[str, str], HandSweep]:
+        return {}
+
+    def hand_sweep(self, start: str, end: str) -> HandSweep:
+        """The check of the hand moving between preshapes ``start`` and ``end`` (either way),
+        made on first use and kept (its shapes take ~30 ms each to build)."""
+        key = (start, end) if start <= end else (end, start)
+        if key not in self._hand_sweeps:
+            self._hand_sweeps[key] = HandSweep(self.wam, self.scene, *key)
+        return self._hand_sweeps[key]
 
     def object(self, name: str, stage: str = "goal") -> ObjectModel:
         """The scene object ``name``; a typed error listing the valid names otherwise."""

@@ -87,9 +87,13 @@ def check_collision_free(path: np.ndarray, wam: WamModel, scene: Scene, *,
                          preshape: Preshape = "open", object_name: str | None = None,
                          object_thetas: float | Sequence[float] | None = None,
                          T_grasp_object: np.ndarray | None = None,
-                         hand_may_touch_object: bool = True,
+                         hand_may_touch_object: bool = False,
                          resolution_rad: float = 0.01) -> list[str]:
     """Arm, hand and object collision-free along the path, sampled every resolution_rad.
+
+    The hand touches ``object_name`` only while it holds it (``T_grasp_object``) or where the
+    caller says so (``hand_may_touch_object``): a free object, on its pivot, is an obstacle for
+    the hand like any other (issue 13: fingers went 15-32 mm into free handles).
 
     ``object_thetas`` (scalar or one per point, rad): ``object_name`` stands on its pivot at
     that yaw (rotation, or a reach after it); ``T_grasp_object`` (4x4): it is fixtured in the hand
@@ -326,10 +330,12 @@ def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
         if rotation_thetas is None or theta_t is None:
             raise ValueError("a rotation needs rotation_thetas and theta_t")
         stages.append(("rotation", rotation_path))
+        # The caging hand may touch the handle it turns; how deep is check_rotation's.
         add("rotation", check_collision_free(rotation_path, wam, scene,
                                              preshape=rotation_preshape,
                                              object_name=object_name,
-                                             object_thetas=rotation_thetas))
+                                             object_thetas=rotation_thetas,
+                                             hand_may_touch_object=True))
         add("rotation", check_rotation(rotation_path, rotation_thetas, wam, scene, object_name,
                                        theta_i, theta_t, preshape=rotation_preshape))
     if reach_path is not None:

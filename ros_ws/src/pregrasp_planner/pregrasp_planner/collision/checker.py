@@ -14,7 +14,7 @@ the lift, :data:`HELD_CLEARANCE_M` from furniture and the other objects).
 from __future__ import annotations
 
 import dataclasses
-from typing import Iterable
+from typing import Hashable, Iterable, Mapping, Union
 
 import numpy as np
 
@@ -45,6 +45,15 @@ _BODY_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
     if any(o in STATIC_GROUPS for o in others))
 
 
+#: A hand shape: a preshape name or finger joint angles [rad] by joint name.
+HandShape = Union[str, Mapping[str, float]]
+
+
+def _shape_key(shape: HandShape) -> Hashable:
+    """A dictionary key for a hand shape (angle mappings are not hashable)."""
+    return shape if isinstance(shape, str) else tuple(sorted(shape.items()))
+
+
 def _grown(prim: CollisionPrimitive, by_m: float) -> CollisionPrimitive:
     """``prim`` with every face moved out by ``by_m`` [m] (box corners grow square)."""
     if prim.kind == "box":
@@ -66,16 +75,17 @@ class CollisionChecker:
         checks: number of :meth:`is_valid` calls (benchmarks read it).
     """
 
-    def __init__(self, wam: WamModel, scene: Scene, hand_preshape: str | None = None) -> None:
+    def __init__(self, wam: WamModel, scene: Scene, hand_preshape: HandShape | None = None
+                 ) -> None:
         self.wam = wam
         self.scene = scene
         self.model = wam.model
         self.hand_preshape = hand_preshape or wam.hand_preshape
         self.fcl = FclChecker(self.model, scene, self.hand_preshape, wam.body_primitives)
-        self._arm_geometries: dict[tuple[str, str], ArmGeometry] = {}  # (preshape, kind)
+        self._arm_geometries: dict[tuple[Hashable, str], ArmGeometry] = {}  # (shape, kind)
         # kind ('held', 'held_near', 'carried', 'carried_near') -> (preshape, held object,
         # checker): one object at a time
-        self._held_geometries: dict[str, tuple[str, HeldObject, ArmGeometry]] = {}
+        self._held_geometries: dict[str, tuple[Hashable, HeldObject, ArmGeometry]] = {}
         # (q, held, ignore, touch, carried) of the last is_valid call, for near_obstacle
         self._last_query: tuple[np.ndarray, HeldObject | None, frozenset[str],
                                 frozenset[str], bool] = (np.zeros(self.model.nq), None,
@@ -117,8 +127,10 @@ class CollisionChecker:
         return self.fcl.object_collides(name, ignore_support)
 
     # ------------------------------------------------------------------ arm
-    def set_hand_preshape(self, preshape: str) -> None:
-        """Use the finger shapes of ``preshape`` ('open', 'cage', 'closed') from now on."""
+    def set_hand_preshape(self, preshape: HandShape) -> None:
+        """Use the finger shapes of ``preshape`` from now on: a name of ``HAND_PRESHAPES``
+        ('open', 'cage', 'spread_cage', 'closed') or finger joint angles [rad] by joint name
+        (a hand between two preshapes, :mod:`.hand_sweep`)."""
         self.hand_preshape = preshape
         self.fcl.set_hand_preshape(preshape)
         # The arm and hand at this preshape, and HERB's static body (group "body").
@@ -127,7 +139,7 @@ class CollisionChecker:
         self._arm_geometry = self._geometry(preshape)
         self._near_geometry = self._geometry(preshape, "near")
 
-    def _geometry(self, preshape: str, kind: str = "world",
+    def _geometry(self, preshape: HandShape, kind: str = "world",
                   held: HeldObject | None = None) -> ArmGeometry:
         """The C++ checker of this preshape: 'world' (arm vs world and itself), 'near' (arm vs
         the furniture and HERB's body grown by NEAR_FURNITURE_M), both cached per preshape,
@@ -136,12 +148,13 @@ class CollisionChecker:
         counting as contact); 'carried' / 'carried_near' the same with ``held`` carried: its
         support ordinary furniture, held-vs-world pairs HELD_CLEARANCE_M (+ NEAR_FURNITURE_M
         for near); one held object cached per kind."""
+        shape = _shape_key(preshape)
         if held is not None:
             cached = self._held_geometries.get(kind)
-            if cached is not None and cached[0] == preshape and cached[1] is held:
+            if cached is not None and cached[0] == shape and cached[1] is held:
                 return cached[2]
-        elif (preshape, kind) in self._arm_geometries:
-            return self._arm_geometries[(preshape, kind)]
+        elif (shape, kind) in self._arm_geometries:
+            return self._arm_geometries[(shape, kind)]
         world = self._world_shape_list()
         held_shapes = None
         if kind == "near":
@@ -180,9 +193,9 @@ class CollisionChecker:
                                margin_m=NEAR_FURNITURE_M if near else CONTACT_MARGIN_M,
                                static_groups=STATIC_GROUPS, pair_margins_m=pair_margins)
         if held is not None:
-            self._held_geometries[kind] = (preshape, held, geometry)
+            self._held_geometries[kind] = (shape, held, geometry)
         else:
-            self._arm_geometries[(preshape, kind)] = geometry
+            self._arm_geometries[(shape, kind)] = geometry
         return geometry
 
     # ---------------------------------------------------------------- queries

@@ -15,7 +15,7 @@ against the world.
 """
 from __future__ import annotations
 
-from typing import Iterable, Sequence
+from typing import Iterable, Mapping, Sequence
 
 import fcl
 import numpy as np
@@ -113,7 +113,7 @@ class FclChecker:
     margin), with HERB's static ``body`` shapes (``WamModel.body_primitives``, on fixed frames of
     ``model``). Not thread-safe: it keeps fcl objects and a pinocchio Data."""
 
-    def __init__(self, model: pin.Model, scene: Scene, hand_preshape: str,
+    def __init__(self, model: pin.Model, scene: Scene, hand_preshape: str | Mapping[str, float],
                  body: Sequence[CollisionPrimitive] = ()) -> None:
         self.model = model
         self._body = tuple(body)
@@ -176,8 +176,9 @@ class FclChecker:
         return False
 
     # ------------------------------------------------------------------ arm
-    def set_hand_preshape(self, preshape: str) -> None:
-        """Use the finger shapes of ``preshape`` ('open', 'cage', 'closed') from now on."""
+    def set_hand_preshape(self, preshape: str | Mapping[str, float]) -> None:
+        """Use the finger shapes of ``preshape`` (a name of ``HAND_PRESHAPES`` or finger joint
+        angles [rad] by joint name) from now on."""
         self._groups = self._make_groups(wam_collision_primitives(preshape) + self._body)
         moving = [g for n, g in self._groups.items() if n not in STATIC_GROUPS]
         # Shapes rigid with the grasp frame (the last link and its fixed children: flange, F/T,

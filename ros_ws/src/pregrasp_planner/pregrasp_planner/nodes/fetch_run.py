@@ -285,13 +285,16 @@ class FetchRun:
         E, name = ExecuteTrajectory.Goal, self.object_name
         res, theta = plan
         if stage == "rotation":
-            if not res.hand_preshape:  # an empty preshape would keep the hand as it is
+            if not (res.hand_preshape and res.approach_hand_preshape):
+                # an empty preshape would keep the hand as it is
                 raise PlanningError("rotation", ErrorCode.INTERNAL_ERROR,
-                                    "the rotation planner's result names no hand_preshape")
-            t_a = await self.run_trajectory("approach", res.approach, res.hand_preshape, name,
-                                            E.COUPLING_FREE)
+                                    "the rotation planner's result names no hand_preshape or "
+                                    "approach_hand_preshape")
+            # In with the hand half closed; the rotation's goal closes it to the cage first.
+            t_a = await self.run_trajectory("approach", res.approach,
+                                            res.approach_hand_preshape, name, E.COUPLING_FREE)
             self.publish("approach", 0, trajectory=res.approach, theta=self.theta_i,
-                         execution_s=t_a, hand_preshape=res.hand_preshape)
+                         execution_s=t_a, hand_preshape=res.approach_hand_preshape)
             # The object follows the planned yaw (the plan moves hand and object together).
             t_r = await self.run_trajectory("rotation", res.rotation, res.hand_preshape, name,
                                             E.COUPLING_CAGED, res.object_theta_rad)

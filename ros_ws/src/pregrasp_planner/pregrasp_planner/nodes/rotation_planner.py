@@ -42,15 +42,18 @@ class RotationPlannerNode(PlannerServer):
                                         q_reference=q_start, should_stop=should_stop,
                                         progress=feedback)
         # The rotation starts near the current arm configuration (q_reference); the approach
-        # reaches exactly its first caging configuration.
+        # reaches exactly its first caging configuration with the hand half closed (the
+        # rotation checked that shape and its closing clear there), and the hand closes to the
+        # caging preshape when the rotation is executed.
         path, thetas = rotation.path, rotation.object_thetas
         approach = plan_reach(self.ctx, q_start, goals=path[:1], object_name=goal.object_name,
                               object_theta_rad=goal.theta_initial_rad,
                               config=ReachConfig(time_limit_s=goal.time_limit_s or
                                                  ReachConfig.time_limit_s,
-                                                 hand_preshape=rotation.hand_preshape),
+                                                 hand_preshape=rotation.approach_preshape),
                               seed=goal.seed, should_stop=should_stop)
         result.hand_preshape = rotation.hand_preshape
+        result.approach_hand_preshape = rotation.approach_preshape
         result.approach, _ = timed_trajectory(approach.path, self.ctx.wam, names)
         result.rotation, samples = timed_trajectory(path, self.ctx.wam, names)
         result.object_theta_rad = [float(t) for t in values_along(path, thetas, samples)]

@@ -212,11 +212,12 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
 
 def _free_grasps(ctx: PlanningContext, object_name: str, poses: np.ndarray,
                  poll: Callable[[], None]) -> list[int]:
-    """Indices of the grasp poses (k, 4, 4) where the hand alone is collision-free."""
+    """Indices of the grasp poses (k, 4, 4) where the hand alone is collision-free (the
+    object too: the caller placed it at this orientation)."""
     free = []
     for i, T in enumerate(poses):
         poll()
-        if not ctx.checker.hand_collides(T, ignore_objects=(object_name,)):
+        if not ctx.checker.hand_collides(T):
             free.append(i)
     return free
 
@@ -224,13 +225,13 @@ def _free_grasps(ctx: PlanningContext, object_name: str, poses: np.ndarray,
 def _collision_free(ctx: PlanningContext, object_name: str, grasp_indices: list[int],
                     solutions: list[np.ndarray], poll: Callable[[], None]
                     ) -> tuple[list[np.ndarray], list[int]]:
-    """The collision-free IK solutions (the hand may touch the object) and their grasp index,
-    in grasp order."""
+    """The collision-free IK solutions (the open hand clear of the object too: these are the
+    reach's goals, see planners.reach.planner) and their grasp index, in grasp order."""
     kept, grasp_of = [], []
     for grasp_index, sols in zip(grasp_indices, solutions):
         for q in sols:
             poll()
-            if ctx.checker.is_valid(q, hand_may_touch=(object_name,)):
+            if ctx.checker.is_valid(q):
                 kept.append(q)
                 grasp_of.append(grasp_index)
     return kept, grasp_of

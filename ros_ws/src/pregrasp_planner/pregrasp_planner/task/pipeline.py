@@ -65,8 +65,11 @@ class StagePlan:
         path: (n, 7) joint path [rad] (empty for selection).
         planning_time_s: wall clock [s].
         object_thetas: (n,) object yaw along the path [rad] (rotation only).
-        hand_preshape: the caging preshape the hand holds (approach and rotation; '' for the
-            other stages, whose hand is 'open' for the reach and 'closed' for the transport).
+        hand_preshape: the hand during the stage: the approach's (pre_cage, pre_spread_cage)
+            for the approach, the caging preshape for the rotation (the hand closes to it
+            where the approach ends);
+            '' for the other stages, whose hand is 'open' for the reach and 'closed' for the
+            transport.
     """
 
     name: str
@@ -154,12 +157,14 @@ class _LibraryStages:
                                         seed=self.seed, q_reference=self.q,
                                         should_stop=self._should_stop,
                                         progress=self._report("rotation"))
-        # The hand takes the rotation's caging shape before it moves, so the approach ends in
-        # a caging grasp.
+        # The approach comes in with the hand half closed (rotation.approach_preshape: curled
+        # fingers would have to pass through the handle, flat ones reach into the object's
+        # body) and closes it to the cage at the first caging configuration, where the rotation
+        # checked that shape and the fingers' sweep clear of everything.
         approach = plan_reach(self.ctx, self.q, goals=rotation.path[:1],
                               object_name=self.object_name, object_theta_rad=theta_initial_rad,
-                              config=dataclasses.replace(self.config.reach,
-                                                         hand_preshape=rotation.hand_preshape),
+                              config=dataclasses.replace(
+                                  self.config.reach, hand_preshape=rotation.approach_preshape),
                               seed=self.seed, should_stop=self._should_stop,
                               progress=self._report("approach"))
         return approach, rotation
@@ -187,7 +192,7 @@ class _LibraryStages:
             approach, rotation = plan
             hand = rotation.hand_preshape
             self.plans.append(StagePlan("approach", approach.path, approach.planning_time_s,
-                                        hand_preshape=hand))
+                                        hand_preshape=rotation.approach_preshape))
             self.plans.append(StagePlan("rotation", rotation.path, rotation.planning_time_s,
                                         rotation.object_thetas, hand))
             self.q = rotation.path[-1].copy()

@@ -313,12 +313,20 @@ def _preshape(spread: float, proximal: float, distal: float) -> Mapping[str, flo
 #           open, flat in the palm plane, so a bar lying along the hand's y axis (through
 #           F3's side of the palm) is held between F1, F2 and the palm: the second caging
 #           preshape (the bar across the other axis of the hand), e.g. around a vertical grip.
+# - pre_cage / pre_spread_cage: half way from 'open' to the cage on the fingers' free-closing
+#           line (proximal 0.725 rad, distal coupled; the spread already at pi/2): the shape the
+#           hand approaches a caging grasp in and closes from. Flat open fingers reach 0.14 m
+#           sideways and hit the object's body or the table at most caging poses; the full cage
+#           would have to hook around the handle on the way in.
 HAND_PRESHAPES: Mapping[str, Mapping[str, float]] = MappingProxyType({
     "open": _preshape(0.0, 0.0, 0.0),
     "cage": _preshape(0.0, 1.45, DISTAL_COUPLING * 1.45),
     "closed": _preshape(0.0, 1.75, DISTAL_COUPLING * 1.75),
     "spread_cage": MappingProxyType({**_preshape(HALF_PI, 1.45, DISTAL_COUPLING * 1.45),
                                      "bh_j32": 0.0, "bh_j33": 0.0}),
+    "pre_cage": _preshape(0.0, 0.725, DISTAL_COUPLING * 0.725),
+    "pre_spread_cage": MappingProxyType({**_preshape(HALF_PI, 0.725, DISTAL_COUPLING * 0.725),
+                                         "bh_j32": 0.0, "bh_j33": 0.0}),
 })
 
 # ---------------------------------------------------------------------------------------------

@@ -29,11 +29,12 @@ def out_of_limits(ctx: PlanningContext, q: FloatArray, tol_rad: float) -> str:
 
 
 def collision_text(ctx: PlanningContext, q: FloatArray, object_name: str) -> str:
-    """Names of a colliding shape pair at q, for messages (the hand touching the object being
-    grasped is allowed, so that pair is looked for last)."""
-    pair = ctx.checker.first_collision(q, ignore_objects=(object_name,))
-    if pair is None:
-        return f"the arm (not the hand) touches {object_name!r}"
+    """Names of a colliding shape pair at q, for messages (pairs with the world first, then
+    with the object being grasped)."""
+    pair = ctx.checker.first_collision(q, ignore_objects=(object_name,)) or \
+        ctx.checker.first_collision(q)
+    if pair is None:  # the C++ check's margin: closer than CONTACT_MARGIN_M, not touching
+        return f"the arm is within the contact margin of {object_name!r} or the world"
     return " and ".join(pair)
 
 
@@ -55,7 +56,7 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
     poses = np.concatenate([r.sample(rng, per_region) for r in regions])[:config.region_goal_samples]
     checker = ctx.checker
     free = [T for T in poses
-            if not (poll() or checker.hand_collides(T, ignore_objects=(object_name,)))]
+            if not (poll() or checker.hand_collides(T))]
     counts["grasp_poses"] = len(poses)
     if not free:
         raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
@@ -69,8 +70,7 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
         raise PlanningError(STAGE, ErrorCode.GOAL_UNREACHABLE,
                             f"no IK solution for any of {len(free)} collision-free grasp poses "
                             f"in the grasp regions of {object_name!r}")
-    valid = np.array([not poll() and checker.is_valid(q, hand_may_touch=(object_name,))
-                      for q in Q])
+    valid = np.array([not poll() and checker.is_valid(q) for q in Q])
     if not np.any(valid):
         raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
                             f"all {len(Q)} IK solutions for the grasp regions of "
@@ -107,7 +107,7 @@ def configuration_goals(ctx: PlanningContext, goals: ArrayLike, object_name: str
         reason = out_of_limits(ctx, q, tol)
         if not reason:
             q = np.clip(q, ctx.wam.q_lower, ctx.wam.q_upper)
-            if ctx.checker.is_valid(q, hand_may_touch=(object_name,)):
+            if ctx.checker.is_valid(q):
                 kept.append(i)
                 if len(kept) == config.max_goals:
                     break

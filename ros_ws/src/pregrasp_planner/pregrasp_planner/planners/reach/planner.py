@@ -13,11 +13,14 @@ stops as soon as the trees meet at any goal. Two kinds of goals:
   thread timing; instead a fixed budget of ``region_goal_samples`` poses is sampled up front
   from the seeded generator, so one seed gives one path.
 
-During the reach the hand is in its 'open' preshape (configurable) and the object sits at ``object_theta_rad``;
-the wrist and hand may touch the object being grasped (they close around its handle), nothing
-else may touch anything. After simplification, the path is checked again every
-``verify_step_rad``; a segment that fails (it grazed an obstacle between two motion-check
-samples) is re-planned locally with denser motion checks.
+During the reach the hand is in its 'open' preshape (configurable) and the object sits at
+``object_theta_rad``; nothing may touch anything, the object being grasped included: the
+open hand at a grasp pose is clear of the handle (the fingers touch it only when they close,
+after the reach), so a path that passes through the handle is as wrong as one through the
+table (issue 13: finger links went 15-32 mm into free handles when the hand was exempt).
+After simplification, the path is checked again every ``verify_step_rad``; a segment that
+fails (it grazed an obstacle between two motion-check samples) is re-planned locally with
+denser motion checks.
 """
 from __future__ import annotations
 
@@ -201,7 +204,7 @@ def _plan_path(ctx: PlanningContext, q_start: FloatArray, goals: ArrayLike | Non
     checker = ctx.checker
 
     def is_valid(q: FloatArray) -> bool:
-        return checker.is_valid(q, hand_may_touch=(object_name,))
+        return checker.is_valid(q)
 
     if not is_valid(q_start):
         raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
@@ -247,7 +250,7 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
         goals: (k, 7) goal configurations [rad] (e.g. q_t of a selection), or None with
             ``to_grasp_region``.
         object_name: the object being grasped (placed at ``object_theta_rad`` [rad], yaw about
-            its pivot; the hand may touch it).
+            its pivot; nothing may touch it).
         to_grasp_region: plan to IK solutions sampled in the object's grasp regions instead.
         seed: seeds goal sampling and OMPL; the same seed gives the same path.
         should_stop: polled during the query; True raises ``PlanningCanceled``.

@@ -14,8 +14,8 @@ from wam_description.scene import geometry as geo
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 from pregrasp_planner.errors import ErrorCode, PlanningError
 
-__all__ = ["CAGING_PRESHAPES", "CagingConfig", "MAX_CAGING_CANDIDATES", "RotationConfig",
-           "STAGE"]
+__all__ = ["APPROACH_PRESHAPES", "CAGING_PRESHAPES", "CagingConfig", "MAX_CAGING_CANDIDATES",
+           "RotationConfig", "STAGE"]
 
 STAGE = "rotation"
 #: Most caging candidates of one object (bar positions x rolls x standoffs x 2 sides; the
@@ -36,6 +36,13 @@ MIN_SWEEP_STEP_DEG = 0.01
 #: holds it along y, between F1 and F2 spread to face each other (F3 open).
 CAGING_PRESHAPES: Mapping[str, float] = MappingProxyType({"cage": 0.0,
                                                           "spread_cage": 0.5 * math.pi})
+#: The hand shape the approach to a caging grasp comes in with, per caging preshape: half way
+#: there on the fingers' closing line, so neither the flat open fingers (0.14 m sideways, into
+#: the object's body or the table at most caging poses) nor the curled cage (which would have to
+#: hook through the handle) has to pass anything; the hand closes from it where the approach
+#: ends (issue 13.1-2).
+APPROACH_PRESHAPES: Mapping[str, str] = MappingProxyType({"cage": "pre_cage",
+                                                          "spread_cage": "pre_spread_cage"})
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,11 @@ its pivot, and the index k of the caging grasp (:mod:`.caging`) the hand holds, 
 at ``T_world_object(theta) @ T_object_grasp[k]``.
 
 - Start nodes: caging grasps at theta_i with a collision-free IK solution (the few nearest
-  ``q_reference`` per grasp), g = 0; grasps are tried nearest the hand's pose at
-  ``q_reference`` first, until ``start_grasps`` of them gave starts.
+  ``q_reference`` per grasp) at which the approach's hand (``config.APPROACH_PRESHAPES``, half
+  closed) is collision-free too and closes to the cage without its fingers sweeping through
+  anything (the approach arrives in it: a hand that came in curled would have to pass
+  through the handle), g = 0; grasps are tried nearest the hand's pose at ``q_reference``
+  first, until ``start_grasps`` of them gave starts.
 - Successors: ``theta_samples`` steps of ``theta_step_deg`` +- ``theta_spread_deg`` (uniform)
   toward the goal, never past it; for each, the current grasp and up to ``grasp_candidates - 1``
   random grid neighbours of it; IK seeded at q, the nearest ``ik_solutions`` solutions tried in
@@ -25,9 +28,9 @@ at ``T_world_object(theta) @ T_object_grasp[k]``.
   ``verify_step_rad`` / ``verify_theta_deg`` (finer where the hand skims furniture) when the
   node is expanded or reached as the goal; a failing edge kills its node and the search goes
   on from the open list, so every returned edge passed it.
-- Goal: a node at theta_t at which the hand can open for the reach that follows (the reach's
-  start check with the hand open and the object at theta_t); a goal node where it cannot is
-  searched on from (re-grasps at theta_t) instead. Without this the reach refused 13 of the
+- Goal: a node at theta_t at which the hand can open for the reach that follows (the open
+  hand and the fingers' sweep to it touching neither the world nor the object at theta_t); a
+  goal node where it cannot is searched on from (re-grasps at theta_t) instead. Without this the reach refused 13 of the
   first 52 pregrasp trials of the grid: F3 opening into the table under the skillet's handle.
 - Cost g: accumulated joint-space (L2) distance; heuristic h = heuristic_weight * |theta -
   theta_goal|; a closed set on (theta in 1 deg bins, k, q in max_joint_step_rad cells).
@@ -57,7 +60,7 @@ from pregrasp_planner.config_checks import finite_vector
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.planners.rotation.caging import CagingSet
-from pregrasp_planner.planners.rotation.config import STAGE, RotationConfig
+from pregrasp_planner.planners.rotation.config import APPROACH_PRESHAPES, STAGE, RotationConfig
 from pregrasp_planner.planners.rotation.steps import (Node, RotationSteps, RotationWorld, densify,
                                                       rotation_world)
 from pregrasp_planner.polling import StopPoll
@@ -105,8 +108,13 @@ class RotationResult:
 
     @property
     def hand_preshape(self) -> str:
-        """The caging preshape the hand holds during the rotation (and the approach to it)."""
+        """The caging preshape the hand holds during the rotation."""
         return self.caging_set.preshape
+
+    @property
+    def approach_preshape(self) -> str:
+        """The hand shape of the approach to ``path[0]``, closed to ``hand_preshape`` there."""
+        return APPROACH_PRESHAPES[self.caging_set.preshape]
 
 
 class _Search(RotationSteps):
@@ -213,8 +221,9 @@ def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, th
     if not starts:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no collision-free {search.cs.preshape!r} caging configuration "
-                            f"at theta_i = {math.degrees(theta_i):.1f} deg ({n_grasps} caging "
-                            f"grasps)")
+                            f"at theta_i = {math.degrees(theta_i):.1f} deg that the "
+                            f"{APPROACH_PRESHAPES[search.cs.preshape]!r} hand can arrive at and "
+                            f"close from ({n_grasps} caging grasps)")
     delta = float(wrap_angle(theta_t - theta_i))
     if not same_angle(theta_t, theta_i) and not _cageable_at(search, theta_t, q_ref, poll):
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
@@ -293,9 +302,10 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
     code = ErrorCode.EXPANSIONS_EXHAUSTED if exhausted else ErrorCode.NOT_CAGEABLE
     lines = tuple(f"{p}: {e.reason}" for p, e in zip(config.hand_preshapes, failures))
     first = (exhausted or failures)[0]
+    # One detail line per search, or the preshape's reason where it never searched.
     raise PlanningError(STAGE, code, "; ".join(lines) if len(lines) > 1 else first.reason,
                         tuple(f"{p}: {d}" for p, e in zip(config.hand_preshapes, failures)
-                              for d in e.details) or lines)
+                              for d in (e.details or (e.reason,))))
 
 
 def _rotate_in(ctx: PlanningContext, obj: ObjectModel, world: RotationWorld, preshape: str,

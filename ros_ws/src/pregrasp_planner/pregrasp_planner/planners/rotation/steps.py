@@ -27,12 +27,14 @@ from wam_description.scene import geometry as geo
 
 from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.collision.dense_check import segment_clear, segment_samples
+from pregrasp_planner.collision.hand_sweep import HandSweep
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.kinematics.forward import GraspFrameFK
 from pregrasp_planner.planners.rotation.caging import CAGE_PRESHAPE, CagingSet, handle_point
 from pregrasp_planner.planners.rotation.caging_cache import load_or_compute_caging_set
 from pregrasp_planner.planners.reach.config import ReachConfig
-from pregrasp_planner.planners.rotation.config import CagingConfig, RotationConfig
+from pregrasp_planner.planners.rotation.config import (APPROACH_PRESHAPES, CagingConfig,
+                                                       RotationConfig)
 
 __all__ = ["Node", "RELEASE_PRESHAPE", "RotationWorld", "rotation_world", "RotationSteps",
            "densify"]
@@ -63,8 +65,10 @@ class RotationWorld:
 
     def __init__(self, ctx: PlanningContext) -> None:
         self.checker = CollisionChecker(ctx.wam, ctx.scene, CAGE_PRESHAPE)
-        #: The reach's hand ('open') at the end of a turn: the hand must open there.
+        #: The reach's hand ('open') where a turn ends: the hand must open there.
         self.open_checker = CollisionChecker(ctx.wam, ctx.scene, RELEASE_PRESHAPE)
+        #: The approach's hand (APPROACH_PRESHAPES) where a turn starts, per caging preshape.
+        self.approach_checkers: dict[str, CollisionChecker] = {}
         self.grasp_fk = GraspFrameFK(ctx.wam.model)
         self.caging_sets: dict[tuple[str, CagingConfig, str], CagingSet] = {}
 
@@ -124,12 +128,42 @@ class RotationSteps:
         return self.collision_free(q, theta)
 
     def hand_opens(self, q: np.ndarray, theta: float) -> bool:
-        """The reach that follows the rotation can start here: with the hand open
-        (``RELEASE_PRESHAPE``) and the object at theta, q passes the reach's own start check
-        (the hand may touch the object, as at a reach's start)."""
-        chk = self.w.open_checker
-        chk.set_object_pose(self.obj.name, self.obj.T_world_object(theta))
-        return chk.is_valid(q, hand_may_touch=(self.obj.name,))
+        """The reach can start here: at q, with the object at theta, the hand opens from the
+        caging preshape to ``RELEASE_PRESHAPE`` touching neither the world nor the object,
+        open hand and every shape of the fingers' sweep (no part of the hand may touch a free
+        object, issue 13)."""
+        return self._hand_moves(q, theta, self.w.open_checker, RELEASE_PRESHAPE)
+
+    def hand_arrives(self, q: np.ndarray, theta: float) -> bool:
+        """A turn can start here: the approach's hand (:data:`.config.APPROACH_PRESHAPES`)
+        is collision-free at q, with the object at theta, and closes to the cage touching
+        nothing (the approach comes in with it)."""
+        shape = self.approach_preshape
+        chk = self.w.approach_checkers.get(shape)
+        if chk is None:
+            chk = self.w.approach_checkers[shape] = CollisionChecker(self.ctx.wam,
+                                                                     self.ctx.scene, shape)
+        return self._hand_moves(q, theta, chk, shape)
+
+    @property
+    def approach_preshape(self) -> str:
+        return APPROACH_PRESHAPES[self.cs.preshape]
+
+    def _hand_moves(self, q: np.ndarray, theta: float, chk: CollisionChecker, shape: str
+                    ) -> bool:
+        """``shape`` free at q (by ``chk``, a checker in that shape) and the sweep between it
+        and the cage clear, the object at theta."""
+        T_wo = self.obj.T_world_object(theta)
+        chk.set_object_pose(self.obj.name, T_wo)
+        if not chk.is_valid(q):
+            return False
+        sweep = self._sweep(shape)
+        sweep.set_object_pose(self.obj.name, T_wo)
+        return sweep.clear(q)
+
+    def _sweep(self, shape: str) -> HandSweep:
+        """The fingers' sweep between ``shape`` and this caging set's preshape."""
+        return self.ctx.hand_sweep(self.cs.preshape, shape)
 
     def collision_free(self, q: np.ndarray, theta: float) -> bool:
         """Object at theta free of the world but its support; arm and caging hand free of the
@@ -185,16 +219,22 @@ class RotationSteps:
     def pose(self, theta: float, k: int) -> np.ndarray:
         return self.obj.T_world_object(theta) @ self.cs.T_object_grasp[k]
 
-    def configurations(self, theta: float, k: int, q_seed: np.ndarray, count: int
-                       ) -> np.ndarray:
-        """Up to ``count`` valid IK solutions for grasp k at theta, nearest to q_seed first."""
+    def configurations(self, theta: float, k: int, q_seed: np.ndarray, count: int,
+                       arrive_open: bool = False) -> np.ndarray:
+        """Up to ``count`` valid IK solutions for grasp k at theta, nearest to q_seed first;
+        with ``arrive_open`` only those the approach can arrive at (:meth:`hand_arrives`)."""
         T = self.pose(theta, k)
+        # The object is not placed at theta yet (state_valid does that): a pre-check of the
+        # world only; the hand against the object is state_valid's.
         if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
             return np.zeros((0, 7))
+        if arrive_open and self._sweep(self.approach_preshape).hand_blocked(
+                T, ignore_objects=(self.obj.name,)):
+            return np.zeros((0, 7))  # the fingers cannot close to the cage here
         sols = self.ctx.ik.solve(T, q_seed=q_seed, free_step_rad=self.cfg.ik_free_step_rad)
         kept = []
         for q in sols:
-            if self.state_valid(q, theta):
+            if self.state_valid(q, theta) and (not arrive_open or self.hand_arrives(q, theta)):
                 kept.append(q)
                 if len(kept) >= count:
                     break
@@ -220,7 +260,7 @@ class RotationSteps:
         found = 0
         for k in self.grasp_order(theta, q_reference):
             poll()
-            qs = self.configurations(theta, int(k), q_reference, per_grasp)
+            qs = self.configurations(theta, int(k), q_reference, per_grasp, arrive_open=True)
             for q in qs:
                 starts.append((q, int(k)))
                 start_qs.append(q)
