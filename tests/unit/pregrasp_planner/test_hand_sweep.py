@@ -73,7 +73,7 @@ def _caging_states(ctx: PlanningContext, preshape: str, count: int
     cfg = RotationConfig()
     steps = RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging, preshape=preshape),
                           cfg, world)
-    chk = world.open_checker
+    chk = CollisionChecker(ctx.wam, ctx.scene, RELEASE_PRESHAPE)  # the flat open hand
     out = []
     for k in steps.grasp_order(THETA_I, ctx.wam.q_home):
         T = steps.pose(THETA_I, int(k))

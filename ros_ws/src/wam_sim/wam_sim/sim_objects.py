@@ -68,9 +68,12 @@ class ObjectState:
         """Where the pivot axis currently is (m, world xy)."""
         return (self.T_world_object @ np.append(self.pivot_in_object, 1.0))[:2]
 
-    def hand_to_handle_m(self, T_world_hand: FloatArray) -> float:
-        """Distance (m) from the grasp frame's origin to the handle's axis segment."""
-        p = (np.linalg.inv(self.T_world_object) @ np.append(T_world_hand[:3, 3], 1.0))[:3]
+    def hand_to_handle_m(self, T_world_hand: FloatArray, theta_rad: float | None = None
+                         ) -> float:
+        """Distance (m) from the grasp frame's origin to the handle's axis segment, with the
+        object where it is or, given ``theta_rad``, turned about its pivot to that yaw."""
+        T_wo = self.T_world_object if theta_rad is None else self.pose_at(theta_rad)
+        p = (np.linalg.inv(T_wo) @ np.append(T_world_hand[:3, 3], 1.0))[:3]
         a, b = self.handle_ends_in_object
         ab = b - a
         s = float(np.clip(np.dot(p - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))

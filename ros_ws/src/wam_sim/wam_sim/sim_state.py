@@ -242,9 +242,7 @@ class SimState:
         if len(traj.times_s) == n_points + 1:  # the current state was prepended
             th = np.concatenate([[obj.theta_rad], th])
         for i, (q, theta) in enumerate(zip(traj.positions, th)):
-            turned = ObjectState(obj.name, obj.pose_at(float(theta)), float(theta),
-                                 obj.pivot_in_object, obj.handle_ends_in_object)
-            d_m = turned.hand_to_handle_m(self._fk(q))
+            d_m = obj.hand_to_handle_m(self._fk(q), float(theta))
             if d_m > MAX_COUPLING_DISTANCE_M:
                 raise SimError(ErrorCode.INVALID_GOAL,
                                f"at trajectory point {i} the hand is {d_m:.3f} m from "

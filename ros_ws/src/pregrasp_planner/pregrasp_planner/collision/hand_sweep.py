@@ -104,11 +104,11 @@ class HandSweep:
         def near_now() -> bool:
             return self._last is not None and self._last.near_obstacle()
 
-        # Most sweeps that fail do so in their middle or at the far end: a few coarse shapes
-        # in bisection order first reject those without the whole pass (a rotation's start
-        # search asks this of thousands of caging configurations).
+        # Most sweeps that fail do so at an end or in their middle: the ends and a few coarse
+        # shapes in bisection order first reject those without the whole pass (a rotation's
+        # start search asks this of thousands of caging configurations).
         n = self.intervals
-        if not all(valid_at(i / n) for i in dict.fromkeys((n, n // 2, n // 4, 3 * n // 4))):
+        if not all(valid_at(i / n) for i in dict.fromkeys((n, 0, n // 2, n // 4, 3 * n // 4))):
             return False
         return segment_clear(valid_at, near_now, n)
 

@@ -65,10 +65,6 @@ class RotationWorld:
 
     def __init__(self, ctx: PlanningContext) -> None:
         self.checker = CollisionChecker(ctx.wam, ctx.scene, CAGE_PRESHAPE)
-        #: The reach's hand ('open') where a turn ends: the hand must open there.
-        self.open_checker = CollisionChecker(ctx.wam, ctx.scene, RELEASE_PRESHAPE)
-        #: The approach's hand (APPROACH_PRESHAPES) where a turn starts, per caging preshape.
-        self.approach_checkers: dict[str, CollisionChecker] = {}
         self.grasp_fk = GraspFrameFK(ctx.wam.model)
         self.caging_sets: dict[tuple[str, CagingConfig, str], CagingSet] = {}
 
@@ -132,33 +128,23 @@ class RotationSteps:
         caging preshape to ``RELEASE_PRESHAPE`` touching neither the world nor the object,
         open hand and every shape of the fingers' sweep (no part of the hand may touch a free
         object, issue 13)."""
-        return self._hand_moves(q, theta, self.w.open_checker, RELEASE_PRESHAPE)
+        return self._hand_moves(q, theta, RELEASE_PRESHAPE)
 
     def hand_arrives(self, q: np.ndarray, theta: float) -> bool:
         """A turn can start here: the approach's hand (:data:`.config.APPROACH_PRESHAPES`)
         is collision-free at q, with the object at theta, and closes to the cage touching
         nothing (the approach comes in with it)."""
-        shape = self.approach_preshape
-        chk = self.w.approach_checkers.get(shape)
-        if chk is None:
-            chk = self.w.approach_checkers[shape] = CollisionChecker(self.ctx.wam,
-                                                                     self.ctx.scene, shape)
-        return self._hand_moves(q, theta, chk, shape)
+        return self._hand_moves(q, theta, self.approach_preshape)
 
     @property
     def approach_preshape(self) -> str:
         return APPROACH_PRESHAPES[self.cs.preshape]
 
-    def _hand_moves(self, q: np.ndarray, theta: float, chk: CollisionChecker, shape: str
-                    ) -> bool:
-        """``shape`` free at q (by ``chk``, a checker in that shape) and the sweep between it
-        and the cage clear, the object at theta."""
-        T_wo = self.obj.T_world_object(theta)
-        chk.set_object_pose(self.obj.name, T_wo)
-        if not chk.is_valid(q):
-            return False
+    def _hand_moves(self, q: np.ndarray, theta: float, shape: str) -> bool:
+        """The sweep between ``shape`` and the cage clear at q, the object at theta (both
+        end shapes included: the sweep checks ``shape`` itself first)."""
         sweep = self._sweep(shape)
-        sweep.set_object_pose(self.obj.name, T_wo)
+        sweep.set_object_pose(self.obj.name, self.obj.T_world_object(theta))
         return sweep.clear(q)
 
     def _sweep(self, shape: str) -> HandSweep:
