@@ -39,7 +39,7 @@ SUBSCRIPTION_DEPTH = 1000
 FULL_RESCAN_PERIOD_S = 5.0  # discovery re-reads every offer at least this often (s)
 # A start waits at most this long [s] for its new subscriptions to match their publishers
 # (local matching takes milliseconds; a publisher that vanished meanwhile must not stall it).
-MATCH_WAIT_S = 1.0
+MATCH_WAIT_S = 3.0
 
 
 def import_message_type(type_name: str) -> type:

@@ -29,6 +29,12 @@ SERVER_WAIT_S = 5.0  # a stage's server never seen in the graph this long is rep
 # reach a long-running node's graph up to about 2 s after a new node sees them (measured).
 RESTART_GRACE_S = 2.0
 CHILD_STOP_WAIT_S = 1.0  # after canceling a child goal, wait this long for it to end
+# s a ready server may take to be named in the graph. Until its node's name has arrived, its
+# participant may not yet have matched our response readers either: a goal sent then can
+# be accepted with the acceptance lost (a fresh clone's run waited out the 10 s for a
+# restarted selector). The name, not matching, is what the graph lets a client observe.
+SERVER_NAME_WAIT_S = 5.0
+UNKNOWN_NODE_NAME = "_NODE_NAME_UNKNOWN_"  # rmw_dds_common's name for a node not yet named
 
 
 class ParentCanceled(Exception):
@@ -106,7 +112,12 @@ class AsyncCalls:
                                     f"action server {name} is not in the graph ({who}; "
                                     "scripts/start restarts a node that died)")
             await self.sleep(0.1)
+        named_by_s = time.monotonic() + SERVER_NAME_WAIT_S
         nodes = self.server_nodes(name)
+        while (not nodes or UNKNOWN_NODE_NAME in nodes) and time.monotonic() < named_by_s:
+            await self.sleep(POLL_PERIOD_S)
+            nodes = self.server_nodes(name)
+        nodes = tuple(n for n in nodes if n != UNKNOWN_NODE_NAME)
         if nodes:
             self._server_nodes[name] = nodes
         return _describe(nodes)

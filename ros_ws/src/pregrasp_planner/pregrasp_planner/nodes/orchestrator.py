@@ -54,6 +54,11 @@ SERVICE_TIMEOUT_S = 5.0
 RECORDING_CATCH_UP_S = 5.0
 RECORDING_START_TRIES = 3    # a start whose reply is lost is retried with the same id
 RECORDING_START_TRY_S = 2.0  # s per try: opening a file takes milliseconds
+#: How long a started recording may take to be matched by this node's recorded publishers
+#: [s]. The recorder's reply means its new subscriptions see our publishers; DDS matches the
+#: other direction on its own time, and a message published before our writer knows the
+#: recorder's reader never reaches it (CI lost the goal record this way under load).
+RECORDER_MATCH_WAIT_S = 3.0
 
 
 @dataclass(frozen=True)
@@ -254,6 +259,9 @@ class OrchestratorNode(Node):
             return Recording("", "", "not recorded: no recorder is running (/recorder/start)")
         request = StartRecording.Request(label=label, recording_id=recording_id,
                                          owner=self.get_fully_qualified_name())
+        # The recorder subscribes to volatile topics only while recording, so its readers
+        # are new ones: each publisher's matched count rises above this.
+        readers_before = {t: p.get_subscription_count() for t, p in self._recorded_pubs.items()}
         error: PlanningError | None = None
         for _ in range(RECORDING_START_TRIES):
             try:
@@ -264,11 +272,28 @@ class OrchestratorNode(Node):
                 error = err
                 continue
             if response.success:
+                await self._await_recorder_readers(readers_before)
                 return Recording(response.path, response.recording_id, "complete")
             self.get_logger().warning(f"recording not started: {response.message}")
             return Recording("", "", f"not recorded to its own file: {response.message}")
         self.get_logger().warning(f"recording not started: {error}")
         return Recording("", "", f"not recorded: {error}")
+
+    async def _await_recorder_readers(self, readers_before: dict[str, int]) -> None:
+        """Wait, at most RECORDER_MATCH_WAIT_S, until every recorded publisher has matched
+        one reader more than before the start (the recorder's). A timeout is only logged:
+        the stop then reports exactly which messages the file lacks."""
+        deadline_s = time.monotonic() + RECORDER_MATCH_WAIT_S
+        while True:
+            unmatched = [t for t, p in self._recorded_pubs.items()
+                         if p.get_subscription_count() <= readers_before[t]]
+            if not unmatched or time.monotonic() >= deadline_s:
+                break
+            await self.calls.sleep(0.01)
+        if unmatched:
+            self.get_logger().warning(
+                f"the recorder's readers of {', '.join(unmatched)} are not matched after "
+                f"{RECORDER_MATCH_WAIT_S:g} s: their first messages may be missing")
 
     async def _stop_recording(self, recording: Recording) -> str:
         """Finalize this run's file; the run's recording status."""
