@@ -9,6 +9,7 @@ find_package(geometry_msgs REQUIRED)
 find_package(sensor_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
+find_package(unique_identifier_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ErrorCode.msg"
@@ -19,6 +20,12 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/FetchRecord.msg"
   "msg/ObjectState.msg"
   "msg/ObjectStates.msg"
+  "msg/ExecuteTrajectoryGoalFeedback.msg"
+  "msg/SelectTransitionGoalFeedback.msg"
+  "msg/PlanRotationGoalFeedback.msg"
+  "msg/PlanReachGoalFeedback.msg"
+  "msg/PlanTransportGoalFeedback.msg"
+  "msg/FetchObjectGoalFeedback.msg"
   "action/ExecuteTrajectory.action"
   "action/SelectTransition.action"
   "action/PlanRotation.action"
@@ -28,6 +35,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/StartRecording.srv"
   "srv/StopRecording.srv"
   DEPENDENCIES action_msgs builtin_interfaces geometry_msgs sensor_msgs std_msgs trajectory_msgs
+    unique_identifier_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

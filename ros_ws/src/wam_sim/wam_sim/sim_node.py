@@ -37,6 +37,7 @@ from pregrasp_msgs.action import ExecuteTrajectory
 from pregrasp_msgs.msg import ObjectState as ObjectStateMsg
 from pregrasp_msgs.msg import ObjectStates
 from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -107,6 +108,8 @@ class WamSimNode(Node):
             callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
             cancel_callback=self._on_cancel, result_timeout=RESULT_TIMEOUT_S,
             **action_service_qos())
+        self._feedback_pub = GoalFeedbackPublisher(self, ExecuteTrajectory,
+                                                   "/wam/execute_trajectory")
         self.create_service(Trigger, "/wam_sim/reset", self._on_reset,
                             callback_group=ReentrantCallbackGroup())
         self._stop_ticking = threading.Event()
@@ -386,7 +389,7 @@ class WamSimNode(Node):
             with self._lock:
                 done = not self._state.moving
                 feedback = self._feedback(order)
-            gh.publish_feedback(feedback)
+            self._feedback_pub.publish(gh, feedback)
             if done:
                 break
             with self._tick_done:

@@ -16,6 +16,7 @@ import numpy as np
 from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
                                   PlanTransport, SelectTransition)
 from pregrasp_msgs.msg import StageResult, StageTiming
+from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from rclpy.clock import Clock
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
@@ -68,6 +69,7 @@ class FetchNode(Protocol):
     joint_state_received_s: float   # time.monotonic() at its reception
     objects: dict[str, Any]         # object name -> its last pregrasp_msgs/ObjectState
     objects_received_s: float       # time.monotonic() at the last /objects
+    feedback_pub: GoalFeedbackPublisher  # /fetch_object's feedback, also on a plain topic
 
     def get_logger(self) -> RcutilsLogger: ...
     def publish_recorded(self, topic: str, msg: Any) -> None: ...
@@ -105,8 +107,9 @@ class FetchRun:
         whole grasp region) restarts its planner's progress, not the user's bar."""
         self.stage = stage
         self.progress = max(self.progress, stage_progress(stage, within))
-        self.gh.publish_feedback(FetchObject.Feedback(stage=stage, progress=float(self.progress),
-                                                      message=message))
+        self.node.feedback_pub.publish(
+            self.gh, FetchObject.Feedback(stage=stage, progress=float(self.progress),
+                                          message=message))
 
     def publish(self, stage: str, code: int, message: str = "", trajectory=None,
                 thetas=(), theta: float = 0.0, planning_s: float = 0.0,

@@ -28,6 +28,7 @@ from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, Pla
 from pregrasp_msgs.msg import FetchRecord, ObjectStates, StageResult
 from pregrasp_msgs.srv import StartRecording, StopRecording
 from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from pregrasp_runtime.intake import Intake
 from pregrasp_runtime.node_runtime import ConfigError
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -114,6 +115,7 @@ class OrchestratorNode(Node):
                                     goal_callback=self._on_goal,
                                     cancel_callback=lambda _gh: CancelResponse.ACCEPT,
                                     callback_group=g, **action_service_qos())
+        self.feedback_pub = GoalFeedbackPublisher(self, FetchObject, "/fetch_object")
         self.get_logger().info(f"/fetch_object ready (scene {self.scene.name})")
 
     # ------------------------------------------------------------------ state

@@ -22,6 +22,7 @@ import traceback
 from typing import Any, Callable, Sequence
 
 from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
@@ -54,6 +55,7 @@ class PlannerServer(Node):
             execute_callback=self._execute, goal_callback=self._on_goal,
             cancel_callback=self._on_cancel, callback_group=ReentrantCallbackGroup(),
             result_timeout=RESULT_TIMEOUT_S, **action_service_qos())
+        self._feedback_pub = GoalFeedbackPublisher(self, self.action_type, self.action_name)
         self.get_logger().info(f"{self.action_name} ready (scene {self.ctx.scene.name})")
 
     # Subclasses ----------------------------------------------------------------
@@ -87,7 +89,7 @@ class PlannerServer(Node):
         start = time.monotonic()
         try:
             def feedback(fraction: float, status: str) -> None:
-                gh.publish_feedback(self.make_feedback(fraction, status))
+                self._feedback_pub.publish(gh, self.make_feedback(fraction, status))
 
             self.plan(gh.request, result, feedback, lambda: gh.is_cancel_requested)
             if gh.is_cancel_requested:
