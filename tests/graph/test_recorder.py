@@ -26,7 +26,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup  # noqa: E402
 from rclpy.executors import MultiThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
+from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -35,17 +35,25 @@ from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from graph_utils import NodeProcess, wait_until  # noqa: E402
 from pregrasp_msgs.action import FetchObject  # noqa: E402
+from pregrasp_msgs.msg import FetchObjectGoalFeedback  # noqa: E402
+from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher, goal_feedback_type  # noqa: E402,E501
 from pregrasp_msgs.srv import StartRecording, StopRecording  # noqa: E402
 from wam_sim.mcap_reader import open_recording  # noqa: E402
 from wam_sim.mcap_reader import RecordingError  # noqa: E402
 from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos  # noqa: E402
 from wam_sim.mcap_recovery import recover_recording, unfinished_recordings  # noqa: E402
 from wam_sim.message_definitions import (MessageDefinitionNotFoundError,  # noqa: E402
-                                         MessageDefinitionSource, get_full_text)
+                                         MessageDefinitionSource, UndecodableTypeError,
+                                         check_decodable, get_full_text)
+from wam_sim.recorder_topics import import_message_type  # noqa: E402
 
 JS, TL, MARKERS = "/joint_states", "/robot_description", "/world_markers"
-FEEDBACK, STATUS = "/fetch_object/_action/feedback", "/fetch_object/_action/status"
-FEEDBACK_TYPE = "pregrasp_msgs/action/FetchObject_FeedbackMessage"
+# The action's own feedback topic is not recorded (mcap_ros2 cannot parse its type name); the
+# server publishes the same content on FEEDBACK (pregrasp_runtime.goal_feedback).
+HIDDEN_FEEDBACK = "/fetch_object/_action/feedback"
+FEEDBACK, STATUS = "/fetch_object/feedback", "/fetch_object/_action/status"
+HIDDEN_FEEDBACK_TYPE = "pregrasp_msgs/action/FetchObject_FeedbackMessage"
+FEEDBACK_TYPE = "pregrasp_msgs/msg/FetchObjectGoalFeedback"
 QOS_FIELDS = {"history", "depth", "reliability", "durability", "deadline", "lifespan",
               "liveliness", "liveliness_lease_duration", "avoid_ros_namespace_conventions"}
 
@@ -73,7 +81,8 @@ def plain(value: Any) -> Any:
 
 
 def test_feedback_message_definition_follows_rosidl() -> None:
-    text = get_full_text(FEEDBACK_TYPE)
+    """The hidden feedback topic's definition, for readers of files rosbag2 wrote."""
+    text = get_full_text(HIDDEN_FEEDBACK_TYPE)
     assert text.startswith("unique_identifier_msgs/UUID goal_id\n"
                            "pregrasp_msgs/FetchObject_Feedback feedback\n")
     assert "\nMSG: pregrasp_msgs/FetchObject_Feedback\nstring stage" in text
@@ -82,8 +91,34 @@ def test_feedback_message_definition_follows_rosidl() -> None:
     message.goal_id.uuid = list(range(16))
     message.feedback = FetchObject.Feedback(stage="reach", progress=0.25, message="m")
     store = get_typestore(Stores.EMPTY)
-    store.register(get_types_from_msg(text, FEEDBACK_TYPE))
-    assert plain(store.deserialize_cdr(serialize_message(message), FEEDBACK_TYPE)) == plain(message)
+    store.register(get_types_from_msg(text, HIDDEN_FEEDBACK_TYPE))
+    assert plain(store.deserialize_cdr(serialize_message(message), HIDDEN_FEEDBACK_TYPE)) == \
+        plain(message)
+
+
+@pytest.mark.parametrize("action", ["ExecuteTrajectory", "FetchObject", "PlanReach",
+                                    "PlanRotation", "PlanTransport", "SelectTransition"])
+def test_goal_feedback_is_the_feedback_message_under_a_decodable_name(action: str) -> None:
+    """pkg/msg/XGoalFeedback has X_FeedbackMessage's fields in order (the feedback's inlined),
+    so it has the same CDR layout; mcap_ros2 parses its definition, not the action's."""
+    import pregrasp_msgs.action
+    action_type = getattr(pregrasp_msgs.action, action)
+    mirror = goal_feedback_type(action_type)
+    feedback = action_type.Feedback.get_fields_and_field_types()
+    assert mirror.get_fields_and_field_types() == {"goal_id": "unique_identifier_msgs/UUID",
+                                                   **feedback}
+    message = action_type.Impl.FeedbackMessage()
+    message.goal_id.uuid = list(range(16))
+    copy = mirror(goal_id=message.goal_id,
+                  **{k: getattr(message.feedback, k) for k in feedback})
+    # Each reads the other's CDR (bytes equal up to the serializer's uninitialized padding).
+    assert deserialize_message(serialize_message(copy), type(message)) == message
+    assert deserialize_message(serialize_message(message), mirror) == copy
+    check_decodable(f"pregrasp_msgs/msg/{action}GoalFeedback",
+                    get_full_text(f"pregrasp_msgs/msg/{action}GoalFeedback"))
+    hidden = f"pregrasp_msgs/action/{action}_FeedbackMessage"
+    with pytest.raises(UndecodableTypeError, match="invalid message name"):
+        check_decodable(hidden, get_full_text(hidden))
 
 
 def test_definition_like_rosbag2_and_clear_error(tmp_path: Path) -> None:
@@ -168,6 +203,7 @@ class Graph:
             String, TL, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.markers = self.node.create_publisher(MarkerArray, MARKERS, 10)
         self.feedback_sent: list[Any] = []
+        self.feedback_pub = GoalFeedbackPublisher(self.node, FetchObject, "/fetch_object")
         self.server = ActionServer(self.node, FetchObject, "/fetch_object", self._execute,
                                    callback_group=group)
         self.client = ActionClient(self.node, FetchObject, "/fetch_object", callback_group=group)
@@ -183,9 +219,10 @@ class Graph:
     def _execute(self, goal_handle: Any) -> Any:
         for i in range(3):
             feedback = FetchObject.Feedback(stage="reach", progress=i / 3.0, message=f"step {i}")
-            goal_handle.publish_feedback(feedback)
-            self.feedback_sent.append(
-                FetchObject.Impl.FeedbackMessage(goal_id=goal_handle.goal_id, feedback=feedback))
+            self.feedback_pub.publish(goal_handle, feedback)  # as the project's servers do
+            self.feedback_sent.append(FetchObjectGoalFeedback(
+                goal_id=goal_handle.goal_id, stage=feedback.stage, progress=feedback.progress,
+                message=feedback.message))
             time.sleep(0.02)
         goal_handle.succeed()
         return FetchObject.Result(success=True)
@@ -362,11 +399,11 @@ def test_start_stop_by_service_makes_separate_files(runs: Runs) -> None:
 
 @pytest.mark.graph
 def test_recording_decodes_to_equal_messages_with_mcap_ros2(runs: Runs) -> None:
-    got: dict[str, list[Any]] = {JS: [], MARKERS: []}
-    for record in read_ros2_messages(runs.paths[0], topics=[JS, MARKERS]):
+    got: dict[str, list[Any]] = {JS: [], MARKERS: [], FEEDBACK: []}
+    for record in read_ros2_messages(runs.paths[0], topics=list(got)):
         got[record.channel.topic].append(plain(record.ros_msg))
         assert record.schema.encoding == "ros2msg" and record.channel.message_encoding == "cdr"
-    for topic in (JS, MARKERS):
+    for topic in got:
         assert got[topic] == [plain(m) for m in runs.published[topic]]
 
 
@@ -380,8 +417,47 @@ def test_recording_decodes_to_equal_messages_with_rosbags(runs: Runs) -> None:
         for connection, _, raw in reader.messages():
             if connection.topic in got:
                 got[connection.topic].append(plain(reader.deserialize(raw, connection.msgtype)))
-    for topic in got:  # includes the action feedback, which mcap_ros2 cannot parse
+    assert HIDDEN_FEEDBACK not in types  # its type name would stop mcap_ros2 (see FEEDBACK)
+    for topic in got:
         assert got[topic] == [plain(m) for m in runs.published[topic]], topic
+
+
+def _decoded_counts_mcap_ros2(path: Path) -> tuple[dict[str, int], list[Any]]:
+    """Every message through mcap_ros2's DecoderFactory (the obvious Python loop), per topic;
+    plus the decoded FetchObject feedback messages."""
+    per_topic: dict[str, int] = {}
+    feedback: list[Any] = []
+    with path.open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for schema, channel, _, message in reader.iter_decoded_messages():
+            per_topic[channel.topic] = per_topic.get(channel.topic, 0) + 1
+            if schema.name.startswith("pregrasp_msgs/") and hasattr(message, "stage"):
+                feedback.append(message)
+    return per_topic, feedback
+
+
+@pytest.mark.graph
+def test_every_message_decodes_with_mcap_ros2_rosbags_and_our_reader(runs: Runs) -> None:
+    """Issue 16, item 5: a fetch recording (the action's feedback and status included) decodes
+    whole with each reader, and they agree on every topic's count."""
+    path = runs.paths[0]
+    by_mcap_ros2, feedback = _decoded_counts_mcap_ros2(path)
+    by_rosbags: dict[str, int] = {}
+    with AnyReader([path]) as reader:  # types from the embedded definitions only
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            by_rosbags[connection.topic] = by_rosbags.get(connection.topic, 0) + 1
+    recording = open_recording(path)
+    by_ours: dict[str, int] = {}
+    for m in recording.messages():  # raw CDR: decoded with the recorded type's rclpy class
+        deserialize_message(m.data, import_message_type(recording.topics[m.topic].type_name))
+        by_ours[m.topic] = by_ours.get(m.topic, 0) + 1
+    stored = {t: info.message_count for t, info in recording.topics.items()
+              if info.message_count}
+    assert by_mcap_ros2 == by_rosbags == by_ours == stored
+    assert by_ours.get(STATUS, 0) >= 1
+    assert [(m.stage, m.message) for m in feedback] == [
+        (m.stage, m.message) for m in runs.published[FEEDBACK]]
 
 
 @pytest.mark.graph

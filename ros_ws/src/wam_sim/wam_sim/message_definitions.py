@@ -45,6 +45,8 @@ __all__ = [
     "DELIMITER_LINE",
     "MessageDefinitionNotFoundError",
     "MessageDefinitionSource",
+    "UndecodableTypeError",
+    "check_decodable",
     "get_full_text",
     "interface_prefixes",
 ]
@@ -102,6 +104,32 @@ class MessageDefinitionNotFoundError(LookupError):
             f"no message definition found for '{type_name}'{extra}; searched share/<pkg>/"
             f"{{msg,srv,action}} under: {where}. Is the interface package built and its "
             "install space sourced (AMENT_PREFIX_PATH)?")
+
+
+class UndecodableTypeError(ValueError):
+    """A type whose MCAP schema `mcap_ros2` (mcap-ros2-support) cannot parse."""
+
+
+def check_decodable(type_name: str, definition: str) -> None:
+    """Raise UndecodableTypeError unless `mcap_ros2` decodes a ``ros2msg`` schema named
+    `type_name` with text `definition`.
+
+    Its rosidl parser takes a message name ``^[A-Z][A-Za-z0-9]*$`` after stripping one of
+    ``_Request``, ``_Response``, ``_Goal``, ``_Result``, ``_Feedback``, so it rejects the
+    schema *name* of action and service internals (``X_FeedbackMessage``, ``X_SendGoal_Event``,
+    ``Y_Event``) whatever the text; rosbag2 names schemas so and `rosbags` reads them, but a
+    recording with such a channel makes `iter_decoded_messages()` raise midway. The recorder
+    leaves such topics out (the action servers' feedback is also on a plain topic,
+    `pregrasp_runtime.goal_feedback`)."""
+    from mcap_ros2._dynamic import generate_dynamic  # the parser DecoderFactory uses
+
+    try:
+        parsed = generate_dynamic(type_name, definition)
+    except Exception as exc:  # InvalidResourceName, InvalidFieldDefinition, ValueError ...
+        raise UndecodableTypeError(
+            f"mcap_ros2 cannot decode {type_name}: {exc}") from None
+    if type_name not in parsed:
+        raise UndecodableTypeError(f"mcap_ros2 cannot decode {type_name}: no definition")
 
 
 def interface_prefixes(environ: dict[str, str] | None = None) -> list[Path]:

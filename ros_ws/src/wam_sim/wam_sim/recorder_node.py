@@ -14,8 +14,11 @@ Services (node ``recorder``):
 * ``/recorder/stop`` (pregrasp_msgs/srv/StopRecording): finalize the recording with the given
   id; reply path and count.
 
-Every topic with at least one publisher is subscribed as raw CDR, hidden action topics
-(``/x/_action/feedback``, ``/x/_action/status``) and ``/rosout`` included, with the QoS
+Every topic with at least one publisher is subscribed as raw CDR, hidden action status topics
+(``/x/_action/status``) and ``/rosout`` included, except the types `mcap_ros2` cannot decode
+(``/x/_action/feedback``'s ``X_FeedbackMessage``, service events: one such channel would stop
+its reader midway; the project's action servers publish the feedback on ``/x/feedback`` too,
+`pregrasp_runtime.goal_feedback`), with the QoS
 rosbag2 adapts to the offers (reliable / transient local only if every publisher offers it),
 so latched topics such as ``/robot_description`` are received. Between recordings only the
 transient-local topics stay subscribed (a volatile one is subscribed when a recording starts:

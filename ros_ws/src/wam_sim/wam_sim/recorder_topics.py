@@ -28,7 +28,8 @@ from rclpy.topic_endpoint_info import TopicEndpointInfo
 
 from pregrasp_runtime.intake import Intake, IntakeSubscription
 from wam_sim.mcap_recording import OfferedQos
-from wam_sim.message_definitions import MessageDefinitionNotFoundError, MessageDefinitionSource
+from wam_sim.message_definitions import (MessageDefinitionNotFoundError, MessageDefinitionSource,
+                                         UndecodableTypeError, check_decodable)
 
 __all__ = ["RecordedTopic", "TopicTable", "import_message_type", "offered_qos"]
 
@@ -133,6 +134,10 @@ class TopicTable:
                                           f"{type_name} only")
             try:
                 self._update_topic(name, type_name, publishers)
+            except UndecodableTypeError as exc:
+                # By design (an action's feedback is on <action>/feedback too): not a fault.
+                self._skipped.add(name)
+                self._node.get_logger().info(f"not recording {name}: {exc}")
             except (ImportError, AttributeError, ValueError,
                     MessageDefinitionNotFoundError) as exc:
                 self._skipped.add(name)
@@ -160,9 +165,12 @@ class TopicTable:
                 if not transient_local:
                     topic.latched.clear()
             else:
-                # Both raise before anything is created, so a bad type is just skipped.
+                # These raise before anything is created, so a bad type is just skipped; a type
+                # mcap_ros2 cannot decode would make the whole file unreadable to it.
                 msg_type = import_message_type(type_name)
-                topic = RecordedTopic(name, type_name, self._definitions.full_text(type_name),
+                definition = self._definitions.full_text(type_name)
+                check_decodable(type_name, definition)
+                topic = RecordedTopic(name, type_name, definition,
                                str(publishers[0].topic_type_hash), reliable, transient_local,
                                offers, msg_type, deque(maxlen=max(1, len(latched))))
                 old = None
