@@ -6,28 +6,32 @@ the paper's settings (36 target orientations, 3 grasps per region, t = 10, 200 r
 expansions, 60 s per RRT, the object's upright tolerance), its plan is checked by the
 independent validators (pregrasp_referee), and one JSON line is appended to the results
 file as soon as the trial finishes. Re-running the same command resumes: trials whose (scene,
-theta, method, seed, settings hash) already have a line are skipped. Trials run in parallel
-processes, each building one PlanningContext per scene. `scripts/report` turns the file into
-docs/results/README.md and the figures.
+theta, method, seed, settings hash) already have a line are skipped. Trials run on Ray
+(experiments_ray.py): a local instance started for the run by default, or an existing cluster
+with --address; each worker builds one PlanningContext per scene it plans in. `scripts/report`
+turns the file into docs/results/README.md and the figures.
 
   scripts/experiments                     # the full run (hours)
   scripts/experiments --quick             # a few orientations, one seed, short time limits
   scripts/experiments --scenes kettle_counter --thetas-deg 0 90 180 --seeds 2 --jobs 2
+  scripts/experiments --address 10.0.0.5:6379   # on a running Ray cluster (ray start --head)
 """
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
-import os
+import io
 import platform
 import signal
 import sys
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Any, Iterator, TextIO
+from typing import Any, TextIO
+
+from tqdm import tqdm
 
 import experiments_lib as lib
+import experiments_ray
 
 #: --quick: orientations [deg], one seed and this RRT time limit [s]. Spread 120 deg apart,
 #: and checked against the seed-0 run with 60 s limits (settings 14772243ddc3) so that a quick
@@ -50,43 +54,31 @@ def _say(text: str, stream: TextIO | None = None) -> None:
         pass
 
 
-def _hms(seconds: float) -> str:
-    seconds = max(0, int(round(seconds)))
-    h, rem = divmod(seconds, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h}h{m:02d}m{s:02d}s" if h else f"{m}m{s:02d}s"
-
-
 class ProgressBar:
-    """Plain-text progress with an ETA on a stream: redrawn in place on a terminal, one line
-    per finished trial otherwise (logs, pytest)."""
+    """tqdm's bar: trials done, successes so far, elapsed time and ETA. On a terminal it is
+    redrawn in place below one line per finished trial; elsewhere (logs, pytest) each finished
+    trial's line carries the bar's text."""
 
-    def __init__(self, total: int, stream: TextIO = sys.stderr, width: int = 28) -> None:
-        self.total, self.stream, self.width = total, stream, width
-        self.done = 0
-        self.start = time.monotonic()
+    def __init__(self, total: int, stream: TextIO = sys.stderr) -> None:
+        self.stream = stream
         self.tty = bool(getattr(stream, "isatty", lambda: False)())
+        self.successes = 0
+        # smoothing=0: the ETA from the mean rate (trials take seconds to minutes; the last
+        # few say little about the rest).
+        self.bar = tqdm(total=total, unit="trial", smoothing=0.0, dynamic_ncols=self.tty,
+                        ncols=None if self.tty else 60, file=stream if self.tty else io.StringIO())
 
-    def update(self, text: str) -> None:
-        self.done += 1
-        elapsed = time.monotonic() - self.start
-        eta = elapsed / self.done * (self.total - self.done)
-        filled = int(self.width * self.done / max(self.total, 1))
-        bar = "#" * filled + "-" * (self.width - filled)
-        line = (f"[{bar}] {self.done}/{self.total} {100.0 * self.done / max(self.total, 1):3.0f}%"
-                f" elapsed {_hms(elapsed)} ETA {_hms(eta)} | {text}")
-        try:
-            if self.tty:
-                self.stream.write("\r\033[K" + line + ("\n" if self.done == self.total else ""))
-            else:
-                self.stream.write(line + "\n")
-            self.stream.flush()
-        except (OSError, ValueError):
-            pass
+    def update(self, text: str, success: bool) -> None:
+        self.successes += int(success)
+        self.bar.set_postfix_str(f"{self.successes} succeeded", refresh=False)
+        self.bar.update(1)
+        if self.tty:
+            self.bar.write(text, file=self.stream)
+        else:
+            _say(f"{self.bar} | {text}", self.stream)
 
     def close(self) -> None:
-        if self.tty and self.done != self.total:
-            _say("", self.stream)
+        self.bar.close()
 
 
 def describe(record: dict[str, Any]) -> str:
@@ -102,13 +94,6 @@ def describe(record: dict[str, Any]) -> str:
             f"{' time-out' if record.get('timed_out') else ''}")
 
 
-def iter_progress(records: Iterator[dict[str, Any]], bar: ProgressBar
-                  ) -> Iterator[dict[str, Any]]:
-    for record in records:
-        bar.update(describe(record))
-        yield record
-
-
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -122,8 +107,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     group.add_argument("--theta-step-deg", type=float, default=None,
                        help="initial orientations every STEP deg from 0 (default 10)")
     p.add_argument("--methods", nargs="+", choices=lib.METHODS, default=list(lib.METHODS))
-    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
-                   help="parallel worker processes (default: the number of cores)")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="parallel workers (default: this machine's cores; with --address, "
+                        "the cluster's CPUs)")
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="join the Ray cluster at HOST:PORT (default: $RAY_ADDRESS, else a "
+                        "local Ray instance started for this run)")
     p.add_argument("--results", type=Path, default=None,
                    help=f"results file (default {lib.DEFAULT_RESULTS.relative_to(lib.REPO_ROOT)}"
                         "; --quick: docs/results/quick.jsonl)")
@@ -153,7 +142,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         args.seeds = 1 if args.quick else 5
     if args.seeds < 1:
         p.error("--seeds must be >= 1")
-    if args.jobs < 1:
+    if args.jobs is not None and args.jobs < 1:
         p.error("--jobs must be >= 1")
     if args.time_limit_s is None and args.quick:
         args.time_limit_s = QUICK_TIME_LIMIT_S
@@ -164,12 +153,14 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def header(args: argparse.Namespace, settings: dict, digest: str, todo: int) -> dict:
+def header(args: argparse.Namespace, settings: dict, digest: str, todo: int, jobs: int,
+           cluster: dict[str, Any]) -> dict:
     return {"type": "header", "settings_hash": digest, "settings": settings,
             "experiment": {"scenes": args.scenes, "thetas_deg": args.thetas_deg,
-                           "seeds": args.seeds, "methods": args.methods, "jobs": args.jobs,
+                           "seeds": args.seeds, "methods": args.methods, "jobs": jobs,
                            "quick": bool(args.quick), "time_limit_s": args.time_limit_s,
                            "trials_to_run": todo},
+            "cluster": cluster,
             "code": lib.code_version(), "environment": lib.environment(),
             "host": platform.node(), "started_at": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "command": sys.argv}
@@ -187,56 +178,70 @@ def main(argv: list[str] | None = None) -> int:
     _, existing = lib.read_results(args.results)
     done = lib.done_keys(existing)
     todo = [t for t in trials if t.key(digest) not in done]
-    jobs = max(1, min(args.jobs, len(todo)))
     _say(f"experiments: {len(trials)} trials ({len(args.scenes)} scenes x "
-          f"{len(args.thetas_deg)} orientations x {args.seeds} seeds x {len(args.methods)} "
-          f"methods), {len(trials) - len(todo)} already in {args.results}, {len(todo)} to run "
-          f"on {jobs} processes; settings {digest}"
-          f"{' (QUICK)' if args.quick else ''}")
+         f"{len(args.thetas_deg)} orientations x {args.seeds} seeds x {len(args.methods)} "
+         f"methods), {len(trials) - len(todo)} already in {args.results}, {len(todo)} to run; "
+         f"settings {digest}{' (QUICK)' if args.quick else ''}")
     if args.dry_run or not todo:
         return 0
-    # One thread per worker: the workers are the parallelism (BLAS threads would oversubscribe).
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
+    # SIGTERM (kill, a batch system's time limit) stops like Ctrl-C: the workers are killed
+    # and the summary says how to resume. A run started in the background from a script
+    # ignores SIGINT (POSIX), so this is the signal that reaches it. Set before Ray starts, so
+    # a signal during its start-up is handled the same way.
+    signal.signal(signal.SIGTERM, _interrupt)
     log_path = args.results.with_suffix(".log")
-    fh = lib.open_for_append(args.results)
-    lib.append_record(fh, header(args, settings, digest, len(todo)))
-    bar = ProgressBar(len(todo))
-    commit = lib.code_version()["commit"]
     outcomes: Counter[tuple[str, bool]] = Counter()
     invalid = internal = 0
-    # SIGTERM (kill, a batch system's time limit) stops like Ctrl-C: the workers are
-    # terminated and the summary says how to resume. A run started in the background from a
-    # script ignores SIGINT (POSIX), so this is the signal that reaches it.
-    signal.signal(signal.SIGTERM, _interrupt)
-    # 'spawn': every worker imports OMPL/pinocchio itself; nothing native crosses a fork.
-    pool = mp.get_context("spawn").Pool(
-        jobs, initializer=lib.init_worker,
-        initargs=(args.time_limit_s, str(log_path)))
+    fh = pool = bar = None
     try:
-        for record in iter_progress(pool.imap_unordered(lib.run_trial, todo), bar):
+        workers = experiments_ray.start_ray(args.address, args.jobs)
+        # Ray's start installs a native SIGTERM handler that ends the process at once.
+        signal.signal(signal.SIGTERM, _interrupt)
+        workers = max(1, min(workers, len(todo)))
+        cluster = experiments_ray.cluster_description()
+        _say(f"experiments: {workers} workers on Ray {cluster['ray_version']} "
+             f"({cluster['nodes']} node(s), {cluster['cpus']} CPUs, {cluster['address']}); "
+             f"worker output in {log_path}")
+        fh = lib.open_for_append(args.results)
+        lib.append_record(fh, header(args, settings, digest, len(todo), workers, cluster))
+        bar = ProgressBar(len(todo))
+        commit = lib.code_version()["commit"]
+        pool = experiments_ray.TrialPool(workers, args.time_limit_s, log_path)
+        for record in pool.run(todo):
             record.update(settings_hash=digest, code_commit=commit, quick=bool(args.quick))
             lib.append_record(fh, record)
+            bar.update(describe(record), bool(record.get("success")))
             outcomes[(record["method"], bool(record.get("success")))] += 1
             invalid += int(record.get("valid") is False)
             internal += int(bool(record.get("internal_error")))
-        pool.close()
     except KeyboardInterrupt:
         for sig in (signal.SIGINT, signal.SIGTERM):  # a second one must not cut the cleanup
             signal.signal(sig, signal.SIG_IGN)
-        pool.terminate()
-        bar.close()
+        if bar is not None:
+            bar.close()
         _say(f"interrupted: {sum(outcomes.values())} of {len(todo)} trials written to "
              f"{args.results}; run the same command again to resume")
         return 130
+    except experiments_ray.WorkersFailedToStart as err:
+        _say(f"experiments: stopped: {err}\n{sum(outcomes.values())} of {len(todo)} trials "
+             f"written to {args.results}")
+        return 1
     finally:
-        pool.join()
-        fh.close()
+        if pool is not None:
+            pool.stop()
+        if fh is not None:
+            fh.close()
+        experiments_ray.shutdown()
     bar.close()
     summary = ", ".join(f"{m} {outcomes[(m, True)]}/{outcomes[(m, True)] + outcomes[(m, False)]}"
                         " succeeded" for m in args.methods)
     _say(f"experiments: done; {summary}; {invalid} plan(s) failed validation, {internal} "
          f"internal error(s); worker output in {log_path}")
+    if pool.retried:
+        _say(f"retried after their worker died: {'; '.join(pool.retried)}")
+    for name, stats in sorted(pool.stats.items()):
+        _say(f"  worker {name}: {stats.trials} trials, {stats.busy_s:.0f} s planning, "
+             f"{stats.per_hour():.0f} trials/h while busy")
     return 1 if internal else 0
 
 

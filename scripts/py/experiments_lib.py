@@ -211,9 +211,9 @@ _WORKER: dict[str, Any] = {}
 
 
 def init_worker(time_limit_s: float | None, log_path: str | None) -> None:
-    """Pool initializer: remember the settings, send this process's output (OMPL and nanobind
-    messages) to the log file so the parent's progress line stays readable, and let the parent
-    alone handle Ctrl-C."""
+    """A worker process's start (experiments_ray.TrialWorker): remember the settings, send
+    this process's output (OMPL and nanobind messages) to the log file so the driver's
+    progress line stays readable, and let the driver alone handle Ctrl-C."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -1,6 +1,6 @@
 """scripts/experiments --quick and scripts/report on real planning runs (issue 6).
 
-One quick run (2 scenes x the quick orientations x 1 seed x both methods, 2 processes, short
+One quick run (2 scenes x the quick orientations x 1 seed x both methods, 2 Ray workers, short
 time limits) into a temporary results file, then the issue's invariants on its records:
 direct success => pregrasp success (a pregrasp time-out is planned again with longer limits and
 must then succeed), every successful plan passed the independent validators; a second identical run adds nothing (resume); the
@@ -144,6 +144,52 @@ def test_direct_success_implies_pregrasp_success(quick, tmp_path: Path) -> None:
             f"again with {REPLAN_TIME_LIMIT_S:.0f} s limits: {t['failure']} {t['violations'][:3]}")
 
 
+#: What makes two runs of one trial the same plan (times, processes and nodes differ).
+SAME_PLAN_FIELDS = ("success", "failure", "theta_t_deg", "theta_t_selected_deg",
+                    "rotation_used", "rotation_fell_back", "transport", "valid")
+#: In-process re-runs of the quick run's trials: a few successes and failures of each scene.
+SAME_PLAN_TRIALS_PER_SCENE = 2
+
+IN_PROCESS_RUN = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+import experiments_lib as lib
+lib._WORKER.update(time_limit_s=float(sys.argv[2]), contexts={}, worlds={})
+for line in sys.stdin:
+    t = json.loads(line)
+    print(json.dumps(lib.run_trial(lib.Trial(t["scene"], t["theta_deg"], t["method"], t["seed"]))),
+          flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_ray_workers_plan_what_one_plain_process_plans(quick) -> None:
+    """The same trials (seeds, settings) planned in one process without Ray give the same
+    plans as the quick run's Ray workers: Ray changes where a trial runs, not its result.
+    Time-outs are left out (wall clock decides them, not the seed)."""
+    header = next(r for r in quick["records"] if r["type"] == "header")
+    chosen = []
+    for scene in SCENES:
+        mine = [t for t in quick["trials"] if t["scene"] == scene and not t["timed_out"]]
+        chosen += [t for t in mine if t["success"]][:SAME_PLAN_TRIALS_PER_SCENE]
+        chosen += [t for t in mine if not t["success"]][:1]
+    assert any(t["success"] for t in chosen), "no success to compare"
+    run = subprocess.run([sys.executable, "-c", IN_PROCESS_RUN, str(REPO_ROOT / "scripts" / "py"),
+                          str(header["experiment"]["time_limit_s"])],
+                         input="".join(json.dumps(t) + "\n" for t in chosen),
+                         capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+    assert run.returncode == 0, run.stderr[-3000:]
+    again = [json.loads(ln) for ln in run.stdout.splitlines() if ln.startswith("{")]
+    assert len(again) == len(chosen)
+    for ray_trial, plain in zip(chosen, again):
+        assert ray_trial.get("worker_node") is not None  # it did run on a Ray worker
+        if plain["timed_out"]:
+            continue  # this machine was slower this time: nothing to compare
+        for name in SAME_PLAN_FIELDS:
+            assert plain[name] == ray_trial[name], (
+                ray_trial["scene"], ray_trial["theta_deg"], ray_trial["method"], name)
+
+
 @pytest.mark.slow
 def test_every_successful_plan_passed_the_validators(quick) -> None:
     bad = [(t["scene"], t["theta_deg"], t["method"], t["violations"][:3])
@@ -220,12 +266,13 @@ def test_the_runner_validates_with_the_referees_tolerances() -> None:
 @pytest.mark.parametrize("how", ["ctrl-c", "kill"])
 def test_an_interrupted_run_leaves_a_valid_file(tmp_path: Path, how: str) -> None:
     """Ctrl-C (SIGINT to the process group) or `kill` (SIGTERM to the runner's Python
-    process) while a trial runs (each takes ~10 s): exit 130, whole lines only."""
+    process) while a trial runs (each takes ~10 s): exit 130, whole lines only. After the
+    kill, the same command resumes: it plans what is missing, on a new Ray instance."""
     results = tmp_path / "r.jsonl"
-    proc = subprocess.Popen([str(REPO_ROOT / "scripts" / "experiments"), "--scenes",
-                             "kettle_counter", "--thetas-deg", "30", "60", "--methods", "direct",
-                             "--seeds", "1", "--jobs", "1", "--time-limit-s", "5",
-                             "--results", str(results)], cwd=REPO_ROOT, text=True,
+    command = [str(REPO_ROOT / "scripts" / "experiments"), "--scenes", "kettle_counter",
+               "--thetas-deg", "30", "60", "--methods", "direct", "--seeds", "1", "--jobs", "1",
+               "--time-limit-s", "5", "--results", str(results)]
+    proc = subprocess.Popen(command, cwd=REPO_ROOT, text=True,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
     deadline = time.monotonic() + 90
@@ -247,3 +294,14 @@ def test_an_interrupted_run_leaves_a_valid_file(tmp_path: Path, how: str) -> Non
     assert text.endswith("\n")
     records = [json.loads(ln) for ln in text.splitlines()]
     assert records[0]["type"] == "header"
+    if how == "kill":
+        interrupted = [r for r in records if r["type"] == "trial"]
+        resumed = subprocess.run(command, cwd=REPO_ROOT, text=True, capture_output=True,
+                                 timeout=RUN_TIMEOUT_S)
+        assert resumed.returncode == 0, resumed.stderr[-2000:]
+        assert f"{len(interrupted)} already in" in resumed.stderr
+        records = _lines(results)
+        trials = [r for r in records if r["type"] == "trial"]
+        assert sorted(t["theta_deg"] for t in trials) == [30.0, 60.0]
+        assert trials[:len(interrupted)] == interrupted   # kept as they were
+        assert [r["type"] for r in records].count("header") == 2
