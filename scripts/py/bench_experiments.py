@@ -56,13 +56,16 @@ def _summary(name: str, results: Path, wall_s: float, load: float) -> dict[str, 
     times = [t["wall_time_s"] for t in trials]
     overhead = [t["dispatch_time_s"] - t["wall_time_s"] for t in trials]
     nodes = Counter(t["worker_node"][:8] for t in trials)
+    outcomes = {(t["scene"], t["theta_deg"], t["method"], t["seed"]):
+                (t["success"], (t["failure"] or {}).get("code_name"),
+                 (t["transport"] or {}).get("cost")) for t in trials}
     return {"name": name, "trials": len(trials), "wall_s": wall_s,
             "per_hour": 3600.0 * len(trials) / wall_s,
             "median_trial_s": statistics.median(times),
             "median_overhead_s": statistics.median(overhead),
             "overhead_ratio": statistics.median(overhead) / statistics.median(times),
             "nodes": dict(nodes), "succeeded": sum(bool(t["success"]) for t in trials),
-            "load_1m_before": load}
+            "load_1m_before": load, "outcomes": outcomes}
 
 
 def _ray(*args: str) -> None:
@@ -78,12 +81,13 @@ def _ray(*args: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--scenes", nargs="+", default=["kettle_counter"])
-    p.add_argument("--thetas-deg", nargs="+", type=float,
-                   default=[0.0, 45.0, 90.0, 135.0, 180.0, 225.0, 270.0, 315.0])
-    p.add_argument("--methods", nargs="+", default=["direct"])
+    # Default: the quick grid (scripts/experiments --quick on two scenes): trials of 1-20 s,
+    # successes and failures of both methods.
+    p.add_argument("--scenes", nargs="+", default=["skillet_counter", "kettle_counter"])
+    p.add_argument("--thetas-deg", nargs="+", type=float, default=[20.0, 140.0, 260.0])
+    p.add_argument("--methods", nargs="+", default=["direct", "pregrasp"])
     p.add_argument("--seeds", type=int, default=1)
-    p.add_argument("--time-limit-s", type=float, default=5.0)
+    p.add_argument("--time-limit-s", type=float, default=20.0)
     p.add_argument("--no-cluster", action="store_true", help="skip the two-node run")
     args = p.parse_args(argv)
     rows = []
@@ -108,15 +112,19 @@ def main(argv: list[str] | None = None) -> int:
             finally:
                 _ray("stop", "--force")
     base = rows[0]["per_hour"]
-    print(f"{'configuration':42s} {'trials':>6s} {'ok':>3s} {'wall s':>7s} {'trials/h':>9s} "
-          f"{'x base':>6s} {'trial s':>8s} {'Ray s':>7s} {'Ray/trial':>9s} {'load':>5s} nodes")
+    print(f"{'configuration':42s} {'trials':>6s} {'ok':>3s} {'differ':>6s} {'wall s':>7s} "
+          f"{'trials/h':>9s} {'x base':>6s} {'trial s':>8s} {'Ray s':>7s} {'Ray/trial':>9s} "
+          f"{'load':>5s} nodes")
     for r in rows:
-        print(f"{r['name']:42s} {r['trials']:6d} {r['succeeded']:3d} {r['wall_s']:7.1f} "
+        differ = sum(r["outcomes"].get(k) != v for k, v in rows[0]["outcomes"].items())
+        print(f"{r['name']:42s} {r['trials']:6d} {r['succeeded']:3d} {differ:6d} {r['wall_s']:7.1f} "
               f"{r['per_hour']:9.0f} {r['per_hour'] / base:6.2f} {r['median_trial_s']:8.2f} "
               f"{r['median_overhead_s']:7.4f} {r['overhead_ratio']:9.5f} "
               f"{r['load_1m_before']:5.2f} {r['nodes']}")
-    print("(medians over the trials; 'Ray s': the driver's round trip minus the worker's trial "
-          "time; 'load': 1-min load average before the run; 'nodes': trials per Ray node id)")
+    print("(medians over the trials; 'differ': trials whose outcome (success, failure code, "
+          "transport cost) is not the 1-worker run's; 'Ray s': the driver's round trip minus the "
+          "worker's trial time; 'load': 1-min load average before the run; 'nodes': trials per "
+          "Ray node id)")
     return 0
 
 
