@@ -26,6 +26,7 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.nodes.client import GraphClient
 from pregrasp_planner.nodes.supervisor import NODES, Graph
 from pregrasp_planner.task.pipeline import plan_fetch
+from wam_description.models.wam_parameters import FINGER_V_MAX_RAD_S, HAND_PRESHAPES
 from wam_description.scene import available_scenes
 
 pytestmark = pytest.mark.graph
@@ -116,6 +117,14 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     # Grasp and release have stage results too, with the hand they leave.
     hands = {m.ros_msg.stage: m.ros_msg.hand_preshape for m in stage_msgs}
     assert hands["grasp"] == "closed" and hands["release"] == "open", hands
+    # Their execution times are the hand's motion: open to closed and back at the finger
+    # speed limit (a grasp used to report 0 s, the length of its empty arm trajectory).
+    travel_rad = max(abs(HAND_PRESHAPES["closed"][j] - HAND_PRESHAPES["open"][j])
+                     for j in HAND_PRESHAPES["open"])
+    executed = {m.ros_msg.stage: m.ros_msg.execution_time_s for m in stage_msgs}
+    for stage in ("grasp", "release"):
+        assert travel_rad / FINGER_V_MAX_RAD_S <= executed[stage] < travel_rad / \
+            FINGER_V_MAX_RAD_S + 5.0, (stage, executed[stage])
     if result.rotation_used:
         # In half closed, closed to the cage for the turn (issue 13.1: curled fingers would
         # have to pass through the handle on the way in).

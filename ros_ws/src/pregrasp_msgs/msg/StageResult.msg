@@ -11,4 +11,4 @@ string hand_preshape          # approach: pre_cage | pre_spread_cage (it closes 
                               # grasp: closed; release: open; '' for reach (open) and transport (closed)
 float64 theta_rad             # selection: theta_t; otherwise the object's orientation, rad
 float64 planning_time_s       # s
-float64 execution_time_s      # s (0 when plan-only)
+float64 execution_time_s      # s, as in StageTiming: arm and hand motion (0 when plan-only)

@@ -151,7 +151,9 @@ class FetchRun:
                              object_name: str, coupling: int,
                              object_thetas: Sequence[float] = ()) -> float:
         """Run one trajectory (or only a hand/coupling change) on the simulator; returns the
-        executed duration [s]. Plan-only runs just advance q_now."""
+        execution's duration [s], measured from sending the goal to its result: the hand's
+        motion as well as the arm's (the trajectory's own duration leaves a grasp's closing
+        out). Plan-only runs just advance q_now and take 0 s."""
         duration = 0.0
         if trajectory is not None and trajectory.points:
             last = trajectory.points[-1].time_from_start
@@ -167,15 +169,17 @@ class FetchRun:
                                       coupling=coupling,
                                       object_theta_rad=[float(t) for t in object_thetas])
         client, name = self.node.actions["execute"]
+        sent_s = time.monotonic()
         res = await self.node.calls.run_action(client, name, goal, stage,
                                                 min(self.exec_timeout, duration + 30.0),
                                                 self.canceled)
+        executed_s = time.monotonic() - sent_s
         if res.error_code != ErrorCode.SUCCESS:
             raise PlanningError(stage, ErrorCode(res.error_code),
                                 f"execution failed: {res.error_message}")
         self.q_now = np.array([dict(zip(res.final_state.name, res.final_state.position))[n]
                                for n in ARM_JOINTS])
-        return duration
+        return executed_s
 
     def current_state(self, object_name: str) -> float:
         """Read the arm configuration and the object's orientation from the simulator."""
