@@ -20,6 +20,7 @@ from pregrasp_msgs.action import FetchObject
 
 from graph_utils import start_graph
 from pregrasp_planner.nodes.client import GraphClient
+from pregrasp_referee.recorded_fetch import check_recorded_fetch
 
 pytestmark = pytest.mark.graph
 BUSY_PROCESSES = 2
@@ -76,6 +77,8 @@ def test_a_fetch_beside_two_busy_processes_is_recorded_whole(tmp_path: Path) -> 
     arm = list(transport.trajectory.joint_names)
     by_name = dict(zip(last.name, last.position))
     assert max(abs(by_name[n] - q) for n, q in zip(arm, end)) < 1e-6
+    # The referee that reads the file alone: limits, finger speeds, rotation end, records.
+    assert check_recorded_fetch(Path(result.mcap_path)) == []
     lags_s = sorted((m.log_time_ns - m.publish_time_ns) / 1e9 for m in joints)
     print(f"recorder: {idle_pct:.1f} % of a core idle (before the fetch), {fetch_pct:.1f} % "
           f"during the fetch; /joint_states receive lag median {lags_s[len(lags_s) // 2]:.4f} s, "
