@@ -167,12 +167,56 @@ def test_joint_states_format(client: Client) -> None:
         msg = client.states[-1][1]
     assert list(msg.name[:7]) == ARM and len(msg.name) == 15
     assert len(msg.position) == len(msg.velocity) == len(msg.effort) == 15
-    assert not any(msg.effort) and msg.header.frame_id == ""
+    # As ros2_control's joint_state_broadcaster: the frame the robot is described in.
+    assert not any(msg.effort) and msg.header.frame_id == "world"
     # ~50 Hz: the median stamp spacing is robust to scheduling hiccups on a loaded machine
     t_end = client.states[-1][0]
     wait_until(lambda: client.states[-1][0] > t_end + 1.0, 5.0, what="1 s of joint states")
     stamps = [t for t, _ in client.states_between(t_end, t_end + 1.0)]
     assert np.median(np.diff(stamps)) == pytest.approx(0.02, rel=0.2)
+
+
+def test_tf_with_every_joint_state_and_tf_static_latched(client: Client) -> None:
+    """Issue 16, item 1, live: a late joiner gets every fixed joint in one /tf_static message;
+    each joint state's stamp has a /tf message with every moving joint and every object."""
+    import xml.etree.ElementTree as ET
+
+    from tf2_msgs.msg import TFMessage
+
+    got: dict[str, list] = {"/tf": [], "/tf_static": [], "/robot_description": []}
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    subs = [client.call(lambda t=topic, m=msg_type, q=qos: _async(
+        lambda: client.node.create_subscription(m, t, got[t].append, q)), f"subscribe {topic}")
+            for topic, msg_type, qos in (("/tf", TFMessage, 100),
+                                          ("/tf_static", TFMessage, latched),
+                                          ("/robot_description", String, latched))]
+    try:
+        wait_until(lambda: got["/tf_static"] and got["/robot_description"] and
+                   len(got["/tf"]) >= 50, TIMEOUT_S, what="/tf, /tf_static, /robot_description")
+        t_first = Time.from_msg(got["/tf"][0].transforms[0].header.stamp).nanoseconds * 1e-9
+    finally:
+        for sub in subs:
+            client.destroy_subscription(sub)
+    joints = ET.fromstring(got["/robot_description"][-1].data).findall("joint")
+    fixed = {(j.find("parent").get("link"), j.find("child").get("link"))
+             for j in joints if j.get("type") == "fixed"}
+    moving = {(j.find("parent").get("link"), j.find("child").get("link"))
+              for j in joints if j.get("type") != "fixed"}
+    assert len(got["/tf_static"]) == 1
+    assert {(t.header.frame_id, t.child_frame_id) for t in got["/tf_static"][0].transforms} == fixed
+    objects = {("world", "kettle")}   # the default scene's object
+    by_stamp = {}
+    for msg in got["/tf"]:
+        frames = {(t.header.frame_id, t.child_frame_id) for t in msg.transforms}
+        assert frames == moving | objects and len(msg.transforms) == len(frames)
+        stamps = {Time.from_msg(t.header.stamp).nanoseconds for t in msg.transforms}
+        assert len(stamps) == 1
+        by_stamp[stamps.pop()] = msg
+    with client.lock:
+        js = [Time.from_msg(m.header.stamp).nanoseconds for t, m in client.states if t > t_first]
+    t_last = max(by_stamp)
+    assert len(js) >= 40 and all(t in by_stamp for t in js if t <= t_last)
 
 
 def test_joint_states_follow_the_trajectory(client: Client) -> None:

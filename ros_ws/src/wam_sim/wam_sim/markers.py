@@ -15,6 +15,9 @@ from geometry_msgs.msg import Pose
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
+# The frame of every marker and of /objects: the root link of the simulator's URDF, so the
+# root of its tf tree (wam_sim.tf_frames; the node checks they agree at start-up).
+WORLD_FRAME = "world"
 _COLORS = {"furniture": (0.6, 0.55, 0.5, 1.0), "free": (0.2, 0.45, 0.85, 1.0),
            "caged": (0.95, 0.6, 0.1, 1.0), "fixtured": (0.2, 0.75, 0.3, 1.0)}
 
@@ -49,7 +52,7 @@ def scene_markers(scene: Any, object_poses: Mapping[str, tuple[np.ndarray, str]]
     """DELETEALL, then the furniture and every object primitive of `scene` at its pose in
     `object_poses` (name -> (T_world_object, coupling))."""
     clear = Marker(action=Marker.DELETEALL)
-    clear.header.frame_id, clear.header.stamp = "world", stamp
+    clear.header.frame_id, clear.header.stamp = WORLD_FRAME, stamp
     markers = [clear]
     for box in scene.furniture:
         markers += _marker(f"furniture/{box.name}", 0, "box", box.size_xyz_m, box.T_world_box,
@@ -65,7 +68,7 @@ def _marker(ns: str, mid: int, kind: str, dims: Sequence[float], T: np.ndarray,
             color: tuple[float, float, float, float], stamp: Any) -> list[Marker]:
     m = Marker(ns=ns, id=mid, action=Marker.ADD, pose=pose_msg(T), color=ColorRGBA(
         r=color[0], g=color[1], b=color[2], a=color[3]))
-    m.header.frame_id, m.header.stamp = "world", stamp
+    m.header.frame_id, m.header.stamp = WORLD_FRAME, stamp
     if kind == "box":
         m.type = Marker.CUBE
         m.scale.x, m.scale.y, m.scale.z = (float(d) for d in dims)

@@ -3,7 +3,10 @@
     python -m wam_sim.sim_node --ros-args -p scene:=kettle_counter -p rate_hz:=50.0 \
         -p initial_configuration:="[0.0, 0.0, 0.0, 1.57, 0.0, 0.0, 0.0]"
 
-Publishes ``/joint_states`` (all 7 arm + 8 hand joints) at ``rate_hz``; ``/objects``
+Publishes ``/joint_states`` (all 7 arm + 8 hand joints, header.frame_id the URDF's root
+"world") at ``rate_hz``, and with each the same-stamped ``/tf`` of every moving joint and every
+object's frame; ``/tf_static`` (transient local: every fixed joint, once; see
+``wam_sim.tf_frames``), so RViz/Foxglove place the URDF's links; ``/objects``
 (pregrasp_msgs/ObjectStates) at ``rate_hz`` while an object moves or changes coupling, else at
 5 Hz; ``/robot_description`` (latched: transient local); ``/scene_markers`` (1 Hz, at up to
 20 Hz while an object moves, and at once on coupling changes). The idle rates keep an idle
@@ -48,12 +51,14 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectoryPoint
 from visualization_msgs.msg import MarkerArray
 
 from wam_description.error_codes import ErrorCode
-from wam_sim.markers import pose_msg, scene_markers
+from wam_sim.markers import WORLD_FRAME, pose_msg, scene_markers
 from wam_sim.sim_state import GoalPlan, SimState, build_sim_state
+from wam_sim.tf_frames import RobotTf
 from wam_sim.trajectory_validation import (RawPoint, SimError, arm_limits, check_configuration,
                                           check_point_count)
 
@@ -99,7 +104,11 @@ class WamSimNode(Node):
         self._pub_joints = self.create_publisher(JointState, "/joint_states", 10)
         self._pub_objects = self.create_publisher(ObjectStates, "/objects", 10)
         self._pub_markers = self.create_publisher(MarkerArray, "/scene_markers", 10)
+        # tf2_ros's broadcaster QoS: /tf reliable volatile depth 100; /tf_static latched.
+        self._pub_tf = self.create_publisher(TFMessage, "/tf", 100)
+        self._pub_tf_static = self.create_publisher(TFMessage, "/tf_static", latched)
         self._pub_desc.publish(String(data=urdf))
+        self._pub_tf_static.publish(self._robot_tf.static_message(self.get_clock().now().to_msg()))
 
         # The action server is reentrant so cancel and goal requests are served while a goal
         # executes; the tick runs on a thread of its own (see _tick_loop).
@@ -173,7 +182,15 @@ class WamSimNode(Node):
         except ValueError as e:
             raise ConfigError(f"parameter initial_configuration: {e}") from None
         self._reset_args = (wam, scene, q_init)  # /wam_sim/reset rebuilds the initial state
-        return build_sim_state(wam, scene, q_init), scene, wam.urdf, float(rate)
+        state = build_sim_state(wam, scene, q_init)
+        try:
+            self._robot_tf = RobotTf(wam.urdf, state.joint_names, list(state.objects))
+        except ValueError as e:
+            raise ConfigError(f"no tf tree for this robot and scene: {e}") from None
+        if self._robot_tf.root_frame != WORLD_FRAME:   # /objects and markers are in WORLD_FRAME
+            raise ConfigError(f"the URDF's root link is {self._robot_tf.root_frame!r}, not "
+                              f"{WORLD_FRAME!r}")
+        return state, scene, wam.urdf, float(rate)
 
     # ------------------------------------------------------------------ publishing
 
@@ -184,7 +201,8 @@ class WamSimNode(Node):
         if msg is None:
             msg = JointState()
             msg.name = list(self._state.joint_names)
-        msg.header.stamp = stamp
+        # As ros2_control's joint_state_broadcaster: the frame the robot is described in.
+        msg.header.stamp, msg.header.frame_id = stamp, WORLD_FRAME
         # array('d') is the generated setters' fast path (no per-element check) and converts
         # to the C message with one copy.
         msg.position = array.array("d", self._state.positions().tobytes())
@@ -219,12 +237,12 @@ class WamSimNode(Node):
         for o in self._state.objects.values():
             m = ObjectStateMsg(name=o.name, pose=pose_msg(o.T_world_object),
                                theta_rad=float(o.theta_rad), coupling=o.coupling)
-            m.header.stamp, m.header.frame_id = stamp, "world"
+            m.header.stamp, m.header.frame_id = stamp, WORLD_FRAME
             objects.objects.append(m)
         return objects
 
     def _tick(self) -> None:
-        """Advance the active trajectory to now, publish joint and object states."""
+        """Advance the active trajectory to now, publish joint states, /tf and objects."""
         if not self.context.ok():
             return
         now = self.get_clock().now()
@@ -238,6 +256,8 @@ class WamSimNode(Node):
                 self._tick_joints = (self._state, joints)
             stamp = now.to_msg()
             joints = self._joint_state_msg(stamp, joints)
+            positions = self._state.positions()
+            T_world_objects = {n: o.T_world_object for n, o in self._state.objects.items()}
             version = (id(self._state), self._state.objects_version)   # a reset is a change
             if (version != self._objects_version
                     or now.nanoseconds - self._last_objects_ns >= OBJECTS_IDLE_PERIOD_S * 1e9):
@@ -245,6 +265,9 @@ class WamSimNode(Node):
                 self._objects_version, self._last_objects_ns = version, now.nanoseconds
             moved = self._state.objects_version != self._markers_version
         self._pub_joints.publish(joints)
+        # Outside the lock (about 20 us, serialized by tf_frames): the poses are the tick's
+        # own (objects get new arrays when they move, never changed in place).
+        self._pub_tf.publish(self._robot_tf.dynamic_cdr(stamp, positions, T_world_objects))
         if objects is not None:
             self._pub_objects.publish(objects)
         if moved and now.nanoseconds - self._last_markers_ns >= MARKER_MIN_GAP_S * 1e9:
