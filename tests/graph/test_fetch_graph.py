@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
 from graph_utils import REPO_ROOT, ros_env, start_graph, wait_until
+from tf_recording import check_recorded_tf
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.nodes.client import GraphClient
 from pregrasp_planner.nodes.supervisor import NODES, Graph
@@ -149,6 +150,9 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     assert min(js_times) <= stage_msgs[0].log_time_ns
     assert max(js_times) >= stage_msgs[-1].log_time_ns - int(0.1e9)
     _check_fingers_and_rotation_end(result)
+    # Issue 16, item 1: a viewer places every link from /tf + /tf_static alone, where FK does.
+    tf_check = check_recorded_tf(Path(result.mcap_path))
+    print(tf_check)
     # The kettle now stands on the counter: a new fetch is refused until the world is reset.
     status, again = _fetch(client, object_name="kettle", plan_only=True)
     assert status == GoalStatus.STATUS_ABORTED and "/wam_sim/reset" in again.error_message

@@ -31,6 +31,8 @@ from rosbags.highlevel import AnyReader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
+from geometry_msgs.msg import TransformStamped  # noqa: E402
+from tf2_msgs.msg import TFMessage  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from graph_utils import NodeProcess, wait_until  # noqa: E402
@@ -48,6 +50,7 @@ from wam_sim.message_definitions import (MessageDefinitionNotFoundError,  # noqa
 from wam_sim.recorder_topics import import_message_type  # noqa: E402
 
 JS, TL, MARKERS = "/joint_states", "/robot_description", "/world_markers"
+TF, TF_STATIC = "/tf", "/tf_static"   # our tf2_msgs package's type, as the simulator sends it
 # The action's own feedback topic is not recorded (mcap_ros2 cannot parse its type name); the
 # server publishes the same content on FEEDBACK (pregrasp_runtime.goal_feedback).
 HIDDEN_FEEDBACK = "/fetch_object/_action/feedback"
@@ -202,6 +205,9 @@ class Graph:
         self.tl = self.node.create_publisher(
             String, TL, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.markers = self.node.create_publisher(MarkerArray, MARKERS, 10)
+        self.tf = self.node.create_publisher(TFMessage, TF, 100)
+        self.tf_static = self.node.create_publisher(
+            TFMessage, TF_STATIC, QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.feedback_sent: list[Any] = []
         self.feedback_pub = GoalFeedbackPublisher(self.node, FetchObject, "/fetch_object")
         self.server = ActionServer(self.node, FetchObject, "/fetch_object", self._execute,
@@ -263,6 +269,14 @@ def joint_state(i: int, tag: str) -> JointState:
                       velocity=[1.5 + i, 2.0], effort=[0.0, -float(i)])
 
 
+def tf_message(i: int, *children: str) -> TFMessage:
+    out = TFMessage(transforms=[TransformStamped(child_frame_id=c) for c in children])
+    for k, t in enumerate(out.transforms):
+        t.header.frame_id, t.header.stamp.sec, t.header.stamp.nanosec = "world", i, 1000 * k
+        t.transform.translation.x, t.transform.rotation.z = 0.1 * i, 1.0
+    return out
+
+
 def markers(i: int) -> MarkerArray:
     return MarkerArray(markers=[Marker(ns="world", id=i, type=Marker.CUBE, text=f"m{i}"),
                                 Marker(ns="world", id=100 + i, type=Marker.SPHERE)])
@@ -272,6 +286,7 @@ def markers(i: int) -> MarkerArray:
 def graph() -> Iterator[Graph]:
     g = Graph()
     g.tl.publish(String(data="<robot name='wam'/>"))  # latched before any recorder exists
+    g.tf_static.publish(tf_message(0, "base", "tool"))
     yield g
     g.close()
 
@@ -322,7 +337,7 @@ def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run
         try:
             # Between recordings only the latched topics are subscribed (issue 14: the idle
             # recorder received /joint_states only to drop it).
-            graph.wait_recorder_on([TL, STATUS])
+            graph.wait_recorder_on([TL, STATUS, TF_STATIC])
             subscribed_idle = {t: graph.recorder_on(t) for t in (JS, MARKERS, FEEDBACK)}
             for i in range(3):  # not recording: dropped
                 graph.js.publish(joint_state(i, "before"))
@@ -331,16 +346,18 @@ def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run
             # The reply comes once the new subscriptions have matched: nothing published
             # from here on is missed.
             subscribed_recording = {t: graph.recorder_on(t) for t in (JS, MARKERS, FEEDBACK)}
-            published: dict[str, list[Any]] = {JS: [], MARKERS: []}
+            published: dict[str, list[Any]] = {JS: [], MARKERS: [], TF: []}
             for i in range(20):
                 published[JS].append(joint_state(i, "first"))
                 graph.js.publish(published[JS][-1])
             for i in range(3):
                 published[MARKERS].append(markers(i))
                 graph.markers.publish(published[MARKERS][-1])
+                published[TF].append(tf_message(i, "link1", "kettle"))
+                graph.tf.publish(published[TF][-1])
             graph.fetch()
             path1 = Path(first.path)
-            wait_counts(path1, {JS: 20, MARKERS: 3, FEEDBACK: 3, TL: 1})
+            wait_counts(path1, {JS: 20, MARKERS: 3, FEEDBACK: 3, TL: 1, TF: 3, TF_STATIC: 1})
             wrong_stop = graph.call(graph.stop, StopRecording.Request(recording_id="other"))
             stop1 = graph.call(graph.stop, StopRecording.Request(recording_id=first.recording_id))
             subscribed_after_stop = {t: graph.recorder_on(t) for t in (JS, MARKERS, FEEDBACK)}
@@ -399,7 +416,7 @@ def test_start_stop_by_service_makes_separate_files(runs: Runs) -> None:
 
 @pytest.mark.graph
 def test_recording_decodes_to_equal_messages_with_mcap_ros2(runs: Runs) -> None:
-    got: dict[str, list[Any]] = {JS: [], MARKERS: [], FEEDBACK: []}
+    got: dict[str, list[Any]] = {JS: [], MARKERS: [], FEEDBACK: [], TF: []}
     for record in read_ros2_messages(runs.paths[0], topics=list(got)):
         got[record.channel.topic].append(plain(record.ros_msg))
         assert record.schema.encoding == "ros2msg" and record.channel.message_encoding == "cdr"
@@ -409,7 +426,7 @@ def test_recording_decodes_to_equal_messages_with_mcap_ros2(runs: Runs) -> None:
 
 @pytest.mark.graph
 def test_recording_decodes_to_equal_messages_with_rosbags(runs: Runs) -> None:
-    got: dict[str, list[Any]] = {JS: [], MARKERS: [], FEEDBACK: []}
+    got: dict[str, list[Any]] = {JS: [], MARKERS: [], FEEDBACK: [], TF: []}
     with AnyReader([runs.paths[0]]) as reader:  # types from the embedded definitions only
         types = {c.topic: c.msgtype for c in reader.connections}
         assert types[FEEDBACK] == FEEDBACK_TYPE
@@ -456,6 +473,7 @@ def test_every_message_decodes_with_mcap_ros2_rosbags_and_our_reader(runs: Runs)
               if info.message_count}
     assert by_mcap_ros2 == by_rosbags == by_ours == stored
     assert by_ours.get(STATUS, 0) >= 1
+    assert by_ours[TF] == 3 and by_ours[TF_STATIC] == 1   # tf2_msgs/msg/TFMessage (item 1)
     assert [(m.stage, m.message) for m in feedback] == [
         (m.stage, m.message) for m in runs.published[FEEDBACK]]
 
