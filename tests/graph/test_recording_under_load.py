@@ -20,6 +20,7 @@ from pregrasp_msgs.action import FetchObject
 
 from graph_utils import start_graph
 from pregrasp_planner.nodes.client import GraphClient
+from pregrasp_referee.recorded_contact import finger_sweep_contacts, hand_in_free_object
 from pregrasp_referee.recorded_fetch import check_recorded_fetch
 
 pytestmark = pytest.mark.graph
@@ -79,6 +80,12 @@ def test_a_fetch_beside_two_busy_processes_is_recorded_whole(tmp_path: Path) -> 
     assert max(abs(by_name[n] - q) for n, q in zip(arm, end)) < 1e-6
     # The referee that reads the file alone: limits, finger speeds, rotation end, records.
     assert check_recorded_fetch(Path(result.mcap_path)) == []
+    # Item 1: no hand link inside the free kettle while the fingers are still.
+    assert [str(f) for f in hand_in_free_object(Path(result.mcap_path))] == []
+    # Item 2's world half is open (issue 13): the closing fingers still meet the kettle's body
+    # (F3's tip, ~4 cm, in this run when measured). Printed, not asserted, until it is built.
+    for finding in finger_sweep_contacts(Path(result.mcap_path)):
+        print(f"open (issue 13 item 2): {finding}")
     lags_s = sorted((m.log_time_ns - m.publish_time_ns) / 1e9 for m in joints)
     print(f"recorder: {idle_pct:.1f} % of a core idle (before the fetch), {fetch_pct:.1f} % "
           f"during the fetch; /joint_states receive lag median {lags_s[len(lags_s) // 2]:.4f} s, "
