@@ -42,12 +42,12 @@ class ReachConfig:
         output_step_rad: the returned path is resampled so that consecutive waypoints are at
             most this far apart [rad] (a dense path, as the trajectory tools and the path
             validators expect); 0 returns the simplified polyline's vertices only.
+        hand_preshape: the hand's shape during the reach: 'open' to grasp, 'cage' for the
+            approach to a caging grasp (the hand is pre-shaped before it moves).
 
     Every step and count that sizes work has a lower / upper bound (``__post_init__``): the
     motion checks, the final dense check and the resampling are not interruptible, so a
     step of 1e-9 would run for hours.
-        hand_preshape: the hand's shape during the reach: 'open' to grasp, 'cage' for the
-            approach to a caging grasp (the hand is pre-shaped before it moves).
     """
 
     time_limit_s: float = 60.0

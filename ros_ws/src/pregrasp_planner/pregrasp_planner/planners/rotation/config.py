@@ -14,8 +14,8 @@ from wam_description.scene import geometry as geo
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 from pregrasp_planner.errors import ErrorCode, PlanningError
 
-__all__ = ["APPROACH_PRESHAPES", "CAGING_PRESHAPES", "CagingConfig", "MAX_CAGING_CANDIDATES",
-           "RotationConfig", "STAGE"]
+__all__ = ["APPROACH_PRESHAPES", "CAGING_PRESHAPES", "CagingConfig", "LIMITS",
+           "MAX_CAGING_CANDIDATES", "RotationConfig", "STAGE"]
 
 STAGE = "rotation"
 #: Most caging candidates of one object (bar positions x rolls x standoffs x 2 sides; the
@@ -207,7 +207,7 @@ class RotationConfig:
             (name, is_int_in(getattr(self, name), lo, hi), f"an integer in [{lo}, {hi}]")
             if isinstance(getattr(RotationConfig, name), int)  # integers where the default is
             else (name, in_range(getattr(self, name), lo, hi), f"in [{lo}, {hi}]")
-            for name, (lo, hi) in _LIMITS.items()])
+            for name, (lo, hi) in LIMITS.items()])
         check_fields(STAGE, self, [  # the numbers are valid now
             ("theta_spread_deg", self.theta_spread_deg < self.theta_step_deg,
              f"below theta_step_deg ({self.theta_step_deg!r})"),
@@ -222,8 +222,9 @@ class RotationConfig:
         ])
 
 
-#: Allowed [min, max] of every numeric RotationConfig field (integers where the default is).
-_LIMITS: dict[str, tuple[float, float]] = {
+#: Allowed [min, max] of every numeric RotationConfig field (integers where the default is);
+#: also the ranges of the rotation planner's ROS parameters (nodes/node_params.py).
+LIMITS: dict[str, tuple[float, float]] = {
     "max_expansions": (1, 1_000_000), "theta_step_deg": (0.1, 45.0),
     "theta_spread_deg": (0.0, 45.0), "theta_samples": (1, 20),
     "min_theta_step_deg": (0.01, 45.0), "grasp_candidates": (1, 50),

@@ -24,10 +24,11 @@ class TransportConfig:
         max_goals: valid goal configurations (the goal tree's roots).
         ik_free_step_rad: J3 sweep step of the goal and carry IK.
         lift_height_m / place_height_m: straight vertical lift at the start / descent at the
-            end (0 disables); lift_step_m: Cartesian step of the lift. Only the lift may bring
-            the object closer than ``collision.model.HELD_CLEARANCE_M`` to its support (it
-            starts on it), so it must rise at least that far; the descent ends that far above
-            the destination surface and the release drops the object from there.
+            end (0 disables). Only the lift may bring the object closer than
+            ``collision.model.HELD_CLEARANCE_M`` to its support (it starts on it), so it must
+            rise at least that far; the descent ends that far above the destination surface
+            and the release drops the object from there.
+        lift_step_m: Cartesian step of the lift.
         max_step_rad: CBiRRT step and largest joint step (max-norm) between output points.
         edge_check_rad: validity-check spacing along each step while planning; the default
             (= max_step_rad) checks step ends only, the final check catches what it misses.
