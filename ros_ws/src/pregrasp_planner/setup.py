@@ -9,6 +9,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        # The default parameters (every value = its config's default), for --params-file.
+        ("share/" + package_name + "/config", ["config/params.yaml"]),
     ],
     install_requires=["setuptools"],
     zip_safe=False,

@@ -25,18 +25,16 @@ from wam_description.models import Q_HOME_RAD
 from wam_description.scene.geometry import wrap_angle
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.task.rules import TARGET_REACH_TIME_LIMIT_S
 from pregrasp_planner.task.sequence import FetchRequest, PlannedStage, run_fetch
 from .async_calls import AsyncCalls, SafeActionClient
 from .conversions import configurations_to_msgs, msgs_to_configurations, trajectory_positions
+from .node_params import OrchestratorConfig
 
 if TYPE_CHECKING:
     from rclpy.impl.rcutils_logger import RcutilsLogger
     from wam_description.scene import Scene
 
 ARM_JOINTS = tuple(f"wam_j{i}" for i in range(1, 8))
-DEFAULT_PLANNING_TIMEOUT_S = 60.0
-DEFAULT_EXECUTION_TIMEOUT_S = 120.0
 # How long a fetch waits for a /joint_states newer than itself (the simulator publishes at
 # 50 Hz): longer means the simulator is gone, reported within 2 s (issue 14).
 STATE_WAIT_S = 2.0
@@ -85,8 +83,10 @@ class FetchRun:
         self.node, self.gh, self.result = node, gh, result
         self.stage = "goal"
         self.progress = 0.0  # the furthest feedback progress published (0..1)
-        self.plan_timeout = DEFAULT_PLANNING_TIMEOUT_S
-        self.exec_timeout = DEFAULT_EXECUTION_TIMEOUT_S
+        # The orchestrator sets these from the goal and its fetch.* parameters [s].
+        self.plan_timeout = OrchestratorConfig.planning_timeout_s
+        self.exec_timeout = OrchestratorConfig.execution_timeout_s
+        self.target_reach_timeout = OrchestratorConfig.target_reach_time_limit_s
         self.plan_only = False
         self.object_name, self.destination, self.seed = gh.request.object_name, "", 0
         self.theta_i = 0.0  # presented orientation [rad], read from the simulator
@@ -235,7 +235,7 @@ class FetchRun:
         self.theta_i = self.current_state(object_name)
         self.result.theta_initial_rad = self.result.theta_target_rad = self.theta_i
         outcome = await run_fetch(self, FetchRequest(method, self.theta_i, self.plan_timeout,
-                                                     TARGET_REACH_TIME_LIMIT_S))
+                                                     self.target_reach_timeout))
         if outcome.failure is not None:
             raise outcome.failure
 

@@ -13,6 +13,10 @@ accepted and aborted with a specific error, so the client sees why. A cancel req
 the child goal (which stops the arm on the simulator) and ends the fetch CANCELED.
 
     python -m pregrasp_planner.nodes.orchestrator --ros-args -p scene:=kettle_counter
+
+Parameters ``fetch.*`` (`node_params.OrchestratorConfig`): the planning and execution timeouts
+used when the goal's are 0 (a goal's non-zero timeout wins) and the first reach's time limit;
+a fetch keeps the values current when it started.
 """
 from __future__ import annotations
 
@@ -40,12 +44,11 @@ from sensor_msgs.msg import JointState
 from wam_description.scene import SceneError, default_scene_name, load_scene
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.planners.reach.config import ReachConfig
-from pregrasp_planner.planners.transport.config import TransportConfig
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
-from .fetch_run import (ARM_JOINTS, DEFAULT_EXECUTION_TIMEOUT_S, DEFAULT_PLANNING_TIMEOUT_S,
-                        STAGE_RESULTS_TOPIC, FetchRun)
+from .config_params import NodeConfigs
+from .fetch_run import ARM_JOINTS, STAGE_RESULTS_TOPIC, FetchRun
 from .joint_state_watch import JointStateWatch
+from .node_params import NODE_PARAMS, OrchestratorConfig, check_planning_timeout
 from .planner_server import run_node
 
 RUNS_TOPIC = "/fetch_object/runs"  # FetchRecord: the goal and the result of every fetch
@@ -80,6 +83,7 @@ class OrchestratorNode(Node):
             self.scene = load_scene(scene)
         except SceneError as err:
             raise ConfigError(f"parameter scene: {err}") from None
+        self.params = NodeConfigs(self, NODE_PARAMS["orchestrator"])
         self._group = ReentrantCallbackGroup()
         self.calls = AsyncCalls(self, self._group)
         self._lock = threading.Lock()
@@ -152,7 +156,8 @@ class OrchestratorNode(Node):
         return GoalResponse.ACCEPT
 
     # -------------------------------------------------------------- validation
-    def _validate(self, goal: FetchObject.Goal) -> tuple[str, str, float, float]:
+    def _validate(self, goal: FetchObject.Goal,
+                  config: OrchestratorConfig) -> tuple[str, str, float, float]:
         if goal.object_name not in self.scene.objects:
             raise PlanningError("goal", ErrorCode.UNKNOWN_OBJECT,
                                 f"unknown object {goal.object_name!r}; scene "
@@ -168,15 +173,15 @@ class OrchestratorNode(Node):
                                 f"method must be 'pregrasp' or 'direct', got {goal.method!r}")
         timeouts = []
         for name, value, default in (("planning_timeout_s", goal.planning_timeout_s,
-                                      DEFAULT_PLANNING_TIMEOUT_S),
+                                      config.planning_timeout_s),
                                      ("execution_timeout_s", goal.execution_timeout_s,
-                                      DEFAULT_EXECUTION_TIMEOUT_S)):
+                                      config.execution_timeout_s)):
             if not math.isfinite(value) or value < 0.0:
                 raise PlanningError("goal", ErrorCode.INVALID_GOAL,
-                                    f"{name} must be a finite number >= 0 (0 = default "
-                                    f"{default:.0f} s), got {value}")
+                                    f"{name} must be a finite number >= 0 (0 = the "
+                                    f"parameter fetch.{name}, {default:g} s), got {value}")
             timeouts.append(value or default)
-        _check_planning_timeout(timeouts[0])
+        check_planning_timeout(timeouts[0], "goal")
         return destination, method, timeouts[0], timeouts[1]
 
     # ----------------------------------------------------------------- execute
@@ -187,8 +192,10 @@ class OrchestratorNode(Node):
         recording = Recording("", "", "not recorded: the goal's fields were refused")
         goal_recorded = False
         try:
-            destination, method, plan_timeout, exec_timeout = self._validate(goal)
+            config = self.params.get("fetch")  # this fetch's, whatever is set meanwhile
+            destination, method, plan_timeout, exec_timeout = self._validate(goal, config)
             run.plan_timeout, run.exec_timeout = plan_timeout, exec_timeout
+            run.target_reach_timeout = config.target_reach_time_limit_s
             self.watch_joint_states(True)   # matched long before the recording has started
             recording = await self._start_recording(f"fetch_{goal.object_name}",
                                                     f"{run.run_id}_{run.goal_id_hex[:8]}")
@@ -325,19 +332,6 @@ class OrchestratorNode(Node):
             return (f"incomplete: {recording.path} is finalized but lacks messages this fetch "
                     f"published ({response.missing})")
         return "complete"
-
-
-def _check_planning_timeout(planning_timeout_s: float) -> None:
-    """Refuse, before the first stage, a planning timeout [s] a stage would refuse: the limit
-    goes to every reach and transport goal, so their own configs judge it (a stage refusing it
-    halfway used to leave the arm at a grasp it could not carry away)."""
-    for config in (ReachConfig, TransportConfig):
-        try:
-            config(time_limit_s=planning_timeout_s)
-        except PlanningError as err:
-            raise PlanningError("goal", ErrorCode.INVALID_GOAL,
-                                f"planning_timeout_s is passed to every planning stage as "
-                                f"time_limit_s, and {err.stage}: {err.reason}") from None
 
 
 def main(args: list[str] | None = None) -> int:

@@ -4,6 +4,10 @@ Each planner node is a `PlannerServer` subclass that only converts its goal to a
 and the library's result to its action result (`plan`). This base does the ROS part the same
 way for all four:
 
+- its stage configs are ROS parameters (`node_params.NODE_PARAMS`, `config_params`): each goal
+  is planned with the configs current when it started (a parameter set during a goal applies
+  to the next one);
+
 - one goal at a time (planning contexts are not thread-safe): a goal arriving while another is
   being planned is rejected in the goal callback, with the reason logged;
 - every other goal is accepted and validated by the library; invalid input ends the goal
@@ -19,7 +23,7 @@ from __future__ import annotations
 import threading
 import time
 import traceback
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 from pregrasp_runtime.action_qos import action_service_qos
 from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
@@ -33,6 +37,8 @@ from wam_description.scene import SceneError, default_scene_name
 
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from .config_params import NodeConfigs
+from .node_params import NODE_PARAMS
 
 
 class PlannerServer(Node):
@@ -49,6 +55,7 @@ class PlannerServer(Node):
             self.ctx = PlanningContext.from_scene(str(scene))
         except SceneError as err:
             raise ConfigError(f"parameter scene: {err}") from None
+        self.params = NodeConfigs(self, NODE_PARAMS[node_name])
         self._busy = threading.Lock()
         self._server = ActionServer(
             self, self.action_type, self.action_name,
@@ -60,8 +67,9 @@ class PlannerServer(Node):
 
     # Subclasses ----------------------------------------------------------------
     def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
-             should_stop: Callable[[], bool]) -> None:
-        """Fill `result` from `goal`; raise PlanningError on failure."""
+             should_stop: Callable[[], bool], configs: Mapping[str, Any]) -> None:
+        """Fill `result` from `goal` with `configs` (parameter group prefix -> config, taken
+        when the goal started); raise PlanningError on failure."""
         raise NotImplementedError
 
     def make_feedback(self, fraction: float, status: str) -> Any:
@@ -91,7 +99,8 @@ class PlannerServer(Node):
             def feedback(fraction: float, status: str) -> None:
                 self._feedback_pub.publish(gh, self.make_feedback(fraction, status))
 
-            self.plan(gh.request, result, feedback, lambda: gh.is_cancel_requested)
+            self.plan(gh.request, result, feedback, lambda: gh.is_cancel_requested,
+                      self.params.snapshot())
             if gh.is_cancel_requested:
                 raise PlanningCanceled(self.stage)
             result.error_code = int(ErrorCode.SUCCESS)

@@ -2,17 +2,20 @@
 `pregrasp_planner.planners.reach.planner.plan_reach`; the path is time-parameterized for execution.
 
     python -m pregrasp_planner.nodes.reach_planner --ros-args -p scene:=kettle_counter
+
+Parameters ``reach.*``: every ReachConfig field (`node_params`); a goal's non-zero
+``time_limit_s`` wins over ``reach.time_limit_s``.
 """
 from __future__ import annotations
 
 import sys
 import time
-from typing import Any, Callable
+from dataclasses import replace
+from typing import Any, Callable, Mapping
 
 from pregrasp_msgs.action import PlanReach
 from pregrasp_msgs.msg import JointConfiguration
 
-from pregrasp_planner.planners.reach.config import ReachConfig
 from pregrasp_planner.planners.reach.planner import plan_reach
 from .conversions import joint_state_to_q, msgs_to_configurations, timed_trajectory
 from .planner_server import PlannerServer, run_node
@@ -30,12 +33,14 @@ class ReachPlannerNode(PlannerServer):
         return PlanReach.Feedback(elapsed_s=time.monotonic() - self._t0, status=status)
 
     def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
-             should_stop: Callable[[], bool]) -> None:
+             should_stop: Callable[[], bool], configs: Mapping[str, Any]) -> None:
         self._t0 = time.monotonic()
         names = self.ctx.wam.arm_joint_names
         q_start = joint_state_to_q(goal.start, names, self.stage)
         goals = msgs_to_configurations(goal.goal_configurations, len(names), self.stage)
-        config = ReachConfig(time_limit_s=goal.time_limit_s or ReachConfig.time_limit_s)
+        # A goal's non-zero time limit wins over the parameter (the orchestrator sends its own).
+        config = replace(configs["reach"], time_limit_s=goal.time_limit_s
+                         or configs["reach"].time_limit_s)
         reach = plan_reach(self.ctx, q_start, goals=goals if len(goals) else None,
                            object_name=goal.object_name, object_theta_rad=goal.object_theta_rad,
                            to_grasp_region=not len(goals), config=config, seed=goal.seed,

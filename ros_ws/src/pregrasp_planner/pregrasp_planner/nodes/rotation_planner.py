@@ -3,17 +3,21 @@ caging rotation (`pregrasp_planner.planners.rotation.planner.plan_caging_rotatio
 caging grasp (`pregrasp_planner.planners.reach.planner.plan_reach`), both time-parameterized.
 
     python -m pregrasp_planner.nodes.rotation_planner --ros-args -p scene:=kettle_counter
+
+Parameters ``rotation.*`` (RotationConfig, its caging set ``rotation.caging.*``) and
+``approach.*`` (the approach's ReachConfig, all but its hand shape, which the rotation
+chooses); see `node_params`. A goal's non-zero ``max_expansions`` wins over
+``rotation.max_expansions``, its non-zero ``time_limit_s`` over ``approach.time_limit_s``.
 """
 from __future__ import annotations
 
 import sys
-from typing import Any, Callable
+from dataclasses import replace
+from typing import Any, Callable, Mapping
 
 from pregrasp_msgs.action import PlanRotation
 
-from pregrasp_planner.planners.reach.config import ReachConfig
 from pregrasp_planner.planners.reach.planner import plan_reach
-from pregrasp_planner.planners.rotation.config import RotationConfig
 from pregrasp_planner.planners.rotation.planner import plan_caging_rotation
 from .conversions import joint_state_to_q, timed_trajectory, values_along
 from .planner_server import PlannerServer, run_node
@@ -32,11 +36,11 @@ class RotationPlannerNode(PlannerServer):
         return PlanRotation.Feedback(expansions=self._expansions, status=status)
 
     def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
-             should_stop: Callable[[], bool]) -> None:
+             should_stop: Callable[[], bool], configs: Mapping[str, Any]) -> None:
         names = self.ctx.wam.arm_joint_names
         q_start = joint_state_to_q(goal.start, names, self.stage)
-        config = RotationConfig(max_expansions=goal.max_expansions or
-                                RotationConfig.max_expansions)
+        config = replace(configs["rotation"], max_expansions=goal.max_expansions
+                         or configs["rotation"].max_expansions)
         rotation = plan_caging_rotation(self.ctx, goal.object_name, goal.theta_initial_rad,
                                         goal.theta_target_rad, config=config, seed=goal.seed,
                                         q_reference=q_start, should_stop=should_stop,
@@ -48,9 +52,10 @@ class RotationPlannerNode(PlannerServer):
         path, thetas = rotation.path, rotation.object_thetas
         approach = plan_reach(self.ctx, q_start, goals=path[:1], object_name=goal.object_name,
                               object_theta_rad=goal.theta_initial_rad,
-                              config=ReachConfig(time_limit_s=goal.time_limit_s or
-                                                 ReachConfig.time_limit_s,
-                                                 hand_preshape=rotation.approach_preshape),
+                              config=replace(configs["approach"],
+                                             time_limit_s=goal.time_limit_s
+                                             or configs["approach"].time_limit_s,
+                                             hand_preshape=rotation.approach_preshape),
                               seed=goal.seed, should_stop=should_stop)
         result.hand_preshape = rotation.hand_preshape
         result.approach_hand_preshape = rotation.approach_preshape

@@ -2,17 +2,22 @@
 an adapter over `pregrasp_planner.selection.transition.select_transition`.
 
     python -m pregrasp_planner.nodes.transition_selector --ros-args -p scene:=kettle_counter
+
+Parameters ``selection.*``: every SelectionConfig field (`node_params`). A goal's non-zero
+``theta_step_deg``, ``grasps_per_region``, ``percentile``, ``carry_travel_slack_rad`` and
+non-empty ``method`` win over the parameters.
 """
 from __future__ import annotations
 
 import math
 import sys
-from typing import Any, Callable
+from dataclasses import replace
+from typing import Any, Callable, Mapping
 
 from pregrasp_msgs.action import SelectTransition
 from pregrasp_msgs.msg import TransitionCandidate
 
-from pregrasp_planner.selection.transition import SelectionConfig, select_transition
+from pregrasp_planner.selection.transition import select_transition
 from .conversions import configurations_to_msgs
 from .planner_server import PlannerServer, run_node
 
@@ -29,13 +34,14 @@ class TransitionSelectorNode(PlannerServer):
         return SelectTransition.Feedback(progress=float(fraction), status=status)
 
     def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
-             should_stop: Callable[[], bool]) -> None:
-        config = SelectionConfig(
-            theta_step_deg=goal.theta_step_deg or SelectionConfig.theta_step_deg,
-            grasps_per_region=goal.grasps_per_region or SelectionConfig.grasps_per_region,
-            percentile=goal.percentile or SelectionConfig.percentile,
-            method=goal.method or "pregrasp",
-            carry_travel_slack_rad=_slack(goal.carry_travel_slack_rad))
+             should_stop: Callable[[], bool], configs: Mapping[str, Any]) -> None:
+        base = configs["selection"]
+        config = replace(
+            base, theta_step_deg=goal.theta_step_deg or base.theta_step_deg,
+            grasps_per_region=goal.grasps_per_region or base.grasps_per_region,
+            percentile=goal.percentile or base.percentile, method=goal.method or base.method,
+            carry_travel_slack_rad=_slack(goal.carry_travel_slack_rad,
+                                          base.carry_travel_slack_rad))
         selection = select_transition(self.ctx, goal.object_name, goal.theta_initial_rad,
                                       config, destination=goal.destination,
                                       progress=feedback, should_stop=should_stop)
@@ -46,11 +52,11 @@ class TransitionSelectorNode(PlannerServer):
         result.planning_time_s = float(selection.planning_time_s)
 
 
-def _slack(value: float) -> float:
-    """Goal field -> SelectionConfig.carry_travel_slack_rad: 0 = default, negative = off (NaN
-    passes through for the config to reject with its message)."""
+def _slack(value: float, parameter: float) -> float:
+    """Goal field -> SelectionConfig.carry_travel_slack_rad [rad]: 0 = the parameter's,
+    negative = off (NaN passes through for the config to reject with its message)."""
     if value == 0.0:
-        return SelectionConfig.carry_travel_slack_rad
+        return parameter
     return math.inf if value < 0.0 else float(value)
 
 

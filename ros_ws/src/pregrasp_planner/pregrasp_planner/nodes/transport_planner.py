@@ -2,19 +2,23 @@
 adapter over `pregrasp_planner.planners.transport.planner.plan_transport`, with the path cost of Section V-A.
 
     python -m pregrasp_planner.nodes.transport_planner --ros-args -p scene:=kettle_counter
+
+Parameters ``transport.*``: every TransportConfig field (`node_params`;
+``transport.tolerance_rad`` 0 = the object's own tolerance). A goal's non-zero
+``time_limit_s`` / ``upright_tolerance_rad`` wins over the parameter.
 """
 from __future__ import annotations
 
 import math
 import sys
 import time
-from typing import Any, Callable
+from dataclasses import replace
+from typing import Any, Callable, Mapping
 
 from pregrasp_msgs.action import PlanTransport
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.trajectory import evaluate_path
-from pregrasp_planner.planners.transport.config import TransportConfig
 from pregrasp_planner.planners.transport.planner import plan_transport
 from .conversions import joint_state_to_q, timed_trajectory
 from .planner_server import PlannerServer, run_node
@@ -32,7 +36,7 @@ class TransportPlannerNode(PlannerServer):
         return PlanTransport.Feedback(elapsed_s=time.monotonic() - self._t0, status=status)
 
     def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
-             should_stop: Callable[[], bool]) -> None:
+             should_stop: Callable[[], bool], configs: Mapping[str, Any]) -> None:
         self._t0 = time.monotonic()
         names = self.ctx.wam.arm_joint_names
         q_start = joint_state_to_q(goal.start, names, self.stage)
@@ -41,8 +45,9 @@ class TransportPlannerNode(PlannerServer):
             raise PlanningError(self.stage, ErrorCode.INVALID_GOAL,
                                 f"upright_tolerance_rad must be finite and >= 0 (0 = the "
                                 f"scene's), got {tol}")
-        config = TransportConfig(time_limit_s=goal.time_limit_s or TransportConfig.time_limit_s,
-                                 tolerance_rad=tol or None)
+        base = configs["transport"]
+        config = replace(base, time_limit_s=goal.time_limit_s or base.time_limit_s,
+                         tolerance_rad=tol or base.tolerance_rad)
         transport = plan_transport(self.ctx, q_start, goal.object_name, goal.object_theta_rad,
                                    goal.destination, config=config, seed=goal.seed,
                                    should_stop=should_stop, progress=feedback)
