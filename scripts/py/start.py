@@ -1,6 +1,6 @@
 """Start the whole graph without launch files: one process per node, supervised.
 
-    scripts/start [--scene kettle_counter] [--single-process]
+    scripts/start [--scene kettle_counter] [--single-process] [--params-file FILE.yaml]
 
 Waits until every action server is up and says so. A node that dies is reported (with its last
 log lines) and restarted, up to MAX_RESTARTS times per node, while the rest keep running: the
@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-from pregrasp_planner.nodes.supervisor import Graph
+from pregrasp_planner.nodes.supervisor import NODES, Graph
 from wam_description.scene import SceneError, available_scenes, load_scene
 
 MAX_RESTARTS = 3  # per node: a node that keeps dying is a bug to read about, not to hide
@@ -30,7 +30,17 @@ def main() -> int:
                         help=f"one of {', '.join(available_scenes())} or a YAML path")
     parser.add_argument("--single-process", action="store_true",
                         help="run every node in this process (one executor)")
+    parser.add_argument("--params-file", type=Path, metavar="FILE.yaml",
+                        help="ROS parameters for every node (--ros-args --params-file; each "
+                             "node reads its own section), e.g. a copy of "
+                             "ros_ws/src/pregrasp_planner/config/params.yaml")
     args = parser.parse_args()
+    params_args: list[str] = []
+    if args.params_file is not None:
+        if not args.params_file.is_file():
+            print(f"start: --params-file {args.params_file}: no such file", file=sys.stderr)
+            return 2
+        params_args = ["--params-file", str(args.params_file.resolve())]
     try:
         load_scene(args.scene)
     except SceneError as err:
@@ -38,9 +48,10 @@ def main() -> int:
         return 2
     if args.single_process:
         from pregrasp_planner.nodes.single_process import run_all
-        return run_all(args.scene)
+        return run_all(args.scene, params_args)
     log_dir = ROOT / "runs" / "logs" / time.strftime("%Y%m%dT%H%M%S")
-    graph = Graph(args.scene, log_dir)
+    graph = Graph(args.scene, log_dir,
+                  extra_args={spec.name: params_args for spec in NODES} if params_args else None)
     stop = {"flag": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(flag=True))
     print(f"start: scene {args.scene}, ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}, "

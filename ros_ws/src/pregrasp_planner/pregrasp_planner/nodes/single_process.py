@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import importlib
-from typing import Callable
+from typing import Callable, Sequence
 
 from pregrasp_runtime.node_runtime import ConfigError, print_error, run_nodes
 from rclpy.node import Node
@@ -11,11 +11,11 @@ from rclpy.node import Node
 from pregrasp_planner.nodes.supervisor import NODES
 
 
-def run_all(scene: str) -> int:
+def run_all(scene: str, ros_args: Sequence[str] = ()) -> int:
     """Spin all nodes until SIGINT/SIGTERM; returns the exit code (2 if a node cannot be
-    created, whatever the reason)."""
+    created, whatever the reason). `ros_args` (e.g. ``--params-file F``) go to every node."""
     return run_nodes([_factory(spec.module, spec.node_class) for spec in NODES],
-                     ["single_process", "--ros-args", "-p", f"scene:={scene}"],
+                     ["single_process", "--ros-args", "-p", f"scene:={scene}", *ros_args],
                      report_bad_config=print_error("start: "), num_threads=8,
                      ready_message="start: all nodes running in one process; Ctrl-C stops")
 
