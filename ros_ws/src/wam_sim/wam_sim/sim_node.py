@@ -265,7 +265,7 @@ class WamSimNode(Node):
                 self._objects_version, self._last_objects_ns = version, now.nanoseconds
             moved = self._state.objects_version != self._markers_version
         self._pub_joints.publish(joints)
-        # Outside the lock (about 20 us, serialized by tf_frames): the poses are the tick's
+        # Outside the lock (about 0.05 ms, pre-serialized by tf_frames): the poses are the tick's
         # own (objects get new arrays when they move, never changed in place).
         self._pub_tf.publish(self._robot_tf.dynamic_cdr(stamp, positions, T_world_objects))
         if objects is not None:

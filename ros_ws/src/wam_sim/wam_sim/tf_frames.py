@@ -19,8 +19,9 @@ transforms against pinocchio's forward kinematics of the same URDF as an indepen
 
 Cost (issue 14: an idle graph stays cheap): the origins are turned into quaternions once; a
 tick is a few vector operations for all moving joints, written straight into the serialized
-(CDR) message, whose frame names never change: about 20 us a tick, where building and
-converting a 17-transform TFMessage in rclpy took about 0.3 ms (1.5 % of a core at 50 Hz).
+(CDR) message, whose frame names never change: about 0.05 ms a tick, where building and
+converting the same TFMessage (15 joints, an object) in rclpy took about 0.3 ms (1.5 % of a
+core at 50 Hz).
 """
 from __future__ import annotations
 
