@@ -20,7 +20,8 @@ from pregrasp_msgs.action import FetchObject
 
 from graph_utils import start_graph
 from pregrasp_planner.nodes.client import GraphClient
-from pregrasp_referee.recorded_contact import finger_sweep_contacts, hand_in_free_object
+from pregrasp_referee.recorded_contact import (HELD_CLEARANCE_M, finger_sweep_contacts,
+                                               hand_in_free_object, held_clearance)
 from pregrasp_referee.recorded_fetch import check_recorded_fetch
 
 pytestmark = pytest.mark.graph
@@ -82,6 +83,10 @@ def test_a_fetch_beside_two_busy_processes_is_recorded_whole(tmp_path: Path) -> 
     assert check_recorded_fetch(Path(result.mcap_path)) == []
     # Item 1: no hand link inside the free kettle while the fingers are still.
     assert [str(f) for f in hand_in_free_object(Path(result.mcap_path))] == []
+    # Item 4: the carried kettle keeps 5 mm from the world after the lift.
+    held = held_clearance(Path(result.mcap_path))
+    assert held.violations == () and HELD_CLEARANCE_M <= held.min_clearance_m < 1.0, held
+    print(f"held kettle: min clearance {1000 * held.min_clearance_m:.2f} mm ({held.closest})")
     # Item 2's world half is open (issue 13): the closing fingers still meet the kettle's body
     # (F3's tip, ~4 cm, in this run when measured). Printed, not asserted, until it is built.
     for finding in finger_sweep_contacts(Path(result.mcap_path)):

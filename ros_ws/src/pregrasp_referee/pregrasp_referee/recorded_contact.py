@@ -6,6 +6,9 @@ placed by their poses on /objects, the furniture from /scene_markers (``furnitur
 - `hand_in_free_object`: item 1. While an object is free and the fingers are still, no hand
   link may be inside it: the approach, the reach, the moments before the hand closes and after
   it opened.
+- `held_clearance`: item 4. The held (fixtured) object's distance to the furniture, once it
+  has risen HELD_CLEARANCE_M above where it was grasped: from then on it keeps that
+  clearance; below it (the vertical lift off its support) it may not penetrate anything.
 - `finger_sweep_contacts`: the world half of item 2. While the fingers move (a grasp closing,
   a release opening, the cage closing and opening), the hand's penetration of the furniture
   and of the object it is not yet holding.
@@ -23,11 +26,17 @@ import numpy as np
 import pinocchio as pin
 from mcap_ros2.reader import read_ros2_messages
 
-__all__ = ["ContactFinding", "hand_in_free_object", "finger_sweep_contacts"]
+__all__ = ["ContactFinding", "HeldClearance", "hand_in_free_object", "finger_sweep_contacts",
+           "held_clearance"]
 
 #: Penetration [m] below which a contact is float noise of the recorded poses.
 PENETRATION_TOL_M = 1e-4
 HAND_LINK_PREFIX = "bh_"
+#: The carried object's stated clearance [m] (issue 13 item 4: "for example 5 mm").
+HELD_CLEARANCE_M = 0.005
+#: What the clearance may lack [m]: distances are exact at the recorded samples; this is the
+#: float noise of the recorded poses.
+HELD_CLEARANCE_TOL_M = 1e-5
 CUBE, SPHERE, CYLINDER, DELETEALL = 1, 2, 3, 3   # visualization_msgs/Marker type / action
 
 
@@ -130,12 +139,16 @@ class _Recording:
         return [(self.data.oMi[g.parentJoint] * g.placement).homogeneous for g in self.hand]
 
 
+def _distance(shape_a, T_a: np.ndarray, shape_b, T_b: np.ndarray) -> float:
+    """Signed distance [m] of two shapes (negative: penetration depth)."""
+    request, result = coal.DistanceRequest(), coal.DistanceResult()
+    return coal.distance(shape_a, coal.Transform3s(T_a[:3, :3], T_a[:3, 3]),
+                         shape_b, coal.Transform3s(T_b[:3, :3], T_b[:3, 3]), request, result)
+
+
 def _depth(shape_a, T_a: np.ndarray, shape_b, T_b: np.ndarray) -> float:
     """Penetration depth [m] of two shapes (0 when apart)."""
-    request, result = coal.DistanceRequest(), coal.DistanceResult()
-    d = coal.distance(shape_a, coal.Transform3s(T_a[:3, :3], T_a[:3, 3]),
-                      shape_b, coal.Transform3s(T_b[:3, :3], T_b[:3, 3]), request, result)
-    return max(0.0, -d)
+    return max(0.0, -_distance(shape_a, T_a, shape_b, T_b))
 
 
 def _scan(rec: _Recording, sweeping: bool) -> list[ContactFinding]:
@@ -174,3 +187,48 @@ def hand_in_free_object(path: Path) -> list[ContactFinding]:
 def finger_sweep_contacts(path: Path) -> list[ContactFinding]:
     """Item 2's world half: the hand's penetrations while its fingers move."""
     return _scan(_Recording(path), sweeping=True)
+
+
+@dataclass(frozen=True)
+class HeldClearance:
+    """The carried object's smallest distance to the world after the lift, and where."""
+
+    min_clearance_m: float      # inf when nothing was carried
+    closest: str                # "skillet/handle to furniture/table_top"
+    t_s: float
+    violations: tuple[str, ...]
+
+
+def held_clearance(path: Path) -> HeldClearance:
+    """Item 4 on every joint-state sample while an object is fixtured."""
+    rec = _Recording(path)
+    t0 = rec.stamps_ns[0] if rec.stamps_ns else 0
+    best = (np.inf, "", 0.0)
+    violations: list[str] = []
+    grasp_z: dict[str, float] = {}
+    for k in range(len(rec.q)):
+        for name, shapes in rec.object_shapes.items():
+            T_world_object, coupling = rec.object_pose(name, rec.stamps_ns[k])
+            if coupling != "fixtured":
+                grasp_z.pop(name, None)
+                continue
+            z0 = grasp_z.setdefault(name, float(T_world_object[2, 3]))
+            lifted = T_world_object[2, 3] - z0 >= HELD_CLEARANCE_M
+            others = [(f"furniture/{n}", sh, T) for n, (sh, T) in rec.furniture.items()]
+            for other, other_shapes in rec.object_shapes.items():
+                if other != name:
+                    T_other = rec.object_pose(other, rec.stamps_ns[k])[0]
+                    others += [(other, sh, T_other @ T) for sh, T in other_shapes]
+            t_s = (rec.stamps_ns[k] - t0) / 1e9
+            for shape, T_object_shape in shapes:
+                T = T_world_object @ T_object_shape
+                for what, other_shape, T_other in others:
+                    d = _distance(shape, T, other_shape, T_other)
+                    need = HELD_CLEARANCE_M if lifted else 0.0
+                    if lifted and d < best[0]:
+                        best = (d, f"{name} to {what}", t_s)
+                    if d < need - HELD_CLEARANCE_TOL_M:
+                        violations.append(f"held {name} {1000 * d:.2f} mm from {what} at "
+                                          f"t = {t_s:.2f} s ({'after' if lifted else 'in'} "
+                                          "the lift)")
+    return HeldClearance(best[0], best[1], best[2], tuple(violations[:20]))
