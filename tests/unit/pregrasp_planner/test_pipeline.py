@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pytest
 
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
-from pregrasp_planner.task import PipelineConfig, direct_configurations, plan_fetch
+from pregrasp_planner.task import PipelineConfig, direct_configurations, pipeline, plan_fetch
 from pregrasp_planner.planners.rotation.config import RotationConfig
-from pregrasp_planner.planners.rotation.planner import plan_caging_rotation
 from pregrasp_planner.selection.transition import select_transition
 from pregrasp_referee.fetch_plan import validate_fetch_plan
 from wam_description.models import load_wam
@@ -123,7 +121,8 @@ def test_bad_target_reach_time_limit(limit) -> None:
     assert info.value.code == ErrorCode.INVALID_GOAL and "target_reach_time_limit_s" in str(info.value)
 
 
-def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx, referee) -> None:
+def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx, referee,
+                                                                        monkeypatch) -> None:
     # Presented at 150 deg the kettle is rotated with one expansion only, which fails:
     # fallback to q_t(theta_i), and no path to those few grid-grasp goals is found in the
     # target reach's time; the direct baseline's region goals at theta_i are reachable, so the
@@ -132,23 +131,31 @@ def test_a_reach_to_q_t_that_fails_is_retried_to_the_whole_grasp_region(ctx, ref
     config = PipelineConfig(reach=reach, target_reach_time_limit_s=4.0,
                             rotation=RotationConfig(max_expansions=1))
     theta_i = math.radians(150)
-    # The failed rotation's own time (both preshapes' searches and proofs that they cannot
-    # cage), timed first, so that it includes what the first use of a context builds and
-    # keeps (caging sets, the fingers' sweep shapes); the plan's rotation then costs no more.
+    # Every reach the plan asks for, with the limit it was given and how it ended. (This was a
+    # bound on the plan's wall time outside its returned stages, which a busy machine broke.)
+    reaches: list[tuple[bool, float, str]] = []
+    real_plan_reach = pipeline.plan_reach
+
+    def recording_plan_reach(*args, **kwargs):
+        entry = [kwargs["goals"] is None, kwargs["config"].time_limit_s, "ok"]
+        try:
+            return real_plan_reach(*args, **kwargs)
+        except PlanningError as err:
+            entry[2] = err.code.name
+            raise
+        finally:
+            reaches.append(tuple(entry))
+
+    monkeypatch.setattr(pipeline, "plan_reach", recording_plan_reach)
     selection = select_transition(ctx, OBJECT, theta_i, config.selection)
-    t0 = time.perf_counter()
-    with pytest.raises(PlanningError):
-        plan_caging_rotation(ctx, OBJECT, theta_i, selection.theta_target_rad,
-                             config=config.rotation, seed=0, q_reference=ctx.wam.q_home)
-    rotation_failure_s = time.perf_counter() - t0
     plan = plan_fetch(ctx, OBJECT, theta_initial_rad=theta_i, seed=0, config=config)
     assert plan.rotation_fell_back and plan.reach_widened
     assert plan.success, plan.failure
     assert plan.selection.theta_target_rad == selection.theta_target_rad
-    # The failed first reach kept to its shorter limit: the time in no returned stage is that
-    # reach's and the failed rotation's.
-    unaccounted_s = plan.planning_time_s - sum(s.planning_time_s for s in plan.stages)
-    assert unaccounted_s < config.target_reach_time_limit_s + rotation_failure_s + 1.0
+    # The first reach went to q_t with the shorter limit and failed on it; the retry went to
+    # the whole grasp region with the reach's own limit (no approach: the rotation failed).
+    assert [(region, limit) for region, limit, _ in reaches] == [(False, 4.0), (True, 30.0)]
+    assert reaches[0][2] != "ok" and reaches[1][2] == "ok", reaches
     q_grasp = plan.stage("reach").path[-1]
     q_t = direct_configurations(plan.selection.candidates, theta_i)
     assert np.min(np.max(np.abs(q_t - q_grasp), axis=1)) > 1e-6  # not one of q_t
