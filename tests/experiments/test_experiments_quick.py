@@ -152,9 +152,8 @@ SAME_PLAN_TRIALS_PER_SCENE = 2
 
 IN_PROCESS_RUN = """
 import json, sys
-sys.path.insert(0, sys.argv[1])
 import experiments_lib as lib
-lib._WORKER.update(time_limit_s=float(sys.argv[2]), contexts={}, worlds={})
+lib._WORKER.update(time_limit_s=float(sys.argv[1]), contexts={}, worlds={})
 for line in sys.stdin:
     t = json.loads(line)
     print(json.dumps(lib.run_trial(lib.Trial(t["scene"], t["theta_deg"], t["method"], t["seed"]))),
@@ -174,10 +173,14 @@ def test_ray_workers_plan_what_one_plain_process_plans(quick) -> None:
         chosen += [t for t in mine if t["success"]][:SAME_PLAN_TRIALS_PER_SCENE]
         chosen += [t for t in mine if not t["success"]][:1]
     assert any(t["success"] for t in chosen), "no success to compare"
-    run = subprocess.run([sys.executable, "-c", IN_PROCESS_RUN, str(REPO_ROOT / "scripts" / "py"),
+    # scripts/py is the scripts' folder, not a package: the child finds experiments_lib
+    # through its PYTHONPATH, as the Ray workers do.
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        p for p in (str(REPO_ROOT / "scripts" / "py"), os.environ.get("PYTHONPATH", "")) if p))
+    run = subprocess.run([sys.executable, "-c", IN_PROCESS_RUN,
                           str(header["experiment"]["time_limit_s"])],
                          input="".join(json.dumps(t) + "\n" for t in chosen),
-                         capture_output=True, text=True, timeout=RUN_TIMEOUT_S)
+                         capture_output=True, text=True, timeout=RUN_TIMEOUT_S, env=env)
     assert run.returncode == 0, run.stderr[-3000:]
     again = [json.loads(ln) for ln in run.stdout.splitlines() if ln.startswith("{")]
     assert len(again) == len(chosen)

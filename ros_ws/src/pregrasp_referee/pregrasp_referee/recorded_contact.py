@@ -104,6 +104,7 @@ class _Recording:
                             (m.log_time_ns, marker))
         if urdf is None:
             raise ValueError(f"{path}: no /robot_description")
+        self.object_times_ns = [t for t, _ in self.objects]
         self.model = pin.buildModelFromXML(urdf)
         self.data = self.model.createData()
         geom = pin.buildGeomFromUrdfString(self.model, urdf, pin.GeometryType.COLLISION)
@@ -123,8 +124,7 @@ class _Recording:
 
     def object_pose(self, name: str, t_ns: int) -> tuple[np.ndarray, str]:
         """The latest /objects state of `name` at or before `t_ns` (the first one before)."""
-        times = [t for t, _ in self.objects]
-        k = max(0, bisect.bisect_right(times, t_ns) - 1)
+        k = max(0, bisect.bisect_right(self.object_times_ns, t_ns) - 1)
         return self.objects[k][1][name]
 
     def hand_poses(self, k: int) -> list[np.ndarray]:
