@@ -15,10 +15,11 @@ import rclpy
 from action_msgs.msg import GoalStatus
 from pregrasp_msgs.action import FetchObject
 from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.server_liveliness import ServerLiveliness
 from rclpy.action import ActionClient
 from rclpy.node import Node
 
-SERVER_GONE_S = 0.5  # s without /fetch_object in the graph before giving up (see the DDS lease)
+SERVER_GONE_S = 0.5  # s with /fetch_object not alive before giving up (server_liveliness)
 STATUS = {GoalStatus.STATUS_SUCCEEDED: "SUCCEEDED", GoalStatus.STATUS_ABORTED: "ABORTED",
           GoalStatus.STATUS_CANCELED: "CANCELED"}
 
@@ -28,8 +29,13 @@ def send_fetch(node: Node, goal: FetchObject.Goal, *, timeout_s: float = 900.0,
     """Send `goal` to /fetch_object, print feedback to `out`, return (status, result).
     Ctrl-C cancels the goal and waits for it to end."""
     client = ActionClient(node, FetchObject, "/fetch_object", **action_service_qos())
-    if not client.wait_for_server(timeout_sec=server_timeout_s):
-        raise RuntimeError("no /fetch_object action server: start the graph with scripts/start")
+    liveliness = ServerLiveliness(node, "/fetch_object")
+    found_by = time.monotonic() + server_timeout_s
+    while not (client.server_is_ready() and liveliness.alive):
+        if time.monotonic() > found_by:
+            raise RuntimeError("no /fetch_object action server: start the graph with "
+                               "scripts/start")
+        rclpy.spin_once(node, timeout_sec=0.1)
 
     last_stage = [""]
 
@@ -54,17 +60,18 @@ def send_fetch(node: Node, goal: FetchObject.Goal, *, timeout_s: float = 900.0,
     try:
         while not done.done() and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
-            # The orchestrator's node left the graph (it died, or the graph was stopped): no
+            # The orchestrator is no longer alive (it died, or the graph was stopped): no
             # result will come, so say so instead of waiting out the timeout.
-            if client.server_is_ready():
+            if client.server_is_ready() and liveliness.alive:
                 gone_since = None
             elif gone_since is None:
                 gone_since = time.monotonic()
             elif time.monotonic() - gone_since > SERVER_GONE_S and not done.done():
                 print(file=out)
-                raise RuntimeError("the orchestrator (/fetch_object) left the graph during the "
-                                   "fetch, so no result will come: see scripts/start's output "
-                                   "and the node logs in runs/logs/")
+                raise RuntimeError("the orchestrator (/fetch_object) is no longer alive (it "
+                                   "died or the graph was stopped) during the fetch, so no "
+                                   "result will come: see scripts/start's output and the "
+                                   "node logs in runs/logs/")
     except KeyboardInterrupt:
         print("\ncanceling... (Ctrl-C again to leave without waiting)", file=out)
         handle.cancel_goal_async()

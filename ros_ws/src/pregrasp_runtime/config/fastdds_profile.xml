@@ -1,24 +1,28 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!--
   Fast DDS participant profile of every process scripts/_env.sh starts (FASTRTPS_DEFAULT_PROFILES_FILE;
-  set your own to override it). One change from the defaults, for issue 14 ("a dead node is reported,
-  not waited on"): the participant lease. Fast DDS declares a participant that stopped announcing
-  itself dead after its lease; the default (20 s lease, 3 s announcements) let a SIGKILLed planner
-  look alive for about 20 s, so a fetch waited on it. A 1.2 s lease announced every 0.2 s lets
-  the graph drop a killed node within about 1.2 s (measured: 1.4 s with a 1.5 s lease, 19.9 s
-  with the default), and the orchestrator report it within 2 s. Announcements are sent by Fast
-  DDS's own threads, not Python's, so a node busy planning stays alive; six announcements per
-  lease leave room for a loaded machine. Cost: 5 small discovery packets per second per process,
-  on localhost. Transports and the discovery range (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) are
-  untouched: the same sockets are bound with and without this file.
+  set your own to override it). One change from the defaults: the participant lease, 10 s announced
+  every 1 s (the defaults: 20 s, every 3 s), so that a killed node's endpoints leave the graph
+  (`ros2 node list`, a restarted node's twin) within about 10 s.
+
+  Dead nodes are not detected with this lease but with writer liveliness on every action server's
+  status topic (pregrasp_runtime/server_liveliness.py: about 1.1-1.6 s after a kill). The lease was
+  1.2 s once, for that purpose; it had to go: a participant whose announcements are late by more than
+  the lease on a loaded machine is dropped by the peers that missed them, and Fast DDS 2.14 never
+  re-sends that participant's endpoints to a peer that dropped it while it did not drop the peer
+  (Fast-DDS issues #155, #457): the server stays out of that peer's graph for good (CI lost
+  /plan_reach that way for a whole test module). Ten announcements per lease make such a drop need a
+  10 s silence. Cost: one small discovery packet per second per process, on localhost. Transports and
+  the discovery range (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) are untouched: the same sockets are
+  bound with and without this file.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <participant profile_name="pregrasp_participant" is_default_profile="true">
     <rtps>
       <builtin>
         <discovery_config>
-          <leaseDuration><sec>1</sec><nanosec>200000000</nanosec></leaseDuration>
-          <leaseAnnouncement><sec>0</sec><nanosec>200000000</nanosec></leaseAnnouncement>
+          <leaseDuration><sec>10</sec><nanosec>0</nanosec></leaseDuration>
+          <leaseAnnouncement><sec>1</sec><nanosec>0</nanosec></leaseAnnouncement>
         </discovery_config>
       </builtin>
     </rtps>

@@ -1,4 +1,4 @@
-"""QoS of the goal, cancel and result services of every action server in the graph.
+"""QoS of the goal, cancel and result services (and the status topic) of every action server.
 
 rclpy's `ActionServer` and `ActionClient` give each of the three services
 `qos_profile_services_default`: reliable, volatile, KEEP_LAST with depth 10. Both ends need more:
@@ -15,9 +15,11 @@ server with depth 1000 takes about 0.1 MiB more than with depth 10 (measured, Fa
 """
 from __future__ import annotations
 
+from pregrasp_runtime.server_liveliness import STATUS_QOS
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-__all__ = ["ACTION_REQUEST_QUEUE_DEPTH", "ACTION_SERVICE_QOS", "action_service_qos"]
+__all__ = ["ACTION_REQUEST_QUEUE_DEPTH", "ACTION_SERVICE_QOS", "action_server_qos",
+           "action_service_qos"]
 
 #: Requests (and responses) each action service of a server queues before the oldest is
 #: dropped: 1000 concurrent goal, cancel or result requests all get an answer.
@@ -36,3 +38,10 @@ def action_service_qos() -> dict[str, QoSProfile]:
     return {"goal_service_qos_profile": ACTION_SERVICE_QOS,
             "result_service_qos_profile": ACTION_SERVICE_QOS,
             "cancel_service_qos_profile": ACTION_SERVICE_QOS}
+
+
+def action_server_qos() -> dict[str, QoSProfile]:
+    """Keyword arguments for `rclpy.action.ActionServer`: the services' profiles above, and a
+    status publisher that offers liveliness (`server_liveliness`), so that clients can tell a
+    dead server from a busy one."""
+    return {**action_service_qos(), "status_pub_qos_profile": STATUS_QOS}

@@ -39,7 +39,7 @@ from builtin_interfaces.msg import Duration
 from pregrasp_msgs.action import ExecuteTrajectory
 from pregrasp_msgs.msg import ObjectState as ObjectStateMsg
 from pregrasp_msgs.msg import ObjectStates
-from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.action_qos import action_server_qos
 from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from rcl_interfaces.msg import ParameterDescriptor
@@ -116,7 +116,7 @@ class WamSimNode(Node):
             self, ExecuteTrajectory, "/wam/execute_trajectory", self._execute,
             callback_group=ReentrantCallbackGroup(), goal_callback=self._on_goal,
             cancel_callback=self._on_cancel, result_timeout=RESULT_TIMEOUT_S,
-            **action_service_qos())
+            **action_server_qos())
         self._feedback_pub = GoalFeedbackPublisher(self, ExecuteTrajectory,
                                                    "/wam/execute_trajectory")
         self.create_service(Trigger, "/wam_sim/reset", self._on_reset,

@@ -3,7 +3,9 @@
 rclpy futures can be awaited in a coroutine run by the executor, but there is no
 `asyncio.wait_for`: `AsyncCalls.wait` polls the future at a short period (a one-shot timer
 per poll) and gives up on its deadline, on a cancel request of the parent goal, or when the
-server behind the future has disappeared from the graph.
+server behind the future is no longer alive (its status writer's DDS liveliness,
+`pregrasp_runtime.server_liveliness`: a killed server keeps its endpoints in the graph until
+the participant lease, 10 s, runs out, but stops asserting liveliness at once).
 """
 from __future__ import annotations
 
@@ -16,16 +18,17 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.node import Node
 from rclpy.task import Future
 
+from pregrasp_runtime.server_liveliness import ServerLiveliness
+
 from pregrasp_planner.errors import ErrorCode, PlanningError
 
 POLL_PERIOD_S = 0.05
-# A server absent from the graph this long is dead. The graph drops a killed node's endpoints
-# after the DDS participant lease (1.2 s, pregrasp_runtime/config/fastdds_profile.xml), so a
-# dead server is reported about 1.5-2 s after it died; the grace keeps one missed graph update
-# from failing a stage.
-SERVER_GONE_GRACE_S = 0.25
-SERVER_WAIT_S = 5.0  # a stage's server never seen in the graph this long is reported missing
-# s a dead server may take to reappear before it is reported: a restarted node's endpoints
+# A server not alive this long is dead. Its liveliness lapses LIVELINESS_LEASE_S (1 s) after
+# its last assertion, so a killed server is reported about 1.1-1.6 s after it died; the grace
+# lets a server whose assertions were late on a loaded machine carry on.
+SERVER_GONE_GRACE_S = 0.5
+SERVER_WAIT_S = 5.0  # a stage's server never seen alive this long is reported missing
+# s a dead server may take to come back before it is reported: a restarted node's endpoints
 # reach a long-running node's graph up to about 2 s after a new node sees them (measured).
 RESTART_GRACE_S = 2.0
 CHILD_STOP_WAIT_S = 1.0  # after canceling a child goal, wait this long for it to end
@@ -48,6 +51,19 @@ class AsyncCalls:
         self._node = node
         self._group = group
         self._server_nodes: dict[str, tuple[str, ...]] = {}  # action -> nodes last serving it
+        self._liveliness: dict[str, ServerLiveliness] = {}
+
+    def watch(self, action_name: str) -> ServerLiveliness:
+        """The liveliness watch of `action_name`'s servers. Call it for every action the node
+        uses when the node starts, so that the watch has matched by the first goal."""
+        if action_name not in self._liveliness:
+            self._liveliness[action_name] = ServerLiveliness(self._node, action_name,
+                                                             self._group)
+        return self._liveliness[action_name]
+
+    def server_alive(self, client: ActionClient, action_name: str) -> bool:
+        """The server is matched (`server_is_ready`) and asserts its liveliness."""
+        return client.server_is_ready() and self.watch(action_name).alive
 
     async def sleep(self, seconds: float) -> None:
         """Yield to the executor for `seconds` (s)."""
@@ -84,32 +100,35 @@ class AsyncCalls:
                     gone_since = now
                 elif now - gone_since > SERVER_GONE_GRACE_S:
                     raise PlanningError(stage, ErrorCode.NODE_UNAVAILABLE,
-                                        f"{what}: {server_node or 'its server'} left the graph "
-                                        "while working on the goal (the node died)")
+                                        f"{what}: {server_node or 'its server'} is no longer "
+                                        "alive while working on the goal (the node died or "
+                                        "hangs)")
             await self.sleep(POLL_PERIOD_S)
         return future.result()
 
     async def wait_for_server(self, client: ActionClient, timeout_s: float, stage: str,
                               name: str) -> str:
-        """Wait until an action server is discovered; NODE_UNAVAILABLE after `timeout_s`, or
-        after RESTART_GRACE_S when the server seen before is still absent from the graph.
+        """Wait until an action server is matched and alive; NODE_UNAVAILABLE after
+        `timeout_s`, or after RESTART_GRACE_S when the server seen before is still not alive.
         Returns the server's node ("the reach_planner node"), named in later errors."""
         start = time.monotonic()
         earlier = self._server_nodes.get(name, ())
-        while not client.server_is_ready():
-            # A server seen before whose endpoints are still absent after the grace died: say
-            # so then rather than wait out the timeout. A restarted server's endpoints are
-            # discovered before they are matched, so it is waited for. (DDS endpoints, not
-            # node names: a restarted node's name can reach the graph seconds after its
-            # endpoints, with the reliable writer's next heartbeat.)
+        liveliness = self.watch(name)
+        while not self.server_alive(client, name):
+            # A server seen before that is still not alive after the grace died: say so then
+            # rather than wait out the timeout. A restarted server is alive before all its
+            # endpoints are matched, so it is waited for.
             now = time.monotonic()
-            gone = (bool(earlier) and now - start > RESTART_GRACE_S
-                    and self._node.count_publishers(f"{name}/_action/status") == 0)
+            gone = bool(earlier) and now - start > RESTART_GRACE_S and not liveliness.alive
             if gone or now - start > timeout_s:
-                who = (f"{_describe(earlier)}, which served it before, is gone: it died"
-                       if gone else "its node is not running or died")
+                if gone:
+                    who = f"{_describe(earlier)}, which served it before, is gone: it died"
+                elif client.server_is_ready():
+                    who = "its node is in the graph but not alive: it died or hangs"
+                else:
+                    who = "its node is not running or died"
                 raise PlanningError(stage, ErrorCode.NODE_UNAVAILABLE,
-                                    f"action server {name} is not in the graph ({who}; "
+                                    f"action server {name} is not available ({who}; "
                                     "scripts/start restarts a node that died)")
             await self.sleep(0.1)
         named_by_s = time.monotonic() + SERVER_NAME_WAIT_S
@@ -133,26 +152,27 @@ class AsyncCalls:
         """Send `goal`, await the result; cancel the child goal if the parent is canceled or
         the wait times out. Returns the action's Result (any status); raises PlanningError
         when the goal is rejected or the server does not answer."""
+        def alive() -> bool:
+            return self.server_alive(client, name)
+
         server_node = await self.wait_for_server(client, SERVER_WAIT_S, stage, name)
         send = client.send_goal_async(goal, feedback_callback=feedback)
         # Not cancelable while the answer is pending: a goal canceled now would still be
         # accepted and run unsupervised. Acceptance takes milliseconds.
         child = await self.wait(send, 10.0, stage, f"{name} (goal acceptance)",
-                                server_ready=client.server_is_ready, server_node=server_node)
+                                server_ready=alive, server_node=server_node)
         if not child.accepted:
             raise PlanningError(stage, ErrorCode.BUSY,
                                 f"{name} rejected the goal (busy with another goal)")
         result_future = child.get_result_async()
         try:
             response = await self.wait(result_future, timeout_s, stage, name, is_canceled,
-                                       server_ready=client.server_is_ready,
-                                       server_node=server_node)
+                                       server_ready=alive, server_node=server_node)
         except (ParentCanceled, PlanningError):
             child.cancel_goal_async()
             # Give the child a moment to end, so the next goal does not find it still busy.
             deadline = time.monotonic() + CHILD_STOP_WAIT_S
-            while not result_future.done() and time.monotonic() < deadline \
-                    and client.server_is_ready():
+            while not result_future.done() and time.monotonic() < deadline and alive():
                 await self.sleep(POLL_PERIOD_S)
             raise
         return response.result

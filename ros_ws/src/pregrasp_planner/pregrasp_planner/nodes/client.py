@@ -10,6 +10,7 @@ from typing import Any, Callable
 
 import rclpy
 from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.server_liveliness import ServerLiveliness
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -26,6 +27,7 @@ class GraphClient:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._clients: dict[str, ActionClient] = {}
+        self._liveliness: dict[str, ServerLiveliness] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
@@ -72,6 +74,18 @@ class GraphClient:
             if time.monotonic() > deadline:
                 raise AssertionError(f"action server {name} not available")
             time.sleep(0.1)
+
+    def wait_alive(self, name: str, timeout_s: float = 30.0) -> None:
+        """Wait until a server of action `name` asserts its liveliness (server_liveliness):
+        a restarted node is alive again, where its name alone may be the dead one's."""
+        if name not in self._liveliness:
+            self._liveliness[name] = self._in_executor(
+                lambda: ServerLiveliness(self.node, name))
+        deadline = time.monotonic() + timeout_s
+        while not self._liveliness[name].alive:
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no live server of {name} within {timeout_s:.0f} s")
+            time.sleep(0.05)
 
     def send_goal(self, action_type: Any, name: str, goal: Any,
                   feedback: list | None = None) -> Any:

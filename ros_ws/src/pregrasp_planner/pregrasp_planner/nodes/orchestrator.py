@@ -31,7 +31,7 @@ from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, Pla
                                   PlanTransport, SelectTransition)
 from pregrasp_msgs.msg import FetchRecord, ObjectStates, StageResult
 from pregrasp_msgs.srv import StartRecording, StopRecording
-from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.action_qos import action_server_qos, action_service_qos
 from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from pregrasp_runtime.intake import Intake
 from pregrasp_runtime.node_runtime import ConfigError
@@ -112,13 +112,15 @@ class OrchestratorNode(Node):
         self.actions = {stage: (SafeActionClient(self, action_type, name, callback_group=g,
                                                  **action_service_qos()), name)
                         for stage, (action_type, name) in stage_actions.items()}
+        for _client, name in self.actions.values():
+            self.calls.watch(name)  # matched by the first fetch: a dead child is told at once
         self._rec_start = self.create_client(StartRecording, "/recorder/start", callback_group=g)
         self._rec_stop = self.create_client(StopRecording, "/recorder/stop", callback_group=g)
         self._server = ActionServer(self, FetchObject, "/fetch_object",
                                     execute_callback=self._execute,
                                     goal_callback=self._on_goal,
                                     cancel_callback=lambda _gh: CancelResponse.ACCEPT,
-                                    callback_group=g, **action_service_qos())
+                                    callback_group=g, **action_server_qos())
         self.feedback_pub = GoalFeedbackPublisher(self, FetchObject, "/fetch_object")
         self.get_logger().info(f"/fetch_object ready (scene {self.scene.name})")
 

@@ -25,7 +25,7 @@ import time
 import traceback
 from typing import Any, Callable, Mapping, Sequence
 
-from pregrasp_runtime.action_qos import action_service_qos
+from pregrasp_runtime.action_qos import action_server_qos
 from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -61,7 +61,7 @@ class PlannerServer(Node):
             self, self.action_type, self.action_name,
             execute_callback=self._execute, goal_callback=self._on_goal,
             cancel_callback=self._on_cancel, callback_group=ReentrantCallbackGroup(),
-            result_timeout=RESULT_TIMEOUT_S, **action_service_qos())
+            result_timeout=RESULT_TIMEOUT_S, **action_server_qos())
         self._feedback_pub = GoalFeedbackPublisher(self, self.action_type, self.action_name)
         self.get_logger().info(f"{self.action_name} ready (scene {self.ctx.scene.name})")
 
