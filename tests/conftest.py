@@ -6,5 +6,36 @@ from __future__ import annotations
 
 import os
 
+import pytest
+
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+
+def _graphs_in(values) -> list:
+    """The supervisor Graphs among a test's fixture values (bare, or first of a tuple)."""
+    from pregrasp_planner.nodes.supervisor import Graph
+
+    found = []
+    for value in values:
+        for candidate in (value if isinstance(value, tuple) else (value,)):
+            if isinstance(candidate, Graph):
+                found.append(candidate)
+    return found
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A failed test that used a node graph reports which nodes have died and every node's
+    last log lines: CI shows the test output, not the logs under pytest's tmp dir."""
+    outcome = yield
+    report = outcome.get_result()
+    if not report.failed:
+        return
+    for graph in _graphs_in(getattr(item, "funcargs", {}).values()):
+        died = dict(graph.dead())  # node -> exit code
+        lines = [f"dead nodes: {died or 'none'}"]
+        for name in graph.procs:
+            tail = graph.log_tail(name, lines=12 if name in died else 3)
+            lines.append(f"--- {name} (log tail)\n{tail}")
+        report.sections.append(("node graph", "\n".join(lines)))

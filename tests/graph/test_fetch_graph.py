@@ -81,6 +81,18 @@ def kettle_graph(tmp_path_factory):
     graph.stop()
 
 
+@pytest.fixture(autouse=True)
+def _shared_graph_alive(request):
+    """A test on the shared graph starts with every node of it running: a node that died
+    during an earlier test is named here, with its log, not left to surface as this test's
+    NODE_UNAVAILABLE."""
+    if "kettle_graph" in request.fixturenames:
+        graph, _ = request.getfixturevalue("kettle_graph")
+        died = graph.dead()
+        assert not died, (f"nodes of the shared graph died during an earlier test: {died}\n"
+                          + "\n".join(f"--- {n}\n{graph.log_tail(n)}" for n, _ in died))
+
+
 def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) -> None:
     graph, tmp = kettle_graph
     joints = client.subscribe(JointState, "/joint_states")
@@ -393,8 +405,8 @@ def _kill_mid_fetch(client: GraphClient, tmp_path: Path, node: str,
                     poll_s: float) -> FetchObject.Result:
     """Start a graph of its own, send a kettle fetch, SIGKILL ``node`` as soon as
     ``reached(feedback)`` (within ``wait_s``). The fetch must abort with NODE_UNAVAILABLE
-    naming the node within 2 s of the kill (issue 14; the graph drops a killed node after
-    the 1.2 s DDS lease of pregrasp_runtime/config/fastdds_profile.xml); then, the node restarted
+    naming the node within 2 s of the kill (issue 14; its server's liveliness lapses about 1 s
+    after the kill, pregrasp_runtime/server_liveliness.py); then, the node restarted
     the way scripts/start does, the next (plan-only) fetch succeeds. Returns the aborted
     fetch's result; the graph is stopped either way."""
     graph = start_graph("kettle_counter", tmp_path, _other_domain())
@@ -421,9 +433,10 @@ def _kill_mid_fetch(client: GraphClient, tmp_path: Path, node: str,
         graph.restart(node)
         graph.wait_ready(timeout_s=90.0)
         # wait_ready's probe is a new participant; the orchestrator, like this client, has
-        # been running and may see the restarted node a little later.
-        wait_until(lambda: node in client.node.get_node_names(), 30.0,
-                   what=f"the restarted {node} in a running node's graph")
+        # been running and may see the restarted node a little later. (Not by its name: the
+        # killed node's stays in the graph until the participant lease runs out.)
+        action = next(s.ready_service for s in NODES if s.name == node).split("/_action")[0]
+        client.wait_alive(action, 30.0)
         status, again = _fetch(client, object_name="kettle", plan_only=True, seed=3)
         assert status == GoalStatus.STATUS_SUCCEEDED, again.error_message
         return result
@@ -438,7 +451,7 @@ def test_a_planner_killed_mid_goal_aborts_the_fetch(own_client, tmp_path) -> Non
         lambda feedback: any(f.stage == "selection" and "theta" in f.message for f in feedback),
         wait_s=60.0, poll_s=0.005)
     assert result.failed_stage == "selection"
-    assert "left the graph" in result.error_message
+    assert "no longer alive" in result.error_message
 
 
 def test_the_simulator_killed_mid_execution_aborts_the_fetch(own_client, tmp_path) -> None:
@@ -446,7 +459,7 @@ def test_the_simulator_killed_mid_execution_aborts_the_fetch(own_client, tmp_pat
         own_client, tmp_path, "wam_sim",
         lambda feedback: any(f.message.startswith("executing") for f in feedback),
         wait_s=120.0, poll_s=0.01)
-    assert "left the graph" in result.error_message
+    assert "no longer alive" in result.error_message
 
 
 def test_scripts_fetch_exits_with_a_message_when_the_orchestrator_dies(tmp_path) -> None:
@@ -470,7 +483,7 @@ def test_scripts_fetch_exits_with_a_message_when_the_orchestrator_dies(tmp_path)
         graph.stop()
     print(f"scripts/fetch exited {exited_after_s:.2f} s after the orchestrator was killed")
     assert proc.returncode == 1, (out, err)
-    assert "left the graph" in err and "Traceback" not in err, err
+    assert "no longer alive" in err and "Traceback" not in err, err
     assert exited_after_s < 5.0
 
 
