@@ -117,3 +117,15 @@ def test_a_refused_params_file_exits_with_code_2(tmp_path: Path) -> None:
     assert "selection: percentile must be in (0, 100], got 0.0" in (
         tmp_path / "bad.log").read_text()
 
+
+
+def test_the_scene_is_read_only(client: GraphClient) -> None:
+    """The scene is loaded once at start-up: a set is refused, not accepted with no effect."""
+    request = SetParameters.Request(
+        parameters=[Parameter("scene", value="skillet_counter").to_parameter_msg()])
+    response = client.call_service(SetParameters, f"/{NODE}/set_parameters", request)
+    assert not response.results[0].successful
+    assert "read-only" in response.results[0].reason
+    value = client.call_service(GetParameters, f"/{NODE}/get_parameters",
+                                GetParameters.Request(names=["scene"])).values[0]
+    assert value.string_value == SCENE

@@ -18,15 +18,16 @@ from __future__ import annotations
 import signal
 import sys
 import threading
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["EXIT_BAD_CONFIG", "EXIT_OK", "RESULT_TIMEOUT_S", "ConfigError", "print_error",
-           "run_nodes"]
+__all__ = ["EXIT_BAD_CONFIG", "EXIT_OK", "RESULT_TIMEOUT_S", "ConfigError",
+           "SCENE_DESCRIPTION", "declare_start_up_parameter", "print_error", "run_nodes"]
 
 EXIT_OK = 0
 EXIT_BAD_CONFIG = 2
@@ -36,11 +37,23 @@ EXIT_BAD_CONFIG = 2
 RESULT_TIMEOUT_S = 60
 EXECUTOR_SHUTDOWN_S = 2.0   # how long the executor may take to stop at the end
 SIGNAL_POLL_S = 0.1         # a timed wait lets the signal handler run promptly
+#: The `scene` parameter every scene-loading node declares.
+SCENE_DESCRIPTION = "the scene: a name from wam_description's scenes, or a scene .yaml path"
 
 
 class ConfigError(Exception):
     """A node parameter (or the scene it names) is invalid; the node process exits with
     `EXIT_BAD_CONFIG` and this message."""
+
+
+def declare_start_up_parameter(node: Node, name: str, default: Any, description: str, *,
+                               dynamic_typing: bool = False) -> Any:
+    """Declare and return a parameter the node reads once, when it starts (the scene, the
+    simulator's rate): read-only, so `ros2 param set` is refused with "read-only" instead of
+    succeeding with no effect. Set it with ``--ros-args -p`` or a params file."""
+    descriptor = ParameterDescriptor(description=f"{description} (read at start-up)",
+                                     read_only=True, dynamic_typing=dynamic_typing)
+    return node.declare_parameter(name, default, descriptor).value
 
 
 def print_error(prefix: str) -> Callable[[BaseException], None]:

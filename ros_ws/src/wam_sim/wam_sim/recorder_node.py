@@ -57,7 +57,7 @@ from rclpy.node import Node
 
 from pregrasp_msgs.srv import StartRecording, StopRecording
 from pregrasp_runtime.intake import Intake, Ticker
-from pregrasp_runtime.node_runtime import print_error, run_nodes
+from pregrasp_runtime.node_runtime import declare_start_up_parameter, print_error, run_nodes
 from wam_sim.mcap_recording import McapRecordingWriter, RecordingSummary
 from wam_sim.mcap_recovery import unfinished_recordings
 from wam_sim.recorder_topics import RecordedTopic, TopicTable
@@ -131,12 +131,16 @@ class RecorderNode(Node):
     def _read_parameters(self) -> RecorderConfig:
         defaults = RecorderConfig(output_dir=default_output_dir())
         try:
-            get = {name: self.declare_parameter(name, value).value for name, value in (
-                ("output_dir", str(defaults.output_dir)), ("autostart", defaults.autostart),
-                ("label", defaults.label), ("discovery_period_s", defaults.discovery_period_s),
-                ("flush_period_s", defaults.flush_period_s),
-                ("chunk_size_bytes", defaults.chunk_size_bytes),
-                ("compression", defaults.compression))}
+            get = {name: declare_start_up_parameter(self, name, value, description)
+                   for name, value, description in (
+                ("output_dir", str(defaults.output_dir), "where recordings are written"),
+                ("autostart", defaults.autostart, "open a recording of every topic at start"),
+                ("label", defaults.label, "the autostarted recording's file label"),
+                ("discovery_period_s", defaults.discovery_period_s,
+                 "how often a recording looks for new topics [s]"),
+                ("flush_period_s", defaults.flush_period_s, "how often the file is flushed [s]"),
+                ("chunk_size_bytes", defaults.chunk_size_bytes, "MCAP chunk size [bytes]"),
+                ("compression", defaults.compression, "MCAP chunk compression"))}
         except (ParameterException, InvalidParameterTypeException,
                 InvalidParameterValueException) as exc:
             raise ParameterError(str(exc)) from None

@@ -41,8 +41,8 @@ from pregrasp_msgs.msg import ObjectState as ObjectStateMsg
 from pregrasp_msgs.msg import ObjectStates
 from pregrasp_runtime.action_qos import action_server_qos
 from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
-from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
-from rcl_interfaces.msg import ParameterDescriptor
+from pregrasp_runtime.node_runtime import (RESULT_TIMEOUT_S, SCENE_DESCRIPTION, ConfigError,
+                                           declare_start_up_parameter, print_error, run_nodes)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -145,11 +145,11 @@ class WamSimNode(Node):
 
     # ------------------------------------------------------------------ start-up
 
-    def _param(self, name: str, default: Any) -> Any:
+    def _param(self, name: str, default: Any, description: str) -> Any:
         # dynamic typing: "rate_hz:=50" (an int) or "[0, 0, ...]" (ints) are fine; types are
         # checked below with messages a user can act on.
-        return self.declare_parameter(name, default,
-                                      ParameterDescriptor(dynamic_typing=True)).value
+        return declare_start_up_parameter(self, name, default, description,
+                                          dynamic_typing=True)
 
     def _configure(self) -> tuple[SimState, Any, str, float]:
         from wam_description.models import load_wam
@@ -158,9 +158,10 @@ class WamSimNode(Node):
             default_scene = default_scene_name()
         except SceneError:
             default_scene = ""
-        scene_name = self._param("scene", default_scene)
-        rate = self._param("rate_hz", 50.0)
-        q0 = self._param("initial_configuration", None)
+        scene_name = self._param("scene", default_scene, SCENE_DESCRIPTION)
+        rate = self._param("rate_hz", 50.0, "joint-state and tick rate [Hz], in (0, 1000]")
+        q0 = self._param("initial_configuration", None,
+                         "the arm's 7 joint angles at start [rad]; home if unset")
         if not isinstance(scene_name, str) or not scene_name:
             raise ConfigError(f"parameter scene must be a scene name or a .yaml path, got "
                               f"{scene_name!r}")

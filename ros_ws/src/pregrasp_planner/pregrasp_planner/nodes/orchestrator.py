@@ -34,7 +34,8 @@ from pregrasp_msgs.srv import StartRecording, StopRecording
 from pregrasp_runtime.action_qos import action_server_qos, action_service_qos
 from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from pregrasp_runtime.intake import Intake
-from pregrasp_runtime.node_runtime import ConfigError
+from pregrasp_runtime.node_runtime import (SCENE_DESCRIPTION, ConfigError,
+                                           declare_start_up_parameter)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.node import Node
@@ -78,7 +79,8 @@ class Recording:
 class OrchestratorNode(Node):
     def __init__(self) -> None:
         super().__init__("orchestrator")
-        scene = str(self.declare_parameter("scene", default_scene_name()).value)
+        scene = str(declare_start_up_parameter(self, "scene", default_scene_name(),
+                                               SCENE_DESCRIPTION))
         try:
             self.scene = load_scene(scene)
         except SceneError as err:

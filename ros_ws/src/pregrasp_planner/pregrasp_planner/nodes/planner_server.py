@@ -27,7 +27,8 @@ from typing import Any, Callable, Mapping, Sequence
 
 from pregrasp_runtime.action_qos import action_server_qos
 from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
-from pregrasp_runtime.node_runtime import RESULT_TIMEOUT_S, ConfigError, print_error, run_nodes
+from pregrasp_runtime.node_runtime import (RESULT_TIMEOUT_S, SCENE_DESCRIPTION, ConfigError,
+                                           declare_start_up_parameter, print_error, run_nodes)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.action.server import ServerGoalHandle
 from rclpy.callback_groups import ReentrantCallbackGroup
@@ -50,7 +51,8 @@ class PlannerServer(Node):
 
     def __init__(self, node_name: str) -> None:
         super().__init__(node_name)
-        scene = self.declare_parameter("scene", default_scene_name()).value
+        scene = declare_start_up_parameter(self, "scene", default_scene_name(),
+                                           SCENE_DESCRIPTION)
         try:
             self.ctx = PlanningContext.from_scene(str(scene))
         except SceneError as err:
