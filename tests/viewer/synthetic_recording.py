@@ -65,7 +65,7 @@ def write(path: Path) -> Path:
     from wam_description.models import load_wam
     from wam_description.scene import load_scene
     from wam_sim.markers import pose_msg, scene_markers
-    from wam_sim.mcap_recording import McapRecordingWriter
+    from wam_sim.mcap_recording import McapRecordingWriter, OfferedQos
     from wam_sim.message_definitions import MessageDefinitionSource
 
     scene = load_scene(SCENE)
@@ -80,8 +80,10 @@ def write(path: Path) -> Path:
              "/fetch_object/runs": "pregrasp_msgs/msg/FetchRecord",
              "/fetch_object/feedback": "pregrasp_msgs/msg/FetchObjectGoalFeedback",
              "/fetch_object/stage_results": "pregrasp_msgs/msg/StageResult"}
-    for topic, type_name in types.items():
-        writer.add_topic(topic, type_name, defs.full_text(type_name))
+    for topic, type_name in types.items():   # offered as the simulator and orchestrator do
+        durability = "transient_local" if topic == "/robot_description" else "volatile"
+        writer.add_topic(topic, type_name, defs.full_text(type_name),
+                         [OfferedQos(durability=durability)])
 
     def put(topic: str, msg: object, t_s: float) -> None:
         writer.write(topic, serialize_message(msg), ns(t_s))

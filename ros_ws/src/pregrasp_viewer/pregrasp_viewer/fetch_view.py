@@ -28,9 +28,9 @@ from pregrasp_viewer.robot_model import HAND_LINK, RobotModel
 __all__ = ["FetchView", "STAGE_COLORS"]
 
 #: RGB of each stage's hand path (the transport's is coloured by cost instead).
-STAGE_COLORS = {"approach": (40, 110, 230), "rotation": (30, 160, 70),
+STAGE_COLORS = {"approach": (40, 110, 230), "rotation": (0, 170, 200),
                 "reach": (170, 60, 200), "transport": (0, 0, 0)}
-OBJECT_PATH_COLOR = (30, 160, 70)
+OBJECT_PATH_COLOR = (0, 170, 200)
 PATH_THICKNESS_M = 0.008
 
 
@@ -215,7 +215,7 @@ class FetchView:
         parts = [f"<span style='color:rgb{c}'>■</span> {s}" for s, c in STAGE_COLORS.items()
                  if s != "transport"]
         text = ("Paths of the grasp point: " + ", ".join(parts)
-                + "; the object's path and where the rotation leaves it (green, thin)")
+                + "; the object's path and where the rotation leaves it (cyan, thin)")
         if costs is not None:
             lo, hi = cost_range(costs)
             text += (f"<br/>transport coloured by c(q): {lo:.4f} 1/N (dark blue) to "

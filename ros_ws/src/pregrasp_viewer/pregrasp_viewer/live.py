@@ -1,9 +1,11 @@
 """The running graph on a view: subscribes to the topics a recording holds and draws them as
 they come (the only module of this package that imports rclpy).
 
-A goal on /fetch_object/runs clears the paths of the previous fetch; each StageResult draws
-its path; the selection's StageResult starts the s(theta) plot (recomputed, scores_panel) for
-the object's yaw /objects gave when the goal came. /joint_states (50 Hz) is drawn at most
+A fetch's goal on /fetch_object/runs or a StageResult of another run (by run_id: the
+executor does not keep the order of messages across topics) clears the paths of the previous
+fetch; each StageResult draws its path; once the run's goal and its selection StageResult are
+both in, the s(theta) plot starts (recomputed, scores_panel) for the object's yaw /objects
+gave when the goal came. /joint_states (50 Hz) is drawn at most
 DRAW_PERIOD_S apart.
 """
 from __future__ import annotations
@@ -38,8 +40,8 @@ def _qos(transient_local: bool = False, depth: int = 10) -> QoSProfile:
 class LiveView(Node):
     """A node drawing the graph's state on `view`."""
 
-    def __init__(self, view: FetchView) -> None:
-        super().__init__("viewer")
+    def __init__(self, view: FetchView, **node_kwargs: Any) -> None:
+        super().__init__("viewer", **node_kwargs)
         self.view = view
         self._lock = threading.Lock()
         self._joints: dict[str, float] = {}
@@ -49,6 +51,7 @@ class LiveView(Node):
         self._goal: Any | None = None
         self._goal_objects: Any | None = None
         self._results: list[Any] = []
+        self._scored_run = ""
         self.create_subscription(String, "/robot_description", self._on_urdf, _qos(True, 1))
         self.create_subscription(JointState, "/joint_states", self._on_joints, _qos())
         self.create_subscription(MarkerArray, "/scene_markers", self._on_markers, _qos())
@@ -88,10 +91,13 @@ class LiveView(Node):
 
     def _on_run(self, msg: FetchRecord) -> None:
         if msg.event == "goal":
-            self._goal, self._goal_objects, self._results = msg, self._objects, []
+            self._goal, self._goal_objects = msg, self._objects
+            self._results = [r for r in self._results if r.run_id == msg.run_id]
             self.view.reset_paths(self._objects, self.view.markers)
+            self.view.set_stage_results(list(self._results), msg.object_name)
             self.view.plot_md.content = "s(θ): waiting for the selection"
             self.view.set_status(f"fetch {msg.object_name}: started")
+            self._maybe_scores()
         elif msg.event == "result":
             outcome = "success" if msg.success else f"failed: {msg.error_message}"
             self.view.set_status(f"fetch {msg.object_name}: {outcome}")
@@ -100,14 +106,29 @@ class LiveView(Node):
         self.view.set_status(f"stage: {msg.stage} ({100 * msg.progress:.0f}%) {msg.message}")
 
     def _on_stage(self, msg: StageResult) -> None:
+        if self._results and self._results[0].run_id != msg.run_id:
+            self._results = []
+            self.view.reset_paths(self._objects, self.view.markers)
         self._results.append(msg)
-        name = self._goal.object_name if self._goal is not None else None
-        self.view.set_stage_results(list(self._results), name)
-        if msg.stage == "selection" and self._goal is not None and self.view.markers:
-            theta_i = self._theta_of(self._goal_objects, self._goal.object_name)
-            if theta_i is not None and self._goal.method != "direct":
-                show_scores(self.view, self.view.markers, self._goal.object_name, theta_i,
-                            self._goal.destination, msg.theta_rad)
+        current = self._goal is not None and self._goal.run_id == msg.run_id
+        self.view.set_stage_results(list(self._results),
+                                    self._goal.object_name if current else None)
+        self._maybe_scores()
+
+    def _maybe_scores(self) -> None:
+        """Start the s(theta) plot once per run, when its goal and selection are both in."""
+        goal = self._goal
+        selection = next((r for r in self._results if r.stage == "selection"), None)
+        if (goal is None or selection is None or selection.run_id != goal.run_id
+                or self._scored_run == goal.run_id or not self.view.markers):
+            return
+        self._scored_run = goal.run_id
+        theta_i = self._theta_of(self._goal_objects, goal.object_name)
+        if theta_i is None or goal.method == "direct":
+            self.view.plot_md.content = "s(θ): a direct fetch samples only θi"
+            return
+        show_scores(self.view, self.view.markers, goal.object_name, theta_i,
+                    goal.destination, selection.theta_rad)
 
     @staticmethod
     def _theta_of(states: Any | None, name: str) -> float | None:
