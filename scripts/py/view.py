@@ -116,8 +116,7 @@ def _screenshot(view, replay, args: argparse.Namespace, url: str) -> int:
     replay.start_scores(wait=True)
     try:
         with ViewBrowser(url, args.width, args.height) as browser:
-            browser.settled()
-            browser.dismiss_notifications(wait_s=5.0)
+            browser.hide_notifications()
             image = browser.settled()
             args.screenshot.parent.mkdir(parents=True, exist_ok=True)
             browser.save(args.screenshot, image)

@@ -96,6 +96,11 @@ class ViewBrowser:
             except Exception:   # already gone
                 pass
 
+    def hide_notifications(self) -> None:
+        """Hide viser's toasts for good (a style rule: they may come at any time after the
+        first frame, and are not part of the view)."""
+        self.page.add_style_tag(content=".mantine-Notifications-root{display:none!important}")
+
     def settled(self, condition: Callable[[np.ndarray], bool] | None = None) -> np.ndarray:
         """A screenshot (H, W, 3 uint8) once two taken SETTLE_POLL_S apart are equal (and
         `condition(image)` holds); raises TimeoutError after SETTLE_LIMIT_S."""
