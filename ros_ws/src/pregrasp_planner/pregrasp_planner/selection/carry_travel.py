@@ -32,6 +32,17 @@ class DestinationSolutions:
 
     configurations: tuple[np.ndarray, ...]
 
+    def sorted_j1(self, grasp_index: int, upper: bool) -> np.ndarray:
+        """Ascending J1 values [rad] of grasp ``grasp_index``'s solutions in the shoulder branch
+        J2 >= 0 (``upper``) or J2 < 0; sorted on first use and kept (selection asks for them
+        at every orientation)."""
+        key = (int(grasp_index), bool(upper))
+        table = self.__dict__.setdefault("_sorted_j1", {})  # frozen: no attribute to assign
+        if key not in table:
+            D = self.configurations[key[0]]
+            table[key] = np.sort(D[(D[:, 1] >= 0.0) == key[1], 0])
+        return table[key]
+
 
 def destination_solutions(ctx: PlanningContext, object_name: str, destination: str,
                           T_world_grasp: np.ndarray, theta_rad: float, *,
@@ -64,11 +75,30 @@ def j1_travel_rad(Q: np.ndarray, grasp_indices: np.ndarray,
                   solutions: DestinationSolutions) -> np.ndarray:
     """(n,) least |J1 change| [rad] from each grasp configuration Q[i] (n, 7) to a destination
     solution of its grasp ``grasp_indices[i]`` in the same shoulder branch (sign of J2, J2 = 0
-    counted as >= 0); inf if there is none."""
+    counted as >= 0); inf if there is none.
+
+    Per grasp and branch the destination J1 values are sorted once (``solutions.sorted_j1``),
+    and each configuration looks up its neighbours on either side: rounding is monotone, so the
+    nearer of the two is the least |d - q1| over all d, the same float as the exhaustive
+    minimum (thousands of configurations against thousands of solutions took ~0.3 s)."""
+    Q = np.asarray(Q, dtype=float).reshape(-1, 7)
+    grasp_indices = np.asarray(grasp_indices)
     travel = np.full(len(Q), math.inf)
-    for i, (q, g) in enumerate(zip(np.asarray(Q, dtype=float), np.asarray(grasp_indices))):
-        D = solutions.configurations[g]
-        same = (D[:, 1] >= 0.0) == (q[1] >= 0.0)
-        if np.any(same):
-            travel[i] = float(np.min(np.abs(D[same, 0] - q[0])))
+    if len(Q) == 0:
+        return travel
+    upper = Q[:, 1] >= 0.0
+    # Rows grouped by (grasp, branch) with one sort: a loop of masks over every grasp would
+    # cost grasps x rows (1000 grasps per region).
+    group = 2 * grasp_indices.astype(np.int64) + (~upper)
+    order = np.argsort(group, kind="stable")
+    keys, starts = np.unique(group[order], return_index=True)
+    for key, rows in zip(keys.tolist(), np.split(order, starts[1:])):
+        values = solutions.sorted_j1(key // 2, key % 2 == 0)
+        if len(values) == 0:
+            continue
+        q1 = Q[rows, 0]
+        right = np.searchsorted(values, q1)  # values[right - 1] < q1 <= values[right]
+        below = np.abs(values[np.maximum(right - 1, 0)] - q1)
+        above = np.abs(values[np.minimum(right, len(values) - 1)] - q1)
+        travel[rows] = np.minimum(below, above)
     return travel
