@@ -27,6 +27,9 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.nodes.client import GraphClient
 from pregrasp_planner.nodes.supervisor import NODES, Graph
 from pregrasp_planner.task.pipeline import plan_fetch
+from pregrasp_referee.recorded_contact import (HELD_CLEARANCE_M, finger_sweep_contacts,
+                                               hand_in_free_object, held_clearance)
+from pregrasp_referee.recorded_fetch import check_recorded_fetch
 from wam_description.models.wam_parameters import FINGER_V_MAX_RAD_S, HAND_PRESHAPES
 from wam_description.scene import available_scenes
 
@@ -56,6 +59,7 @@ def test_fetch_on_every_scene_matches_the_library(scene, client, tmp_path) -> No
     try:
         for method in ("pregrasp", "direct"):
             expected = plan_fetch(ctx, obj, method=method, seed=3)
+            _reset(client)  # the previous method's executed fetch moved the object
             status, result = _fetch(client, object_name=obj, method=method, seed=3,
                                     plan_only=True)
             assert result.success == expected.success, (method, result.error_message,
@@ -69,8 +73,31 @@ def test_fetch_on_every_scene_matches_the_library(scene, client, tmp_path) -> No
                 assert status == GoalStatus.STATUS_ABORTED
                 assert result.failed_stage == expected.failure.stage
                 assert result.error_code == int(expected.failure.code)
+            if expected.success:
+                _execute_and_referee(client, obj, method)
     finally:
         graph.stop()
+
+
+def _execute_and_referee(client: GraphClient, obj: str, method: str) -> None:
+    """Execute the fetch just planned and check its recording with the referee that reads the
+    MCAP alone (issue 13): joint and finger speeds, the rotation's end angle, the records
+    (items 2-speed, 3, 5, 6, 7), no hand link in the free object (item 1), the held object's
+    clearance (item 4). The closing and opening sweeps (item 2's world half) are printed, not
+    asserted: that part of the issue is open."""
+    _reset(client)
+    status, result = _fetch(client, object_name=obj, method=method, seed=3)
+    assert status == GoalStatus.STATUS_SUCCEEDED, (method, result.error_message)
+    assert result.recording_status == "complete", result.recording_status
+    path = Path(result.mcap_path)
+    assert check_recorded_fetch(path) == [], method
+    assert [str(f) for f in hand_in_free_object(path)] == [], method
+    held = held_clearance(path)
+    assert held.violations == () and HELD_CLEARANCE_M <= held.min_clearance_m < 1.0, held
+    print(f"{obj} {method}: held min clearance {1000 * held.min_clearance_m:.2f} mm "
+          f"({held.closest})")
+    for finding in finger_sweep_contacts(path):
+        print(f"{obj} {method}: open (issue 13 item 2): {finding}")
 
 
 @pytest.fixture(scope="module")
