@@ -15,6 +15,7 @@ from pregrasp_planner.collision.hand_sweep import HandSweep
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.kinematics.ik import IkSolver, WamIkParameters
 from pregrasp_planner.kinematics.payload import PayloadConfig, PayloadModel
+from pregrasp_planner.selection.cache import SelectionCache
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +46,13 @@ class PlanningContext:
         reach's test that the hand can close at a grasp), made on first use, so that
         ``checker``'s preshape is left alone."""
         return CollisionChecker(self.wam, self.scene, "closed")
+
+    @functools.cached_property
+    def selection_cache(self) -> SelectionCache:
+        """What transition selection keeps between queries on this context (orientation
+        evaluations, grasp frames, destination solutions; :mod:`.selection.cache` lists what
+        its keys hold), made on first use."""
+        return SelectionCache()
 
     @functools.cached_property
     def _hand_sweeps(self) -> dict[tuple[str, str], HandSweep]:

@@ -11,130 +11,37 @@ Our addition (only when a destination is given): a configuration whose base join
 more than ``carry_travel_slack_rad`` further than the orientation's best to reach the
 destination (see :mod:`.carry_travel`) is not counted as feasible: it is grasp-able but the
 transport from it is a long swing the upright planner rarely finds in time.
+
+`select_transition` evaluates the orientations in batches and keeps what they yield on the
+context (:mod:`.orientations`, :mod:`.cache`); `evaluate_orientation` is the same computation
+for one orientation from scratch (``use_cache=False`` runs it at every orientation: the
+reference of the tests and the benchmark's baseline). Config and result types are in
+:mod:`.candidate`.
 """
 from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
-from typing import Callable, Literal
+from typing import Callable
 
 import numpy as np
 
 from wam_description.scene.geometry import wrap_angle
 
-from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.polling import StopPoll
+from pregrasp_planner.selection.candidate import (MIN_IK_FREE_STEP_RAD, MIN_THETA_STEP_DEG, STAGE,
+                                                  Candidate, SelectionConfig, SelectionResult,
+                                                  infeasible)
 from pregrasp_planner.selection.carry_travel import (DestinationSolutions, destination_solutions,
                                                      j1_travel_rad)
+from pregrasp_planner.selection.orientations import (cached_destination_solutions,
+                                                     evaluate_orientations)
 
-STAGE = "selection"
-#: Least orientation step [deg] (3600 orientations): the step sizes the work, and 1e-9 asked
-#: for terabytes.
-MIN_THETA_STEP_DEG = 0.1
-#: Least IK free-joint step [rad], as the rotation planner's.
-MIN_IK_FREE_STEP_RAD = 0.01
-
-
-@dataclass(frozen=True)
-class SelectionConfig:
-    """Settings of transition selection; defaults are the paper's (Section V-A).
-
-    Attributes:
-        theta_step_deg: orientation sampling step [deg]; 10 gives 36 orientations, the least
-            allowed (0.1) 3600.
-        grasps_per_region: grasps per grasp region, spread evenly over the rotation about the
-            handle axis (the region's roll bounds), as in Section V-A; at most 1000.
-        percentile: threshold percentile t in (0, 100].
-        method: "pregrasp" samples every theta; "direct" evaluates only theta_i.
-        ik_free_step_rad: step of the IK solver's free-joint (J3) sweep [rad], at least 0.01
-            (~630 J3 values per pose; a smaller step only multiplies the work).
-        carry_travel_slack_rad: with a destination, keep the configurations whose J1 travel
-            to the destination is at most the orientation's least travel plus this [rad]
-            (inf keeps all, the paper's selection).
-    """
-
-    theta_step_deg: float = 10.0
-    grasps_per_region: int = 3
-    percentile: float = 10.0
-    method: Literal["pregrasp", "direct"] = "pregrasp"
-    ik_free_step_rad: float = 0.1
-    carry_travel_slack_rad: float = 1.0
-
-    def __post_init__(self) -> None:
-        check_fields(STAGE, self, [
-            ("theta_step_deg", in_range(self.theta_step_deg, MIN_THETA_STEP_DEG, 360.0),
-             f"in [{MIN_THETA_STEP_DEG}, 360]"),
-            ("grasps_per_region", is_int_in(self.grasps_per_region, 1, 1000),
-             "an integer in [1, 1000]"),
-            ("percentile", in_range(self.percentile, 0.0, 100.0, lo_open=True), "in (0, 100]"),
-            ("method", self.method in ("pregrasp", "direct"), "'pregrasp' or 'direct'"),
-            ("ik_free_step_rad", in_range(self.ik_free_step_rad, MIN_IK_FREE_STEP_RAD, 1.0),
-             f"in [{MIN_IK_FREE_STEP_RAD}, 1]"),
-            ("carry_travel_slack_rad",
-             in_range(self.carry_travel_slack_rad, 0.0, math.inf, allow_inf=True),
-             ">= 0 (inf allowed)"),
-        ])
-
-
-@dataclass(frozen=True, eq=False)
-class Candidate:
-    """One sampled orientation.
-
-    Attributes:
-        theta_rad: object yaw about its pivot [rad].
-        configurations: (N, 7) collision-free IK solutions over all grasps [rad].
-        costs: (N,) payload cost c(q) of each [1/N].
-        grasp_indices: (N,) which sampled grasp each configuration realises.
-        percentile_cost: percentile(c, t) [1/N]; inf when N = 0.
-        score: s = percentile_cost / N; inf when N = 0.
-        infeasible_reason: why N = 0 ('' when feasible).
-        ik_solutions: IK solutions found before collision filtering.
-        dropped_for_carry: collision-free configurations left out for their J1 travel to the
-            destination (0 without a destination).
-    """
-
-    theta_rad: float
-    configurations: np.ndarray
-    costs: np.ndarray
-    grasp_indices: np.ndarray
-    percentile_cost: float
-    score: float
-    infeasible_reason: str = ""
-    ik_solutions: int = 0
-    dropped_for_carry: int = 0
-
-    @property
-    def num_configurations(self) -> int:
-        return int(self.configurations.shape[0])
-
-
-@dataclass(frozen=True, eq=False)
-class SelectionResult:
-    """Outcome of a selection.
-
-    Attributes:
-        theta_initial_rad, theta_target_rad: presented and selected orientation [rad].
-        target_configurations: q_t(theta_t), (m, 7) [rad], sorted by cost.
-        target_costs: (m,) [1/N].
-        candidates: every sampled orientation, in sampling order.
-        planning_time_s: wall clock [s].
-        counts: work done ('ik_calls', 'ik_solutions', 'collision_checks', 'cost_evaluations').
-    """
-
-    theta_initial_rad: float
-    theta_target_rad: float
-    target_configurations: np.ndarray
-    target_costs: np.ndarray
-    candidates: tuple[Candidate, ...]
-    planning_time_s: float
-    counts: dict[str, int] = field(default_factory=dict)
-
-    @property
-    def target(self) -> Candidate:
-        return min(self.candidates, key=lambda c: c.score)
+__all__ = ["STAGE", "MIN_THETA_STEP_DEG", "MIN_IK_FREE_STEP_RAD", "SelectionConfig", "Candidate",
+           "SelectionResult", "sample_thetas", "grasp_poses", "evaluate_orientation",
+           "select_transition"]
 
 
 def sample_thetas(theta_initial_rad: float, step_deg: float) -> np.ndarray:
@@ -167,29 +74,25 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
     seconds per orientation)."""
     obj = ctx.object(object_name, STAGE)
     checker = ctx.checker
-    empty = np.zeros((0, 7))
-
-    def infeasible(reason: str, ik_solutions: int = 0) -> Candidate:
-        return Candidate(theta_rad, empty, np.zeros(0), np.zeros(0, dtype=int), math.inf,
-                         math.inf, reason, ik_solutions)
-
     if checker.object_collides(object_name, obj.T_world_object(theta_rad)):
-        return infeasible("object collides with the world at this orientation")
+        return infeasible(theta_rad, "object collides with the world at this orientation")
     poses = grasp_poses(ctx, object_name, theta_rad, config.grasps_per_region)
     free_poses = _free_grasps(ctx, object_name, poses, poll)
     if not free_poses:
-        return infeasible(f"the hand collides with the world at all {len(poses)} grasps")
+        return infeasible(theta_rad,
+                          f"the hand collides with the world at all {len(poses)} grasps")
     solutions = ctx.ik.solve_batch(poses[free_poses], free_step_rad=config.ik_free_step_rad,
                                    poll=poll)
     counts["ik_calls"] = counts.get("ik_calls", 0) + len(free_poses)
     n_ik = sum(len(s) for s in solutions)
     counts["ik_solutions"] = counts.get("ik_solutions", 0) + n_ik
     if n_ik == 0:
-        return infeasible(f"no IK solution for any of {len(free_poses)} collision-free grasps")
+        return infeasible(theta_rad,
+                          f"no IK solution for any of {len(free_poses)} collision-free grasps")
     kept, grasp_of = _collision_free(ctx, object_name, free_poses, solutions, poll)
     counts["collision_checks"] = counts.get("collision_checks", 0) + n_ik
     if not kept:
-        return infeasible(f"all {n_ik} IK solutions collide", n_ik)
+        return infeasible(theta_rad, f"all {n_ik} IK solutions collide", n_ik)
     Q, grasp_of = np.array(kept), np.array(grasp_of)
     dropped = 0
     if carry is not None and math.isfinite(config.carry_travel_slack_rad):
@@ -241,7 +144,8 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
                       config: SelectionConfig | None = None, *,
                       destination: str | None = None,
                       progress: Callable[[float, str], None] | None = None,
-                      should_stop: Callable[[], bool] | None = None) -> SelectionResult:
+                      should_stop: Callable[[], bool] | None = None,
+                      use_cache: bool = True) -> SelectionResult:
     """Choose theta_t and q_t(theta_t) for grasping `object_name` (Section IV).
 
     Args:
@@ -251,6 +155,10 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
         progress: called with (fraction 0..1, status text) after every orientation.
         should_stop: polled before every orientation, and every <= 50 ms between grasps and
             IK solutions; True raises `PlanningCanceled`.
+        use_cache: evaluate the orientations in batches and keep what they yield in
+            ``ctx.selection_cache`` (:mod:`.orientations`); False evaluates every orientation
+            from scratch, one after the other, with `evaluate_orientation` (the reference the
+            tests compare with and the benchmark's baseline). The result is the same.
     Raises:
         PlanningError: invalid input, or no orientation has a feasible configuration (the
             message lists the reason per orientation).
@@ -264,24 +172,23 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
     thetas = (np.array([theta_initial_rad]) if config.method == "direct"
               else sample_thetas(theta_initial_rad, config.theta_step_deg))
     counts: dict[str, int] = {}
-    candidates = []
     carry = None
     poll = StopPoll(STAGE, should_stop)
     if destination is not None:
         ctx.destination(destination, STAGE)  # an unknown name fails before any work
-        carry = destination_solutions(ctx, object_name, destination,
-                                      grasp_poses(ctx, object_name, 0.0, config.grasps_per_region),
-                                      0.0, poll=poll)
+        # Grasps are fixed in the object frame: their destination solutions hold for every theta.
+        carry = (cached_destination_solutions(ctx, object_name, destination,
+                                              config.grasps_per_region, poll) if use_cache else
+                 destination_solutions(ctx, object_name, destination,
+                                       grasp_poses(ctx, object_name, 0.0, config.grasps_per_region),
+                                       0.0, poll=poll))
     try:
-        for i, theta in enumerate(thetas):
-            if should_stop is not None and should_stop():  # every orientation, unthrottled
-                raise PlanningCanceled(STAGE)
-            candidates.append(evaluate_orientation(ctx, object_name, float(theta), config, counts,
-                                                   carry, poll))
-            if progress is not None:
-                c = candidates[-1]
-                progress((i + 1) / len(thetas),
-                         f"theta {math.degrees(theta):7.1f} deg: N = {c.num_configurations}")
+        if use_cache:
+            candidates = evaluate_orientations(ctx, object_name, thetas, config, counts, carry,
+                                               poll, should_stop, progress)
+        else:
+            candidates = _evaluate_one_by_one(ctx, object_name, thetas, config, counts, carry,
+                                              poll, should_stop, progress)
     finally:
         # Leave the checker's world as the scene presents it.
         ctx.checker.set_object_pose(object_name, obj.T_world_object(theta_initial_rad))
@@ -296,6 +203,25 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
     keep = best.costs <= best.percentile_cost
     return SelectionResult(theta_initial_rad, best.theta_rad, best.configurations[keep],
                            best.costs[keep], tuple(candidates), elapsed, counts)
+
+
+def _evaluate_one_by_one(ctx: PlanningContext, object_name: str, thetas: np.ndarray,
+                         config: SelectionConfig, counts: dict[str, int],
+                         carry: DestinationSolutions | None, poll: Callable[[], None],
+                         should_stop: Callable[[], bool] | None,
+                         progress: Callable[[float, str], None] | None) -> list[Candidate]:
+    """`evaluate_orientation` at every theta in order, from scratch (``use_cache=False``)."""
+    candidates = []
+    for i, theta in enumerate(thetas):
+        if should_stop is not None and should_stop():  # every orientation, unthrottled
+            raise PlanningCanceled(STAGE)
+        candidates.append(evaluate_orientation(ctx, object_name, float(theta), config, counts,
+                                               carry, poll))
+        if progress is not None:
+            c = candidates[-1]
+            progress((i + 1) / len(thetas),
+                     f"theta {math.degrees(theta):7.1f} deg: N = {c.num_configurations}")
+    return candidates
 
 
 def _per_theta(candidates: list[Candidate]) -> tuple[str, ...]:
