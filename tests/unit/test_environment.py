@@ -1,7 +1,8 @@
 """The environment scripts/_env.sh makes (every script and the tests run in it): the ament
 index finds the ROS wheels' packages as well as the workspace's (issue 16: a real
-`ros2 interface show std_srvs/srv/Trigger` said "Unknown package"), and a dead node leaves
-the DDS graph quickly (issue 14: the participant lease profile is exported)."""
+`ros2 interface show std_srvs/srv/Trigger` said "Unknown package"), and the participant
+lease profile is exported (config/fastdds_profile.xml: a lease long enough that a loaded
+machine never drops a live node; death is told by liveliness, server_liveliness)."""
 from __future__ import annotations
 
 import os
@@ -18,7 +19,9 @@ def test_the_ament_index_finds_wheel_and_workspace_packages(package: str) -> Non
     assert (share / "package.xml").is_file()
 
 
-def test_the_fastdds_profile_is_exported_and_sets_a_short_lease() -> None:
+def test_the_fastdds_profile_is_exported_and_its_lease_outlasts_late_announcements() -> None:
+    from pregrasp_runtime.server_liveliness import LIVELINESS_LEASE_S
+
     profile = Path(os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"])
     ns = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
     participant = ET.parse(profile).getroot().find("f:participant", ns)
@@ -30,4 +33,8 @@ def test_the_fastdds_profile_is_exported_and_sets_a_short_lease() -> None:
         return (float(element.findtext("f:sec", "0", ns))
                 + 1e-9 * float(element.findtext("f:nanosec", "0", ns)))
 
-    assert seconds(lease) <= 1.5 and seconds(lease) / seconds(announce) >= 4
+    # A live node is dropped (and, by Fast DDS, possibly never re-sent) only after ten missed
+    # announcements; no longer than Fast DDS's own 20 s default, so a dead node's endpoints go.
+    assert seconds(lease) / seconds(announce) >= 10 and seconds(lease) <= 20.0
+    # Death is told by the servers' liveliness, well before the lease would drop the node.
+    assert seconds(lease) >= 5 * LIVELINESS_LEASE_S
