@@ -158,6 +158,14 @@ def test_contexts_do_not_share_and_results_do_not_alias_the_cache() -> None:
     first.target_configurations[...] = 0.0
     assert_same(select_transition(a, "kettle", theta),
                 select_transition(b, "kettle", theta, use_cache=False))
+    # Keys hold theta's bits: -0.0 (== 0.0; the direct method keeps it) is evaluated, not
+    # looked up as 0.0.
+    direct = SelectionConfig(method="direct")
+    _run(a, "kettle", 0.0, direct, None, use_cache=True)
+    misses = a.selection_cache.misses
+    assert_same(_run(a, "kettle", -0.0, direct, None, use_cache=True),
+                _run(b, "kettle", -0.0, direct, None, use_cache=False))
+    assert a.selection_cache.misses == misses + 1
 
 
 def test_a_tiny_budget_evicts_and_changes_nothing() -> None:

@@ -10,8 +10,9 @@ applied afterwards; so it is kept here, keyed on everything it does depend on:
 - the context: the holder is an attribute of one ``PlanningContext``, whose scene, robot model,
   collision checker, IK solver and payload model are fixed (frozen fields), so entries never
   meet another scene or robot;
-- the object's name, the orientation theta [rad] as its exact float (orientations that differ
-  in the last bit are different keys: a hit returns exactly what evaluating would compute);
+- the object's name, the orientation theta [rad] by its exact bits (orientations that differ
+  in the last bit, or 0.0 and -0.0, are different keys: a hit returns exactly what evaluating
+  would compute);
 - the config fields the evaluation reads: ``grasps_per_region`` and ``ik_free_step_rad``;
 - the mutable state the evaluation reads: the checker's hand preshape and the poses of the
   other scene objects (selecting one object leaves it where it was presented), the IK solver's

@@ -107,7 +107,7 @@ def world_key(ctx: PlanningContext, object_name: str) -> Hashable:
                    for name, T in sorted(checker._object_poses.items()) if name != object_name)
     ik = ctx.ik
     return (shape_key, others, (ik.tol_pos_m, ik.tol_rot_rad, ik.newton_iters),
-            ctx.payload.config)
+            repr(ctx.payload.config))  # repr: the bits of its floats, as for theta
 
 
 def _grasp_frames(ctx: PlanningContext, object_name: str, grasps_per_region: int
@@ -200,7 +200,8 @@ def evaluate_orientations(ctx: PlanningContext, object_name: str, thetas: np.nda
     pending_poses = 0
     for theta in (float(t) for t in thetas):
         _stop(should_stop)  # every orientation, unthrottled, as the one-at-a-time loop
-        key = ("orientation", object_name, theta, config.grasps_per_region,
+        # theta by its bits: -0.0 == 0.0 as floats, but atan2 in the IK tells them apart.
+        key = ("orientation", object_name, theta.hex(), config.grasps_per_region,
                config.ik_free_step_rad, world)
         ev = cache.get(key)
         if ev is not None:
