@@ -30,9 +30,11 @@ from typing import Callable, Hashable, TypeVar
 
 __all__ = ["DEFAULT_BUDGET_BYTES", "SelectionCache"]
 
-#: Default byte budget [bytes]: ~40 full 36-orientation grids of the packaged scenes (~0.5 MB
-#: each, plus ~0.6 MB of destination solutions) or one grid of 1000 grasps per region.
-DEFAULT_BUDGET_BYTES = 64 * 2**20
+#: Default byte budget [bytes]: ~50 full 36-orientation grids of the packaged scenes (0.5-0.6 MB
+#: each, plus ~0.6 MB of destination solutions per object and destination); a grid of 1000
+#: grasps per region (~60 MB) is only partly kept. A node's RSS may grow this much (scripts/soak
+#: allows 150 MiB).
+DEFAULT_BUDGET_BYTES = 32 * 2**20
 
 V = TypeVar("V")
 

@@ -76,7 +76,7 @@ class OrientationEvaluation:
     def nbytes(self) -> int:
         """Memory held [bytes] (the cache's budget counts it)."""
         return int(self.configurations.nbytes + self.grasp_indices.nbytes + self.costs.nbytes
-                   + self.costed.nbytes) + 200  # + the object itself, roughly
+                   + self.costed.nbytes) + 1000  # + the objects, the key, the LRU node
 
     @classmethod
     def empty(cls, theta_rad: float, reason: str, ik_solutions: int = 0
