@@ -157,6 +157,12 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     # Grasp and release have stage results too, with the hand they leave.
     hands = {m.ros_msg.stage: m.ros_msg.hand_preshape for m in stage_msgs}
     assert hands["grasp"] == "closed" and hands["release"] == "open", hands
+    # The selection's scores are in the file (the viewer's s(theta) plot): every sampled
+    # theta, theta_t the one of least score; the configurations stay in the action result.
+    selection = next(m.ros_msg for m in stage_msgs if m.ros_msg.stage == "selection")
+    scores = {c.theta_rad: c.score for c in selection.candidates}
+    assert len(scores) >= 12 and scores[selection.theta_rad] == min(scores.values())
+    assert not any(c.configurations or c.costs_per_newton for c in selection.candidates)
     # Their execution times are the hand's motion: open to closed and back at the finger
     # speed limit (a grasp used to report 0 s, the length of its empty arm trajectory).
     travel_rad = max(abs(HAND_PRESHAPES["closed"][j] - HAND_PRESHAPES["open"][j])

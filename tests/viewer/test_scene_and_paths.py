@@ -155,3 +155,32 @@ def test_the_selection_plot_is_recomputed_on_the_matched_scene(synthetic_mcap: P
         assert "the recorded θt" in view.plot_md.content, view.plot_md.content
     finally:
         view.stop()
+
+
+def test_the_selection_plot_shows_the_recorded_scores() -> None:
+    """A selection StageResult with candidates is plotted as recorded: nothing recomputed
+    (no markers are given, so a recomputation could not even find the scene)."""
+    from pregrasp_msgs.msg import StageResult, TransitionCandidate
+
+    from pregrasp_viewer.scores_panel import show_scores
+    from pregrasp_viewer.selection_scores import recorded_scores
+
+    thetas = np.radians(np.arange(-180.0, 180.0, 30.0))
+    scores = 1e-3 * (2.0 + np.cos(thetas - sr.THETA_T))   # a made-up smooth s(theta)
+    candidates = [TransitionCandidate(theta_rad=float(t), num_configurations=n, score=float(s))
+                  for t, s, n in zip(thetas, scores, range(1, len(thetas) + 1))]
+    selection = StageResult(run_id="recorded", stage="selection", candidates=candidates,
+                            theta_rad=float(thetas[np.argmin(scores)]))
+    got = recorded_scores(selection, "kettle", sr.THETA_I)
+    assert got is not None and got.scene == ""
+    assert np.array_equal(got.theta_rad, thetas) and np.array_equal(got.score, scores)
+    assert list(got.num_configurations) == list(range(1, len(thetas) + 1))
+    assert got.agrees_with(selection.theta_rad)
+    assert recorded_scores(StageResult(stage="selection"), "kettle", sr.THETA_I) is None
+    view = FetchView(port=_free_port(), title="recorded scores")
+    try:
+        show_scores(view, None, "kettle", sr.THETA_I, "", selection, wait=True)
+        assert view.plot_image is not None
+        assert "as the fetch's selection recorded it" in view.plot_md.content
+    finally:
+        view.stop()

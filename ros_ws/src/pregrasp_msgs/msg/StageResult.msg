@@ -10,5 +10,8 @@ float64[] object_theta_rad    # object orientation along `trajectory` (rotation)
 string hand_preshape          # approach: pre_cage | pre_spread_cage (it closes to the cage where it ends); rotation: cage | spread_cage;
                               # grasp: closed; release: open; '' for reach (open) and transport (closed)
 float64 theta_rad             # selection: theta_t; otherwise the object's orientation, rad
+pregrasp_msgs/TransitionCandidate[] candidates  # selection: every sampled theta with N(theta) and
+                              # s(theta), so a recording holds the scores (their configurations and
+                              # costs are left out: the SelectTransition result has them); else empty
 float64 planning_time_s       # s
 float64 execution_time_s      # s, as in StageTiming: arm and hand motion (0 when plan-only)

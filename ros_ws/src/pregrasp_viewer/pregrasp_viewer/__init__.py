@@ -6,7 +6,7 @@
 * `payload_path`- the payload cost c(q) of a path's configurations (the planner's Eqs. 1-3)
 * `colormap`    - c(q) -> RGB
 * `scene_match` - which packaged scene a recording's furniture markers are
-* `selection_scores` - s(theta) of the selection, recomputed from the scene
+* `selection_scores` - s(theta) of the selection, as recorded (or recomputed from the scene)
 * `polar_plot`  - s(theta) as a polar plot image (matplotlib, Agg)
 * `markers_draw`- visualization_msgs markers as viser primitives
 * `fetch_view`  - the viser scene and panel: robot, world, planned paths, the plot

@@ -4,7 +4,7 @@ they come (the only module of this package that imports rclpy).
 A fetch's goal on /fetch_object/runs or a StageResult of another run (by run_id: the
 executor does not keep the order of messages across topics) clears the paths of the previous
 fetch; each StageResult draws its path; once the run's goal and its selection StageResult are
-both in, the s(theta) plot starts (recomputed, scores_panel) for the object's yaw /objects
+both in, the s(theta) plot shows the recorded scores (scores_panel) for the object's yaw /objects
 gave when the goal came. /joint_states (50 Hz) is drawn at most
 DRAW_PERIOD_S apart.
 """
@@ -128,7 +128,7 @@ class LiveView(Node):
             self.view.plot_md.content = "s(θ): a direct fetch samples only θi"
             return
         show_scores(self.view, self.view.markers, goal.object_name, theta_i,
-                    goal.destination, selection.theta_rad)
+                    goal.destination, selection)
 
     @staticmethod
     def _theta_of(states: Any | None, name: str) -> float | None:

@@ -80,7 +80,7 @@ class Replay:
             self.view.plot_md.content = "s(θ): a direct fetch samples only θi"
             return None
         return show_scores(self.view, rec.markers[0][1], self.object_name, theta_i,
-                           goal.destination if goal else "", selection.theta_rad, wait=wait)
+                           goal.destination if goal else "", selection, wait=wait)
 
     def _object_theta_at_start(self) -> float | None:
         for _, states in self.recording.objects:

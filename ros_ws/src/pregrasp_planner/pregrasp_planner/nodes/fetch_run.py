@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any, Callable, Protocol, Sequence
 import numpy as np
 from pregrasp_msgs.action import (ExecuteTrajectory, FetchObject, PlanReach, PlanRotation,
                                   PlanTransport, SelectTransition)
-from pregrasp_msgs.msg import StageResult, StageTiming
+from pregrasp_msgs.msg import StageResult, StageTiming, TransitionCandidate
 from pregrasp_runtime.goal_feedback import GoalFeedbackPublisher
 from rclpy.clock import Clock
 from sensor_msgs.msg import JointState
@@ -113,11 +113,11 @@ class FetchRun:
 
     def publish(self, stage: str, code: int, message: str = "", trajectory=None,
                 thetas=(), theta: float = 0.0, planning_s: float = 0.0,
-                execution_s: float = 0.0, hand_preshape: str = "") -> None:
+                execution_s: float = 0.0, hand_preshape: str = "", candidates=()) -> None:
         msg = StageResult(run_id=self.run_id, stage=stage, error_code=int(code),
                           error_message=message, theta_rad=float(theta),
                           object_theta_rad=[float(t) for t in thetas],
-                          hand_preshape=hand_preshape,
+                          hand_preshape=hand_preshape, candidates=list(candidates),
                           planning_time_s=float(planning_s), execution_time_s=float(execution_s))
         msg.header.stamp = self.node.get_clock().now().to_msg()
         if trajectory is not None:
@@ -245,7 +245,8 @@ class FetchRun:
             object_name=self.object_name, theta_initial_rad=self.theta_i, method="pregrasp",
             seed=self.seed, destination=self.destination), lambda fb: fb.status)
         self.timing("selection", sel.planning_time_s)
-        self.publish("selection", 0, theta=sel.theta_target_rad, planning_s=sel.planning_time_s)
+        self.publish("selection", 0, theta=sel.theta_target_rad, planning_s=sel.planning_time_s,
+                     candidates=[_without_configurations(c) for c in sel.candidates])
         return _ActionSelection.from_result(sel)
 
     async def plan_rotation(self, theta_initial_rad: float,
@@ -378,3 +379,13 @@ class _ActionSelection:
                                   msgs_to_configurations(c.configurations, 7, "selection"),
                                   np.asarray(c.costs_per_newton, dtype=float),
                                   c.percentile_cost_per_newton) for c in res.candidates))
+
+
+def _without_configurations(candidate: TransitionCandidate) -> TransitionCandidate:
+    """A selection candidate for the recording: theta, N, percentile cost, s(theta) and why it
+    is infeasible; not its configurations (up to hundreds per theta, in the action result)."""
+    return TransitionCandidate(
+        theta_rad=candidate.theta_rad, num_configurations=candidate.num_configurations,
+        percentile_cost_per_newton=candidate.percentile_cost_per_newton, score=candidate.score,
+        infeasible_reason=candidate.infeasible_reason,
+        dropped_for_carry=candidate.dropped_for_carry)
