@@ -27,8 +27,12 @@ CHROMIUM_ARGS = ("--headless=new", "--no-sandbox", "--use-gl=angle", "--use-angl
                  "--disable-background-networking", "--disable-component-update",
                  "--disable-sync")
 SETTLE_POLL_S = 0.5     # between two screenshots compared for "the page stopped changing"
-SETTLE_LIMIT_S = 60.0   # give up waiting for a still page this long after the first shot
+SETTLE_LIMIT_S = 120.0  # give up waiting for a still page this long after the first shot
 #                         (SwiftShader takes ~15 s over the first frame: shader compiles)
+# s for the page to connect to the viser server: a bound, not a wait. 30 s ran out for 2 of
+# 4 screenshots while a benchmark loaded the machine (load 2.5): SwiftShader's first frame and
+# the page's scripts then share two cores with everything else.
+CONNECT_LIMIT_S = 120.0
 
 
 class ChromiumMissing(RuntimeError):
@@ -68,7 +72,8 @@ class ViewBrowser:
                                                      "height": self.height})
         self.page.on("console", lambda m: self.console.append(m.text))
         self.page.goto(self.url)
-        self.page.get_by_text("Connected", exact=False).first.wait_for(timeout=30_000)
+        self.page.get_by_text("Connected", exact=False).first.wait_for(
+            timeout=CONNECT_LIMIT_S * 1000)
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -49,7 +49,8 @@ def polar_image(scores: SelectionScores, note: str = "", size_px: int = 360) -> 
     ax.tick_params(axis="x", labelsize=7)
     ax.legend(loc="lower left", bbox_to_anchor=(-0.12, -0.14), fontsize=7, ncol=4,
               frameon=False)
-    title = f"s(θ), {scores.object_name} ({scores.scene})"
+    title = f"s(θ), {scores.object_name}" + (f" ({scores.scene}, recomputed)" if scores.scene
+                                             else " (as recorded)")
     ax.set_title(title + (f"\n{note}" if note else ""), fontsize=8)
     fig.subplots_adjust(left=0.08, right=0.92, top=0.84, bottom=0.1)
     buf = io.BytesIO()
