@@ -1,14 +1,13 @@
 """Fixtures of the viewer's tests: the synthetic recording (synthetic_recording.py)."""
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import synthetic_recording  # noqa: E402
+# pytest's default import mode puts this folder on the import path, as for tests/graph's
+# graph_utils: no sys.path edit needed.
+import synthetic_recording
 
 
 @pytest.fixture(scope="session")

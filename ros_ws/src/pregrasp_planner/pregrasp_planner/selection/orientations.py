@@ -37,7 +37,7 @@ from pregrasp_planner.selection.carry_travel import (DestinationSolutions, desti
 from pregrasp_planner.selection.candidate import STAGE, Candidate, SelectionConfig, infeasible
 
 __all__ = ["BATCH_POSES", "OrientationEvaluation", "cached_destination_solutions",
-           "evaluate_orientations", "grasp_poses_fast", "world_key"]
+           "evaluate_orientations", "free_grasps", "grasp_poses_fast", "world_key"]
 
 #: Collision-free grasp poses gathered over consecutive orientations before one IK batch: two
 #: of the solver's 32-pose chunks (fewer leave chunks part-empty; more delay the progress
@@ -213,7 +213,7 @@ def evaluate_orientations(ctx: PlanningContext, object_name: str, thetas: np.nda
             block.append(cache.put(key, ev, ev.nbytes))
         else:
             poses = grasp_poses_fast(ctx, object_name, theta, config.grasps_per_region)
-            free = _free_grasps(ctx, poses, poll)
+            free = free_grasps(ctx, poses, poll)
             if not free:
                 ev = OrientationEvaluation.empty(
                     theta, f"the hand collides with the world at all {len(poses)} grasps")
@@ -234,7 +234,7 @@ def _stop(should_stop: Callable[[], bool] | None) -> None:
         raise PlanningCanceled(STAGE)
 
 
-def _free_grasps(ctx: PlanningContext, poses: np.ndarray, poll: Callable[[], None]) -> list[int]:
+def free_grasps(ctx: PlanningContext, poses: np.ndarray, poll: Callable[[], None]) -> list[int]:
     """Indices of the grasp poses (k, 4, 4) where the hand alone is collision-free (the object
     too: the caller placed it at this orientation)."""
     free = []

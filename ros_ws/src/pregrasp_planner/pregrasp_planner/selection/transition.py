@@ -36,7 +36,7 @@ from pregrasp_planner.selection.candidate import (MIN_IK_FREE_STEP_RAD, MIN_THET
                                                   infeasible)
 from pregrasp_planner.selection.carry_travel import (DestinationSolutions, destination_solutions,
                                                      j1_travel_rad)
-from pregrasp_planner.selection.orientations import (cached_destination_solutions,
+from pregrasp_planner.selection.orientations import (cached_destination_solutions, free_grasps,
                                                      evaluate_orientations)
 
 __all__ = ["STAGE", "MIN_THETA_STEP_DEG", "MIN_IK_FREE_STEP_RAD", "SelectionConfig", "Candidate",
@@ -77,7 +77,7 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
     if checker.object_collides(object_name, obj.T_world_object(theta_rad)):
         return infeasible(theta_rad, "object collides with the world at this orientation")
     poses = grasp_poses(ctx, object_name, theta_rad, config.grasps_per_region)
-    free_poses = _free_grasps(ctx, object_name, poses, poll)
+    free_poses = free_grasps(ctx, poses, poll)
     if not free_poses:
         return infeasible(theta_rad,
                           f"the hand collides with the world at all {len(poses)} grasps")
@@ -111,18 +111,6 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
     order = np.argsort(costs, kind="stable")
     return Candidate(theta_rad, Q[order], costs[order], grasp_of[order],
                      percentile_cost, score, "", n_ik, dropped)
-
-
-def _free_grasps(ctx: PlanningContext, object_name: str, poses: np.ndarray,
-                 poll: Callable[[], None]) -> list[int]:
-    """Indices of the grasp poses (k, 4, 4) where the hand alone is collision-free (the
-    object too: the caller placed it at this orientation)."""
-    free = []
-    for i, T in enumerate(poses):
-        poll()
-        if not ctx.checker.hand_collides(T):
-            free.append(i)
-    return free
 
 
 def _collision_free(ctx: PlanningContext, object_name: str, grasp_indices: list[int],
