@@ -20,16 +20,35 @@ def ctx() -> PlanningContext:
     return PlanningContext.from_scene(SCENE)
 
 
-def test_travel_is_the_least_j1_change_within_the_shoulder_branch() -> None:
-    # Grasp 0: solutions at J1 = 1.0 (J2 > 0) and -2.0 (J2 < 0); grasp 1: none.
-    sols = DestinationSolutions((np.array([[1.0, 0.5, 0, 0, 0, 0, 0],
-                                           [-2.0, -0.5, 0, 0, 0, 0, 0]]), np.zeros((0, 7))))
-    Q = np.array([[0.2, 0.1, 0, 0, 0, 0, 0],     # same branch as J1 = 1.0: 0.8
-                  [0.2, -0.1, 0, 0, 0, 0, 0],    # same branch as J1 = -2.0: 2.2 (not 0.8)
-                  [0.2, 0.1, 0, 0, 0, 0, 0]])    # grasp 1 has no solution
-    travel = j1_travel_rad(Q, np.array([0, 0, 1]), sols)
-    assert travel[:2] == pytest.approx([0.8, 2.2])
-    assert travel[2] == math.inf
+def test_travel_is_the_least_j1_change_within_the_shoulder_and_elbow_branch() -> None:
+    # Grasp 0: solutions at J1 = 1.0 (J2 > 0), -2.0 (J2 < 0), 0.3 (J2 > 0 but the elbow
+    # bent the other way: J4 = -1 against a stretch at 0); grasp 1: none.
+    sols = DestinationSolutions((np.array([[1.0, 0.5, 0, 0.5, 0, 0, 0],
+                                           [-2.0, -0.5, 0, 0.5, 0, 0, 0],
+                                           [0.3, 0.5, 0, -1.0, 0, 0, 0]]), np.zeros((0, 7))),
+                                elbow_stretch_rad=0.0)
+    Q = np.array([[0.2, 0.1, 0, 0.2, 0, 0, 0],     # same branches as J1 = 1.0: 0.8 (not 0.1)
+                  [0.2, -0.1, 0, 0.2, 0, 0, 0],    # same as J1 = -2.0: 2.2 (not 0.8)
+                  [0.2, 0.1, 0, -0.2, 0, 0, 0],    # same as J1 = 0.3: 0.1
+                  [0.2, 0.1, 0, 0.2, 0, 0, 0]])    # grasp 1 has no solution
+    travel = j1_travel_rad(Q, np.array([0, 0, 0, 1]), sols)
+    assert travel[:3] == pytest.approx([0.8, 2.2, 0.1])
+    assert travel[3] == math.inf
+
+
+def test_grasps_with_the_elbow_bent_the_other_way_are_dropped_on_the_skillet(ctx) -> None:
+    """The evidence the elbow branch was added for: at 50-80 deg every skillet_counter grasp
+    whose elbow is bent short of full stretch failed its transport; none is left in the
+    selection's configurations there (those of the other branch are)."""
+    from pregrasp_planner.kinematics.branches import elbow_stretch_rad
+    stretch = elbow_stretch_rad(ctx.ik.params)
+    paper = select_transition(ctx, OBJECT, THETA_I)
+    filtered = select_transition(ctx, OBJECT, THETA_I, destination="")
+    for a, b in zip(paper.candidates, filtered.candidates):
+        if not 49.0 < math.degrees(a.theta_rad) % 360.0 < 81.0:
+            continue
+        assert np.any(a.configurations[:, 3] < stretch)  # the paper's set has them
+        assert b.num_configurations > 0 and np.all(b.configurations[:, 3] >= stretch)
 
 
 def test_destination_solutions_put_the_object_in_the_region(ctx) -> None:

@@ -202,11 +202,13 @@ def test_cached_grasp_frames_give_the_same_poses_bit_for_bit() -> None:
 
 def _j1_travel_exhaustive(Q: np.ndarray, grasps: np.ndarray,
                           sols: DestinationSolutions) -> np.ndarray:
-    """The definition: min over same-branch destination solutions of |J1 change|."""
+    """The definition: min over destination solutions in the same shoulder (sign of J2) and
+    elbow (J4 against the stretch) branch of |J1 change|."""
     travel = np.full(len(Q), math.inf)
+    stretch = sols.elbow_stretch_rad
     for i, (q, g) in enumerate(zip(Q, grasps)):
         D = sols.configurations[g]
-        same = (D[:, 1] >= 0.0) == (q[1] >= 0.0)
+        same = ((D[:, 1] >= 0.0) == (q[1] >= 0.0)) & ((D[:, 3] >= stretch) == (q[3] >= stretch))
         if same.any():
             travel[i] = np.min(np.abs(D[same, 0] - q[0]))
     return travel
@@ -218,7 +220,7 @@ def test_j1_travel_by_sorted_lookup_is_the_exhaustive_minimum() -> None:
         decimals = int(rng.integers(0, 3))  # coarse values: ties, J2 == 0, duplicates
         sols = DestinationSolutions(tuple(
             np.round(rng.normal(size=(int(rng.integers(0, 25)), 7)), decimals)
-            for _ in range(int(rng.integers(1, 5)))))
+            for _ in range(int(rng.integers(1, 5)))), elbow_stretch_rad=float(rng.normal()))
         n = int(rng.integers(0, 40))
         Q = np.round(rng.normal(size=(n, 7)), decimals)
         grasps = rng.integers(0, len(sols.configurations), n)

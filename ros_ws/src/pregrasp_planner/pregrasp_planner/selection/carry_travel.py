@@ -9,6 +9,14 @@ J1 cannot wrap (its range is 0.54..5.74 rad, herb.md §4), and leaving the shoul
 passes a singularity, so the J1 travel to the nearest destination IK solution in the same
 shoulder branch is a cheap, purely kinematic predictor of a long, hard transport.
 
+The same holds for the elbow: a grasp with the elbow bent the other way (J4 short of full
+stretch) can reach the destination only through the stretched, singular arm. On skillet_counter
+(issue 13's raised handle) every sampled grasp in that branch at 50-80 deg failed its transport
+in 3 s (10 of 10) and every one in the other branch succeeded (20 of 20, 0.4 s), so a
+destination solution counts only in the same shoulder and elbow branch
+(:mod:`..kinematics.branches`). The wrist branch is left free: grasps of both wrist branches
+succeeded in that sample.
+
 Grasps are fixed in the object frame, so the destination solutions of each grasp do not depend
 on the object's orientation: selection computes them once per query.
 """
@@ -21,6 +29,7 @@ from typing import Callable
 import numpy as np
 
 from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.kinematics.branches import elbow_stretch_rad, ik_branches
 
 __all__ = ["DestinationSolutions", "destination_solutions", "j1_travel_rad"]
 
@@ -31,16 +40,19 @@ class DestinationSolutions:
     of the destination region (collision is not checked: this is a kinematic estimate)."""
 
     configurations: tuple[np.ndarray, ...]
+    elbow_stretch_rad: float  # J4 [rad] of the stretched arm: the elbow branches' boundary
 
-    def sorted_j1(self, grasp_index: int, upper: bool) -> np.ndarray:
+    def sorted_j1(self, grasp_index: int, upper: bool, elbow_out: bool) -> np.ndarray:
         """Ascending J1 values [rad] of grasp ``grasp_index``'s solutions in the shoulder branch
-        J2 >= 0 (``upper``) or J2 < 0; sorted on first use and kept (selection asks for them
-        at every orientation)."""
-        key = (int(grasp_index), bool(upper))
+        J2 >= 0 (``upper``) or J2 < 0 and the elbow branch J4 >= the stretch (``elbow_out``)
+        or below; sorted on first use and kept (selection asks for them at every
+        orientation)."""
+        key = (int(grasp_index), bool(upper), bool(elbow_out))
         table = self.__dict__.setdefault("_sorted_j1", {})  # frozen: no attribute to assign
         if key not in table:
             D = self.configurations[key[0]]
-            table[key] = np.sort(D[(D[:, 1] >= 0.0) == key[1], 0])
+            b = ik_branches(D, self.elbow_stretch_rad)
+            table[key] = np.sort(D[(b[:, 0] == key[1]) & (b[:, 1] == key[2]), 0])
         return table[key]
 
 
@@ -68,14 +80,14 @@ def destination_solutions(ctx: PlanningContext, object_name: str, destination: s
         T_object_grasp = np.linalg.inv(T_world_object) @ T
         sols = ctx.ik.solve_batch(D @ T_object_grasp, free_step_rad=ik_free_step_rad)
         per_grasp.append(np.concatenate([np.zeros((0, 7))] + [s for s in sols if len(s)]))
-    return DestinationSolutions(tuple(per_grasp))
+    return DestinationSolutions(tuple(per_grasp), elbow_stretch_rad(ctx.ik.params))
 
 
 def j1_travel_rad(Q: np.ndarray, grasp_indices: np.ndarray,
                   solutions: DestinationSolutions) -> np.ndarray:
     """(n,) least |J1 change| [rad] from each grasp configuration Q[i] (n, 7) to a destination
     solution of its grasp ``grasp_indices[i]`` in the same shoulder branch (sign of J2, J2 = 0
-    counted as >= 0); inf if there is none.
+    counted as >= 0) and elbow branch (module doc); inf if there is none.
 
     Per grasp and branch the destination J1 values are sorted once (``solutions.sorted_j1``),
     and each configuration looks up its neighbours on either side: rounding is monotone, so the
@@ -86,14 +98,14 @@ def j1_travel_rad(Q: np.ndarray, grasp_indices: np.ndarray,
     travel = np.full(len(Q), math.inf)
     if len(Q) == 0:
         return travel
-    upper = Q[:, 1] >= 0.0
+    b = ik_branches(Q, solutions.elbow_stretch_rad)
     # Rows grouped by (grasp, branch) with one sort: a loop of masks over every grasp would
     # cost grasps x rows (1000 grasps per region).
-    group = 2 * grasp_indices.astype(np.int64) + (~upper)
+    group = 4 * grasp_indices.astype(np.int64) + 2 * (~b[:, 0]) + (~b[:, 1])
     order = np.argsort(group, kind="stable")
     keys, starts = np.unique(group[order], return_index=True)
     for key, rows in zip(keys.tolist(), np.split(order, starts[1:])):
-        values = solutions.sorted_j1(key // 2, key % 2 == 0)
+        values = solutions.sorted_j1(key // 4, (key // 2) % 2 == 0, key % 2 == 0)
         if len(values) == 0:
             continue
         q1 = Q[rows, 0]

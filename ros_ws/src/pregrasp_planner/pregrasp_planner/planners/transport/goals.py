@@ -23,6 +23,7 @@ from wam_description.scene.model import Destination
 from pregrasp_planner.collision.checker import HeldObject
 from pregrasp_planner.collision.model import HELD_CLEARANCE_M
 from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.kinematics.branches import elbow_stretch_rad, ik_branches
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.kinematics.forward import GraspFrameFK
 from pregrasp_planner.planners.transport.cbirrt import ConstrainedSteer
@@ -35,17 +36,11 @@ Sampler = Callable[[np.random.Generator], "np.ndarray | None"]
 _YAWS = np.linspace(-math.pi, math.pi, 12, endpoint=False)  # object yaws tried for carry poses
 
 
-def _elbow_stretch_rad(ctx: PlanningContext) -> float:
-    """q4 of the largest shoulder-wrist distance: |p_w|^2 = K + A cos q4 + B sin q4 (ik.py)."""
-    (_, _, _), (_, _, _), (a3, _, d3), (a4, _, _), (_, _, d5), _, _ = ctx.ik.params.dh
-    return math.atan2(2.0 * (a3 * d5 - d3 * a4), 2.0 * (a3 * a4 + d3 * d5))
-
-
 def ik_branch(ctx: PlanningContext, Q: np.ndarray) -> np.ndarray:
     """IK branch (k, 3) of configurations (k, 7): shoulder (q2 >= 0), elbow (q4 beyond full
-    stretch), wrist (q6 >= 0). Changing branch means passing a singularity."""
-    return np.stack([Q[:, 1] >= 0.0, Q[:, 3] >= _elbow_stretch_rad(ctx), Q[:, 5] >= 0.0],
-                    axis=1)
+    stretch), wrist (q6 >= 0) (:mod:`..kinematics.branches`). Changing branch means passing a
+    singularity."""
+    return ik_branches(Q, elbow_stretch_rad(ctx.ik.params))
 
 
 def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObject,
