@@ -10,12 +10,17 @@ from wam_description.models import WamModel, load_wam
 from wam_description.scene import Scene, load_scene
 from wam_description.scene.model import ObjectModel, Destination
 
-from pregrasp_planner.collision.checker import CollisionChecker
+from pregrasp_planner.collision.checker import CollisionChecker, HandShape, shape_key
+from pregrasp_planner.collision.finger_closure import FingerClosure
 from pregrasp_planner.collision.hand_sweep import HandSweep
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.kinematics.ik import IkSolver, WamIkParameters
 from pregrasp_planner.kinematics.payload import PayloadConfig, PayloadModel
 from pregrasp_planner.selection.cache import SelectionCache
+
+
+#: How many hand shapes' holding checkers a context keeps (each ~30 ms to build, a few MB).
+HOLDING_CHECKERS_KEPT = 4
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,10 +47,33 @@ class PlanningContext:
 
     @functools.cached_property
     def holding_checker(self) -> CollisionChecker:
-        """A second checker, with the hand 'closed' around a held object (transport, and the
-        reach's test that the hand can close at a grasp), made on first use, so that
+        """A second checker, with the hand 'closed' around a held object (the reach's quick
+        test that the hand can close at a sampled grasp), made on first use, so that
         ``checker``'s preshape is left alone."""
         return CollisionChecker(self.wam, self.scene, "closed")
+
+    @functools.cached_property
+    def _holding_checkers(self) -> dict:
+        return {}
+
+    def holding_checker_for(self, hand_shape: HandShape) -> CollisionChecker:
+        """A checker with the hand in ``hand_shape`` (a grasp's fingers where they stopped on
+        the object, :class:`.GraspClosure`): the transport's. Made on first use (~30 ms); the
+        last :data:`HOLDING_CHECKERS_KEPT` shapes are kept."""
+        key = shape_key(hand_shape)
+        checkers = self._holding_checkers
+        if key not in checkers:
+            while len(checkers) >= HOLDING_CHECKERS_KEPT:
+                checkers.pop(next(iter(checkers)))
+            checkers[key] = CollisionChecker(self.wam, self.scene, dict(hand_shape) if
+                                             not isinstance(hand_shape, str) else hand_shape)
+        return checkers[key]
+
+    @functools.cached_property
+    def finger_closure(self) -> FingerClosure:
+        """The fingers' closing and opening sweeps (:mod:`.collision.finger_closure`): where a
+        grasp's fingers stop on the object and whether they can close and open there."""
+        return FingerClosure(self.wam, self.scene)
 
     @functools.cached_property
     def selection_cache(self) -> SelectionCache:

@@ -27,7 +27,7 @@ from pregrasp_planner.collision.model import (HELD_CLEARANCE_M, HELD_OBJECT_VS_A
                                               SUPPORT_CLEARANCE_M, HeldObject, group_of)
 from pregrasp_planner.collision.fcl_backend import FclChecker, make_geometry
 
-__all__ = ["CollisionChecker", "HeldObject", "CONTACT_MARGIN_M", "NEAR_FURNITURE_M",
+__all__ = ["CollisionChecker", "HandShape", "shape_key", "HeldObject", "CONTACT_MARGIN_M", "NEAR_FURNITURE_M",
            "SUPPORT_CLEARANCE_M", "HELD_CLEARANCE_M", "SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM",
            "make_geometry"]
 
@@ -49,7 +49,7 @@ _BODY_QUERIES: tuple[tuple[str, tuple[str, ...]], ...] = tuple(
 HandShape = Union[str, Mapping[str, float]]
 
 
-def _shape_key(shape: HandShape) -> Hashable:
+def shape_key(shape: HandShape) -> Hashable:
     """A dictionary key for a hand shape (angle mappings are not hashable)."""
     return shape if isinstance(shape, str) else tuple(sorted(shape.items()))
 
@@ -148,7 +148,7 @@ class CollisionChecker:
         counting as contact); 'carried' / 'carried_near' the same with ``held`` carried: its
         support ordinary furniture, held-vs-world pairs HELD_CLEARANCE_M (+ NEAR_FURNITURE_M
         for near); one held object cached per kind."""
-        shape = _shape_key(preshape)
+        shape = shape_key(preshape)
         if held is not None:
             cached = self._held_geometries.get(kind)
             if cached is not None and cached[0] == shape and cached[1] is held:
