@@ -31,7 +31,7 @@ def _cache_dir(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.Mon
 @pytest.fixture(scope="module")
 def ctxs() -> dict[str, PlanningContext]:
     return {name: PlanningContext.from_scene(name)
-            for name in ("skillet_counter", "kettle_counter")}
+            for name in ("skillet_counter", "kettle_counter", "watering_can_plant")}
 
 
 def _validate(ctx: PlanningContext, result: RotationResult, object_name: str, theta_i: float,
@@ -160,13 +160,11 @@ def test_expansions_exhausted_for_a_large_turn(ctxs, direction: str) -> None:
         plan_caging_rotation(ctx, "skillet", theta_i, theta_i + math.radians(60), config=cfg)
     err = info.value
     assert err.code == ErrorCode.EXPANSIONS_EXHAUSTED and "best theta" in err.reason
-    # One line per search (per direction with 'both'), or the reason of a preshape that never
-    # searched: over the table the 'cage' fingers cannot close from the approach's shape
-    # (they sweep into it), so only 'spread_cage' searches.
+    # One line per search: per preshape, and per direction with 'both' (the hook cage fails
+    # first, then the spread cage is tried, and it fails the same way).
     searches = 2 if direction == "both" else 1
-    assert [d.split(":")[0] for d in err.details] == ["cage"] + ["spread_cage"] * searches
-    assert "can arrive at and close from" in err.details[0]
-    assert all("turning" in d for d in err.details[1:])
+    assert [d.split(":")[0] for d in err.details] == ["cage"] * searches + ["spread_cage"] * searches
+    assert all("turning" in d for d in err.details)
 
 
 def test_a_grazing_edge_is_dropped_and_the_search_goes_on(ctxs, monkeypatch) -> None:
@@ -261,25 +259,24 @@ def test_watering_can_turns_with_the_spread_cage() -> None:
     _validate(ctx, result, "watering_can", theta_i, theta_t)
 
 
-def test_the_spread_cage_turns_the_skillet_where_the_hook_cannot(ctxs) -> None:
+def test_the_spread_cage_turns_the_watering_can_where_the_hook_cannot(ctxs) -> None:
     """The second caging preshape (F1/F2 spread to face each other across the bar, F3 open) is
-    tried when the hook cage fails: with the skillet's handle just over the counter the hook's
-    fingers cannot close from the approach's shape without sweeping into it at any caging
-    grasp, the spread cage's can, and that rotation passes the referee's caging test for the
-    preshape it reports."""
-    ctx = ctxs["skillet_counter"]
-    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
-    theta_t = theta_i + math.radians(60.0)
+    tried when the hook cage fails: with the watering can presented at 330 deg (found by a 30 deg
+    sweep of every scene) none of its 104 hook-cage grasps has a collision-free configuration
+    the hand can arrive at and close from, the spread cage's has, and that rotation passes the
+    referee's caging test for the preshape it reports."""
+    ctx = ctxs["watering_can_plant"]
+    theta_i, theta_t = math.radians(330.0), math.radians(370.0)
     with pytest.raises(PlanningError) as info:
-        plan_caging_rotation(ctx, "skillet", theta_i, theta_t,
+        plan_caging_rotation(ctx, "watering_can", theta_i, theta_t,
                              config=RotationConfig(hand_preshapes=("cage",)))
     assert info.value.code == ErrorCode.NOT_CAGEABLE and "'cage'" in info.value.reason
-    result = plan_caging_rotation(ctx, "skillet", theta_i, theta_t, seed=0)
+    result = plan_caging_rotation(ctx, "watering_can", theta_i, theta_t, seed=0)
     assert result.hand_preshape == "spread_cage" == result.caging_set.preshape
-    _validate(ctx, result, "skillet", theta_i, theta_t)
+    _validate(ctx, result, "watering_can", theta_i, theta_t)
     # The hook cage's referee test does not accept the spread cage's path: the preshape matters.
     scene = load_scene(ctx.scene.name)
-    assert pv.check_rotation(result.path, result.object_thetas, ctx.wam, scene, "skillet",
+    assert pv.check_rotation(result.path, result.object_thetas, ctx.wam, scene, "watering_can",
                              theta_i, theta_t, preshape="cage") != []
 
 

@@ -38,26 +38,28 @@ furniture:
 objects:
   skillet:
     # 10" skillet: pan 0.26 m diameter, 0.05 m deep; handle 0.20 m long, 0.025 m thick,
-    # horizontal, radial out from the pan, 0.045 m above the table. 1.2 kg.
+    # horizontal, radial out from the pan, its axis 0.085 m above the table on a riser at the
+    # rim (see skillet_counter.yaml for why not lower). 1.2 kg.
     mass_kg: 1.2
     support: table_top
-    pivot_xy_world: [0.670, 0.050]   # scripts/layout_scenes: 0.67 m in front of herb_base, +0.050 m to its left
+    pivot_xy_world: [0.650, 0.050]   # scripts/layout_scenes: 0.65 m in front of herb_base, +0.050 m to its left
     theta_initial_deg: 25            # handle pointing away from the robot
     upright_tolerance_deg: 10        # paper, Sec. V-A
     handle: handle
     handle_axis: horizontal
     geometry:
       pan:    {kind: cylinder, radius: 0.13, length: 0.05, pose: {xyz: [0, 0, 0.025], rpy: [0, 0, 0]}}
-      handle: {kind: cylinder, radius: 0.0125, length: 0.20, pose: {xyz: [0.22, 0, 0.045], rpy_deg: [0, 90, 0]}}
+      handle: {kind: cylinder, radius: 0.0125, length: 0.20, pose: {xyz: [0.22, 0, 0.085], rpy_deg: [0, 90, 0]}}
+      riser:  {kind: box, size: [0.03, 0.025, 0.045], pose: {xyz: [0.135, 0, 0.0625], rpy: [0, 0, 0]}}
     # Handle frame w: on the handle axis 0.25 m from the centre, x outward along the handle,
     # z down (palm from above). See skillet_counter.yaml.
     grasp_regions:
       power:
-        T0_w: {xyz: [0.25, 0, 0.045], rpy_deg: [180, 0, 0]}
+        T0_w: {xyz: [0.25, 0, 0.085], rpy_deg: [180, 0, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
         bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-90, 90], [0, 0], [0, 0]]}
       power_flipped:
-        T0_w: {xyz: [0.25, 0, 0.045], rpy_deg: [180, 0, 0]}
+        T0_w: {xyz: [0.25, 0, 0.085], rpy_deg: [180, 0, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy_deg: [0, 0, 180]}
         bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-90, 90], [0, 0], [0, 0]]}
     # No caging region: the planner generates caging grasps from the handle's geometry and the

@@ -33,18 +33,22 @@ furniture:
 objects:
   skillet:
     # 10" skillet: pan 0.26 m diameter, 0.05 m deep; straight handle 0.20 m long (from the
-    # rim), 0.025 m thick, horizontal, radial out from the pan, 0.045 m above the table.
+    # rim), 0.025 m thick, horizontal, radial out from the pan, its axis 0.085 m above the
+    # table, on a riser at the rim (skillet handles rise from the rim). Not at the rim's
+    # 0.045 m: a BarrettHand closing on a bar that low from above sweeps its fingertips 25 mm
+    # through the table before they reach it (collision/finger_closure.py; issue 13 item 2).
     # 1.2 kg (aluminium-clad steel).
     mass_kg: 1.2
     support: table_top
-    pivot_xy_world: [0.680, -0.050]  # scripts/layout_scenes: 0.68 m in front of herb_base, -0.050 m to its left
+    pivot_xy_world: [0.670, -0.050]  # scripts/layout_scenes: 0.67 m in front of herb_base, -0.050 m to its left
     theta_initial_deg: -10           # handle (object +x) pointing away from the robot
     upright_tolerance_deg: 10        # paper, Sec. V-A
     handle: handle
     handle_axis: horizontal
     geometry:   # object frame: pan centre, z = 0 on the table, +x along the handle
       pan:    {kind: cylinder, radius: 0.13, length: 0.05, pose: {xyz: [0, 0, 0.025], rpy: [0, 0, 0]}}
-      handle: {kind: cylinder, radius: 0.0125, length: 0.20, pose: {xyz: [0.22, 0, 0.045], rpy_deg: [0, 90, 0]}}
+      handle: {kind: cylinder, radius: 0.0125, length: 0.20, pose: {xyz: [0.22, 0, 0.085], rpy_deg: [0, 90, 0]}}
+      riser:  {kind: box, size: [0.03, 0.025, 0.045], pose: {xyz: [0.135, 0, 0.0625], rpy: [0, 0, 0]}}
     # TSRs for the bh_grasp frame. w is the handle frame: origin on the handle axis 0.25 m from
     # the pan centre (the outer half of the handle, where a hand holds it), x = along the
     # handle (outward), z = down (palm from above). Power grasp: handle along hand x, grasp
@@ -53,11 +57,11 @@ objects:
     # over the top to the other; rolls at which the open hand meets the table are refused by the collision check.
     grasp_regions:
       power:
-        T0_w: {xyz: [0.25, 0, 0.045], rpy_deg: [180, 0, 0]}
+        T0_w: {xyz: [0.25, 0, 0.085], rpy_deg: [180, 0, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy: [0, 0, 0]}
         bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-90, 90], [0, 0], [0, 0]]}
       power_flipped:   # hand turned 180 deg about its approach axis (thumb on the other side)
-        T0_w: {xyz: [0.25, 0, 0.045], rpy_deg: [180, 0, 0]}
+        T0_w: {xyz: [0.25, 0, 0.085], rpy_deg: [180, 0, 0]}
         Tw_e: {xyz: [0, 0, 0], rpy_deg: [0, 0, 180]}
         bounds: {xyz: [[-0.03, 0.03], [0, 0], [0, 0]], rpy_deg: [[-90, 90], [0, 0], [0, 0]]}
     # No caging region: the planner generates caging grasps from the handle's geometry and the
