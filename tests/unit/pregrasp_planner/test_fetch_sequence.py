@@ -54,7 +54,12 @@ class FakeStages:
     rotation_code: ErrorCode | None = None
     reach_codes: list[ErrorCode] = field(default_factory=list)
     rotation_end_error_rad: float = 0.0  # where the executed rotation leaves the object
+    start_code: ErrorCode | None = None  # the start check refuses the arm's start
     calls: list[tuple] = field(default_factory=list)
+
+    async def check_start(self) -> None:
+        if self.start_code is not None:
+            raise PlanningError("start", self.start_code, "fake")
 
     async def select(self) -> _Selection:
         self.calls.append(("select",))
@@ -101,6 +106,16 @@ def test_the_allow_list_is_the_documented_one() -> None:
     assert ROTATION_FALLBACK_CODES == ALLOWED
     assert not ROTATION_FALLBACK_CODES & {ErrorCode.CANCELED, ErrorCode.INVALID_GOAL,
                                           ErrorCode.INTERNAL_ERROR, ErrorCode.NODE_UNAVAILABLE}
+
+
+@pytest.mark.parametrize("method", ["pregrasp", "direct"])
+def test_a_start_the_check_refuses_ends_the_fetch_before_anything_is_planned(method) -> None:
+    """Issue 15: a start in collision was refused by the reach, after selection and rotation
+    had been planned (7.35 s); the start check runs first, for both methods."""
+    stages = FakeStages(start_code=ErrorCode.START_IN_COLLISION)
+    outcome = run_sync(run_fetch(stages, FetchRequest(method, THETA_I, 60.0, 10.0)))
+    assert outcome.failure.code == ErrorCode.START_IN_COLLISION
+    assert outcome.failure.stage == "start" and stages.calls == []
 
 
 def test_a_rotation_runs_before_the_reach_to_q_t() -> None:
@@ -208,7 +223,7 @@ def test_the_library_and_the_orchestrator_run_this_one_sequence() -> None:
     assert fetch_run.run_fetch is sequence.run_fetch
     assert pipeline.run_fetch is sequence.run_fetch
     protocol = {n for n, f in inspect.getmembers(FetchStages, inspect.iscoroutinefunction)}
-    assert len(protocol) == 9
+    assert len(protocol) == 10
     for implementation in (fetch_run.FetchRun, pipeline._LibraryStages):
         for name in protocol:
             assert inspect.iscoroutinefunction(getattr(implementation, name)), name

@@ -89,8 +89,8 @@ def _caging_states(ctx: PlanningContext, preshape: str, count: int
 
 
 def test_a_blocked_sweep_is_one_fcl_finds_in_contact_and_a_clear_one_is_not(ctx) -> None:
-    # The skillet's handle lies 2-3 cm over the table: palm down, the curling fingers of the
-    # 'cage' reach below their final tips on the way and into the table top.
+    # The skillet's handle lies 6-7 cm over the table: palm down, the curling fingers reach
+    # below their final tips on the way, into the table top at some caging poses and not others.
     T_wo = ctx.object("skillet").T_world_object(THETA_I)
     verdicts = {}
     for preshape in (CAGE_PRESHAPE, "spread_cage"):
@@ -106,8 +106,8 @@ def test_a_blocked_sweep_is_one_fcl_finds_in_contact_and_a_clear_one_is_not(ctx)
             else:  # a real contact, between the ends (both ends were checked free)
                 assert hits and all(0.0 < s < 1.0 for s, _ in hits), (preshape, hits[:3])
                 assert any("bh_link" in a or "bh_link" in b for _, (a, b) in hits)
-    assert not any(verdicts[CAGE_PRESHAPE]), "expected the cage's sweep blocked over the table"
-    assert any(verdicts["spread_cage"]), "expected some spread_cage sweeps clear"
+    every = verdicts[CAGE_PRESHAPE] + verdicts["spread_cage"]
+    assert any(every) and not all(every), "expected both clear and blocked sweeps"
 
 
 def test_every_rotation_start_lets_the_open_hand_close_to_its_cage(ctx) -> None:

@@ -101,6 +101,27 @@ def test_failures_are_reported_with_their_stage(ctx) -> None:
         ErrorCode.GOAL_IN_COLLISION, ErrorCode.GOAL_UNREACHABLE, ErrorCode.TIMEOUT)
 
 
+def test_a_start_in_collision_is_refused_before_anything_is_planned(ctx) -> None:
+    """The start check (task.start_check): the plan names the colliding pair at stage
+    'start' and holds no stage, not even the selection (issue 15: fail fast)."""
+    from pregrasp_planner.collision.checker import CollisionChecker
+    checker = CollisionChecker(ctx.wam, load_scene(SCENE), "open")
+    rng = np.random.default_rng(4)
+    q = next(q for q in rng.uniform(ctx.wam.q_lower, ctx.wam.q_upper, (500, 7))
+             if not checker.is_valid(q) and "furniture/" in " ".join(
+                 checker.first_collision(q) or ()))
+    for method in ("pregrasp", "direct"):
+        plan = plan_fetch(ctx, OBJECT, method=method, q_start=q)
+        assert not plan.success and plan.stages == ()
+        assert (plan.failure.stage, plan.failure.code) == ("start", ErrorCode.START_IN_COLLISION)
+        assert "furniture/" in plan.failure.reason and "robot/" in plan.failure.reason
+    outside = np.array(ctx.wam.q_home, dtype=float)
+    outside[3] = ctx.wam.q_upper[3] + 0.1
+    plan = plan_fetch(ctx, OBJECT, q_start=outside)
+    assert (plan.failure.stage, plan.failure.code) == ("start", ErrorCode.START_OUT_OF_LIMITS)
+    assert "wam_j4" in plan.failure.reason
+
+
 @pytest.mark.parametrize("kwargs, code", [
     (dict(method="sideways"), ErrorCode.INVALID_GOAL),
     (dict(destination="attic"), ErrorCode.UNKNOWN_DESTINATION),

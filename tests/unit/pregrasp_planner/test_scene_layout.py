@@ -37,14 +37,19 @@ def test_the_committed_scene_is_where_the_rule_puts_its_object(layouts, name: st
 def _direct_grasps_with_handle_away(ctx: PlanningContext, name: str, config: LayoutConfig
                                     ) -> int:
     """Collision-free IK solutions of the grasp regions' poses, handle along herb_base +x,
-    counted without the selector: region grids, IK and the arm check called one by one."""
+    counted without the selector: region grids, IK, the arm check and the hand's closing sweep
+    called one by one (a grasp whose fingers cannot close without touching the world is no
+    grasp, issue 13 item 2)."""
     obj = ctx.scene.objects[name]
     theta = float(geo.yaw_of(ctx.scene.T_world_base))
+    T_world_object = obj.T_world_object(theta)
     count = 0
-    ctx.checker.set_object_pose(name, obj.T_world_object(theta))  # the open hand avoids it too
+    ctx.checker.set_object_pose(name, T_world_object)  # the open hand avoids it too
     for region in obj.grasp_regions_world(theta):
         for T in region.grid((1, 1, 1, config.grasps_per_region, 1, 1)):
             if ctx.checker.hand_collides(T):
+                continue
+            if not ctx.finger_closure.close(T, name, T_world_object).clear:
                 continue
             for q in ctx.ik.solve(T, free_step_rad=config.ik_free_step_rad):
                 count += bool(ctx.checker.is_valid(q))

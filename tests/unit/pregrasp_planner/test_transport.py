@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 
 import numpy as np
 import pinocchio as pin
@@ -50,7 +49,10 @@ class Setup:
         task = self.ctx.scene.default_task
         self.obj = self.ctx.scene.objects[task.object]
         self.destination = task.destination
-        sel = select_transition(self.ctx, self.obj.name, self.obj.theta_initial_rad)
+        # As the fetch selects: with the destination, so the J1/elbow carry-travel filter
+        # applies (without it the skillet_counter grasp at 60 deg is one no transport leaves).
+        sel = select_transition(self.ctx, self.obj.name, self.obj.theta_initial_rad,
+                                destination=self.destination)
         lo, hi = self.ctx.wam.q_lower[0], self.ctx.wam.q_upper[0]
         self.q_grasp = next(q for q in sel.target_configurations
                             if min(q[0] - lo, hi - q[0]) >= 1.0)
@@ -302,7 +304,7 @@ def test_destination_inside_the_counter_is_goal_in_collision(setups):
     assert err.value.code == ErrorCode.GOAL_IN_COLLISION
 
 
-def test_time_limit_and_cancel(setups):
+def test_time_limit_and_cancel(setups, monkeypatch):
     s = get(setups, "skillet_cabinet")
     with pytest.raises(PlanningError) as err:
         s.plan(config=TransportConfig(time_limit_s=1e-3))
@@ -310,6 +312,18 @@ def test_time_limit_and_cancel(setups):
     with pytest.raises(PlanningCanceled) as err:
         s.plan(should_stop=lambda: True)
     assert err.value.code == ErrorCode.CANCELED
-    deadline = time.perf_counter() + 0.3  # a cancel while CBiRRT runs
+    # A cancel while CBiRRT runs: the stop turns true once the search has been entered (a
+    # deadline would race the search, which often takes under 0.3 s now). skillet_counter's
+    # seed 1 is one whose straight chain does not reach the goals, so CBiRRT runs.
+    import pregrasp_planner.planners.transport.planner as transport_planner
+    entered: list[bool] = []
+    search = transport_planner.cbirrt
+
+    def tracked(*args, **kwargs):
+        entered.append(True)
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(transport_planner, "cbirrt", tracked)
     with pytest.raises(PlanningCanceled):
-        s.plan(seed=2, should_stop=lambda: time.perf_counter() > deadline)
+        get(setups, "skillet_counter").plan(seed=1, should_stop=lambda: bool(entered))
+    assert entered

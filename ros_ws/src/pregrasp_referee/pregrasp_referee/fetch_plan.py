@@ -38,7 +38,9 @@ def validate_fetch_plan(wam: WamModel, scene: Scene, plan: Any, *,
         T_grasp_object=plan.T_grasp_object, max_step_rad=max_step_rad,
         junction_tol_rad=junction_tol_rad,
         # A stage plan that records its lift says how long it is; else the referee infers it.
-        transport_lift_points=getattr(transport, "lift_points", None))
+        transport_lift_points=getattr(transport, "lift_points", None),
+        # the fingers where the planner says they stopped on the object, if it says
+        transport_hand=dict(getattr(transport, "hand_shape", {})) or "closed")
     first = plan.stages[1] if plan.stages[0].name == "selection" else plan.stages[0]
     approach = stage.get("approach")
     if approach is not None:

@@ -306,7 +306,8 @@ def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
                   reach_path: np.ndarray | None = None, transport_path: np.ndarray | None = None,
                   T_grasp_object: np.ndarray | None = None, tol_rad: float | None = None,
                   max_step_rad: float = 0.05, junction_tol_rad: float = 1e-3,
-                  transport_lift_points: int | None = None) -> list[str]:
+                  transport_lift_points: int | None = None,
+                  transport_hand: Preshape = "closed") -> list[str]:
     """Every check for a pipeline result given as plain arrays; messages prefixed by stage.
 
     Stages (each optional): rotation (caging preshape ``rotation_preshape``, object turning
@@ -314,7 +315,8 @@ def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
     (open hand, object standing at theta_t, or theta_i without a rotation), transport (closed
     hand, object held by T_grasp_object, ending in ``destination``; tol_rad defaults to the
     object's upright tolerance; ``transport_lift_points``: its leading rows that lift the
-    object off its support, None = inferred). Consecutive stages must meet within
+    object off its support, None = inferred; ``transport_hand``: the hand holding it, a
+    preshape name or finger angles [rad]). Consecutive stages must meet within
     junction_tol_rad.
     """
     obj = scene.objects[object_name]
@@ -346,7 +348,7 @@ def validate_plan(wam: WamModel, scene: Scene, object_name: str, *,
         if T_grasp_object is None or destination is None:
             raise ValueError("a transport needs T_grasp_object and destination")
         stages.append(("transport", transport_path))
-        add("transport", check_collision_free(transport_path, wam, scene, preshape="closed",
+        add("transport", check_collision_free(transport_path, wam, scene, preshape=transport_hand,
                                               object_name=object_name,
                                               T_grasp_object=T_grasp_object))
         add("transport", check_transport(

@@ -37,7 +37,8 @@ from pregrasp_planner.selection.carry_travel import (DestinationSolutions, desti
 from pregrasp_planner.selection.candidate import STAGE, Candidate, SelectionConfig, infeasible
 
 __all__ = ["BATCH_POSES", "OrientationEvaluation", "cached_destination_solutions",
-           "evaluate_orientations", "free_grasps", "grasp_poses_fast", "world_key"]
+           "evaluate_orientations", "free_grasps", "grasp_poses_fast",
+           "no_configuration_reason", "world_key"]
 
 #: Collision-free grasp poses gathered over consecutive orientations before one IK batch: two
 #: of the solver's 32-pose chunks (fewer leave chunks part-empty; more delay the progress
@@ -234,6 +235,15 @@ def _stop(should_stop: Callable[[], bool] | None) -> None:
         raise PlanningCanceled(STAGE)
 
 
+def no_configuration_reason(n_ik: int, blocked: list[str]) -> str:
+    """Why an orientation with ``n_ik`` IK solutions kept none: the closing hand (``blocked``:
+    what each grasp whose solutions were free would hit) or collisions."""
+    if blocked:
+        return (f"the hand cannot close without touching the world at the {len(blocked)} "
+                f"grasp(s) with collision-free solutions ({blocked[0]})")
+    return f"all {n_ik} IK solutions collide"
+
+
 def free_grasps(ctx: PlanningContext, poses: np.ndarray, poll: Callable[[], None]) -> list[int]:
     """Indices of the grasp poses (k, 4, 4) where the hand alone is collision-free (the object
     too: the caller placed it at this orientation)."""
@@ -266,17 +276,27 @@ def _solve_and_check(ctx: PlanningContext, object_name: str, pending: list[_Pend
             ev = OrientationEvaluation.empty(p.theta_rad, f"no IK solution for any of "
                                              f"{len(p.grasp_indices)} collision-free grasps")
         else:
-            ctx.checker.set_object_pose(object_name, obj.T_world_object(p.theta_rad))
-            kept, grasp_of = [], []
-            for grasp_index, grasp_sols in zip(p.grasp_indices, sols):
+            T_world_object = obj.T_world_object(p.theta_rad)
+            ctx.checker.set_object_pose(object_name, T_world_object)
+            kept, grasp_of, blocked = [], [], []
+            for grasp_index, T_grasp, grasp_sols in zip(p.grasp_indices, p.poses, sols):
+                free = []
                 for q in grasp_sols:
                     poll()
                     if ctx.checker.is_valid(q):
-                        kept.append(q)
-                        grasp_of.append(grasp_index)
+                        free.append(q)
+                # a grasp whose closing fingers pass through the table is no grasp (issue 13.2)
+                why = ctx.finger_closure.close(T_grasp, object_name, T_world_object).blocked_by \
+                    if free else ""
+                if why:
+                    blocked.append(why)
+                    continue
+                kept += free
+                grasp_of += [grasp_index] * len(free)
             counts["collision_checks"] = counts.get("collision_checks", 0) + n_ik
+            counts["hand_cannot_close"] = counts.get("hand_cannot_close", 0) + len(blocked)
             ev = (OrientationEvaluation.of(p.theta_rad, kept, grasp_of, "", n_ik) if kept else
-                  OrientationEvaluation.empty(p.theta_rad, f"all {n_ik} IK solutions collide",
+                  OrientationEvaluation.empty(p.theta_rad, no_configuration_reason(n_ik, blocked),
                                               n_ik))
         p.evaluation = ev
         ctx.selection_cache.put(p.key, ev, ev.nbytes)

@@ -37,6 +37,7 @@ from pregrasp_planner.selection.candidate import (MIN_IK_FREE_STEP_RAD, MIN_THET
 from pregrasp_planner.selection.carry_travel import (DestinationSolutions, destination_solutions,
                                                      j1_travel_rad)
 from pregrasp_planner.selection.orientations import (cached_destination_solutions, free_grasps,
+                                                     no_configuration_reason,
                                                      evaluate_orientations)
 
 __all__ = ["STAGE", "MIN_THETA_STEP_DEG", "MIN_IK_FREE_STEP_RAD", "SelectionConfig", "Candidate",
@@ -89,10 +90,12 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
     if n_ik == 0:
         return infeasible(theta_rad,
                           f"no IK solution for any of {len(free_poses)} collision-free grasps")
-    kept, grasp_of = _collision_free(ctx, object_name, free_poses, solutions, poll)
+    kept, grasp_of, blocked = _collision_free(ctx, object_name, theta_rad, poses, free_poses,
+                                              solutions, poll)
     counts["collision_checks"] = counts.get("collision_checks", 0) + n_ik
+    counts["hand_cannot_close"] = counts.get("hand_cannot_close", 0) + len(blocked)
     if not kept:
-        return infeasible(theta_rad, f"all {n_ik} IK solutions collide", n_ik)
+        return infeasible(theta_rad, no_configuration_reason(n_ik, blocked), n_ik)
     Q, grasp_of = np.array(kept), np.array(grasp_of)
     dropped = 0
     if carry is not None and math.isfinite(config.carry_travel_slack_rad):
@@ -113,19 +116,28 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
                      percentile_cost, score, "", n_ik, dropped)
 
 
-def _collision_free(ctx: PlanningContext, object_name: str, grasp_indices: list[int],
-                    solutions: list[np.ndarray], poll: Callable[[], None]
-                    ) -> tuple[list[np.ndarray], list[int]]:
+def _collision_free(ctx: PlanningContext, object_name: str, theta_rad: float,
+                    poses: np.ndarray, grasp_indices: list[int], solutions: list[np.ndarray],
+                    poll: Callable[[], None]) -> tuple[list[np.ndarray], list[int], list[str]]:
     """The collision-free IK solutions (the open hand clear of the object too: these are the
-    reach's goals, see planners.reach.planner) and their grasp index, in grasp order."""
-    kept, grasp_of = [], []
+    reach's goals, see planners.reach.planner) of the grasps where the hand can close, their
+    grasp index, in grasp order, and what the closing hand hit at the other grasps."""
+    T_world_object = ctx.object(object_name, STAGE).T_world_object(theta_rad)
+    kept, grasp_of, blocked = [], [], []
     for grasp_index, sols in zip(grasp_indices, solutions):
+        free = []
         for q in sols:
             poll()
             if ctx.checker.is_valid(q):
-                kept.append(q)
-                grasp_of.append(grasp_index)
-    return kept, grasp_of
+                free.append(q)
+        why = ctx.finger_closure.close(poses[grasp_index], object_name,
+                                       T_world_object).blocked_by if free else ""
+        if why:
+            blocked.append(why)
+            continue
+        kept += free
+        grasp_of += [grasp_index] * len(free)
+    return kept, grasp_of, blocked
 
 
 def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad: float,

@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -30,6 +30,7 @@ from pregrasp_planner.planners.transport.config import TransportConfig
 from pregrasp_planner.planners.transport.planner import TransportResult, plan_transport
 from pregrasp_planner.selection.transition import SelectionConfig, SelectionResult, select_transition
 from pregrasp_planner.task.rules import TARGET_REACH_TIME_LIMIT_S
+from pregrasp_planner.task.start_check import check_start
 from pregrasp_planner.task.sequence import (FetchRequest, Method, PlannedStage, run_fetch,
                                             run_sync)
 from pregrasp_planner.trajectory import PathEvaluation, evaluate_path
@@ -68,8 +69,10 @@ class StagePlan:
         hand_preshape: the hand during the stage: the approach's (pre_cage, pre_spread_cage)
             for the approach, the caging preshape for the rotation (the hand closes to it
             where the approach ends);
-            '' for the other stages, whose hand is 'open' for the reach and 'closed' for the
-            transport.
+            '' for the other stages, whose hand is 'open' for the reach and, for the
+            transport, closed on the object as ``hand_shape`` says.
+        hand_shape: the reach's grasp and the transport's hold: the eight hand joint angles
+            [rad] with the fingers where they stopped on the object (empty for the others).
     """
 
     name: str
@@ -77,6 +80,7 @@ class StagePlan:
     planning_time_s: float
     object_thetas: np.ndarray = field(default_factory=lambda: np.zeros(0))
     hand_preshape: str = ""
+    hand_shape: Mapping[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)
@@ -141,6 +145,15 @@ class _LibraryStages:
         progress = self._progress
         return None if progress is None else (lambda f, text: progress(stage, f, text))
 
+    async def check_start(self) -> None:
+        """The arm's start with the hand open and the object standing at theta_i."""
+        checker, obj = self.ctx.checker, self.ctx.object(self.object_name)
+        checker.set_object_pose(self.object_name, obj.T_world_object(self.theta_initial_rad))
+        try:
+            check_start(checker, self.q)
+        finally:  # the checker's world as the scene presents it (as the planners leave it)
+            checker.set_object_pose(self.object_name, obj.T_world_object_initial)
+
     async def select(self) -> SelectionResult:
         selection = select_transition(self.ctx, self.object_name, self.theta_initial_rad,
                                       self.config.selection, destination=self.destination,
@@ -197,10 +210,13 @@ class _LibraryStages:
                                         rotation.object_thetas, hand))
             self.q = rotation.path[-1].copy()
         elif stage == "reach":
-            self.plans.append(StagePlan("reach", plan.path, plan.planning_time_s))
+            closure = plan.grasp_closure
+            self.plans.append(StagePlan("reach", plan.path, plan.planning_time_s,
+                                        hand_shape=dict(closure.hand_shape) if closure else {}))
             self.q = plan.q_goal
         else:
-            self.plans.append(StagePlan("transport", plan.path, plan.planning_time_s))
+            self.plans.append(StagePlan("transport", plan.path, plan.planning_time_s,
+                                        hand_shape=plan.hand_shape))
             self.evaluation = evaluate_path(plan.path, self.ctx.payload)
             self.T_grasp_object = plan.T_grasp_object
 

@@ -2,7 +2,9 @@
 collision-free IK solutions sampled in the object's grasp regions (module docstring there).
 
 A region goal is kept only if the hand can also close there around the object (the 'closed'
-hand and the held object collision-free), so that the grasp it reaches can be carried.
+hand and the held object collision-free, and the fingers' sweep to the object clear of the
+world), so that the grasp it reaches can be carried. A caller's goal configuration is kept only
+if the fingers can close there too.
 """
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from pregrasp_planner.collision.held import held_object
 from pregrasp_planner.config_checks import limit_violation
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.kinematics.forward import GraspFrameFK
 from pregrasp_planner.planners.reach.config import MAX_GOAL_CONFIGURATIONS, STAGE, ReachConfig
 
 __all__ = ["sample_region_goals", "configuration_goals", "checked_goal_array", "out_of_limits",
@@ -65,6 +68,7 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
     solutions = ctx.ik.solve_batch(np.array(free), free_step_rad=config.ik_free_step_rad,
                                    poll=poll)
     Q = np.concatenate([s for s in solutions if len(s)] or [np.zeros((0, 7))])
+    pose_of = np.repeat(np.arange(len(free)), [len(s) for s in solutions])
     counts["ik_solutions"] = len(Q)
     if len(Q) == 0:
         raise PlanningError(STAGE, ErrorCode.GOAL_UNREACHABLE,
@@ -75,7 +79,7 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
         raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
                             f"all {len(Q)} IK solutions for the grasp regions of "
                             f"{object_name!r} collide")
-    Q = Q[valid]
+    Q, pose_of = Q[valid], pose_of[valid]
     # A region goal is a grasp only if the hand can close there holding the object (without
     # this, the baseline reached grasps whose closed fingers hit the table and failed at the
     # start of transport).
@@ -88,19 +92,36 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
         raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
                             f"none of the {len(Q)} collision-free grasps of {object_name!r} "
                             "leaves room to close the hand")
-    Q = Q[holdable]
+    Q, pose_of = Q[holdable], pose_of[holdable]
+    # ... and only if the fingers can close there on the object without sweeping through the
+    # world (issue 13, item 2): asked once per grasp pose, of the poses with solutions left.
+    blocked = {int(i): ctx.finger_closure.close(free[int(i)], object_name,
+                                                T_world_object).blocked_by
+               for i in np.unique(pose_of) if not poll()}
+    closes = np.array([not blocked[int(i)] for i in pose_of], dtype=bool)
+    counts["hand_cannot_close"] = sum(1 for why in blocked.values() if why)
+    if not np.any(closes):
+        raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
+                            f"at none of the {len(blocked)} grasp poses with holdable solutions "
+                            f"can the fingers close on {object_name!r} without touching the "
+                            f"world ({next(iter(blocked.values()))})")
+    Q = Q[closes]
     if len(Q) > config.max_goals:  # a seeded subset, in the original order
         Q = Q[np.sort(rng.choice(len(Q), config.max_goals, replace=False))]
     return Q
 
 
 def configuration_goals(ctx: PlanningContext, goals: ArrayLike, object_name: str,
-                         config: ReachConfig, poll: Callable[[], None] = lambda: None
+                         config: ReachConfig, poll: Callable[[], None] = lambda: None,
+                         T_world_object: np.ndarray | None = None
                          ) -> tuple[FloatArray, NDArray[np.intp]]:
     """Valid goals (k, 7) (clipped onto the limits) and their rows in the caller's array;
-    ``poll`` (the cancel and deadline check, which raises) is called per goal."""
+    ``poll`` (the cancel and deadline check, which raises) is called per goal. With
+    ``T_world_object`` (the object's pose: the goals are grasps of it), a goal is valid only if
+    the fingers can also close there on the object without touching the world."""
     G = checked_goal_array(goals)
     tol = config.limit_tolerance_rad
+    fk = GraspFrameFK(ctx.wam.model) if T_world_object is not None else None
     details, kept, n_collide = [], [], 0
     for i, q in enumerate(G):
         poll()
@@ -108,12 +129,18 @@ def configuration_goals(ctx: PlanningContext, goals: ArrayLike, object_name: str
         if not reason:
             q = np.clip(q, ctx.wam.q_lower, ctx.wam.q_upper)
             if ctx.checker.is_valid(q):
-                kept.append(i)
-                if len(kept) == config.max_goals:
-                    break
-                continue
-            n_collide += 1
-            reason = f"in collision ({collision_text(ctx, q, object_name)})"
+                blocked = "" if fk is None else ctx.finger_closure.close(
+                    fk.T_world_grasp(q), object_name, T_world_object).blocked_by
+                if not blocked:
+                    kept.append(i)
+                    if len(kept) == config.max_goals:
+                        break
+                    continue
+                n_collide += 1
+                reason = f"the closing fingers would touch the world ({blocked})"
+            else:
+                n_collide += 1
+                reason = f"in collision ({collision_text(ctx, q, object_name)})"
         details.append(f"goal {i}: {reason}")
     if not kept:
         code = ErrorCode.GOAL_IN_COLLISION if n_collide else ErrorCode.INVALID_GOAL

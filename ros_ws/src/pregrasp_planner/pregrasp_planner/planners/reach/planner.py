@@ -35,9 +35,11 @@ from ompl import geometric as og
 from wam_description.scene import ObjectModel
 
 from pregrasp_planner.collision.dense_check import REFINE, segment_clear, segment_samples
+from pregrasp_planner.collision.finger_closure import GraspClosure
 from pregrasp_planner.config_checks import finite_vector
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.kinematics.forward import GraspFrameFK
 from pregrasp_planner.planners import ompl_adapter as op
 from pregrasp_planner.planners.reach.config import STAGE, ReachConfig
 from pregrasp_planner.planners.reach.goals import (checked_goal_array, collision_text,
@@ -64,6 +66,9 @@ class ReachResult:
         q_goal: (7,) the reached goal configuration [rad].
         planning_time_s: wall clock of the whole query [s].
         counts: work done ('goals', 'validity_checks', 'ik_solutions', 'repairs', ...).
+        grasp_closure: where the fingers stop when the hand closes at ``q_goal`` (the grasp's
+            hand shape, which the grasp executes and the transport holds); None for a reach
+            that does not end in a grasp (the hand not 'open': the caging approach).
     """
 
     path: FloatArray
@@ -71,6 +76,7 @@ class ReachResult:
     q_goal: FloatArray
     planning_time_s: float
     counts: dict[str, int] = field(default_factory=dict)
+    grasp_closure: GraspClosure | None = None
 
 
 def _check(progress: Progress | None, should_stop: Callable[[], bool] | None,
@@ -218,7 +224,9 @@ def _plan_path(ctx: PlanningContext, q_start: FloatArray, goals: ArrayLike | Non
         G = sample_region_goals(ctx, object_name, theta, config, rng, counts, poll)
         rows = np.full(len(G), -1)
     else:
-        G, rows = configuration_goals(ctx, goals, object_name, config, poll)
+        G, rows = configuration_goals(
+            ctx, goals, object_name, config, poll,
+            ctx.object(object_name, STAGE).T_world_object(theta) if _grasps(ctx, config) else None)
     counts["goals"] = len(G)
     near = np.linalg.norm(G - q_start, axis=1)
     if near.min() <= 1e-9:  # already there: OMPL would report a degenerate path
@@ -291,4 +299,13 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
     Q.setflags(write=False)
     q_goal = Q[-1].copy()
     q_goal.setflags(write=False)
-    return ReachResult(Q, goal_index, q_goal, elapsed, counts)
+    closure = ctx.finger_closure.close(GraspFrameFK(ctx.wam.model).T_world_grasp(q_goal),
+                                       object_name, obj.T_world_object(theta)) \
+        if _grasps(ctx, config) else None
+    return ReachResult(Q, goal_index, q_goal, elapsed, counts, closure)
+
+
+def _grasps(ctx: PlanningContext, config: ReachConfig) -> bool:
+    """A reach with the hand in the preshape a grasp closes from ('open') ends in a grasp; one
+    in another (the caging approach's pre_cage) does not close the hand."""
+    return config.hand_preshape == ctx.finger_closure.start

@@ -2,7 +2,8 @@
 
 From the grasp configuration, with the object fixtured to the hand, to a configuration that puts
 the object in the destination region, its tilt (roll and pitch; yaw is free) within the
-tolerance along the whole path; the held object is collision-checked too (hand 'closed').
+tolerance along the whole path; the held object is collision-checked too, and the hand with
+its fingers where they stopped on it (:mod:`..collision.finger_closure`).
 
 Planner: CBiRRT (Berenson et al. 2009, :mod:`.cbirrt` on :mod:`.upright_constraint`) with the TSR-distance-like
 constraint ``f(q) = max(0, tilt(q) - tol (1 - margin))``: zero on the whole allowed set, so the
@@ -39,13 +40,14 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Mapping
 
 import numpy as np
 
 from wam_description.scene import Destination, ObjectModel
 
 from pregrasp_planner.collision.checker import CollisionChecker, HeldObject
+from pregrasp_planner.collision.finger_closure import GraspClosure
 from pregrasp_planner.collision.held import held_object
 from pregrasp_planner.collision.model import HELD_CLEARANCE_M
 from pregrasp_planner.config_checks import finite_vector, limit_violation
@@ -82,6 +84,8 @@ class TransportResult:
             rows count as lift too: they were checked by its rule.)
         counts: work done ('goals', 'ik_solutions', 'greedy_carry' (1 if the greedy walk was
             the path), 'attempts', 'repairs', 'collision_checks', 'projected_steps').
+        hand_shape: the eight hand joint angles [rad] the object is held and carried with
+            (the fingers where they stopped on it, :mod:`.collision.finger_closure`).
     """
 
     path: np.ndarray
@@ -92,6 +96,7 @@ class TransportResult:
     max_tilt_rad: float
     lift_points: int = 1
     counts: dict[str, int] = field(default_factory=dict)
+    hand_shape: dict[str, float] = field(default_factory=dict)
 
 
 class _Query:
@@ -161,6 +166,7 @@ class _Problem:
     chain: np.ndarray
     chain_done: bool
     sampler: Sampler | None
+    hand_shape: Mapping[str, float]
 
 
 def _checked_start(ctx: PlanningContext, obj: ObjectModel, q_grasp: np.ndarray,
@@ -189,9 +195,12 @@ def _checked_start(ctx: PlanningContext, obj: ObjectModel, q_grasp: np.ndarray,
 
 def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright: UprightConstraint,
              checker: CollisionChecker, q_grasp: np.ndarray, config: TransportConfig, seed: int,
-             query: _Query, counts: dict[str, int]) -> _Problem:
+             query: _Query, counts: dict[str, int], closure: GraspClosure) -> _Problem:
     """Steps 1-3 of the module docstring up to the search: lift, goals, roots, greedy carry,
-    task-space sampler."""
+    task-space sampler. A goal is one where the hand can also let go: its fingers open from
+    ``closure`` without touching the world (issue 13: releases went 7-10 mm into the cabinet
+    base and the counter)."""
+    fk = GraspFrameFK(ctx.wam.model)
 
     def lift_valid(q: np.ndarray) -> bool:
         return checker.is_valid(q, held=held, hand_may_touch=())
@@ -213,7 +222,11 @@ def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright:
                             f"{HELD_CLEARANCE_M * 1e3:g} mm, or touching the arm: "
                             f"{checker.first_collision(lift[-1], held=held, carried=True)}")
     query.report(0.05, f"lifted by {len(lift) - 1} steps")
-    goals = goal_configurations(ctx, dest, held, valid, lift[-1], config, seed, counts,
+    def releasable(q: np.ndarray) -> bool:
+        return valid(q) and not ctx.finger_closure.opening_blocked(
+            fk.T_world_grasp(q), closure, ignore_objects=(held.name,))
+
+    goals = goal_configurations(ctx, dest, held, releasable, lift[-1], config, seed, counts,
                                 query.poll)
     steer = ConstrainedSteer(upright, valid, config.max_step_rad, config.edge_check_rad)
     roots = raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad,
@@ -226,7 +239,7 @@ def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright:
     sampler = carry_sampler(ctx, held, valid, lift[-1], roots, config) \
         if config.task_space_bias > 0.0 else None
     return _Problem(held, upright, valid, lift_valid, checker, steer, lift, goals, roots, chain,
-                    chain_done, sampler)
+                    chain_done, sampler, closure.hand_shape)
 
 
 def _attempt(ctx: PlanningContext, pb: _Problem, planned: np.ndarray, rng: np.random.Generator,
@@ -251,7 +264,8 @@ def _attempt(ctx: PlanningContext, pb: _Problem, planned: np.ndarray, rng: np.ra
     counts["projected_steps"] = pb.steer.steps
     query.report(1.0, f"path of {len(path)} points, max tilt {math.degrees(worst):.2f} deg")
     return TransportResult(path, pb.held.T_grasp_object, path[-1].copy(), T_goal,
-                           time.perf_counter() - query.t0, worst, n_lift, counts)
+                           time.perf_counter() - query.t0, worst, n_lift, counts,
+                           dict(pb.hand_shape))
 
 
 def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
@@ -285,12 +299,21 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
     tol, q_grasp, T_wo = _checked_start(ctx, obj, q_grasp, object_theta_rad, T_world_object,
                                         config)
     held = held_object(ctx.wam, ctx.scene, obj, q_grasp, T_wo)
-    checker = ctx.holding_checker
+    # The hand holds the object with its fingers where they stopped on it (the reach's grasp
+    # closure, computed again from the same grasp), not in a fixed 'closed' fist.
+    fk = GraspFrameFK(ctx.wam.model)
+    closure = ctx.finger_closure.close(fk.T_world_grasp(q_grasp), object_name, T_wo)
+    if not closure.clear:
+        raise PlanningError(STAGE, ErrorCode.START_IN_COLLISION,
+                            f"the fingers cannot close on {object_name!r} at the grasp "
+                            f"configuration without touching the world: {closure.blocked_by}")
+    checker = ctx.holding_checker_for(closure.hand_shape)
     checks0 = checker.checks
     upright = UprightConstraint(ctx.wam, held.T_grasp_object, tol, config.margin)
     query = _Query(t0, config.time_limit_s, should_stop, progress)
     counts: dict[str, int] = {"attempts": 0}
-    pb = _prepare(ctx, dest, held, upright, checker, q_grasp, config, seed, query, counts)
+    pb = _prepare(ctx, dest, held, upright, checker, q_grasp, config, seed, query, counts,
+                  closure)
     query.last_iteration_report = time.perf_counter()
     for attempt in range(config.max_attempts):
         if query.stop():  # the time limit (a cancel raises in report)
