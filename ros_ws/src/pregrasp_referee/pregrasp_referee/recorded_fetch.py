@@ -29,7 +29,8 @@ from pathlib import Path
 import numpy as np
 from mcap_ros2.reader import read_ros2_messages
 
-__all__ = ["RecordedFetch", "read_recorded_fetch", "check_recorded_fetch"]
+__all__ = ["RecordedFetch", "read_recorded_fetch", "check_recorded_fetch", "peak_speeds",
+           "rotation_end_yaw"]
 
 #: Relative slack on a velocity limit [-]: float rounding of positions and stamps only.
 VELOCITY_RTOL = 1e-6
@@ -98,22 +99,26 @@ def read_recorded_fetch(path: Path) -> RecordedFetch:
                          sorted(namespaces))
 
 
-def _speed_violations(what: str, names: tuple[str, ...], positions: np.ndarray,
-                      times_s: np.ndarray, limits: dict[str, float]) -> list[str]:
-    """Finite-difference speeds over consecutive samples against the limits."""
+def peak_speeds(names: tuple[str, ...], positions: np.ndarray, times_s: np.ndarray,
+                limits: dict[str, float]) -> dict[str, float]:
+    """Largest finite-difference speed [rad/s] over consecutive samples of each joint that has
+    a limit (samples with non-increasing times skipped)."""
     if len(times_s) < 2:
-        return []
+        return {}
     dt = np.diff(times_s)
     keep = dt > 0
     speeds = np.abs(np.diff(positions, axis=0))[keep] / dt[keep, None]
-    out = []
-    for j, name in enumerate(names):
-        if name in limits and speeds.size:
-            worst = float(speeds[:, j].max())
-            if worst > limits[name] * (1 + VELOCITY_RTOL):
-                out.append(f"{what}: {name} moves at {worst:.6f} rad/s, limit "
-                           f"{limits[name]:.6f}")
-    return out
+    if not speeds.size:
+        return {}
+    return {name: float(speeds[:, j].max()) for j, name in enumerate(names) if name in limits}
+
+
+def _speed_violations(what: str, names: tuple[str, ...], positions: np.ndarray,
+                      times_s: np.ndarray, limits: dict[str, float]) -> list[str]:
+    """Finite-difference speeds over consecutive samples against the limits."""
+    return [f"{what}: {name} moves at {worst:.6f} rad/s, limit {limits[name]:.6f}"
+            for name, worst in peak_speeds(names, positions, times_s, limits).items()
+            if worst > limits[name] * (1 + VELOCITY_RTOL)]
 
 
 def check_recorded_fetch(path: Path) -> list[str]:
@@ -173,9 +178,10 @@ def check_recorded_fetch(path: Path) -> list[str]:
     return problems
 
 
-def _rotation_end(rec: RecordedFetch, object_name: str, theta_t_rad: float) -> list[str]:
-    """The object's yaw in the first /objects after its caged spell ends."""
-    was_caged, yaw = False, None
+def rotation_end_yaw(rec: RecordedFetch, object_name: str) -> float | None:
+    """The object's yaw [rad] in the first /objects after its caged spell ends (None: it was
+    never caged and let go)."""
+    was_caged = False
     for _, states in rec.object_states:
         for state in states.objects:
             if state.name != object_name:
@@ -183,9 +189,12 @@ def _rotation_end(rec: RecordedFetch, object_name: str, theta_t_rad: float) -> l
             if state.coupling == "caged":
                 was_caged = True
             elif was_caged:
-                yaw = state.theta_rad
-        if yaw is not None:
-            break
+                return float(state.theta_rad)
+    return None
+
+
+def _rotation_end(rec: RecordedFetch, object_name: str, theta_t_rad: float) -> list[str]:
+    yaw = rotation_end_yaw(rec, object_name)
     if yaw is None:
         return [f"{object_name} was never caged and let go in /objects, though the rotation "
                 "was used"]
