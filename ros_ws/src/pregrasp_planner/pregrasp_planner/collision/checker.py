@@ -27,9 +27,9 @@ from pregrasp_planner.collision.model import (HELD_CLEARANCE_M, HELD_OBJECT_VS_A
                                               SUPPORT_CLEARANCE_M, HeldObject, group_of)
 from pregrasp_planner.collision.fcl_backend import FclChecker, make_geometry
 
-__all__ = ["CollisionChecker", "HandShape", "shape_key", "HeldObject", "CONTACT_MARGIN_M", "NEAR_FURNITURE_M",
-           "SUPPORT_CLEARANCE_M", "HELD_CLEARANCE_M", "SELF_GROUPS", "SELF_QUERIES", "HELD_OBJECT_VS_ARM",
-           "make_geometry"]
+__all__ = ["CollisionChecker", "HandShape", "shape_key", "HeldObject", "CONTACT_MARGIN_M",
+           "NEAR_FURNITURE_M", "SUPPORT_CLEARANCE_M", "HELD_CLEARANCE_M", "SELF_GROUPS",
+           "SELF_QUERIES", "HELD_OBJECT_VS_ARM", "make_geometry"]
 
 #: Distance under which a path sample counts as skimming [m]: the arm to furniture or to HERB's
 #: body, or a held object to anything it is checked against (see

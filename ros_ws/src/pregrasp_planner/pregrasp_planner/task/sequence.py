@@ -1,10 +1,11 @@
 """The fetch sequence, written once (MoveIt Task Constructor's idea: a task as stages, the
 fallback a container around them):
 
-    pregrasp:  start check -> selection -> [rotation (approach + caging rotation), falling back to a direct
-               grasp at theta_i] -> reach to q_t (retried to the whole grasp region) -> grasp
-               -> transport -> release
-    direct:    start check -> reach to the whole grasp region at theta_i -> grasp -> transport -> release
+    pregrasp:  start check -> selection -> [rotation (approach + caging rotation), falling
+               back to a direct grasp at theta_i] -> reach to q_t (retried to the whole grasp
+               region) -> grasp -> transport -> release
+    direct:    start check -> reach to the whole grasp region at theta_i -> grasp ->
+               transport -> release
 
 `run_fetch` runs it against any `FetchStages`: the library's stages plan only
 (`task.pipeline.plan_fetch`, driven by `run_sync`), the orchestrator node's call the planner
@@ -51,6 +52,7 @@ class FetchStages(Protocol):
     async def check_start(self) -> None:
         """Refuse an arm start no fetch can begin from (:mod:`.start_check`), before anything
         is planned."""
+
     async def select(self) -> Selection: ...
     async def plan_rotation(self, theta_initial_rad: float, theta_target_rad: float) -> Any:
         """Approach to the first caging grasp plus the caging rotation."""
