@@ -27,9 +27,8 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.nodes.client import GraphClient
 from pregrasp_planner.nodes.supervisor import NODES, Graph
 from pregrasp_planner.task.pipeline import plan_fetch
-from pregrasp_referee.recorded_contact import (HELD_CLEARANCE_M, finger_sweep_contacts,
-                                               hand_in_free_object, held_clearance)
-from pregrasp_referee.recorded_fetch import check_recorded_fetch
+from pregrasp_referee.figures import recording_figures
+from pregrasp_referee.recorded_contact import HELD_CLEARANCE_M
 from wam_description.models.wam_parameters import FINGER_V_MAX_RAD_S, HAND_PRESHAPES
 from wam_description.scene import available_scenes
 
@@ -83,21 +82,19 @@ def _execute_and_referee(client: GraphClient, obj: str, method: str) -> None:
     """Execute the fetch just planned and check its recording with the referee that reads the
     MCAP alone (issue 13): joint and finger speeds, the rotation's end angle, the records
     (items 2-speed, 3, 5, 6, 7), no hand link in the free object (item 1), the held object's
-    clearance (item 4). The closing and opening sweeps (item 2's world half) are printed, not
-    asserted: that part of the issue is open."""
+    clearance (item 4), and no finger sweeping into the furniture or the free object while the
+    hand closes or opens (item 2's world half)."""
     _reset(client)
     status, result = _fetch(client, object_name=obj, method=method, seed=3)
     assert status == GoalStatus.STATUS_SUCCEEDED, (method, result.error_message)
     assert result.recording_status == "complete", result.recording_status
-    path = Path(result.mcap_path)
-    assert check_recorded_fetch(path) == [], method
-    assert [str(f) for f in hand_in_free_object(path)] == [], method
-    held = held_clearance(path)
-    assert held.violations == () and HELD_CLEARANCE_M <= held.min_clearance_m < 1.0, held
-    print(f"{obj} {method}: held min clearance {1000 * held.min_clearance_m:.2f} mm "
-          f"({held.closest})")
-    for finding in finger_sweep_contacts(path):
-        print(f"{obj} {method}: open (issue 13 item 2): {finding}")
+    figures = recording_figures(Path(result.mcap_path))
+    print(figures.summary())  # the figures issue 13 asks to report, per scene and method
+    assert figures.problems == (), (method, figures.problems)
+    assert (figures.object_name, figures.method, figures.success) == (obj, method, True)
+    assert HELD_CLEARANCE_M <= figures.held_min_clearance_m < 1.0, figures
+    assert figures.finger_speed_ratio <= 1.0 + 1e-6 and figures.arm_speed_ratio <= 1.0 + 1e-6
+    assert figures.finger_speed_ratio > 0.5, "the fingers did not move at their speed"
 
 
 @pytest.fixture(scope="module")
@@ -156,17 +153,22 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
     assert moving <= planned, planned
     # Grasp and release have stage results too, with the hand they leave.
     hands = {m.ros_msg.stage: m.ros_msg.hand_preshape for m in stage_msgs}
-    assert hands["grasp"] == "closed" and hands["release"] == "open", hands
+    assert hands["grasp"] == "closed_on_object" and hands["release"] == "open", hands
     # The selection's scores are in the file (the viewer's s(theta) plot): every sampled
     # theta, theta_t the one of least score; the configurations stay in the action result.
     selection = next(m.ros_msg for m in stage_msgs if m.ros_msg.stage == "selection")
     scores = {c.theta_rad: c.score for c in selection.candidates}
     assert len(scores) >= 12 and scores[selection.theta_rad] == min(scores.values())
     assert not any(c.configurations or c.costs_per_newton for c in selection.candidates)
-    # Their execution times are the hand's motion: open to closed and back at the finger
-    # speed limit (a grasp used to report 0 s, the length of its empty arm trajectory).
-    travel_rad = max(abs(HAND_PRESHAPES["closed"][j] - HAND_PRESHAPES["open"][j])
-                     for j in HAND_PRESHAPES["open"])
+    # Their execution times are the hand's motion: open to where the fingers stopped on the
+    # kettle and back at the finger speed limit (a grasp used to report 0 s, the length of its
+    # empty arm trajectory). Where they stopped: the hand in /joint_states at the grasp's end.
+    grasp_end_ns = next(m.log_time_ns for m in stage_msgs if m.ros_msg.stage == "grasp")
+    held = [m.ros_msg for m in read_ros2_messages(result.mcap_path, topics=["/joint_states"])
+            if m.log_time_ns <= grasp_end_ns][-1]
+    travel_rad = max(abs(q - HAND_PRESHAPES["open"][n])
+                     for n, q in zip(held.name, held.position) if n in HAND_PRESHAPES["open"])
+    assert 0.3 < travel_rad <= HAND_PRESHAPES["closed"]["bh_j12"] + 1e-9, travel_rad
     executed = {m.ros_msg.stage: m.ros_msg.execution_time_s for m in stage_msgs}
     for stage in ("grasp", "release"):
         assert travel_rad / FINGER_V_MAX_RAD_S <= executed[stage] < travel_rad / \
@@ -206,7 +208,7 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
 
 def _check_fingers_and_rotation_end(result) -> None:
     """Issue 13.2 and 13.3, from the recording alone: the fingers move (open -> cage -> open ->
-    closed -> open) no faster than the BarrettHand's 2 rad/s, sample to sample at the joint
+    on the object -> open) no faster than the BarrettHand's 2 rad/s, sample to sample at the joint
     states' own stamps; and the kettle ends its caging rotation exactly at theta_t."""
     from mcap_ros2.reader import read_ros2_messages
     js = [m.ros_msg for m in read_ros2_messages(result.mcap_path, topics=["/joint_states"])]
@@ -214,7 +216,7 @@ def _check_fingers_and_rotation_end(result) -> None:
     t_ns = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in js])
     hand = np.array([m.position[7:] for m in js])
     speed = np.abs(np.diff(hand, axis=0)) / (1e-9 * np.diff(t_ns))[:, None]
-    assert np.ptp(hand, axis=0).max() >= 1.7  # the fingers did close
+    assert np.ptp(hand, axis=0).max() >= 1.4  # the fingers did close (the cage: 1.45 rad)
     assert speed.max() <= 2.0 * (1 + 1e-6), speed.max()
     assert speed.max() > 1.5  # and at about their limit, not in jumps between samples
     assert result.rotation_used  # the kettle's scene presents it for a rotation

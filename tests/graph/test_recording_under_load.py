@@ -87,10 +87,8 @@ def test_a_fetch_beside_two_busy_processes_is_recorded_whole(tmp_path: Path) -> 
     held = held_clearance(Path(result.mcap_path))
     assert held.violations == () and HELD_CLEARANCE_M <= held.min_clearance_m < 1.0, held
     print(f"held kettle: min clearance {1000 * held.min_clearance_m:.2f} mm ({held.closest})")
-    # Item 2's world half is open (issue 13): the closing fingers still meet the kettle's body
-    # (F3's tip, ~4 cm, in this run when measured). Printed, not asserted, until it is built.
-    for finding in finger_sweep_contacts(Path(result.mcap_path)):
-        print(f"open (issue 13 item 2): {finding}")
+    # Item 2's world half: no finger sweeps into the furniture or the free kettle.
+    assert [str(f) for f in finger_sweep_contacts(Path(result.mcap_path))] == []
     lags_s = sorted((m.log_time_ns - m.publish_time_ns) / 1e9 for m in joints)
     print(f"recorder: {idle_pct:.1f} % of a core idle (before the fetch), {fetch_pct:.1f} % "
           f"during the fetch; /joint_states receive lag median {lags_s[len(lags_s) // 2]:.4f} s, "

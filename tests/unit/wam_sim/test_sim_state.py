@@ -397,6 +397,53 @@ def test_the_hand_closes_at_the_finger_speed_limit_then_holds(sim_at_handle: Sim
     assert not sim.velocities()[7:].any()
 
 
+def _target(sim: SimState, **angles: float) -> tuple[list[str], list[float]]:
+    """A hand target: 'open' with ``angles`` changed (joint name -> rad), in reversed order
+    (the simulator orders by name)."""
+    shape = dict(zip(sim.hand_joint_names, sim.hand_preshapes["open"])) | angles
+    names = list(shape)[::-1]
+    return names, [shape[n] for n in names]
+
+
+def test_a_hand_target_closes_each_finger_to_its_own_angle_at_the_finger_speed(
+        sim_at_handle: SimState) -> None:
+    """A grasp's fingers stop where they touch the object (the reach's grasp_hand): the hand
+    goes to those angles, the slowest joint at the finger speed limit, then the object is held."""
+    sim = sim_at_handle
+    names, angles = _target(sim, bh_j12=0.4, bh_j13=0.13, bh_j22=0.9, bh_j32=1.7, bh_j33=0.55)
+    plan = sim.prepare([], [], "", "kettle", CouplingRequest.FIXTURED, 0.0, (),
+                       (names, angles))
+    sim.apply(plan)
+    assert sim.motion_duration_s == pytest.approx(1.7 / sim.hand_v_max_rad_s)
+    ts, qs = _finger_speeds(sim, sim.motion_duration_s)
+    speeds = np.abs(np.diff(qs, axis=0)) / np.diff(ts)[:, None]
+    assert speeds.max() <= sim.hand_v_max_rad_s * (1 + 1e-9)
+    by_name = dict(zip(sim.hand_joint_names, sim.hand_q))
+    assert by_name == pytest.approx(dict(zip(names, angles)), abs=0)
+    assert sim.objects["kettle"].coupling == FIXTURED and sim.hand_preshape == ""
+
+
+@pytest.mark.parametrize("change, text", [
+    (lambda n, a: (n[:-1], a[:-1]), "must name each hand joint once"),
+    (lambda n, a: (n, a[:-1]), "8 joint names but 7 positions"),
+    (lambda n, a: (n[:-1] + ["bh_j99"], a), "must name each hand joint once"),
+    (lambda n, a: (n, [math.nan] + a[1:]), "non-finite"),
+    (lambda n, a: (n, [a[0] + 9.0] + a[1:]), "is outside"),
+])
+def test_bad_hand_targets_are_refused(sim_at_handle: SimState, change, text: str) -> None:
+    names, angles = change(*_target(sim_at_handle, bh_j12=0.4))
+    with pytest.raises(SimError) as err:
+        sim_at_handle.prepare([], [], "", "kettle", CouplingRequest.FIXTURED, 0.0, (),
+                              (names, angles))
+    assert err.value.code == ErrorCode.INVALID_GOAL and text in err.value.message
+
+
+def test_a_hand_target_and_a_preshape_together_are_refused(sim_at_handle: SimState) -> None:
+    with pytest.raises(SimError, match="either hand_preshape"):
+        sim_at_handle.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0, (),
+                              _target(sim_at_handle, bh_j12=0.4))
+
+
 def test_a_release_lets_go_before_the_hand_opens(sim_at_handle: SimState) -> None:
     sim = sim_at_handle
     sim.apply(sim.prepare([], [], "closed", "kettle", CouplingRequest.FIXTURED, 0.0))

@@ -8,7 +8,9 @@ string error_message
 trajectory_msgs/JointTrajectory trajectory  # planned arm trajectory (empty for selection/grasp)
 float64[] object_theta_rad    # object orientation along `trajectory` (rotation), rad
 string hand_preshape          # approach: pre_cage | pre_spread_cage (it closes to the cage where it ends); rotation: cage | spread_cage;
-                              # grasp: closed; release: open; '' for reach (open) and transport (closed)
+                              # grasp: closed_on_object (each finger stopped where it touched the
+                              # object: PlanReach's grasp_hand); release: open; '' for reach (open)
+                              # and transport (the grasp's hand)
 float64 theta_rad             # selection: theta_t; otherwise the object's orientation, rad
 pregrasp_msgs/TransitionCandidate[] candidates  # selection: every sampled theta with N(theta) and
                               # s(theta), so a recording holds the scores (their configurations and

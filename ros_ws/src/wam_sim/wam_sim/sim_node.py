@@ -377,7 +377,8 @@ class WamSimNode(Node):
             state = self._state
         return state.prepare(list(goal.trajectory.joint_names), points, goal.hand_preshape,
                              goal.object_name, int(goal.coupling), goal.start_tolerance_rad,
-                             goal.object_theta_rad)
+                             goal.object_theta_rad,
+                             (list(goal.hand_target.name), list(goal.hand_target.position)))
 
     def _run(self, gh: ServerGoalHandle) -> ExecuteTrajectory.Result:
         goal: ExecuteTrajectory.Goal = gh.request

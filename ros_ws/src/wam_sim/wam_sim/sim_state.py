@@ -4,7 +4,8 @@ Units: rad, rad/s, s, m. Poses are 4x4 arrays ``T_a_b`` (frame b in frame a), wo
 Trajectories are checked by `wam_sim.trajectory_validation` before they become active.
 
 The arm follows a validated trajectory perfectly (a kinematic simulator: desired == actual).
-The hand moves to a new preshape along a straight line in joint space at the fingers' speed
+The hand moves to a new preshape (or a goal's hand target: a grasp's fingers where they stop
+on the object) along a straight line in joint space at the fingers' speed
 limit (``hand_v_max_rad_s``, the slowest-moving joint sets the time: the BarrettHand's fingers
 take about 0.9 s from open to closed), before the arm trajectory starts; a change to ``free``
 happens before it (a release lets go, then opens), ``caged`` and ``fixtured`` after it (a grasp
@@ -87,6 +88,7 @@ class GoalPlan:
     coupling: CouplingRequest
     trajectory: Trajectory | None
     object_thetas: FloatArray | None = None
+    hand_target: FloatArray | None = None  # hand joints (rad, hand order) instead of a preshape
 
 
 @dataclass
@@ -119,19 +121,24 @@ class SimState:
         objects: the scene objects at start-up.
         q_initial: arm start (rad); must be within limits.
         preshape_initial: the hand's start preshape.
+        hand_limits_rad: (lower, upper) of the hand joints (rad, hand order): the range a goal's
+            hand target must be in (None: any finite angles).
     """
 
     def __init__(self, limits: ArmLimits, hand_joint_names: Sequence[str],
                  hand_preshapes: Mapping[str, FloatArray],
                  fk_hand: Callable[[FloatArray], FloatArray], objects: Sequence[ObjectSpec],
                  q_initial: FloatArray, preshape_initial: str = "open",
-                 hand_v_max_rad_s: float = 2.0) -> None:
+                 hand_v_max_rad_s: float = 2.0,
+                 hand_limits_rad: tuple[FloatArray, FloatArray] | None = None) -> None:
         if not (math.isfinite(hand_v_max_rad_s) and hand_v_max_rad_s > 0.0):
             raise ValueError(f"hand_v_max_rad_s must be > 0, got {hand_v_max_rad_s}")
         self.limits = limits
         self.hand_v_max_rad_s = float(hand_v_max_rad_s)
         self.hand_joint_names = tuple(hand_joint_names)
         self.hand_preshapes = {k: np.asarray(v, dtype=float) for k, v in hand_preshapes.items()}
+        self.hand_limits_rad = None if hand_limits_rad is None else \
+            (np.asarray(hand_limits_rad[0], dtype=float), np.asarray(hand_limits_rad[1], dtype=float))
         self._fk = fk_hand
         self.q = np.array(q_initial, dtype=float)
         self.qd = np.zeros_like(self.q)
@@ -178,17 +185,25 @@ class SimState:
 
     def prepare(self, joint_names: Sequence[str], points: Sequence[RawPoint], hand_preshape: str,
                 object_name: str, coupling: int, start_tolerance_rad: float,
-                object_thetas: Sequence[float] = ()) -> GoalPlan:
+                object_thetas: Sequence[float] = (),
+                hand_target: tuple[Sequence[str], Sequence[float]] = ((), ())) -> GoalPlan:
         """Validate a whole ExecuteTrajectory goal against the current state; no side effects.
 
         ``start_tolerance_rad == 0`` means the default; at most ``MAX_START_TOLERANCE_RAD``.
         ``object_thetas``: caged only, the object's planned yaw at each point (module doc).
+        ``hand_target``: (joint names, angles [rad]) of every hand joint, instead of a preshape
+        (a grasp's fingers where they stop on the object); both empty: none.
         Raises ``SimError``.
         """
         if hand_preshape and hand_preshape not in self.hand_preshapes:
             raise SimError(ErrorCode.INVALID_GOAL,
                            f"unknown hand_preshape {hand_preshape!r}; valid: "
                            f"{sorted(self.hand_preshapes)} or '' to keep")
+        target = self._hand_target(*hand_target)
+        if target is not None and hand_preshape:
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"a goal gives either hand_preshape ({hand_preshape!r}) or a hand "
+                           "target, not both")
         if coupling not in set(int(c) for c in CouplingRequest):
             raise SimError(ErrorCode.INVALID_GOAL,
                            f"coupling {coupling} is not one of 0 (keep), 1 (free), 2 (caged), "
@@ -212,15 +227,44 @@ class SimState:
             raise SimError(ErrorCode.INVALID_GOAL,
                            "object_theta_rad is for a caged trajectory (coupling 2 with points)")
         if not points:
-            if not hand_preshape and coupling == CouplingRequest.KEEP:
+            if not hand_preshape and target is None and coupling == CouplingRequest.KEEP:
                 raise SimError(ErrorCode.INVALID_GOAL,
-                               "empty goal: no trajectory points, no hand_preshape and no "
-                               "coupling change")
-            return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), None)
+                               "empty goal: no trajectory points, no hand_preshape or hand "
+                               "target and no coupling change")
+            return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), None,
+                            hand_target=target)
         traj = validate_trajectory(joint_names, points, self.q, self.qd, self.limits, tol)
         thetas = self._planned_thetas(object_name, object_thetas, traj, len(points)) \
             if len(object_thetas) else None
-        return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), traj, thetas)
+        return GoalPlan(hand_preshape, object_name, CouplingRequest(coupling), traj, thetas,
+                        target)
+
+    def _hand_target(self, names: Sequence[str], angles: Sequence[float]) -> FloatArray | None:
+        """A goal's hand target as a hand-order vector [rad], or None when it gives none;
+        INVALID_GOAL unless every hand joint is named once with a finite angle in its range."""
+        names, angles = list(names), [float(a) for a in angles]
+        if not names and not angles:
+            return None
+        if len(names) != len(angles):
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"hand target: {len(names)} joint names but {len(angles)} positions")
+        if sorted(names) != sorted(self.hand_joint_names):
+            raise SimError(ErrorCode.INVALID_GOAL,
+                           f"hand target must name each hand joint once: "
+                           f"{list(self.hand_joint_names)}; got {names}")
+        by_name = dict(zip(names, angles))
+        target = np.array([by_name[n] for n in self.hand_joint_names])
+        if not np.all(np.isfinite(target)):
+            raise SimError(ErrorCode.INVALID_GOAL, "hand target has non-finite positions")
+        if self.hand_limits_rad is not None:
+            lo, hi = self.hand_limits_rad
+            bad = np.flatnonzero((target < lo - 1e-9) | (target > hi + 1e-9))
+            if len(bad):
+                i = int(bad[0])
+                raise SimError(ErrorCode.INVALID_GOAL,
+                               f"hand target {self.hand_joint_names[i]} = {target[i]:.4f} rad is "
+                               f"outside [{lo[i]:.4f}, {hi[i]:.4f}]")
+        return target
 
     def _planned_thetas(self, object_name: str, object_thetas: Sequence[float],
                         traj: Trajectory, n_points: int) -> FloatArray:
@@ -267,10 +311,14 @@ class SimState:
         if coupling == CouplingRequest.FREE:
             self._couple(plan.object_name, coupling)
             coupling = CouplingRequest.KEEP
-        target = self.hand_q if not plan.hand_preshape else \
-            self.hand_preshapes[plan.hand_preshape]
-        if plan.hand_preshape:
+        if plan.hand_target is not None:
+            target = plan.hand_target
+            self.hand_preshape = ""  # a shape of its own (a grasp's fingers on the object)
+        elif plan.hand_preshape:
+            target = self.hand_preshapes[plan.hand_preshape]
             self.hand_preshape = plan.hand_preshape
+        else:
+            target = self.hand_q
         hand_s = float(np.max(np.abs(target - self.hand_q), initial=0.0)) / self.hand_v_max_rad_s
         self._motion = _Motion(self.hand_q.copy(), target.copy(), hand_s, coupling, plan)
         self.trajectory = plan.trajectory
@@ -343,7 +391,7 @@ def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = No
     import pinocchio as pin
 
     from wam_description.models import GRASP_FRAME
-    from wam_description.models.wam_parameters import FINGER_V_MAX_RAD_S
+    from wam_description.models.wam_parameters import FINGER_V_MAX_RAD_S, HAND_JOINTS
 
     model = wam.model
     data = model.createData()
@@ -361,5 +409,9 @@ def build_sim_state(wam: Any, scene: Any, q_initial: Sequence[float] | None = No
     # preshapes are joint-name -> angle mappings; the state keeps them as hand-order vectors
     shapes = {k: np.array([wam.hand_q(k)[n] for n in wam.hand_joint_names])
               for k in wam.hand_preshapes}
+    joints = {j.name: j for j in HAND_JOINTS}
+    limits = (np.array([joints[n].lower_rad for n in wam.hand_joint_names]),
+              np.array([joints[n].upper_rad for n in wam.hand_joint_names]))
     return SimState(arm_limits(wam), wam.hand_joint_names, shapes, fk_hand, objects,
-                    np.asarray(q0, dtype=float), hand_v_max_rad_s=FINGER_V_MAX_RAD_S)
+                    np.asarray(q0, dtype=float), hand_v_max_rad_s=FINGER_V_MAX_RAD_S,
+                    hand_limits_rad=limits)

@@ -25,7 +25,9 @@ from wam_description.models import Q_HOME_RAD
 from wam_description.scene.geometry import wrap_angle
 
 from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.task.sequence import FetchRequest, PlannedStage, run_fetch
+from pregrasp_planner.task.start_check import check_start
 from .async_calls import AsyncCalls, SafeActionClient
 from .conversions import configurations_to_msgs, msgs_to_configurations, trajectory_positions
 from .node_params import OrchestratorConfig
@@ -54,6 +56,9 @@ def stage_progress(stage: str, within: float) -> float:
 
 
 STAGE_RESULTS_TOPIC = "/fetch_object/stage_results"
+#: The grasp stage result's hand_preshape: not a preshape but the reach's grasp_hand (each
+#: finger where it stopped on the object).
+GRASP_HAND = "closed_on_object"
 
 
 class FetchNode(Protocol):
@@ -68,6 +73,8 @@ class FetchNode(Protocol):
     objects: dict[str, Any]         # object name -> its last pregrasp_msgs/ObjectState
     objects_received_s: float       # time.monotonic() at the last /objects
     feedback_pub: GoalFeedbackPublisher  # /fetch_object's feedback, also on a plain topic
+
+    start_checker: CollisionChecker  # the scene's, hand open: the fetch's start check
 
     def get_logger(self) -> RcutilsLogger: ...
     def publish_recorded(self, topic: str, msg: Any) -> None: ...
@@ -93,6 +100,7 @@ class FetchRun:
         self.q_now = np.array(Q_HOME_RAD)  # until the simulator reports
         self.run_id = f"{time.strftime('%Y%m%dT%H%M%S')}_{gh.request.object_name}"
         self.goal_id_hex = bytes(gh.goal_id.uuid).hex()  # unique per goal, unlike run_id
+        self.grasp_hand: JointState | None = None  # the executed reach's grasp_hand
 
     # -- helpers
     def canceled(self) -> bool:
@@ -149,11 +157,13 @@ class FetchRun:
 
     async def run_trajectory(self, stage: str, trajectory: JointTrajectory | None, hand: str,
                              object_name: str, coupling: int,
-                             object_thetas: Sequence[float] = ()) -> float:
+                             object_thetas: Sequence[float] = (),
+                             hand_target: JointState | None = None) -> float:
         """Run one trajectory (or only a hand/coupling change) on the simulator; returns the
         execution's duration [s], measured from sending the goal to its result: the hand's
         motion as well as the arm's (the trajectory's own duration leaves a grasp's closing
-        out). Plan-only runs just advance q_now and take 0 s."""
+        out). ``hand_target`` (every hand joint by name) instead of the preshape ``hand``.
+        Plan-only runs just advance q_now and take 0 s."""
         duration = 0.0
         if trajectory is not None and trajectory.points:
             last = trajectory.points[-1].time_from_start
@@ -168,6 +178,8 @@ class FetchRun:
                                       hand_preshape=hand, object_name=object_name,
                                       coupling=coupling,
                                       object_theta_rad=[float(t) for t in object_thetas])
+        if hand_target is not None:
+            goal.hand_target = hand_target
         client, name = self.node.actions["execute"]
         sent_s = time.monotonic()
         res = await self.node.calls.run_action(client, name, goal, stage,
@@ -238,6 +250,16 @@ class FetchRun:
                                                      self.target_reach_timeout))
         if outcome.failure is not None:
             raise outcome.failure
+
+    async def check_start(self) -> None:
+        """Refuse an arm start no fetch can begin from (task.start_check) before any planner
+        is asked, with the object where the simulator has it."""
+        checker, obj = self.node.start_checker, self.node.scene.objects[self.object_name]
+        checker.set_object_pose(self.object_name, obj.T_world_object(self.theta_i))
+        try:
+            check_start(checker, self.q_now)
+        finally:
+            checker.set_object_pose(self.object_name, obj.T_world_object_initial)
 
     async def select(self) -> _ActionSelection:
         self.feedback("selection", "selecting the transition orientation")
@@ -314,6 +336,12 @@ class FetchRun:
             self.result.theta_target_rad = theta
             return
         hand, coupling = ("open", E.COUPLING_FREE) if stage == "reach" else ("", E.COUPLING_KEEP)
+        if stage == "reach":
+            if len(res.grasp_hand.name) == 0:
+                raise PlanningError("reach", ErrorCode.INTERNAL_ERROR,
+                                    "the reach planner's result has no grasp_hand: the grasp "
+                                    "would not know where the fingers stop")
+            self.grasp_hand = res.grasp_hand
         t_exec = await self.run_trajectory(stage, res.trajectory, hand, name, coupling)
         self.timing(stage, res.planning_time_s, t_exec)
         if stage == "transport":
@@ -337,12 +365,18 @@ class FetchRun:
                             "running?")
 
     async def grasp(self) -> None:
+        """Close the hand to where the reach planner found the fingers stop on the object
+        (its grasp_hand), then hold the object."""
         self.feedback("grasp", "closing the hand")
-        t = await self.run_trajectory("grasp", None, "closed", self.object_name,
-                                      ExecuteTrajectory.Goal.COUPLING_FIXTURED)
+        if self.grasp_hand is None:
+            raise PlanningError("grasp", ErrorCode.INTERNAL_ERROR,
+                                "no reach has been executed: nothing to close the hand on")
+        t = await self.run_trajectory("grasp", None, "", self.object_name,
+                                      ExecuteTrajectory.Goal.COUPLING_FIXTURED,
+                                      hand_target=self.grasp_hand)
         self.timing("grasp", 0.0, t)
         self.publish("grasp", 0, theta=self.result.theta_target_rad, execution_s=t,
-                     hand_preshape="closed")
+                     hand_preshape=GRASP_HAND)
 
     async def release(self) -> None:
         self.feedback("release", "opening the hand")

@@ -42,8 +42,10 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from wam_description.models import load_wam
 from wam_description.scene import SceneError, default_scene_name, load_scene
 
+from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from .async_calls import AsyncCalls, ParentCanceled, SafeActionClient
 from .config_params import NodeConfigs
@@ -86,6 +88,9 @@ class OrchestratorNode(Node):
         except SceneError as err:
             raise ConfigError(f"parameter scene: {err}") from None
         self.params = NodeConfigs(self, NODE_PARAMS["orchestrator"])
+        # The fetch's start check (task.start_check) before any planner is asked: a start in
+        # collision used to be refused by the reach after selection and rotation (7 s).
+        self.start_checker = CollisionChecker(load_wam(self.scene.robot_base_pose), self.scene)
         self._group = ReentrantCallbackGroup()
         self.calls = AsyncCalls(self, self._group)
         self._lock = threading.Lock()

@@ -49,6 +49,12 @@ class ReachPlannerNode(PlannerServer):
         result.goal_index = int(reach.goal_index)
         result.reached = JointConfiguration(positions=[float(v) for v in reach.q_goal])
         result.planning_time_s = float(reach.planning_time_s)
+        if reach.grasp_closure is not None:
+            shape = reach.grasp_closure.hand_shape
+            result.grasp_hand.name = list(shape)
+            result.grasp_hand.position = [float(v) for v in shape.values()]
+            result.grasp_hand.velocity = [0.0] * len(shape)
+            result.grasp_hand.effort = [0.0] * len(shape)
 
 
 def main(args: list[str] | None = None) -> int:
