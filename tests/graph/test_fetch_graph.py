@@ -97,6 +97,34 @@ def _execute_and_referee(client: GraphClient, obj: str, method: str) -> None:
     assert figures.finger_speed_ratio > 0.5, "the fingers did not move at their speed"
 
 
+def test_an_executed_watering_can_rotation_passes_the_referee(client, tmp_path) -> None:
+    """The scene's own presentation of the watering can (190 deg) is one its caging rotation
+    cannot leave (the fetch falls back to a direct grasp), so the rotation's executed end state
+    (issue 13 item 3) is refereed here on a copy of the scene presenting it at 0 deg, where the
+    library's plan rotates it (to -30 deg at the time of writing)."""
+    source = (REPO_ROOT / "ros_ws/src/wam_description/wam_description/scenes/"
+              "watering_can_plant.yaml").read_text()
+    line = "theta_initial_deg: 190 "
+    assert source.count(line) == 1
+    scene_file = tmp_path / "watering_can_at_0.yaml"
+    scene_file.write_text(source.replace(line, "theta_initial_deg: 0   "))
+    expected = plan_fetch(PlanningContext.from_scene(scene_file), "watering_can", seed=3)
+    assert expected.success and expected.rotation_used, expected.failure
+    graph = start_graph(str(scene_file), tmp_path)
+    try:
+        _reset(client)
+        status, result = _fetch(client, object_name="watering_can", seed=3)
+        assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+        assert result.rotation_used
+        assert math.isclose(result.theta_target_rad, expected.theta_target_rad, abs_tol=1e-9)
+        figures = recording_figures(Path(result.mcap_path))
+        print(figures.summary())
+        assert figures.problems == (), figures.problems
+        assert figures.rotation_end_error_rad <= 1e-6
+    finally:
+        graph.stop()
+
+
 @pytest.fixture(scope="module")
 def kettle_graph(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("kettle_graph")

@@ -104,7 +104,8 @@ def recording_figures(path: Path) -> RecordingFigures:
     lags = _lags_s(path)
     return RecordingFigures(
         path, tuple(problems), result.object_name if result else "",
-        result.method if result else "", bool(result.success) if result else False,
+        (result.method or "pregrasp") if result else "",  # FetchRecord: "" = pregrasp
+        bool(result.success) if result else False,
         held.min_clearance_m, finger_ratio, finger, arm_ratio, arm, rotation_error,
         float(np.median(lags)) if len(lags) else math.nan,
         float(lags.max()) if len(lags) else math.nan)
