@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Hashable
+from typing import Callable, Hashable, Iterable
 
 import numpy as np
 
@@ -37,7 +37,7 @@ from pregrasp_planner.selection.carry_travel import (DestinationSolutions, desti
 from pregrasp_planner.selection.candidate import STAGE, Candidate, SelectionConfig, infeasible
 
 __all__ = ["BATCH_POSES", "OrientationEvaluation", "cached_destination_solutions",
-           "evaluate_orientations", "free_grasps", "grasp_poses_fast",
+           "closable_solutions", "evaluate_orientations", "free_grasps", "grasp_poses_fast",
            "no_configuration_reason", "world_key"]
 
 #: Collision-free grasp poses gathered over consecutive orientations before one IK batch: two
@@ -244,6 +244,33 @@ def no_configuration_reason(n_ik: int, blocked: list[str]) -> str:
     return f"all {n_ik} IK solutions collide"
 
 
+def closable_solutions(ctx: PlanningContext, object_name: str, T_world_object: np.ndarray,
+                       grasps: Iterable[tuple[int, np.ndarray, np.ndarray]],
+                       poll: Callable[[], None]) -> tuple[list[np.ndarray], list[int], list[str]]:
+    """Of ``grasps`` (grasp index, grasp pose 4x4, its IK solutions (k, 7)), the collision-free
+    solutions (the checker's object already at ``T_world_object``) of the grasps where the
+    fingers can close on the object without touching the world (issue 13 item 2), their grasp
+    index, in grasp order, and what the closing hand hit at the grasps with free solutions
+    that it could not close at. Both selection paths (batched and one orientation at a time)."""
+    kept: list[np.ndarray] = []
+    grasp_of: list[int] = []
+    blocked: list[str] = []
+    for grasp_index, T_grasp, grasp_sols in grasps:
+        free = []
+        for q in grasp_sols:
+            poll()
+            if ctx.checker.is_valid(q):
+                free.append(q)
+        why = ctx.finger_closure.close(T_grasp, object_name, T_world_object).blocked_by \
+            if free else ""
+        if why:
+            blocked.append(why)
+            continue
+        kept += free
+        grasp_of += [grasp_index] * len(free)
+    return kept, grasp_of, blocked
+
+
 def free_grasps(ctx: PlanningContext, poses: np.ndarray, poll: Callable[[], None]) -> list[int]:
     """Indices of the grasp poses (k, 4, 4) where the hand alone is collision-free (the object
     too: the caller placed it at this orientation)."""
@@ -278,21 +305,8 @@ def _solve_and_check(ctx: PlanningContext, object_name: str, pending: list[_Pend
         else:
             T_world_object = obj.T_world_object(p.theta_rad)
             ctx.checker.set_object_pose(object_name, T_world_object)
-            kept, grasp_of, blocked = [], [], []
-            for grasp_index, T_grasp, grasp_sols in zip(p.grasp_indices, p.poses, sols):
-                free = []
-                for q in grasp_sols:
-                    poll()
-                    if ctx.checker.is_valid(q):
-                        free.append(q)
-                # a grasp whose closing fingers pass through the table is no grasp (issue 13.2)
-                why = ctx.finger_closure.close(T_grasp, object_name, T_world_object).blocked_by \
-                    if free else ""
-                if why:
-                    blocked.append(why)
-                    continue
-                kept += free
-                grasp_of += [grasp_index] * len(free)
+            kept, grasp_of, blocked = closable_solutions(
+                ctx, object_name, T_world_object, zip(p.grasp_indices, p.poses, sols), poll)
             counts["collision_checks"] = counts.get("collision_checks", 0) + n_ik
             counts["hand_cannot_close"] = counts.get("hand_cannot_close", 0) + len(blocked)
             ev = (OrientationEvaluation.of(p.theta_rad, kept, grasp_of, "", n_ik) if kept else

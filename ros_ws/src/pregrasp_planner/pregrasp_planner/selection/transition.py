@@ -36,9 +36,9 @@ from pregrasp_planner.selection.candidate import (MIN_IK_FREE_STEP_RAD, MIN_THET
                                                   infeasible)
 from pregrasp_planner.selection.carry_travel import (DestinationSolutions, destination_solutions,
                                                      j1_travel_rad)
-from pregrasp_planner.selection.orientations import (cached_destination_solutions, free_grasps,
-                                                     no_configuration_reason,
-                                                     evaluate_orientations)
+from pregrasp_planner.selection.orientations import (cached_destination_solutions,
+                                                     closable_solutions, evaluate_orientations,
+                                                     free_grasps, no_configuration_reason)
 
 __all__ = ["STAGE", "MIN_THETA_STEP_DEG", "MIN_IK_FREE_STEP_RAD", "SelectionConfig", "Candidate",
            "SelectionResult", "sample_thetas", "grasp_poses", "evaluate_orientation",
@@ -90,8 +90,10 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
     if n_ik == 0:
         return infeasible(theta_rad,
                           f"no IK solution for any of {len(free_poses)} collision-free grasps")
-    kept, grasp_of, blocked = _collision_free(ctx, object_name, theta_rad, poses, free_poses,
-                                              solutions, poll)
+    # The open hand clear of the object too: these are the reach's goals (planners.reach).
+    kept, grasp_of, blocked = closable_solutions(
+        ctx, object_name, obj.T_world_object(theta_rad),
+        ((i, poses[i], sols) for i, sols in zip(free_poses, solutions)), poll)
     counts["collision_checks"] = counts.get("collision_checks", 0) + n_ik
     counts["hand_cannot_close"] = counts.get("hand_cannot_close", 0) + len(blocked)
     if not kept:
@@ -114,30 +116,6 @@ def evaluate_orientation(ctx: PlanningContext, object_name: str, theta_rad: floa
     order = np.argsort(costs, kind="stable")
     return Candidate(theta_rad, Q[order], costs[order], grasp_of[order],
                      percentile_cost, score, "", n_ik, dropped)
-
-
-def _collision_free(ctx: PlanningContext, object_name: str, theta_rad: float,
-                    poses: np.ndarray, grasp_indices: list[int], solutions: list[np.ndarray],
-                    poll: Callable[[], None]) -> tuple[list[np.ndarray], list[int], list[str]]:
-    """The collision-free IK solutions (the open hand clear of the object too: these are the
-    reach's goals, see planners.reach.planner) of the grasps where the hand can close, their
-    grasp index, in grasp order, and what the closing hand hit at the other grasps."""
-    T_world_object = ctx.object(object_name, STAGE).T_world_object(theta_rad)
-    kept, grasp_of, blocked = [], [], []
-    for grasp_index, sols in zip(grasp_indices, solutions):
-        free = []
-        for q in sols:
-            poll()
-            if ctx.checker.is_valid(q):
-                free.append(q)
-        why = ctx.finger_closure.close(poses[grasp_index], object_name,
-                                       T_world_object).blocked_by if free else ""
-        if why:
-            blocked.append(why)
-            continue
-        kept += free
-        grasp_of += [grasp_index] * len(free)
-    return kept, grasp_of, blocked
 
 
 def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad: float,
