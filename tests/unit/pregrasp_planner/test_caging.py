@@ -356,6 +356,34 @@ def test_kept_cells_are_the_state_checks_caged_region(sets) -> None:
     assert cells.contains(mid)
 
 
+@pytest.mark.parametrize("scene_name,object_name", OBJECTS)
+def test_an_ik_solution_of_a_kept_grasp_is_caged(sets, spread_sets, scene_name,
+                                                 object_name) -> None:
+    """The premise of RotationSteps.configurations checking only collisions: the hand where
+    the IK puts it for a kept grasp (any solution, forward kinematics of the URDF) is in that
+    grasp's cell and holds the handle point inside the cage volume, for both preshapes."""
+    from pregrasp_planner.context import PlanningContext
+    from pregrasp_planner.kinematics.forward import GraspFrameFK
+    from wam_description.scene import geometry as geo
+
+    ctx = PlanningContext.from_scene(scene_name)
+    obj = ctx.scene.objects[object_name]
+    fk = GraspFrameFK(ctx.wam.model)
+    cfg = CagingConfig()
+    T_wo = obj.T_world_object(obj.theta_initial_rad)
+    solved = 0
+    for cs in (sets[(scene_name, object_name)], spread_sets[object_name]):
+        cells = cs.cells(cfg.hand_offset_m + 1e-9, math.radians(cfg.hand_tilt_deg) + 1e-9)
+        for k in np.linspace(0, len(cs) - 1, 25).round().astype(int):
+            for q in ctx.ik.solve(T_wo @ cs.T_object_grasp[k], free_step_rad=0.3)[:4]:
+                T_og = geo.invert_pose(T_wo) @ fk.T_world_grasp(q)
+                assert cells.contains(T_og), (cs.preshape, k)
+                p = geo.invert_pose(T_og) @ np.append(caging.handle_point(obj, T_og), 1.0)
+                assert cs.cage_volume.contains(p[:3]), (cs.preshape, k)
+                solved += 1
+    assert solved >= 20  # the object stands in reach: most grasps have solutions
+
+
 def _trans_rot(x: float, y: float, z: float, tilt_about_y: float) -> np.ndarray:
     T = np.eye(4)
     T[:3, :3] = pin.exp3(np.array([0.0, tilt_about_y, 0.0]))

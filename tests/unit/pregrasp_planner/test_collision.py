@@ -138,6 +138,35 @@ def test_object_collides_with_other_furniture_but_not_its_support() -> None:
     assert checker.object_collides("kettle", T)
 
 
+def test_object_collides_answers_as_a_fresh_checker_while_objects_move() -> None:
+    """The checker remembers object_collides' answer until an object moves: with two kettles
+    moved at random (often into each other or the counter's neighbours), every answer equals
+    that of a checker built for the poses of that moment (second implementation: no memory)."""
+    base = load_scene("kettle_counter")
+    kettle = base.objects["kettle"]
+    twin = dataclasses.replace(kettle, name="twin")
+    scene = dataclasses.replace(base, objects={"kettle": kettle, "twin": twin})
+    wam = load_wam(scene.robot_base_pose)
+    checker = CollisionChecker(wam, scene)
+    rng = np.random.default_rng(4)
+    poses = {name: obj.T_world_object(obj.theta_initial_rad) for name, obj in scene.objects.items()}
+    answers = set()
+    for _ in range(40):
+        name = str(rng.choice(["kettle", "twin"]))
+        if rng.uniform() < 0.7:  # else ask again at the same poses
+            T = scene.objects[name].T_world_object(rng.uniform(-np.pi, np.pi)).copy()
+            T[:2, 3] += rng.uniform(-0.25, 0.25, 2)
+            poses[name] = T
+        fresh = CollisionChecker(wam, scene)
+        for other, T_other in poses.items():
+            fresh.set_object_pose(other, T_other)
+        for ignore_support in (True, False):
+            got = checker.object_collides(name, poses[name], ignore_support)
+            assert got == fresh.object_collides(name, poses[name], ignore_support)
+            answers.add(got)
+    assert answers == {True, False}  # both kinds of answer were exercised
+
+
 def test_held_object_may_rest_on_its_support_but_not_dip_into_it() -> None:
     checker = _checker()
     q = checker.wam.q_home

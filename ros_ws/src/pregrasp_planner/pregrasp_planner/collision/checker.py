@@ -93,6 +93,8 @@ class CollisionChecker:
         # T_world_object of each scene object (FclChecker has placed them there already)
         self._object_poses: dict[str, np.ndarray] = {
             name: obj.T_world_object(obj.theta_initial_rad) for name, obj in scene.objects.items()}
+        # (object, ignore_support) -> object_collides' answer with every object where it is now
+        self._object_collisions: dict[tuple[str, bool], bool] = {}
         self.set_hand_preshape(self.hand_preshape)
         self.checks = 0
 
@@ -101,8 +103,14 @@ class CollisionChecker:
         """Move scene object ``name`` to ``T_world_object`` (4x4) for subsequent checks."""
         if name not in self.scene.objects:
             raise KeyError(f"unknown object {name!r}; scene has {sorted(self.scene.objects)}")
-        self.fcl.set_object_pose(name, T_world_object)
-        self._object_poses[name] = np.array(T_world_object, dtype=float)
+        T = np.array(T_world_object, dtype=float)
+        if np.array_equal(self._object_poses[name], T):
+            # Already there: a rotation's start search asks this of every IK solution at one
+            # object angle, and re-placing costs more than the check it precedes.
+            return
+        self._object_collisions.clear()
+        self.fcl.set_object_pose(name, T)
+        self._object_poses[name] = T
         poses = [T_world_object @ p.T_object_prim for p in self.scene.objects[name].geometry]
         held = [geometry for _, _, geometry in self._held_geometries.values()]
         for geometry in list(self._arm_geometries.values()) + held:
@@ -124,7 +132,10 @@ class CollisionChecker:
         """True if object ``name`` at ``T_world_object`` hits furniture (its support excluded
         when ``ignore_support``: it rests on it) or another object. Moves the object there."""
         self.set_object_pose(name, T_world_object)
-        return self.fcl.object_collides(name, ignore_support)
+        key = (name, ignore_support)
+        if key not in self._object_collisions:  # valid until an object moves
+            self._object_collisions[key] = self.fcl.object_collides(name, ignore_support)
+        return self._object_collisions[key]
 
     # ------------------------------------------------------------------ arm
     def set_hand_preshape(self, preshape: HandShape) -> None:

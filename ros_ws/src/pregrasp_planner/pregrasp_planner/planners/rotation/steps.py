@@ -220,7 +220,9 @@ class RotationSteps:
         sols = self.ctx.ik.solve(T, q_seed=q_seed, free_step_rad=self.cfg.ik_free_step_rad)
         kept = []
         for q in sols:
-            if self.state_valid(q, theta) and (not arrive_open or self.hand_arrives(q, theta)):
+            # The IK puts the hand on grasp k itself (to 1e-9 m / rad), in its own kept cell
+            # with the handle in the cage: of state_valid only the collision test can fail.
+            if self.collision_free(q, theta) and (not arrive_open or self.hand_arrives(q, theta)):
                 kept.append(q)
                 if len(kept) >= count:
                     break
