@@ -164,7 +164,30 @@ def test_expansions_exhausted_for_a_large_turn(ctxs, direction: str) -> None:
     # first, then the spread cage is tried, and it fails the same way).
     searches = 2 if direction == "both" else 1
     assert [d.split(":")[0] for d in err.details] == ["cage"] * searches + ["spread_cage"] * searches
-    assert all("turning" in d for d in err.details)
+    assert all("turning" in d and "expansion budget spent" in d for d in err.details)
+
+
+def test_a_turn_across_an_uncageable_gap_says_the_caged_states_ran_out(ctxs) -> None:
+    """Measured in the grid (seed 0): the kettle at 230 deg, whose selection picks 110 deg,
+    stops at 203 deg after 58 of the 200 expansions. Between them (the handle toward the
+    robot, 160-200 deg) no caging grasp of either preshape has a collision-free configuration,
+    so no budget would do: the reason says the reachable states ran out, not the budget."""
+    from pregrasp_planner.planners.rotation.planner import _cageable_at, _Search
+    from pregrasp_planner.planners.rotation.steps import rotation_world
+
+    ctx = ctxs["kettle_counter"]
+    obj, cfg, world = ctx.scene.objects["kettle"], RotationConfig(), rotation_world(ctx)
+    for preshape in cfg.hand_preshapes:
+        search = _Search(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, preshape),
+                         cfg, world)
+        assert not _cageable_at(search, math.radians(180.0), ctx.wam.q_home, lambda: None)
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "kettle", math.radians(230.0), math.radians(110.0), seed=0)
+    err = info.value
+    assert err.code == ErrorCode.EXPANSIONS_EXHAUSTED
+    assert "no unexpanded caged state left" in err.details[-1]
+    best = float(err.details[-1].split("best theta ")[1].split(" deg")[0])
+    assert 180.0 < best < 230.0
 
 
 def test_a_grazing_edge_is_dropped_and_the_search_goes_on(ctxs, monkeypatch) -> None:

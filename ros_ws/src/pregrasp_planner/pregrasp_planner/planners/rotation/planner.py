@@ -250,8 +250,12 @@ def _search_turns(search: _Search, starts: list[tuple[np.ndarray, int]], theta_i
         expansions += n
         if goal_node is not None:
             return goal_node, expansions, details
-        details.append(f"turning {math.degrees(goal - theta_i):+.1f} deg: {n} expansions, "
-                       f"best theta {math.degrees(best):.1f} deg "
+        # Budget spent, or every caged state reachable from the starts expanded (then more
+        # expansions would not help: no caged motion leads further).
+        ran_out = "expansion budget spent" if n >= search.cfg.max_expansions else \
+            "no unexpanded caged state left"
+        details.append(f"turning {math.degrees(goal - theta_i):+.1f} deg: {n} expansions "
+                       f"({ran_out}), best theta {math.degrees(best):.1f} deg "
                        f"({math.degrees(abs(best - theta_i)):.1f} of "
                        f"{math.degrees(abs(goal - theta_i)):.1f} deg; "
                        f"{search.rejected_edges} edges failed the dense check; at "
@@ -327,7 +331,7 @@ def _rotate_in(ctx: PlanningContext, obj: ObjectModel, world: RotationWorld, pre
         raise PlanningError(STAGE, ErrorCode.EXPANSIONS_EXHAUSTED,
                             f"no {preshape!r} caging rotation of {obj.name!r} from "
                             f"{math.degrees(theta_i):.1f} to {math.degrees(theta_t):.1f} deg "
-                            f"within {config.max_expansions} expansions; {details[-1]}",
+                            f"(at most {config.max_expansions} expansions); {details[-1]}",
                             tuple(details))
     path, thetas, ks, waypoints = densify(search, goal_node)
     start_index = int(np.flatnonzero(np.all(start_qs == path[0], axis=1))[0])
