@@ -259,10 +259,13 @@ class CollisionWorld:
 
     def colliding_pairs(self) -> list[tuple[str, str]]:
         """Names of the colliding shape pairs at the last :meth:`place`."""
-        pin.computeCollisions(self.gm, self.gd, False)
+        if not pin.computeCollisions(self.gm, self.gd, False):
+            # Nothing collides, the common case: reading thousands of results back through
+            # the binding costs ~4 ms, most of a plan's validation.
+            return []
+        results = self.gd.collisionResults
         return sorted({(self.names[a], self.names[b])
-                       for k, (a, b) in enumerate(self.pairs)
-                       if self.gd.collisionResults[k].isCollision()})
+                       for k, (a, b) in enumerate(self.pairs) if results[k].isCollision()})
 
 
 def collision_free_at(world: CollisionWorld, q: np.ndarray) -> bool:
