@@ -167,6 +167,35 @@ def test_object_collides_answers_as_a_fresh_checker_while_objects_move() -> None
     assert answers == {True, False}  # both kinds of answer were exercised
 
 
+def test_a_held_object_moved_in_the_hand_answers_as_a_freshly_built_geometry() -> None:
+    """The checker moves a held object to a new place in the hand instead of rebuilding its
+    geometry. Second implementation: a checker built for each query (geometry made with that
+    pose). Kettle grasps at its resting pose and wrist turns away from them, the kettle resting
+    and carried, with the near-obstacle query after each; both answers occur."""
+    from pregrasp_planner.collision.held import held_object
+    from pregrasp_planner.context import PlanningContext
+
+    ctx = PlanningContext.from_scene("kettle_counter")
+    kettle = ctx.scene.objects["kettle"]
+    T_wo = kettle.T_world_object(kettle.theta_initial_rad)
+    grasps = [q for T in kettle.grasp_regions_world(kettle.theta_initial_rad)[0].sample(
+        np.random.default_rng(2), 12) for q in ctx.ik.solve(T, free_step_rad=0.4)[:2]]
+    assert len(grasps) >= 6
+    checker = CollisionChecker(ctx.wam, ctx.scene, "closed")
+    rng = np.random.default_rng(3)
+    seen = set()
+    for q_grasp in grasps:
+        held = held_object(ctx.wam, ctx.scene, kettle, q_grasp, T_wo)
+        for q in (q_grasp, q_grasp + rng.normal(0.0, 0.15, 7)):
+            for carried in (False, True):
+                fresh = CollisionChecker(ctx.wam, ctx.scene, "closed")
+                got = checker.is_valid(q, held=held, carried=carried)
+                assert got == fresh.is_valid(q, held=held, carried=carried)
+                assert checker.near_obstacle() == fresh.near_obstacle()
+                seen.add(got)
+    assert seen == {True, False}
+
+
 def test_held_object_may_rest_on_its_support_but_not_dip_into_it() -> None:
     checker = _checker()
     q = checker.wam.q_home

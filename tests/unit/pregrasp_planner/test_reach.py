@@ -27,10 +27,11 @@ from wam_description.scene import load_scene
 
 SCENE, OBJECT = "kettle_counter", "kettle"
 FAST = ReachConfig(time_limit_s=10.0)
-#: Region mode spends its budget on goals first: the 60 sampled grasp poses give ~2,800 IK
-#: solutions, each collision-checked with the open and the closed hand, measured at 13-15 s of
-#: CPU (21 s wall at load 6) before RRTConnect starts; FAST's 10 s left RRTConnect 0 s. The
-#: paper's 60 s per query would still be tight on a loaded machine, hence twice that.
+#: Region mode spends its budget on goals first: the 60 sampled grasp poses give hundreds of
+#: IK solutions, each collision-checked with the open and the closed hand. That took 13-15 s
+#: of CPU (21 s wall at load 6) while each closed-hand check built its own geometry, and FAST's
+#: 10 s left RRTConnect nothing; now 0.15-0.2 s. The limit stays at twice the paper's 60 s, as
+#: these tests share the machine with the graph tests.
 REGION = ReachConfig(time_limit_s=120.0)
 
 

@@ -91,10 +91,10 @@ class _Pair:
 
 def _add_held(model: pin.Model, gm: pin.GeometryModel, held: HeldShapes,
               world_ids: list[tuple[int, WorldShape]], arm_ids: list[tuple[int, str]],
-              pair: Callable[[int, int, _Pair], None]) -> None:
+              pair: Callable[[int, int, _Pair], None]) -> list[int]:
     """Add the held object's shapes (on the grasp frame's joint) and the world shapes only it
     is checked against to ``gm``, and its pairs with the world and the arm groups away from
-    the hand."""
+    the hand; the held shapes' geometry ids."""
     fid = model.getFrameId(held.grasp_frame)
     frame = model.frames[fid]
     T_joint_object = frame.placement.homogeneous @ held.T_grasp_object
@@ -111,6 +111,7 @@ def _add_held(model: pin.Model, gm: pin.GeometryModel, held: HeldShapes,
         for i, group in arm_ids:
             if group in held.vs_groups:
                 pair(min(h, i), max(h, i), _Pair("held_arm"))
+    return held_ids
 
 
 class ArmGeometry:
@@ -181,8 +182,12 @@ class ArmGeometry:
                 for j, gj in zip(arm_ids, groups):
                     if gi == a and gj in others:
                         pair(min(i, j), max(i, j), _Pair("self"))
+        #: (geometry ids, T_joint_grasp, T_object_shape of each) of the held shapes
+        self._held: tuple[list[int], np.ndarray, list[np.ndarray]] | None = None
         if held is not None:
-            _add_held(model, gm, held, world_ids, list(zip(arm_ids, groups)), pair)
+            ids = _add_held(model, gm, held, world_ids, list(zip(arm_ids, groups)), pair)
+            T_joint_grasp = model.frames[model.getFrameId(held.grasp_frame)].placement.homogeneous
+            self._held = (ids, T_joint_grasp, [np.asarray(T, float) for _, _, T in held.shapes])
         self.geometry_model = gm
         self.geometry_data = pin.GeometryData(gm)
         margins = dict(pair_margins_m or {})
@@ -200,6 +205,19 @@ class ArmGeometry:
         objects = self.geometry_model.geometryObjects
         for gid, T in zip(self._owner_geoms.get(owner, ()), T_world_shapes):
             objects[gid].placement = pin.SE3(np.asarray(T, dtype=float))
+
+    def set_held_pose(self, T_grasp_object: np.ndarray) -> None:
+        """Put the held object at ``T_grasp_object`` (4x4) in the grasp frame: the same shapes
+        and pairs as a geometry built with that pose, without the ~13 ms of building one (a
+        reach checks that the hand can hold the object at hundreds of grasps, each holding it
+        at its own pose)."""
+        if self._held is None:
+            raise ValueError("this geometry holds no object")
+        ids, T_joint_grasp, T_object_shapes = self._held
+        T_joint_object = T_joint_grasp @ np.asarray(T_grasp_object, dtype=float)
+        objects = self.geometry_model.geometryObjects
+        for gid, T_os in zip(ids, T_object_shapes):
+            objects[gid].placement = pin.SE3(T_joint_object @ T_os)
 
     def _set_mode(self, ignore: frozenset[str], touch: frozenset[str], check_self: bool) -> None:
         mode = (ignore, touch, check_self)

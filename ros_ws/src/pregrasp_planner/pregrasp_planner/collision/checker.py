@@ -65,6 +65,14 @@ def _grown(prim: CollisionPrimitive, by_m: float) -> CollisionPrimitive:
     return dataclasses.replace(prim, dims=dims)
 
 
+def _same_object(a: HeldObject, b: HeldObject) -> bool:
+    """True if a and b are the same object with the same shapes (where it sits in the hand,
+    ``T_grasp_object``, aside): one geometry serves both."""
+    return a.name == b.name and len(a.primitives) == len(b.primitives) and all(
+        ka == kb and tuple(da) == tuple(db) and np.array_equal(Ta, Tb)
+        for (ka, da, Ta), (kb, db, Tb) in zip(a.primitives, b.primitives))
+
+
 class CollisionChecker:
     """Collision queries for one scene and one hand preshape.
 
@@ -163,6 +171,11 @@ class CollisionChecker:
         if held is not None:
             cached = self._held_geometries.get(kind)
             if cached is not None and cached[0] == shape and cached[1] is held:
+                return cached[2]
+            if cached is not None and cached[0] == shape and _same_object(cached[1], held):
+                # The same object held elsewhere in the hand: move it instead of rebuilding.
+                cached[2].set_held_pose(held.T_grasp_object)
+                self._held_geometries[kind] = (shape, held, cached[2])
                 return cached[2]
         elif (shape, kind) in self._arm_geometries:
             return self._arm_geometries[(shape, kind)]

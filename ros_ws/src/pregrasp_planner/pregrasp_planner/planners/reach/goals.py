@@ -49,7 +49,9 @@ def sample_region_goals(ctx: PlanningContext, object_name: str, theta_rad: float
     at yaw ``theta_rad`` (the object must already be placed there in ``ctx.checker``).
 
     ``poll`` is called per pose, IK chunk and solution (the reach's cancel and deadline check,
-    which raises: this sampling takes 13-15 s of CPU on the skillet scenes).
+    which raises: this sampling took 13-15 s of CPU on the skillet scenes while every held
+    check built its own geometry; 0.15-0.2 s on skillet_counter since the checker moves the
+    held object instead).
     Raises GOAL_UNREACHABLE when no sampled pose has an IK solution, GOAL_IN_COLLISION when the
     hand or every solution collides.
     """
