@@ -299,7 +299,7 @@ def test_a_put_down_that_comes_to_3_mm_or_into_the_counter_is_rejected(wam, scen
     assert check_held_clearance(path, wam, scene, OBJECT, T_go, held_clearance_m=0.0025) == []
     path, T_go = _put_down(ik, wam, scene, -0.001)
     msgs = check_held_clearance(path, wam, scene, OBJECT, T_go, held_clearance_m=0.0)
-    assert len(msgs) == 1 and "penetrates furniture/counter by 1.000 mm" in msgs[0], msgs
+    assert len(msgs) == 1 and "penetrates furniture/counter by 1.000-1.732 mm" in msgs[0], msgs
 
 
 def test_the_sampling_allowance_follows_from_the_planner_steps() -> None:

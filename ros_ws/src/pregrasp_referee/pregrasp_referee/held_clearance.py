@@ -29,6 +29,17 @@ differences. On the planner's plans of the four scenes (20 seeds) v was 0.6-1.1 
 0.21 mm. The allowance is capped at ``MAX_ALLOWANCE_M``: past about 1.25 m/rad the planner's
 coarse step no longer bounds the gap between its samples, and a path that fast is held to
 4.5 mm rather than waved through.
+
+Penetration: fcl's signed distance is trusted where it is positive (GJK on separated shapes),
+not where it is negative. There it comes from EPA, which fails on shapes that just touch: a
+skillet resting on the table at 240 deg (box first, cylinder second) came back 642 mm "deep",
+the other argument order 0. So a negative distance is replaced by the *inscribed depth*: the
+largest r such that the held shapes shrunk by r on every side still overlap a world shape
+(boolean collision tests, bisected to ``DEPTH_RESOLUTION_M``; no EPA). A point of the world
+then lies r inside the held object, so the penetration depth is at least r; and a box or
+cylinder lies within its shrunk self grown by sqrt(3) r, so the depth is at most sqrt(3) r.
+Penetration is flagged when the inscribed depth exceeds ``PENETRATION_TOL_M / sqrt(3)``: every
+penetration deeper than PENETRATION_TOL_M is caught.
 """
 from __future__ import annotations
 
@@ -63,6 +74,11 @@ RESOLUTION_RAD = 0.0025
 #: Deeper than this [m] (signed distance below -PENETRATION_TOL_M) is penetration: resting on
 #: the support is a distance of 0 up to rounding.
 PENETRATION_TOL_M = 1e-5
+#: The inscribed depth [m] above which the held object penetrates (module docstring): a
+#: penetration deeper than PENETRATION_TOL_M has an inscribed depth above this.
+INSCRIBED_TOL_M = PENETRATION_TOL_M / math.sqrt(3.0)
+#: The bisection's resolution [m] for the inscribed depth; shallower counts as touching.
+DEPTH_RESOLUTION_M = 1e-7
 #: How far across [m] the object may drift and still count as being lifted straight up.
 LIFT_XY_TOL_M = 1e-3
 
@@ -85,7 +101,8 @@ class HeldClearance:
 
     Attributes:
         lift_points: leading rows taken as the lift (given, or inferred).
-        min_after_lift_m: smallest signed distance [m] to furniture and other objects at the
+        min_after_lift_m: smallest signed distance [m] (negative: minus the inscribed depth,
+            module docstring) to furniture and other objects at the
             samples after the lift's last row (inf if the path is all lift); ``at`` where, and
             ``nearest`` the world shape it was to.
         min_m / min_at / min_nearest: the same over the whole path, the lift included.
@@ -123,6 +140,7 @@ class _World:
         self.static.registerObjects(static)
         self.static.setup()
         held = scene.objects[object_name].geometry
+        self.held_primitives = held
         self.held = [(self._object(f"held/{p.name}", _geometry(p.kind, p.dims), np.eye(4)),
                       np.asarray(p.T_object_prim)) for p in held]
         self.held_manager = fcl.DynamicAABBTreeCollisionManager()
@@ -147,7 +165,8 @@ class _World:
         return pin.updateFramePlacement(self.model, self.data, self.fid).homogeneous @ self.T_go
 
     def distance(self, T_world_object: np.ndarray) -> tuple[float, str]:
-        """(smallest signed distance [m], the world shape) of the held object placed there."""
+        """(smallest signed distance [m], the world shape) of the held object placed there;
+        where the shapes overlap, minus the inscribed depth (module docstring), not EPA's."""
         for obj, T_op in self.held:
             T = T_world_object @ T_op
             obj.setRotation(T[:3, :3])
@@ -157,7 +176,47 @@ class _World:
         self.static.distance(self.held_manager, data, fcl.defaultDistanceCallback)
         r = data.result
         names = [self.names.get(id(o), "?") for o in (r.o1, r.o2)]
-        return float(r.min_distance), next((n for n in names if not n.startswith("held/")), "?")
+        nearest = next((n for n in names if not n.startswith("held/")), "?")
+        if r.min_distance >= 0.0:
+            return float(r.min_distance), nearest
+        depth, deepest = self.inscribed_depth(T_world_object)
+        return -depth, (deepest or nearest)
+
+    def _shrunk_overlap(self, T_world_object: np.ndarray, shrink_m: float) -> str | None:
+        """The world shape overlapped by the held shapes shrunk by ``shrink_m`` on every side
+        (None: no overlap; shapes thinner than 2 shrink_m vanish)."""
+        for p in self.held_primitives:
+            geom = _shrunk_geometry(p.kind, p.dims, shrink_m)
+            if geom is None:
+                continue
+            T = T_world_object @ np.asarray(p.T_object_prim)
+            shrunk = fcl.CollisionObject(geom, fcl.Transform(np.ascontiguousarray(T[:3, :3]),
+                                                             np.ascontiguousarray(T[:3, 3])))
+            data = fcl.CollisionData(fcl.CollisionRequest(num_max_contacts=1,
+                                                          enable_contact=True))
+            self.static.collide(shrunk, data, fcl.defaultCollisionCallback)
+            if data.result.is_collision:
+                c = data.result.contacts[0]
+                return next((self.names[id(o)] for o in (c.o1, c.o2) if id(o) in self.names),
+                            "?")
+        return None
+
+    def inscribed_depth(self, T_world_object: np.ndarray) -> tuple[float, str | None]:
+        """(the largest shrink [m] at which the held shapes still overlap a world shape, to
+        DEPTH_RESOLUTION_M; 0 when even the smallest shrink frees them, and that shape)."""
+        lo, hi = DEPTH_RESOLUTION_M, 0.5 * max(_thickness(p.kind, p.dims)
+                                               for p in self.held_primitives)
+        deepest = self._shrunk_overlap(T_world_object, lo)
+        if deepest is None:
+            return 0.0, None
+        while hi - lo > DEPTH_RESOLUTION_M:
+            mid = 0.5 * (lo + hi)
+            hit = self._shrunk_overlap(T_world_object, mid)
+            if hit is None:
+                hi = mid
+            else:
+                lo, deepest = mid, hit
+        return lo, deepest
 
 
 def _geometry(kind: str, dims) -> fcl.CollisionGeometry:
@@ -170,6 +229,30 @@ def _geometry(kind: str, dims) -> fcl.CollisionGeometry:
     if kind == "sphere":
         return fcl.Sphere(dims[0])
     raise ValueError(f"unknown primitive kind {kind!r}")
+
+
+def _thickness(kind: str, dims) -> float:
+    """A primitive's smallest extent [m] (a shrink of half of it leaves nothing)."""
+    if kind == "box":
+        return float(min(dims))
+    if kind in ("cylinder", "capsule"):
+        return float(min(2.0 * dims[0], dims[1] + (2.0 * dims[0] if kind == "capsule" else 0.0)))
+    return 2.0 * float(dims[0])
+
+
+def _shrunk_geometry(kind: str, dims, shrink_m: float) -> fcl.CollisionGeometry | None:
+    """The primitive with every side moved ``shrink_m`` inwards (its points at least that deep
+    inside it); None when nothing is left."""
+    d = [float(x) for x in dims]
+    if kind == "box":
+        d = [x - 2.0 * shrink_m for x in d]
+    elif kind == "cylinder":
+        d = [d[0] - shrink_m, d[1] - 2.0 * shrink_m]
+    elif kind in ("capsule", "sphere"):  # a capsule's segment keeps its length
+        d[0] -= shrink_m
+    else:
+        raise ValueError(f"unknown primitive kind {kind!r}")
+    return _geometry(kind, d) if min(d) > 0.0 else None
 
 
 def _corners(kind: str, dims, T_object_prim: np.ndarray) -> np.ndarray:
@@ -243,10 +326,12 @@ def check_held_clearance(path: np.ndarray, wam: WamModel, scene: Scene, object_n
                                lift_points=lift_points, lift_height_m=lift_height_m,
                                held_clearance_m=held_clearance_m, resolution_rad=resolution_rad)
     out = []
-    if m.min_m < -PENETRATION_TOL_M:
-        out.append(f"{m.min_at}: {object_name} penetrates {m.min_nearest} by "
-                   f"{-m.min_m * 1e3:.3f} mm")
-    if m.min_after_lift_m < m.required_m and m.min_after_lift_m >= -PENETRATION_TOL_M:
+    if m.min_m < -INSCRIBED_TOL_M:
+        depth_mm = -m.min_m * 1e3
+        out.append(f"{m.min_at}: {object_name} penetrates {m.min_nearest} by {depth_mm:.3f}-"
+                   f"{depth_mm * math.sqrt(3.0):.3f} mm (a point of {m.min_nearest} lies "
+                   f"{depth_mm:.3f} mm inside the {object_name})")
+    if m.min_after_lift_m < m.required_m and m.min_after_lift_m >= -INSCRIBED_TOL_M:
         out.append(f"{m.at}: {object_name} comes {m.min_after_lift_m * 1e3:.3f} mm from "
                    f"{m.nearest} after the lift (rows 0-{m.lift_points - 1}), closer than the "
                    f"held clearance {m.required_m * 1e3:.3f} mm")
