@@ -162,13 +162,25 @@ def test_the_rotation_falls_back_only_on_the_allow_listed_failures(code) -> None
         assert _names(stages) == ["select", "plan_rotation"]
 
 
-def test_a_fallback_with_no_configuration_at_theta_i_fails_with_the_rotations_code() -> None:
+def test_a_fallback_with_no_configuration_at_theta_i_reaches_the_grasp_region_as_direct() -> None:
+    """The direct method's reach (whole region at theta_i, full limit), so a failed rotation
+    never ends a fetch the baseline would plan."""
     stages = FakeStages(selection=_selection(q_i=np.zeros((0, 7))),
                         rotation_code=ErrorCode.NOT_CAGEABLE)
     outcome = run_sync(run_fetch(stages, REQUEST))
-    assert outcome.failure.stage == "rotation" and outcome.failure.code == ErrorCode.NOT_CAGEABLE
-    assert "direct fallback" in outcome.failure.reason and outcome.rotation_fell_back
-    assert "plan_reach" not in _names(stages)
+    assert outcome.failure is None and outcome.rotation_fell_back
+    assert outcome.rotation_failure.code == ErrorCode.NOT_CAGEABLE
+    reaches = [c for c in stages.calls if c[0] == "plan_reach"]
+    assert reaches == [("plan_reach", None, THETA_I, 60.0, None)]
+    assert outcome.theta_target_rad == THETA_I and not outcome.reach_widened
+    # and when that reach fails too, the fetch fails with the reach's code, the rotation's kept
+    stages = FakeStages(selection=_selection(q_i=np.zeros((0, 7))),
+                        rotation_code=ErrorCode.NOT_CAGEABLE,
+                        reach_codes=[ErrorCode.PLANNING_FAILED])
+    outcome = run_sync(run_fetch(stages, REQUEST))
+    assert outcome.failure.stage == "reach" and outcome.failure.code == ErrorCode.PLANNING_FAILED
+    assert outcome.rotation_failure.code == ErrorCode.NOT_CAGEABLE
+    assert len([c for c in stages.calls if c[0] == "plan_reach"]) == 1
 
 
 def test_no_rotation_when_theta_t_is_theta_i() -> None:

@@ -2,7 +2,7 @@
 
 `pregrasp` (Section IV): selection -> rotation to theta_t (skipped when theta_t = theta_i; on a
 rotation failure, fall back to a direct grasp with q_t(theta_i) from the same selection, as in
-Section V-A) -> reach to q_t -> transport.
+Section V-A, or to the whole grasp region when it has none) -> reach to q_t -> transport.
 `direct` (the paper's baseline): no pre-planning; reach to the whole grasp region at theta_i
 with no cost filtering -> transport.
 

@@ -2,8 +2,9 @@
 fallback a container around them):
 
     pregrasp:  start check -> selection -> [rotation (approach + caging rotation), falling
-               back to a direct grasp at theta_i] -> reach to q_t (retried to the whole grasp
-               region) -> grasp -> transport -> release
+               back to a direct grasp at theta_i (q_t(theta_i), or the whole grasp region when
+               the selection has none)] -> reach to q_t (retried to the whole grasp region)
+               -> grasp -> transport -> release
     direct:    start check -> reach to the whole grasp region at theta_i -> grasp ->
                transport -> release
 
@@ -128,7 +129,8 @@ async def _select_and_rotate(stages: FetchStages, request: FetchRequest,
                              outcome: FetchOutcome) -> np.ndarray | None:
     """Selection, then the rotation to theta_t unless theta_t = theta_i; returns the reach's
     goals: q_t(theta_t), or q_t(theta_i) of the same selection after a fallback, or None (the
-    grasp region) when the object ended the rotation measurably off theta_t."""
+    grasp region) when the object ended the rotation measurably off theta_t or the fallback
+    finds no q_t(theta_i)."""
     selection = await stages.select()
     outcome.selection = selection
     theta_i, theta_t = request.theta_initial_rad, selection.theta_target_rad
@@ -142,11 +144,11 @@ async def _select_and_rotate(stages: FetchStages, request: FetchRequest,
         outcome.rotation_failure = err
         await stages.rotation_fell_back(err)
         goals = direct_configurations(selection.candidates, theta_i)
-        if len(goals) == 0:
-            raise PlanningError("rotation", err.code,
-                                f"{err.reason}; no configuration grasps the object at "
-                                "theta_i for the direct fallback") from err
-        return goals
+        # The selection's grid (a few grasps per region) can have no configuration at theta_i
+        # where the region's other grasps have some: then the fallback is the direct method's
+        # reach to the whole grasp region, so that a failed rotation never does worse than
+        # the baseline (our addition to Section V-A's fallback, like the reach's retry).
+        return goals if len(goals) else None
     await stages.execute("rotation", rotation)
     outcome.rotation_used = True
     # Reach and transport plan for where the object is, not where the rotation meant it to be.
