@@ -166,6 +166,20 @@ def costs(res: Results, scene: str) -> dict[str, list[float]]:
     return out
 
 
+def cost_factors(res: Results, scene: str, method: str) -> dict[str, float] | None:
+    """Medians over the successful plans of what a transport cost is made of: the path's
+    length [rad], its cost per radian [1/N] (cost / length: the payload margin along it) and
+    its least payload [N]; None without a success."""
+    tr = [t["transport"] for t in res.of(scene, method, True)
+          if (t.get("transport") or {}).get("cost") is not None
+          and (t["transport"].get("length_rad") or 0.0) > 0.0]
+    if not tr:
+        return None
+    return {"n": len(tr), "length_rad": median(x["length_rad"] for x in tr),
+            "cost_per_rad": median(x["cost"] / x["length_rad"] for x in tr),
+            "min_payload_n": median(x.get("min_payload_n") for x in tr)}
+
+
 def median_trial(res: Results, scene: str, method: str) -> dict[str, Any] | None:
     """The successful trial with the median transport cost (the lower one of an even count)."""
     ok = sorted((t for t in res.of(scene, method, True)
@@ -259,9 +273,13 @@ def invariants(res: Results) -> dict[str, Any]:
 
 
 def failures(res: Results, scene: str, method: str) -> dict[str, int]:
-    """'stage CODE' -> count of the failed trials (time-outs marked)."""
+    """'stage CODE' -> count of the failed trials (time-outs marked; after a rotation that
+    fell back to the direct grasp, the rotation's code too)."""
     out: dict[str, int] = defaultdict(int)
     for t in res.of(scene, method, False):
         f = t.get("failure") or {}
-        out[f"{f.get('stage')} {f.get('code_name')}{' (time-out)' if t.get('timed_out') else ''}"] += 1
+        r = t.get("rotation_failure") if t.get("rotation_fell_back") else None
+        after = f" after rotation {r.get('code_name')}" if r else ""
+        out[f"{f.get('stage')} {f.get('code_name')}{' (time-out)' if t.get('timed_out') else ''}"
+            f"{after}"] += 1
     return dict(sorted(out.items(), key=lambda kv: -kv[1]))

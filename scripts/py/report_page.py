@@ -95,13 +95,28 @@ def _duration(res: rl.Results) -> str:
             "processes.")
 
 
+def _which(res: rl.Results, commit: str) -> str:
+    """For a grid planned by more than one code version: which trials this commit planned,
+    unless it planned most of them (', skillet_cabinet direct 65 (all failed)')."""
+    mine = [t for t in res.trials if t.get("code_commit", "?") == commit]
+    if len(res.commits) < 2 or 2 * len(mine) > len(res.trials):
+        return ""
+    groups: dict[tuple[str, str], list[bool]] = {}
+    for t in mine:
+        groups.setdefault((t["scene"], t["method"]), []).append(bool(t["success"]))
+    return ": " + ", ".join(
+        f"{scene} {method} {len(ok)}" + (" (all failed)" if not any(ok) else "")
+        for (scene, method), ok in sorted(groups.items()))
+
+
 def _provenance(res: rl.Results) -> list[str]:
     from wam_description.scene import load_scene
 
     settings = res.headers[-1]["settings"]["pipeline"] if res.headers else {}
     exp = res.headers[-1].get("experiment", {}) if res.headers else {}
     dirty = any(h.get("code", {}).get("dirty") for h in res.headers)
-    commits = ", ".join(f"`{c[:10]}` ({n} trials)" for c, n in res.commits.items())
+    commits = ", ".join(f"`{c[:10]}` ({n} trials{_which(res, c)})"
+                        for c, n in res.commits.items())
     seeds = sorted({t["seed"] for t in res.trials})
     thetas = sorted({t["theta_deg"] for t in res.trials})
     sel, rot = settings.get("selection", {}), settings.get("rotation", {})
@@ -175,6 +190,13 @@ def _costs(res: rl.Results) -> list[str]:
         for g, xs in rl.costs(res, scene).items():
             q1, q2, q3 = rl.quartiles(xs)
             rows.append([scene, g, len(xs), _f(q2, ".4f"), f"{_f(q1, '.4f')} – {_f(q3, '.4f')}"])
+    factors = []
+    for scene in res.scenes:
+        for m in lib.METHODS:
+            f = rl.cost_factors(res, scene, m)
+            if f is not None:
+                factors.append([scene, m, f["n"], _f(f["length_rad"], ".2f"),
+                                _f(f["cost_per_rad"], ".4f"), _f(f["min_payload_n"], ".1f")])
     fig6 = []
     for scene in res.scenes:
         for m in lib.METHODS:
@@ -189,6 +211,14 @@ def _costs(res: rl.Results) -> list[str]:
              "method grasped at the presented orientation with its selected configurations "
              "q_t (the rotation failed and fell back, or theta_t = theta_i).", ""]
             + _table(["scene", "group", "n", "median", "quartiles"], rows)
+            + ["What the costs are made of (medians over the successful plans): a path's cost "
+               "is its length times its mean cost per radian, and the cost per radian is low "
+               "where the payload margin along the path is high. Selection (Section IV) scores "
+               "the grasp configurations' payload margin at theta_t, not the length of the "
+               "carry that follows, so where the pregrasp method's median cost is above direct "
+               "grasping's, these columns say which of the two made it so.", ""]
+            + _table(["scene", "method", "n", "length [rad]", "cost per rad [1/N]",
+                      "min payload [N]"], factors)
             + ["## Cost along the path (Fig. 6)", "", "![Fig. 6 analogue](fig6_cost_along_path.png)",
                "", "The successful trial with the median transport cost, per method:", ""]
             + _table(["scene", "method", "theta_i [deg]", "seed", "cost [rad/N]",
@@ -360,15 +390,17 @@ def _pipeline_differences(cap: str, widened: int) -> list[str]:
     """Bullets on our pipeline additions (cap: the reach time limit [s] as text), checks,
     seeds and the validators."""
     return [
-        "- **Two additions to the pre-grasp pipeline** (both ours, not the paper's): "
+        "- **Three additions to the pre-grasp pipeline** (ours, not the paper's): "
         "selection does not count a grasp configuration whose base joint must swing more "
         "than 1 rad further than the orientation's best to reach the destination (the WAM's "
         "shoulder twin of a grasp has the same payload cost but needs ~4 rad of J1 with the "
-        "object upright; the transport timed out from those), and a reach to q_t that fails "
+        "object upright; the transport timed out from those); a reach to q_t that fails "
         f"(given {cap} s when that retry can follow) is retried once to the whole grasp region "
         f"at that orientation (the baseline's goals): {widened} pregrasp trials here used that "
-        "retry. The direct baseline has neither, so part of the difference in transport "
-        "success and time comes from them.",
+        "retry; and a rotation that fails where the selection's few grasps have no "
+        "configuration at theta_i falls back to the whole grasp region there (the baseline's "
+        "reach) instead of giving up. The direct baseline has none of them, so part of the "
+        "difference in transport success and time comes from them.",
         "- **Denser final path checks than the paper describes.** Every reach, rotation and "
         "transport path is re-checked at fine steps, four times finer again where the arm "
         "passes within 3 mm of furniture, and the rotation search drops an edge that fails; "

@@ -162,3 +162,30 @@ def test_layout_section_names_every_scene_with_its_distance_from_the_file() -> N
     for named in ("scripts/layout_scenes", "--write",
                   "tests/unit/pregrasp_planner/test_scene_layout.py"):
         assert named in text
+
+
+def test_cost_factors_and_failure_labels_follow_the_trials(tmp_path: Path) -> None:
+    """Medians worked out by hand: lengths 2, 4, 8 rad with costs 0.2, 0.2, 0.4 rad/N give a
+    median length of 4 rad and a median cost per radian of 0.05 (0.1, 0.05, 0.05); a failure
+    after a rotation that fell back names both codes."""
+    def trial(cost: float | None, length: float, fell_back: bool = False) -> dict[str, Any]:
+        return {"type": "trial", "scene": "kettle_counter", "theta_deg": 0.0,
+                "method": "direct", "seed": int(length), "success": cost is not None,
+                "settings_hash": NEW, "code_commit": NEW_COMMIT, "quick": False,
+                "transport": None if cost is None else {
+                    "cost": cost, "length_rad": length, "min_payload_n": 10.0 * length},
+                "rotation_fell_back": fell_back,
+                "rotation_failure": {"code_name": "NOT_CAGEABLE"} if fell_back else None,
+                "failure": None if cost is not None else {"stage": "reach",
+                                                          "code_name": "GOAL_IN_COLLISION"}}
+    path = tmp_path / "results.jsonl"
+    records = [_header(NEW, NEW_COMMIT, 1.0, "k"), trial(0.2, 2.0), trial(0.2, 4.0),
+               trial(0.4, 8.0), trial(None, 16.0, fell_back=True), trial(None, 32.0)]
+    path.write_text("".join(json.dumps(r) + "\n" for r in records))
+    res = rl.load(path, NEW)
+    f = rl.cost_factors(res, "kettle_counter", "direct")
+    assert f["n"] == 3 and f["length_rad"] == 4.0 and f["min_payload_n"] == 40.0
+    assert abs(f["cost_per_rad"] - 0.05) < 1e-12
+    assert rl.cost_factors(res, "kettle_counter", "pregrasp") is None
+    assert rl.failures(res, "kettle_counter", "direct") == {
+        "reach GOAL_IN_COLLISION after rotation NOT_CAGEABLE": 1, "reach GOAL_IN_COLLISION": 1}
