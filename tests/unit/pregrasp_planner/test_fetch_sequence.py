@@ -65,8 +65,10 @@ class FakeStages:
         self.calls.append(("select",))
         return self.selection
 
-    async def plan_rotation(self, theta_initial_rad: float, theta_target_rad: float) -> str:
-        self.calls.append(("plan_rotation", theta_initial_rad, theta_target_rad))
+    async def plan_rotation(self, theta_initial_rad: float, theta_target_rad: float,
+                            approach_time_limit_s: float) -> str:
+        self.calls.append(("plan_rotation", theta_initial_rad, theta_target_rad,
+                           approach_time_limit_s))
         if self.rotation_code is not None:
             raise PlanningError("rotation", self.rotation_code, "fake")
         return "rotation plan"
@@ -126,6 +128,7 @@ def test_a_rotation_runs_before_the_reach_to_q_t() -> None:
     assert _names(stages) == ["select", "plan_rotation", "execute rotation", "plan_reach",
                               "execute reach", "grasp", "plan_transport", "execute transport",
                               "release"]
+    assert stages.calls[1] == ("plan_rotation", THETA_I, THETA_T, 10.0)  # a fallback follows
     reach = stages.calls[3]
     assert reach[1] is Q_T and reach[2] == THETA_T and reach[3] == 10.0  # the short first try
     assert stages.calls[6] == ("plan_transport", THETA_T)

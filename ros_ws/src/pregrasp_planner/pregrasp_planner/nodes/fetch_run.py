@@ -271,13 +271,13 @@ class FetchRun:
                      candidates=[_without_configurations(c) for c in sel.candidates])
         return _ActionSelection.from_result(sel)
 
-    async def plan_rotation(self, theta_initial_rad: float,
-                            theta_target_rad: float) -> tuple[Any, float]:
+    async def plan_rotation(self, theta_initial_rad: float, theta_target_rad: float,
+                            approach_time_limit_s: float) -> tuple[Any, float]:
         self.feedback("rotation", "planning the pre-grasp rotation")
         rot = await self.plan("rotation", PlanRotation.Goal(
             object_name=self.object_name, theta_initial_rad=theta_initial_rad,
             theta_target_rad=theta_target_rad, start=self.start_state(), seed=self.seed,
-            time_limit_s=self.plan_timeout), lambda fb: fb.status)
+            time_limit_s=approach_time_limit_s), lambda fb: fb.status)
         return rot, theta_target_rad
 
     async def rotation_fell_back(self, failure: PlanningError) -> None:

@@ -163,8 +163,9 @@ class _LibraryStages:
         self.plans.append(StagePlan("selection", np.zeros((0, 7)), selection.planning_time_s))
         return selection
 
-    async def plan_rotation(self, theta_initial_rad: float,
-                            theta_target_rad: float) -> tuple[ReachResult, RotationResult]:
+    async def plan_rotation(self, theta_initial_rad: float, theta_target_rad: float,
+                            approach_time_limit_s: float
+                            ) -> tuple[ReachResult, RotationResult]:
         rotation = plan_caging_rotation(self.ctx, self.object_name, theta_initial_rad,
                                         theta_target_rad, config=self.config.rotation,
                                         seed=self.seed, q_reference=self.q,
@@ -177,7 +178,8 @@ class _LibraryStages:
         approach = plan_reach(self.ctx, self.q, goals=rotation.path[:1],
                               object_name=self.object_name, object_theta_rad=theta_initial_rad,
                               config=dataclasses.replace(
-                                  self.config.reach, hand_preshape=rotation.approach_preshape),
+                                  self.config.reach, hand_preshape=rotation.approach_preshape,
+                                  time_limit_s=approach_time_limit_s),
                               seed=self.seed, should_stop=self._should_stop,
                               progress=self._report("approach"))
         return approach, rotation

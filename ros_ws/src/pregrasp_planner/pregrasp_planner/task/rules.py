@@ -28,8 +28,11 @@ ROTATION_FALLBACK_CODES = frozenset({
 REACH_RETRY_CODES = frozenset({ErrorCode.PLANNING_FAILED, ErrorCode.TIMEOUT,
                                ErrorCode.GOAL_IN_COLLISION})
 #: Time limit [s] of that first reach to q_t when the retry is possible (the retry gets the
-#: reach's full limit). In the seed-0 experiments the slowest of 110 successful reaches to q_t
-#: took 4.6 s, while each of the 13 that failed used its whole 60 s before the retry.
+#: reach's full limit), and of the approach to the rotation's first caging grasp (its failure
+#: falls back to the direct grasp). In the seed-0 experiments the slowest of 110 successful
+#: reaches to q_t took 4.6 s, while each of the 13 that failed used its whole 60 s before the
+#: retry; in the grid at d9a6347 the slowest of 434 successful approaches took 2.5 s, while the
+#: 5 that failed (kettle at 40 deg, every seed) each ran the whole 60 s before the fallback.
 TARGET_REACH_TIME_LIMIT_S = 10.0
 # When two orientations are the same (no rotation needed; the fallback reuses the selection's
 # candidate at theta_i) is decided by `same_angle` of the scene geometry, which the rotation

@@ -55,8 +55,10 @@ class FetchStages(Protocol):
         is planned."""
 
     async def select(self) -> Selection: ...
-    async def plan_rotation(self, theta_initial_rad: float, theta_target_rad: float) -> Any:
-        """Approach to the first caging grasp plus the caging rotation."""
+    async def plan_rotation(self, theta_initial_rad: float, theta_target_rad: float,
+                            approach_time_limit_s: float) -> Any:
+        """Approach to the first caging grasp (within ``approach_time_limit_s``) plus the
+        caging rotation."""
     async def rotation_fell_back(self, failure: PlanningError) -> None:
         """Told that the rotation failed with `failure` and the direct grasp follows."""
     async def plan_reach(self, goals: np.ndarray | None, object_theta_rad: float,
@@ -74,9 +76,10 @@ class FetchStages(Protocol):
 
 @dataclass(frozen=True)
 class FetchRequest:
-    """What to fetch and the reach's time limits [s]: the first reach to q_t gets
-    min(reach_time_limit_s, target_reach_time_limit_s) when it can still be retried to the
-    whole grasp region, every other reach reach_time_limit_s."""
+    """What to fetch and the reach's time limits [s]: the approach to the rotation's first
+    caging grasp, and the first reach to q_t when it can still be retried to the whole grasp
+    region, get min(reach_time_limit_s, target_reach_time_limit_s) (a fallback follows their
+    failure); every other reach reach_time_limit_s."""
 
     method: Method
     theta_initial_rad: float
@@ -137,7 +140,10 @@ async def _select_and_rotate(stages: FetchStages, request: FetchRequest,
     if same_angle(theta_t, theta_i):
         return selection.target_configurations
     try:
-        rotation = await stages.plan_rotation(theta_i, theta_t)
+        # The approach's failure falls back to the direct grasp, so it is cut short like the
+        # first reach to q_t (task.rules.TARGET_REACH_TIME_LIMIT_S).
+        rotation = await stages.plan_rotation(
+            theta_i, theta_t, min(request.reach_time_limit_s, request.target_reach_time_limit_s))
     except PlanningError as err:
         if err.code not in ROTATION_FALLBACK_CODES:
             raise
