@@ -272,14 +272,35 @@ def invariants(res: Results) -> dict[str, Any]:
             "successes": len([t for t in res.trials if t["success"]])}
 
 
+def failed_everywhere(res: Results, scene: str, method: str
+                      ) -> tuple[list[float], dict[str, int]]:
+    """(orientations [deg] at which every trial of the method failed, 'stage CODE' -> count
+    of those trials' failures, labelled as :func:`failures` labels them)."""
+    by_theta: dict[float, list[dict[str, Any]]] = defaultdict(list)
+    for t in res.of(scene, method):
+        by_theta[t["theta_deg"]].append(t)
+    thetas = sorted(th for th, ts in by_theta.items() if not any(t["success"] for t in ts))
+    out: dict[str, int] = defaultdict(int)
+    for th in thetas:
+        for t in by_theta[th]:
+            out[failure_label(t)] += 1
+    return thetas, dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
+def failure_label(t: dict[str, Any]) -> str:
+    """'stage CODE' of a failed trial, time-outs marked, and after a rotation that fell back
+    to the direct grasp the rotation's code too."""
+    f = t.get("failure") or {}
+    r = t.get("rotation_failure") if t.get("rotation_fell_back") else None
+    after = f" after rotation {r.get('code_name')}" if r else ""
+    return (f"{f.get('stage')} {f.get('code_name')}{' (time-out)' if t.get('timed_out') else ''}"
+            f"{after}")
+
+
 def failures(res: Results, scene: str, method: str) -> dict[str, int]:
     """'stage CODE' -> count of the failed trials (time-outs marked; after a rotation that
     fell back to the direct grasp, the rotation's code too)."""
     out: dict[str, int] = defaultdict(int)
     for t in res.of(scene, method, False):
-        f = t.get("failure") or {}
-        r = t.get("rotation_failure") if t.get("rotation_fell_back") else None
-        after = f" after rotation {r.get('code_name')}" if r else ""
-        out[f"{f.get('stage')} {f.get('code_name')}{' (time-out)' if t.get('timed_out') else ''}"
-            f"{after}"] += 1
+        out[failure_label(t)] += 1
     return dict(sorted(out.items(), key=lambda kv: -kv[1]))

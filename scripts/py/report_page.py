@@ -181,7 +181,19 @@ def _success(res: rl.Results) -> list[str]:
             + _table(["scene", "handle toward robot at", "direct", "pregrasp",
                       "direct succeeded at [deg]", "their offset from toward-robot [deg]"],
                      rows)
-            + ["Failures by stage and code:", ""] + _table(["scene", "method", "failures"], fails))
+            + ["Failures by stage and code:", ""] + _table(["scene", "method", "failures"], fails)
+            + ["Orientations at which every seed of a method failed, and how those trials "
+               "failed (the evidence for each orientation a method misses). A pregrasp "
+               "'rotation NOT_CAGEABLE' means that no caging grasp of either hand preshape has "
+               "a collision-free configuration at theta_i that the approach hand can arrive at "
+               "and close from, or none at theta_t; 'EXPANSIONS_EXHAUSTED' that the caged "
+               "states reachable from the starts did not lead to theta_t; the pregrasp method "
+               "then grasps directly, and the stage named first is where that failed.", ""]
+            + _table(["scene", "method", "every seed failed at [deg]", "those trials' failures"],
+                     [[scene, m, _degs(th) or "–",
+                       "; ".join(f"{k}: {v}" for k, v in why.items()) or "–"]
+                      for scene in res.scenes for m in lib.METHODS
+                      for th, why in [rl.failed_everywhere(res, scene, m)]]))
 
 
 def _costs(res: rl.Results) -> list[str]:

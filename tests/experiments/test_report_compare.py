@@ -169,7 +169,8 @@ def test_cost_factors_and_failure_labels_follow_the_trials(tmp_path: Path) -> No
     median length of 4 rad and a median cost per radian of 0.05 (0.1, 0.05, 0.05); a failure
     after a rotation that fell back names both codes."""
     def trial(cost: float | None, length: float, fell_back: bool = False) -> dict[str, Any]:
-        return {"type": "trial", "scene": "kettle_counter", "theta_deg": 0.0,
+        return {"type": "trial", "scene": "kettle_counter",
+                "theta_deg": 0.0 if cost is not None or fell_back else 10.0,
                 "method": "direct", "seed": int(length), "success": cost is not None,
                 "settings_hash": NEW, "code_commit": NEW_COMMIT, "quick": False,
                 "transport": None if cost is None else {
@@ -189,3 +190,6 @@ def test_cost_factors_and_failure_labels_follow_the_trials(tmp_path: Path) -> No
     assert rl.cost_factors(res, "kettle_counter", "pregrasp") is None
     assert rl.failures(res, "kettle_counter", "direct") == {
         "reach GOAL_IN_COLLISION after rotation NOT_CAGEABLE": 1, "reach GOAL_IN_COLLISION": 1}
+    # 0 deg has successes; at 10 deg its one trial failed
+    assert rl.failed_everywhere(res, "kettle_counter", "direct") == (
+        [10.0], {"reach GOAL_IN_COLLISION": 1})
