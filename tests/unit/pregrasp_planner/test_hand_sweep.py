@@ -120,3 +120,27 @@ def test_every_rotation_start_lets_the_open_hand_close_to_its_cage(ctx) -> None:
     for q, T_wo, shape in ((result.path[0], T_i, result.approach_preshape),
                            (result.path[-1], T_t, RELEASE_PRESHAPE)):
         assert _fcl_sweep_hits(ctx, q, shape, result.hand_preshape, T_wo) == []
+
+
+def test_a_sweep_checks_each_shape_once_per_call(ctx, monkeypatch) -> None:
+    """The quick pass over a few shapes and the full pass ask for the same shapes; each is
+    checked once per call (the verdicts themselves are the previous test's)."""
+    T_wo = ctx.object("skillet").T_world_object(THETA_I)
+    _, states = _caging_states(ctx, CAGE_PRESHAPE, 6)
+    sweep = HandSweep(ctx.wam, ctx.scene, CAGE_PRESHAPE, RELEASE_PRESHAPE)
+    sweep.set_object_pose("skillet", T_wo)
+    calls: list[int] = []
+    is_valid = CollisionChecker.is_valid
+
+    def counting(self, q, *args, **kwargs):
+        calls.append(id(self))
+        return is_valid(self, q, *args, **kwargs)
+
+    monkeypatch.setattr(CollisionChecker, "is_valid", counting)
+    longest = 0
+    for q in states:
+        calls.clear()
+        sweep.clear(q)
+        assert len(calls) == len(set(calls)), "a shape was checked twice in one call"
+        longest = max(longest, len(calls))
+    assert longest > 5  # some sweep went past the quick pass's five shapes

@@ -96,10 +96,17 @@ class HandSweep:
         touching nothing but ``ignore_objects``: every checked shape, both ends included,
         collision-free with the contact margin."""
         ignore = tuple(ignore_objects)
+        # Each shape is checked once per call: the quick pass below and segment_clear ask for
+        # the same coarse shapes (5 of a passing sweep's checks were repeats). A repeat still
+        # makes that shape's checker the last one, which is placed at q, for near_now.
+        answers: dict[int, bool] = {}
 
         def valid_at(s: float) -> bool:
             self._last = self._checker(s)
-            return self._last.is_valid(q, ignore_objects=ignore)
+            k = round(s * self.intervals * REFINE)  # the shape's index, as in _checker
+            if k not in answers:
+                answers[k] = self._last.is_valid(q, ignore_objects=ignore)
+            return answers[k]
 
         def near_now() -> bool:
             return self._last is not None and self._last.near_obstacle()
