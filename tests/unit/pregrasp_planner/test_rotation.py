@@ -337,3 +337,42 @@ def test_the_turn_ends_where_the_hand_can_open() -> None:
     assert pv.check_collision_free(result.path[-1:], ctx.wam, scene, preshape="open",
                                    object_name="skillet",
                                    object_thetas=result.object_thetas[-1:]) == []
+
+
+def test_children_are_those_of_one_ik_call_per_step(ctxs) -> None:
+    """The successors' IK is one batch per round; a second implementation with one IK call per
+    (theta, grasp) step, as the search did before, gives the same children in the same order."""
+    from pregrasp_planner.planners.rotation.steps import Node, RotationSteps, rotation_world
+
+    ctx = ctxs["skillet_counter"]
+    obj = ctx.object("skillet")
+    cfg = RotationConfig()
+    world = rotation_world(ctx)
+    steps = RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, "cage"),
+                          cfg, world)
+    theta = obj.theta_initial_rad
+    result = plan_caging_rotation(ctx, "skillet", theta, theta + 0.6, seed=1)
+    rng = np.random.default_rng(0)
+    compared = 0
+    for row in result.waypoint_indices[:-1]:
+        q, th, k = result.path[row], result.object_thetas[row], int(result.grasp_indices[row])
+        node = Node(q, float(th), k, 0.0, None)
+        trials = [(float(th) + d, int(kk)) for d in (0.13, 0.05, 0.0)
+                  for kk in [k] + list(rng.choice(steps.cs.neighbours(k), 2, replace=False))]
+        expected = []
+        for t, kk in trials:
+            T = steps.pose(t, kk)
+            if world.checker.hand_collides(T, ignore_objects=("skillet",)):
+                continue
+            for s in ctx.ik.solve(T, q_seed=q, free_step_rad=cfg.ik_free_step_rad,
+                                  max_solutions=cfg.ik_solutions):
+                if np.max(np.abs(s - q)) <= cfg.max_joint_step_rad and \
+                        steps.motion_valid(q, float(th), s, t):
+                    expected.append((t, kk, s))
+                    break
+        got = steps.children(node, trials)
+        assert [(c.theta, c.k) for c in got] == [(t, kk) for t, kk, _ in expected]
+        for c, (_, _, s) in zip(got, expected):
+            np.testing.assert_array_equal(c.q, s)
+        compared += len(got)
+    assert compared > 0

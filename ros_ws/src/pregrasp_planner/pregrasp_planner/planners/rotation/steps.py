@@ -273,42 +273,50 @@ class RotationSteps:
         # Near a wrist singularity a full step needs more than max_joint_step_rad: halve the
         # step (down to min_theta_step_deg) until some child is found.
         while not out:
+            steps = []  # (theta, k) in the order they are tried
             for _ in range(cfg.theta_samples):
                 step = scale * math.radians(rng.uniform(cfg.theta_step_deg - cfg.theta_spread_deg,
                                                         cfg.theta_step_deg + cfg.theta_spread_deg))
                 theta = theta_goal if step >= remaining else node.theta + sign * step
                 ks = [node.k] + list(rng.choice(neighbours, size=n_extra, replace=False)
                                      if n_extra else [])
-                for k in ks:
-                    child = self.child(node, theta, int(k))
-                    if child is not None:
-                        out.append(child)
+                steps += [(theta, int(k)) for k in ks]
+            out += self.children(node, steps)
             scale *= 0.5
             if scale * (cfg.theta_step_deg + cfg.theta_spread_deg) < cfg.min_theta_step_deg:
                 break
         # Re-grasp in place: slide/roll the hand to a neighbouring caging grasp with the
         # object still, which lets the arm walk away from a joint limit it is turning into.
-        for k in (rng.choice(neighbours, size=min(cfg.regrasp_candidates, len(neighbours)),
-                             replace=False) if cfg.regrasp_candidates else []):
-            child = self.child(node, node.theta, int(k))
-            if child is not None:
-                out.append(child)
-        return out
+        regrasps = rng.choice(neighbours, size=min(cfg.regrasp_candidates, len(neighbours)),
+                              replace=False) if cfg.regrasp_candidates else []
+        return out + self.children(node, [(node.theta, int(k)) for k in regrasps])
 
-    def child(self, node: Node, theta: float, k: int) -> Node | None:
-        """The first of the nearest IK solutions for grasp k at theta within
-        ``max_joint_step_rad`` of node whose motion from it is valid, as a child; else None."""
-        T = self.pose(theta, k)
-        if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
-            return None
-        sols = self.ctx.ik.solve(T, q_seed=node.q, free_step_rad=self.cfg.ik_free_step_rad,
-                                 max_solutions=self.cfg.ik_solutions)
-        for q in sols:
-            if float(np.max(np.abs(q - node.q))) > self.cfg.max_joint_step_rad:
-                continue
-            if self.motion_valid(node.q, node.theta, q, theta):
-                return Node(q, theta, k, node.g + float(np.linalg.norm(q - node.q)), node)
-        return None
+    def children(self, node: Node, steps: list[tuple[float, int]]) -> list[Node]:
+        """For each (theta, grasp k) of ``steps``, in order, the child: the first of the
+        nearest ``ik_solutions`` IK solutions for grasp k at theta within
+        ``max_joint_step_rad`` of node whose motion from it is valid (none if no solution
+        is). The IK of all of them is one batch (the same solutions as one call each, for
+        about half the time: a call's fixed cost is most of it)."""
+        cfg = self.cfg
+        poses = [self.pose(theta, k) for theta, k in steps]
+        live = [i for i, T in enumerate(poses)
+                if not self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,))]
+        if not live:
+            return []
+        solutions = self.ctx.ik.solve_batch(np.array([poses[i] for i in live]), q_seeds=node.q,
+                                            free_step_rad=cfg.ik_free_step_rad,
+                                            max_solutions=cfg.ik_solutions)
+        out = []
+        for i, sols in zip(live, solutions):
+            theta, k = steps[i]
+            for q in sols:
+                if float(np.max(np.abs(q - node.q))) > cfg.max_joint_step_rad:
+                    continue
+                if self.motion_valid(node.q, node.theta, q, theta):
+                    out.append(Node(q, theta, k, node.g + float(np.linalg.norm(q - node.q)),
+                                    node))
+                    break
+        return out
 
 
 def densify(motion: RotationSteps, goal: Node) -> tuple[np.ndarray, np.ndarray, np.ndarray,
