@@ -41,6 +41,9 @@ __all__ = ["Node", "RELEASE_PRESHAPE", "RotationWorld", "rotation_world", "Rotat
 
 #: The hand after the rotation: it opens for the reach (``ReachConfig.hand_preshape``).
 RELEASE_PRESHAPE = ReachConfig().hand_preshape
+#: Caging grasps whose IK the start search solves in one batch (the few past the last grasp
+#: it needs are solved for nothing).
+START_IK_BATCH = 8
 
 
 @dataclass
@@ -209,15 +212,31 @@ class RotationSteps:
                        arrive_open: bool = False) -> np.ndarray:
         """Up to ``count`` valid IK solutions for grasp k at theta, nearest to q_seed first;
         with ``arrive_open`` only those the approach can arrive at (:meth:`hand_arrives`)."""
-        T = self.pose(theta, k)
+        (sols,) = self._ik_candidates(theta, [k], q_seed, arrive_open)
+        return self._kept(sols, theta, count, arrive_open)
+
+    def _ik_candidates(self, theta: float, ks: list[int], q_seed: np.ndarray,
+                       arrive_open: bool) -> list[np.ndarray]:
+        """Per grasp of ``ks`` at theta, its IK solutions nearest q_seed first, or none where
+        the hand alone already hits the world (with ``arrive_open``: or the fingers cannot
+        close to the cage there); the IK of all of them in one batch."""
+        poses = [self.pose(theta, k) for k in ks]
         # The object is not placed at theta yet (state_valid does that): a pre-check of the
         # world only; the hand against the object is state_valid's.
-        if self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,)):
-            return np.zeros((0, 7))
-        if arrive_open and self._sweep(self.approach_preshape).hand_blocked(
-                T, ignore_objects=(self.obj.name,)):
-            return np.zeros((0, 7))  # the fingers cannot close to the cage here
-        sols = self.ctx.ik.solve(T, q_seed=q_seed, free_step_rad=self.cfg.ik_free_step_rad)
+        live = [i for i, T in enumerate(poses)
+                if not self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,))
+                and not (arrive_open and self._sweep(self.approach_preshape).hand_blocked(
+                    T, ignore_objects=(self.obj.name,)))]
+        out = [np.zeros((0, 7)) for _ in ks]
+        if live:
+            solved = self.ctx.ik.solve_batch(np.array([poses[i] for i in live]),
+                                             q_seeds=q_seed, free_step_rad=self.cfg.ik_free_step_rad)
+            for i, sols in zip(live, solved):
+                out[i] = sols
+        return out
+
+    def _kept(self, sols: np.ndarray, theta: float, count: int, arrive_open: bool) -> np.ndarray:
+        """The first ``count`` of ``sols`` (one grasp's IK solutions at theta) that are valid."""
         kept = []
         for q in sols:
             # The IK puts the hand on grasp k itself (to 1e-9 m / rad), in its own kept cell
@@ -246,15 +265,23 @@ class RotationSteps:
         ``poll`` (a cancel check that raises) is called per caging grasp."""
         starts, start_qs = [], []
         found = 0
-        for k in self.grasp_order(theta, q_reference):
-            poll()
-            qs = self.configurations(theta, int(k), q_reference, per_grasp, arrive_open=True)
-            for q in qs:
-                starts.append((q, int(k)))
-                start_qs.append(q)
-            found += len(qs) > 0
+        order = self.grasp_order(theta, q_reference).tolist()
+        # IK in batches of START_IK_BATCH grasps (a call's fixed cost is most of it); the
+        # grasps are still taken one by one, so the starts are the same.
+        for first in range(0, len(order), START_IK_BATCH):
             if max_grasps is not None and found >= max_grasps:
                 break
+            ks = order[first:first + START_IK_BATCH]
+            poll()
+            for k, sols in zip(ks, self._ik_candidates(theta, ks, q_reference, True)):
+                poll()
+                qs = self._kept(sols, theta, per_grasp, True)
+                for q in qs:
+                    starts.append((q, int(k)))
+                    start_qs.append(q)
+                found += len(qs) > 0
+                if max_grasps is not None and found >= max_grasps:
+                    break
         # Nearest to the reference first: equal f values pop in push order.
         order = np.argsort([np.linalg.norm(q - q_reference) for q, _ in starts], kind="stable")
         return [starts[i] for i in order], np.array([start_qs[i] for i in order]).reshape(-1, 7)
