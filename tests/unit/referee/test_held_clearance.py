@@ -28,12 +28,16 @@ def _held_at(wam, T_world_object: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(wam.q_home, dtype=float)[None, :], np.linalg.inv(T_world_grasp) @ T_world_object
 
 
+def _world(scene_name: str):
+    """(scene, its WAM, the default task's object name, that object)."""
+    scene = load_scene(scene_name)
+    name = scene.default_task.object
+    return scene, load_wam(scene.robot_base_pose), name, scene.objects[name]
+
+
 @pytest.mark.parametrize("scene_name", SCENES)
 def test_an_object_standing_on_its_support_touches_it_at_every_orientation(scene_name) -> None:
-    scene = load_scene(scene_name)
-    wam = load_wam(scene.robot_base_pose)
-    name = scene.default_task.object
-    obj = scene.objects[name]
+    scene, wam, name, obj = _world(scene_name)
     for theta_deg in THETAS_DEG:
         path, T_go = _held_at(wam, obj.T_world_object(np.deg2rad(theta_deg)))
         m = measure_held_clearance(path, wam, scene, name, T_go)
@@ -45,10 +49,7 @@ def test_an_object_standing_on_its_support_touches_it_at_every_orientation(scene
 
 @pytest.mark.parametrize("scene_name", SCENES)
 def test_an_object_sunk_2_mm_into_its_support_measures_2_mm(scene_name) -> None:
-    scene = load_scene(scene_name)
-    wam = load_wam(scene.robot_base_pose)
-    name = scene.default_task.object
-    obj = scene.objects[name]
+    scene, wam, name, obj = _world(scene_name)
     for theta_deg in THETAS_DEG[::3]:
         T = obj.T_world_object(np.deg2rad(theta_deg)).copy()
         T[2, 3] -= 0.002

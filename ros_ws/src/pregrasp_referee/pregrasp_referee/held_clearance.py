@@ -204,8 +204,8 @@ class _World:
     def inscribed_depth(self, T_world_object: np.ndarray) -> tuple[float, str | None]:
         """(the largest shrink [m] at which the held shapes still overlap a world shape, to
         DEPTH_RESOLUTION_M; 0 when even the smallest shrink frees them, and that shape)."""
-        lo, hi = DEPTH_RESOLUTION_M, 0.5 * max(_thickness(p.kind, p.dims)
-                                               for p in self.held_primitives)
+        # Nothing is left of a shape shrunk by its largest dimension: an upper bound.
+        lo, hi = DEPTH_RESOLUTION_M, max(max(p.dims) for p in self.held_primitives)
         deepest = self._shrunk_overlap(T_world_object, lo)
         if deepest is None:
             return 0.0, None
@@ -229,15 +229,6 @@ def _geometry(kind: str, dims) -> fcl.CollisionGeometry:
     if kind == "sphere":
         return fcl.Sphere(dims[0])
     raise ValueError(f"unknown primitive kind {kind!r}")
-
-
-def _thickness(kind: str, dims) -> float:
-    """A primitive's smallest extent [m] (a shrink of half of it leaves nothing)."""
-    if kind == "box":
-        return float(min(dims))
-    if kind in ("cylinder", "capsule"):
-        return float(min(2.0 * dims[0], dims[1] + (2.0 * dims[0] if kind == "capsule" else 0.0)))
-    return 2.0 * float(dims[0])
 
 
 def _shrunk_geometry(kind: str, dims, shrink_m: float) -> fcl.CollisionGeometry | None:

@@ -68,9 +68,13 @@ class HandSweep:
         self._object_poses: dict[str, np.ndarray] = {}
         self._last: CollisionChecker | None = None
 
+    def _index(self, s: float) -> int:
+        """The shape at fraction s, as an index on the grid of 1 / (intervals * REFINE)."""
+        return round(s * self.intervals * REFINE)
+
     def _checker(self, s: float) -> CollisionChecker:
         """The checker of the shape at fraction s (on the grid of 1 / (intervals * REFINE))."""
-        k = round(s * self.intervals * REFINE)
+        k = self._index(s)
         chk = self._checkers.get(k)
         if chk is None:
             f = k / (self.intervals * REFINE)
@@ -103,7 +107,7 @@ class HandSweep:
 
         def valid_at(s: float) -> bool:
             self._last = self._checker(s)
-            k = round(s * self.intervals * REFINE)  # the shape's index, as in _checker
+            k = self._index(s)
             if k not in answers:
                 answers[k] = self._last.is_valid(q, ignore_objects=ignore)
             return answers[k]

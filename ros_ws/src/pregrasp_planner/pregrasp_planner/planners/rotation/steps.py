@@ -212,25 +212,29 @@ class RotationSteps:
                        arrive_open: bool = False) -> np.ndarray:
         """Up to ``count`` valid IK solutions for grasp k at theta, nearest to q_seed first;
         with ``arrive_open`` only those the approach can arrive at (:meth:`hand_arrives`)."""
-        (sols,) = self._ik_candidates(theta, [k], q_seed, arrive_open)
+        (sols,) = self._ik_candidates([(theta, k)], q_seed, arrive_open)
         return self._kept(sols, theta, count, arrive_open)
 
-    def _ik_candidates(self, theta: float, ks: list[int], q_seed: np.ndarray,
-                       arrive_open: bool) -> list[np.ndarray]:
-        """Per grasp of ``ks`` at theta, its IK solutions nearest q_seed first, or none where
-        the hand alone already hits the world (with ``arrive_open``: or the fingers cannot
-        close to the cage there); the IK of all of them in one batch."""
-        poses = [self.pose(theta, k) for k in ks]
+    def _ik_candidates(self, steps: list[tuple[float, int]], q_seed: np.ndarray,
+                       arrive_open: bool = False, max_solutions: int | None = None
+                       ) -> list[np.ndarray]:
+        """Per (theta, grasp k) of ``steps``, the IK solutions nearest q_seed first (at most
+        ``max_solutions``), or none where the hand alone already hits the world (with
+        ``arrive_open``: or the fingers cannot close to the cage there). The IK of all of
+        them is one batch: the same solutions as one call each, for about half the time (a
+        call's fixed cost is most of its 1.3 ms)."""
+        poses = [self.pose(theta, k) for theta, k in steps]
         # The object is not placed at theta yet (state_valid does that): a pre-check of the
         # world only; the hand against the object is state_valid's.
         live = [i for i, T in enumerate(poses)
                 if not self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,))
                 and not (arrive_open and self._sweep(self.approach_preshape).hand_blocked(
                     T, ignore_objects=(self.obj.name,)))]
-        out = [np.zeros((0, 7)) for _ in ks]
+        out = [np.zeros((0, 7)) for _ in steps]
         if live:
             solved = self.ctx.ik.solve_batch(np.array([poses[i] for i in live]),
-                                             q_seeds=q_seed, free_step_rad=self.cfg.ik_free_step_rad)
+                                             q_seeds=q_seed, free_step_rad=self.cfg.ik_free_step_rad,
+                                             max_solutions=max_solutions)
             for i, sols in zip(live, solved):
                 out[i] = sols
         return out
@@ -273,7 +277,8 @@ class RotationSteps:
                 break
             ks = order[first:first + START_IK_BATCH]
             poll()
-            for k, sols in zip(ks, self._ik_candidates(theta, ks, q_reference, True)):
+            for k, sols in zip(ks, self._ik_candidates([(theta, k) for k in ks], q_reference,
+                                                       arrive_open=True)):
                 poll()
                 qs = self._kept(sols, theta, per_grasp, True)
                 for q in qs:
@@ -322,20 +327,11 @@ class RotationSteps:
         """For each (theta, grasp k) of ``steps``, in order, the child: the first of the
         nearest ``ik_solutions`` IK solutions for grasp k at theta within
         ``max_joint_step_rad`` of node whose motion from it is valid (none if no solution
-        is). The IK of all of them is one batch (the same solutions as one call each, for
-        about half the time: a call's fixed cost is most of it)."""
+        is); the IK of all of them in one batch (:meth:`_ik_candidates`)."""
         cfg = self.cfg
-        poses = [self.pose(theta, k) for theta, k in steps]
-        live = [i for i, T in enumerate(poses)
-                if not self.w.checker.hand_collides(T, ignore_objects=(self.obj.name,))]
-        if not live:
-            return []
-        solutions = self.ctx.ik.solve_batch(np.array([poses[i] for i in live]), q_seeds=node.q,
-                                            free_step_rad=cfg.ik_free_step_rad,
-                                            max_solutions=cfg.ik_solutions)
         out = []
-        for i, sols in zip(live, solutions):
-            theta, k = steps[i]
+        for (theta, k), sols in zip(steps, self._ik_candidates(steps, node.q,
+                                                               max_solutions=cfg.ik_solutions)):
             for q in sols:
                 if float(np.max(np.abs(q - node.q))) > cfg.max_joint_step_rad:
                     continue
