@@ -5,11 +5,20 @@ scripts/_env.sh sets (scripts/test sources it); run the tests with scripts/test.
 from __future__ import annotations
 
 import os
+import signal
 
 import pytest
 
 os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+# A test suite started in the background by a non-interactive shell (`scripts/test &`, nohup)
+# inherits SIGINT ignored, and so would every process it starts: Python installs no
+# KeyboardInterrupt handler then, and the tests of Ctrl-C (replay, ros2 CLI, experiments) wait
+# for an exit that never comes (4 failures in such a run). A handler here is reset to the
+# default across exec, so the children start with Ctrl-C working, as from a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _graphs_in(values) -> list:
