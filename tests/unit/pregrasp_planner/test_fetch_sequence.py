@@ -55,6 +55,7 @@ class FakeStages:
     reach_codes: list[ErrorCode] = field(default_factory=list)
     rotation_end_error_rad: float = 0.0  # where the executed rotation leaves the object
     start_code: ErrorCode | None = None  # the start check refuses the arm's start
+    transport_code: ErrorCode | None = None  # the transport's planning fails
     calls: list[tuple] = field(default_factory=list)
 
     async def check_start(self) -> None:
@@ -83,8 +84,10 @@ class FakeStages:
             raise PlanningError("reach", self.reach_codes.pop(0), "fake")
         return "reach plan"
 
-    async def plan_transport(self, object_theta_rad: float) -> str:
-        self.calls.append(("plan_transport", object_theta_rad))
+    async def plan_transport(self, object_theta_rad: float, reach: str) -> str:
+        self.calls.append(("plan_transport", object_theta_rad, reach))
+        if self.transport_code is not None:
+            raise PlanningError("transport", self.transport_code, "fake")
         return "transport plan"
 
     async def execute(self, stage, plan) -> None:
@@ -126,12 +129,25 @@ def test_a_rotation_runs_before_the_reach_to_q_t() -> None:
     assert outcome.failure is None and outcome.rotation_used and not outcome.rotation_fell_back
     assert outcome.theta_target_rad == THETA_T
     assert _names(stages) == ["select", "plan_rotation", "execute rotation", "plan_reach",
-                              "execute reach", "grasp", "plan_transport", "execute transport",
+                              "plan_transport", "execute reach", "grasp", "execute transport",
                               "release"]
     assert stages.calls[1] == ("plan_rotation", THETA_I, THETA_T, 10.0)  # a fallback follows
     reach = stages.calls[3]
     assert reach[1] is Q_T and reach[2] == THETA_T and reach[3] == 10.0  # the short first try
-    assert stages.calls[6] == ("plan_transport", THETA_T)
+    assert stages.calls[4] == ("plan_transport", THETA_T, "reach plan")  # from its goal
+
+
+@pytest.mark.parametrize("method", ["pregrasp", "direct"])
+@pytest.mark.parametrize("code", [ErrorCode.START_IN_COLLISION, ErrorCode.GOAL_IN_COLLISION,
+                                  ErrorCode.TIMEOUT])
+def test_a_transport_that_fails_ends_the_fetch_before_the_reach_moves(method, code) -> None:
+    """Grid at d9a6347: 20 trials reached a grasp the object could not be lifted from or
+    placed with, and failed after the reach had been executed."""
+    stages = FakeStages(transport_code=code)
+    outcome = run_sync(run_fetch(stages, FetchRequest(method, THETA_I, 60.0, 10.0)))
+    assert outcome.failure.stage == "transport" and outcome.failure.code == code
+    assert "execute reach" not in _names(stages) and "grasp" not in _names(stages)
+    assert _names(stages)[-2:] == ["plan_reach", "plan_transport"]
 
 
 def test_after_a_rotation_that_ends_off_theta_t_reach_and_transport_plan_for_the_object() -> None:
@@ -144,7 +160,8 @@ def test_after_a_rotation_that_ends_off_theta_t_reach_and_transport_plan_for_the
     assert outcome.theta_target_rad == pytest.approx(THETA_T + short)
     reach = next(c for c in stages.calls if c[0] == "plan_reach")
     assert reach[1] is None and reach[2] == pytest.approx(THETA_T + short) and reach[3] == 60.0
-    assert stages.calls[-3] == ("plan_transport", pytest.approx(THETA_T + short))
+    transport = next(c for c in stages.calls if c[0] == "plan_transport")
+    assert transport[1] == pytest.approx(THETA_T + short)
 
 
 @pytest.mark.parametrize("code", [c for c in ErrorCode if c != ErrorCode.SUCCESS])

@@ -40,19 +40,28 @@ ARM_JOINTS = tuple(f"wam_j{i}" for i in range(1, 8))
 # How long a fetch waits for a /joint_states newer than itself (the simulator publishes at
 # 50 Hz): longer means the simulator is gone, reported within 2 s (issue 14).
 STATE_WAIT_S = 2.0
-# Progress (0..1) at the start of each stage, for the feedback bar.
-# The approach to the first caging grasp reports as part of the rotation stage.
-PROGRESS = {"selection": 0.0, "rotation": 0.15, "reach": 0.45, "grasp": 0.6, "transport": 0.65,
-            "release": 0.95}
-PLANNING_SHARE = 0.5  # of a stage's share of the bar: planning reports below it, execution above
+#: Where each phase of a fetch starts on the feedback bar (0..1), in the order the fetch runs
+#: them (task.sequence: the transport is planned from the reach's goal before the reach is
+#: executed). The approach to the first caging grasp reports as part of the rotation; grasp and
+#: release only execute.
+PROGRESS = {("selection", "planning"): 0.0, ("rotation", "planning"): 0.1,
+            ("rotation", "executing"): 0.2, ("reach", "planning"): 0.3,
+            ("transport", "planning"): 0.4, ("reach", "executing"): 0.55,
+            ("grasp", "executing"): 0.65, ("transport", "executing"): 0.7,
+            ("release", "executing"): 0.95}
 
 
-
-def stage_progress(stage: str, within: float) -> float:
-    """The bar (0..1) at `within` (clipped to 0..1) of `stage`'s share (PROGRESS)."""
-    stages = list(PROGRESS)
-    nxt = PROGRESS[stages[stages.index(stage) + 1]] if stage != stages[-1] else 1.0
-    return PROGRESS[stage] + min(max(within, 0.0), 1.0) * (nxt - PROGRESS[stage])
+def stage_progress(stage: str, phase: str, fraction: float) -> float:
+    """The bar (0..1) at ``fraction`` (clipped to 0..1) of ``stage``'s ``phase`` ('planning' or
+    'executing'), from where PROGRESS starts it to where the next phase starts; a stage with
+    no planning phase (grasp, release) reports at its execution's start."""
+    key = (stage, phase)
+    if key not in PROGRESS:
+        key, fraction = (stage, "executing"), 0.0
+    phases = list(PROGRESS)
+    i = phases.index(key)
+    end = PROGRESS[phases[i + 1]] if i + 1 < len(phases) else 1.0
+    return PROGRESS[key] + min(max(fraction, 0.0), 1.0) * (end - PROGRESS[key])
 
 
 STAGE_RESULTS_TOPIC = "/fetch_object/stage_results"
@@ -106,15 +115,15 @@ class FetchRun:
     def canceled(self) -> bool:
         return self.gh.is_cancel_requested
 
-    def feedback(self, stage: str, message: str, within: float = 0.0) -> None:
-        """Publish feedback at `within` (0..1) of `stage`'s share of the bar (PROGRESS).
-
-        A stage's planning reports in the first half of its share (PLANNING_SHARE) and its
-        execution starts at the second, so executing never reads as going back. The bar
+    def feedback(self, stage: str, message: str, fraction: float = 0.0,
+                 phase: str = "planning") -> None:
+        """Publish feedback at ``fraction`` (0..1) of ``stage``'s ``phase`` on the bar
+        (`stage_progress`): each stage's planning and execution have their own part of it, in
+        the order the fetch runs them, so executing never reads as going back. The bar
         shows the furthest point reached: a re-planned stage (the reach retried to the
         whole grasp region) restarts its planner's progress, not the user's bar."""
         self.stage = stage
-        self.progress = max(self.progress, stage_progress(stage, within))
+        self.progress = max(self.progress, stage_progress(stage, phase, fraction))
         self.node.feedback_pub.publish(
             self.gh, FetchObject.Feedback(stage=stage, progress=float(self.progress),
                                           message=message))
@@ -136,8 +145,10 @@ class FetchRun:
         self.result.timings.append(StageTiming(stage=stage, planning_time_s=float(planning_s),
                                                execution_time_s=float(execution_s)))
 
-    def start_state(self) -> JointState:
-        return JointState(name=list(ARM_JOINTS), position=[float(v) for v in self.q_now],
+    def start_state(self, q: np.ndarray | None = None) -> JointState:
+        """A planner's start: ``q`` (7,) [rad], by default where the arm is now."""
+        q = self.q_now if q is None else q
+        return JointState(name=list(ARM_JOINTS), position=[float(v) for v in q],
                           velocity=[0.0] * 7, effort=[0.0] * 7)
 
     async def plan(self, stage: str, goal: Any, status: Callable[[Any], str]) -> Any:
@@ -146,7 +157,7 @@ class FetchRun:
         def on_feedback(msg: Any) -> None:
             fb = msg.feedback
             self.feedback(self.stage, f"{stage}: {status(fb)}",
-                          PLANNING_SHARE * float(getattr(fb, "progress", 0.5)))
+                          float(getattr(fb, "progress", 0.5)))
 
         res = await self.node.calls.run_action(client, name, goal, stage,
                                                 self.plan_timeout + 10.0, self.canceled,
@@ -173,7 +184,7 @@ class FetchRun:
                 self.q_now = trajectory_positions(trajectory, ARM_JOINTS, stage)[-1]
             return 0.0
         self.feedback("rotation" if stage == "approach" else stage,
-                      f"executing {stage} ({duration:.1f} s)", PLANNING_SHARE)
+                      f"executing {stage} ({duration:.1f} s)", 0.0, "executing")
         goal = ExecuteTrajectory.Goal(trajectory=trajectory or JointTrajectory(),
                                       hand_preshape=hand, object_name=object_name,
                                       coupling=coupling,
@@ -302,10 +313,12 @@ class FetchRun:
             time_limit_s=time_limit_s, seed=self.seed), lambda fb: fb.status)
         return reach, object_theta_rad
 
-    async def plan_transport(self, object_theta_rad: float) -> tuple[Any, float]:
-        self.feedback("transport", "planning the upright transport")
+    async def plan_transport(self, object_theta_rad: float,
+                             reach: tuple[Any, float]) -> tuple[Any, float]:
+        self.feedback("transport", "planning the upright transport from the reach's goal")
+        q_grasp = trajectory_positions(reach[0].trajectory, ARM_JOINTS, "reach")[-1]
         transport = await self.plan("transport", PlanTransport.Goal(
-            start=self.start_state(), object_name=self.object_name,
+            start=self.start_state(q_grasp), object_name=self.object_name,
             object_theta_rad=object_theta_rad, destination=self.destination,
             time_limit_s=self.plan_timeout, seed=self.seed), lambda fb: fb.status)
         return transport, object_theta_rad
@@ -384,7 +397,7 @@ class FetchRun:
                                       ExecuteTrajectory.Goal.COUPLING_FREE)
         self.timing("release", 0.0, t)
         self.publish("release", 0, execution_s=t, hand_preshape="open")
-        self.feedback("release", "done", 1.0)
+        self.feedback("release", "done", 1.0, "executing")
 
 
 @dataclass(frozen=True)

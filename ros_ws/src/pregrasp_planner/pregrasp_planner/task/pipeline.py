@@ -196,8 +196,9 @@ class _LibraryStages:
                           config=config, seed=self.seed, should_stop=self._should_stop,
                           progress=self._report("reach"))
 
-    async def plan_transport(self, object_theta_rad: float) -> TransportResult:
-        return plan_transport(self.ctx, self.q, self.object_name, object_theta_rad,
+    async def plan_transport(self, object_theta_rad: float,
+                             reach: ReachResult) -> TransportResult:
+        return plan_transport(self.ctx, reach.q_goal, self.object_name, object_theta_rad,
                               self.destination, config=self.config.transport, seed=self.seed,
                               should_stop=self._should_stop, progress=self._report("transport"))
 

@@ -8,6 +8,11 @@ fallback a container around them):
     direct:    start check -> reach to the whole grasp region at theta_i -> grasp ->
                transport -> release
 
+The transport is planned from the reach's goal before the reach is executed (as MoveIt Task
+Constructor plans a task's stages before any runs): a grasp from which the object cannot be
+lifted, or that puts it nowhere clear at the destination, is refused with the arm still where
+the reach started.
+
 `run_fetch` runs it against any `FetchStages`: the library's stages plan only
 (`task.pipeline.plan_fetch`, driven by `run_sync`), the orchestrator node's call the planner
 actions and execute on the simulator. Which failures fall back or are retried is in
@@ -65,7 +70,8 @@ class FetchStages(Protocol):
                          time_limit_s: float, retry_of: PlanningError | None = None) -> Any:
         """Reach to the (k, 7) goals [rad], or to the whole grasp region when None;
         `retry_of` is the failure of the first reach when this is its retry."""
-    async def plan_transport(self, object_theta_rad: float) -> Any: ...
+    async def plan_transport(self, object_theta_rad: float, reach: Any) -> Any:
+        """The upright transport from the end of ``reach``, a reach plan not yet executed."""
     async def execute(self, stage: PlannedStage, plan: Any) -> None: ...
     async def object_theta_now(self, planned_theta_rad: float) -> float:
         """The object's yaw [rad] after the rotation executed: measured where the stages
@@ -118,9 +124,13 @@ async def run_fetch(stages: FetchStages, request: FetchRequest) -> FetchOutcome:
         goals = None
         if request.method == "pregrasp":
             goals = await _select_and_rotate(stages, request, outcome)
-        await _reach(stages, request, outcome, goals)
+        reach = await _plan_reach(stages, request, outcome, goals)
+        # Planned before the reach moves the arm: in the grid at d9a6347, 20 of 1440 trials
+        # reached a grasp whose lift was blocked (START_IN_COLLISION) or whose every placement
+        # at the destination collided (GOAL_IN_COLLISION), and failed after the reach.
+        transport = await stages.plan_transport(outcome.theta_target_rad, reach)
+        await stages.execute("reach", reach)
         await stages.grasp()
-        transport = await stages.plan_transport(outcome.theta_target_rad)
         await stages.execute("transport", transport)
         await stages.release()
     except PlanningError as err:
@@ -165,9 +175,9 @@ async def _select_and_rotate(stages: FetchStages, request: FetchRequest,
     return selection.target_configurations
 
 
-async def _reach(stages: FetchStages, request: FetchRequest, outcome: FetchOutcome,
-                 goals: np.ndarray | None) -> None:
-    """Reach to `goals` (None: the whole grasp region). The few low-cost goals q_t (a grid of
+async def _plan_reach(stages: FetchStages, request: FetchRequest, outcome: FetchOutcome,
+                      goals: np.ndarray | None) -> Any:
+    """Plan the reach to `goals` (None: the whole grasp region). The few low-cost goals q_t (a grid of
     3 grasps per region) can all sit in hard-to-reach corners; rather than give up where a
     direct grasp would succeed, a failed reach to them is retried with the direct method's
     goals at that orientation (our addition to the paper's procedure, so that pre-grasp
@@ -183,7 +193,7 @@ async def _reach(stages: FetchStages, request: FetchRequest, outcome: FetchOutco
         outcome.reach_widened = True
         reach = await stages.plan_reach(None, outcome.theta_target_rad,
                                         request.reach_time_limit_s, retry_of=err)
-    await stages.execute("reach", reach)
+    return reach
 
 
 def run_sync(coroutine: Coroutine[Any, Any, T]) -> T:
