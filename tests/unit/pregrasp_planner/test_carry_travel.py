@@ -70,6 +70,42 @@ def test_destination_solutions_put_the_object_in_the_region(ctx) -> None:
             assert dest.region.contains(T, tol=1e-5)
 
 
+def test_destination_solutions_are_those_where_the_held_object_fits() -> None:
+    """Grid at d9a6347, watering_can_plant 180 deg seed 3: selection chose a grasp whose every
+    placement at the plant collided. Against all IK solutions of the same destination grid:
+    every kept solution is clear by python-fcl (a second collision implementation, no contact
+    margin, so the kept are a subset of its clear ones), and the grasp the fcl check finds no
+    clear placement for keeps none (then no J1 travel: it is not counted as carry-able)."""
+    from pregrasp_planner.collision.held import held_object_in_grasp
+    from pregrasp_planner.planners.transport.goals import clear_of_surface
+    from pregrasp_planner.selection.carry_travel import HOLDING_PRESHAPE
+
+    ctx = PlanningContext.from_scene("watering_can_plant")
+    name = "watering_can"
+    obj, dest = ctx.object(name), ctx.destination("")
+    poses = grasp_poses(ctx, name, 0.0, 3)
+    sols = destination_solutions(ctx, name, "", poses, 0.0)
+    D = clear_of_surface(ctx, dest, dest.region.grid(3))
+    checker = ctx.holding_checker_for(HOLDING_PRESHAPE)
+    none_clear = 0
+    for T_world_grasp, kept in zip(poses, sols.configurations):
+        T_object_grasp = np.linalg.inv(obj.T_world_object(0.0)) @ T_world_grasp
+        Q = np.concatenate([np.zeros((0, 7))] + [
+            s for s in ctx.ik.solve_batch(D @ T_object_grasp, free_step_rad=0.2) if len(s)])
+        held = held_object_in_grasp(ctx.scene, obj, np.linalg.inv(T_object_grasp))
+        fcl_clear = np.array([checker.is_valid_fcl(q, held=held, carried=True) for q in Q])
+        assert len(kept) < len(Q)  # some placements collide at every grasp of this scene
+        rows = {tuple(np.round(q, 12)) for q in Q[fcl_clear]}
+        assert all(tuple(np.round(q, 12)) in rows for q in kept)
+        if not fcl_clear.any():
+            none_clear += 1
+            assert len(kept) == 0
+    assert none_clear > 0
+    no_clear = [g for g, kept in enumerate(sols.configurations) if len(kept) == 0]
+    travel = j1_travel_rad(np.array([[1.5, 0.5, 0, 1.5, 0, 0, 0]]), np.array(no_clear[:1]), sols)
+    assert travel[0] == math.inf
+
+
 def test_filter_keeps_a_subset_within_the_slack_and_drops_the_far_twins(ctx) -> None:
     paper = select_transition(ctx, OBJECT, THETA_I)
     filtered = select_transition(ctx, OBJECT, THETA_I, destination="")

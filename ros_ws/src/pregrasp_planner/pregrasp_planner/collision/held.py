@@ -16,7 +16,7 @@ from wam_description.scene import ObjectModel, Scene
 from pregrasp_planner.collision.model import HeldObject
 from pregrasp_planner.kinematics.forward import GraspFrameFK
 
-__all__ = ["held_object"]
+__all__ = ["held_object", "held_object_in_grasp"]
 
 
 def held_object(wam: WamModel, scene: Scene, obj: ObjectModel, q_grasp: ArrayLike,
@@ -24,6 +24,14 @@ def held_object(wam: WamModel, scene: Scene, obj: ObjectModel, q_grasp: ArrayLik
     """``obj`` fixtured in the hand at q_grasp (7,) [rad], its pose then being T_world_object
     (4x4): ``T_grasp_object = inv(T_world_grasp(q_grasp)) @ T_world_object``."""
     T_world_grasp = GraspFrameFK(wam.model).T_world_grasp(q_grasp)
-    T_grasp_object = np.linalg.inv(T_world_grasp) @ np.asarray(T_world_object, dtype=float)
+    return held_object_in_grasp(scene, obj,
+                                np.linalg.inv(T_world_grasp) @ np.asarray(T_world_object,
+                                                                          dtype=float))
+
+
+def held_object_in_grasp(scene: Scene, obj: ObjectModel, T_grasp_object: ArrayLike) -> HeldObject:
+    """``obj`` fixtured in the hand at the grasp ``T_grasp_object`` (4x4, the object frame in
+    the grasp frame), whatever the arm's configuration."""
     prims = tuple((p.kind, tuple(p.dims), np.asarray(p.T_object_prim)) for p in obj.geometry)
-    return HeldObject(obj.name, prims, T_grasp_object, scene.box(obj.support).top_z)
+    return HeldObject(obj.name, prims, np.asarray(T_grasp_object, dtype=float),
+                      scene.box(obj.support).top_z)

@@ -17,6 +17,14 @@ destination solution counts only in the same shoulder and elbow branch
 (:mod:`..kinematics.branches`). The wrist branch is left free: grasps of both wrist branches
 succeeded in that sample.
 
+A destination solution counts only where the held object fits: clear of the world by the held
+clearance, as the transport's goals must be (the object raised off the surface as the transport
+raises its goals), with the hand in its 'closed' preshape, the fingers curled a little further
+than where they stop on the handle, towards the object, not the world. In the grid at d9a6347
+selection, which then kept solutions whatever they hit, chose a grasp of the watering can at
+180 deg (seed 3) whose every placement in the plant's region collided: the transport refused
+it (GOAL_IN_COLLISION) where direct grasping succeeded.
+
 Grasps are fixed in the object frame, so the destination solutions of each grasp do not depend
 on the object's orientation: selection computes them once per query.
 """
@@ -28,8 +36,13 @@ from typing import Callable
 
 import numpy as np
 
+from pregrasp_planner.collision.held import held_object_in_grasp
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.kinematics.branches import elbow_stretch_rad, ik_branches
+from pregrasp_planner.planners.transport.goals import clear_of_surface
+
+#: The hand's preshape in the destination check (module doc).
+HOLDING_PRESHAPE = "closed"
 
 __all__ = ["DestinationSolutions", "destination_solutions", "j1_travel_rad"]
 
@@ -37,7 +50,7 @@ __all__ = ["DestinationSolutions", "destination_solutions", "j1_travel_rad"]
 @dataclass(frozen=True, eq=False)
 class DestinationSolutions:
     """Per grasp index: the IK solutions (k_g, 7) [rad] that hold the object upright on a grid
-    of the destination region (collision is not checked: this is a kinematic estimate)."""
+    of the destination region with the held object clear of the world (module doc)."""
 
     configurations: tuple[np.ndarray, ...]
     elbow_stretch_rad: float  # J4 [rad] of the stretched arm: the elbow branches' boundary
@@ -60,7 +73,8 @@ def destination_solutions(ctx: PlanningContext, object_name: str, destination: s
                           T_world_grasp: np.ndarray, theta_rad: float, *,
                           samples_per_axis: int = 3, ik_free_step_rad: float = 0.2,
                           poll: Callable[[], None] | None = None) -> DestinationSolutions:
-    """IK solutions putting the object in ``destination`` ('' = the scene's) for each grasp.
+    """Collision-free IK solutions putting the object in ``destination`` ('' = the scene's)
+    for each grasp (module doc).
 
     Args:
         T_world_grasp: (g, 4, 4) grasp-frame poses with the object at ``theta_rad`` [rad]
@@ -72,14 +86,19 @@ def destination_solutions(ctx: PlanningContext, object_name: str, destination: s
     obj = ctx.object(object_name, "selection")
     dest = ctx.destination(destination, "selection")
     T_world_object = obj.T_world_object(theta_rad)
-    D = dest.region.grid(samples_per_axis)  # object poses, upright by construction
+    # Object poses, upright by construction, off the surface by the held clearance.
+    D = clear_of_surface(ctx, dest, dest.region.grid(samples_per_axis))
+    checker = ctx.holding_checker_for(HOLDING_PRESHAPE)
     per_grasp = []
     for T in np.asarray(T_world_grasp, dtype=float):
         if poll is not None:
             poll()
         T_object_grasp = np.linalg.inv(T_world_object) @ T
         sols = ctx.ik.solve_batch(D @ T_object_grasp, free_step_rad=ik_free_step_rad)
-        per_grasp.append(np.concatenate([np.zeros((0, 7))] + [s for s in sols if len(s)]))
+        Q = np.concatenate([np.zeros((0, 7))] + [s for s in sols if len(s)])
+        held = held_object_in_grasp(ctx.scene, obj, np.linalg.inv(T_object_grasp))
+        fits = [checker.is_valid(q, held=held, carried=True) for q in Q]
+        per_grasp.append(Q[np.array(fits, dtype=bool)] if len(Q) else Q)
     return DestinationSolutions(tuple(per_grasp), elbow_stretch_rad(ctx.ik.params))
 
 

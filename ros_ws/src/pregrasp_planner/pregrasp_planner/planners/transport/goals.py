@@ -30,7 +30,8 @@ from pregrasp_planner.planners.transport.cbirrt import ConstrainedSteer
 from pregrasp_planner.planners.transport.upright_constraint import Valid
 from pregrasp_planner.planners.transport.config import STAGE, TransportConfig
 
-__all__ = ["goal_configurations", "raised_goals", "carry_chain", "carry_sampler", "ik_branch"]
+__all__ = ["goal_configurations", "clear_of_surface", "raised_goals", "carry_chain",
+           "carry_sampler", "ik_branch"]
 
 Sampler = Callable[[np.random.Generator], "np.ndarray | None"]
 _YAWS = np.linspace(-math.pi, math.pi, 12, endpoint=False)  # object yaws tried for carry poses
@@ -53,7 +54,7 @@ def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObjec
     there are none. ``poll`` (the query's cancel and time-limit check, which raises) is
     called per IK chunk and per solution checked."""
     rng = np.random.default_rng(seed)
-    poses = _clear_of_surface(ctx, dest, dest.region.sample(rng, config.goal_samples)) \
+    poses = clear_of_surface(ctx, dest, dest.region.sample(rng, config.goal_samples)) \
         @ np.linalg.inv(held.T_grasp_object)
     solutions = ctx.ik.solve_batch(poses, free_step_rad=config.ik_free_step_rad, poll=poll)
     Q = np.concatenate([np.zeros((0, 7))] + [s for s in solutions if len(s)])
@@ -86,7 +87,7 @@ def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObjec
 _GOAL_SLACK_M = 0.001
 
 
-def _clear_of_surface(ctx: PlanningContext, dest: Destination, T: np.ndarray) -> np.ndarray:
+def clear_of_surface(ctx: PlanningContext, dest: Destination, T: np.ndarray) -> np.ndarray:
     """Object poses (k, 4, 4) sampled in ``dest.region``, those whose frame lies less than
     HELD_CLEARANCE_M (+ _GOAL_SLACK_M) above the destination surface raised to that height
     when the region reaches it (the carried object keeps the clearance, so such goals would
