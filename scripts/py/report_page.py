@@ -421,11 +421,11 @@ def _pipeline_differences(cap: str, widened: int) -> list[str]:
         "orientation; we run several seeds and report rates. A pregrasp failure where direct "
         "grasping succeeded is listed under Invariants, with whether it was a time-out. Such a "
         "failure that is not a time-out comes from the grasp the reach happened to reach: the "
-        "reach goes to any of the selected grasps' configurations, which differ by seed, and "
-        "selection scores a grasp by its payload margin and its J1 travel to the destination, "
-        "not by whether the held object fits there without collision, so a seed can end at a "
-        "grasp with no collision-free destination configuration (transport "
-        "GOAL_IN_COLLISION).",
+        "reach goes to any of the selected grasps' configurations, which differ by seed. Up to "
+        "d9a6347 selection counted a grasp's destination IK solutions whether or not the held "
+        "object fitted there, so a seed could end at a grasp with no collision-free "
+        "destination configuration (transport GOAL_IN_COLLISION, watering_can_plant 180 deg "
+        "seed 3); since f256243 only solutions where it fits count.",
         "- **Validators' verdicts come from the code of each trial.** A failing plan listed "
         "under Invariants was planned by the code version recorded with its trial; a fix made "
         "after the run is in the commit history, not in these numbers."]
