@@ -174,6 +174,18 @@ def done_keys(trials: Iterable[dict[str, Any]]) -> set[str]:
     return {record_key(t) for t in trials if not t.get("internal_error")}
 
 
+def failed_keys(trials: Iterable[dict[str, Any]], failures: Iterable[str]) -> set[str]:
+    """Keys whose last record (the one the report reads) failed with one of ``failures``,
+    each 'STAGE:CODE_NAME' (e.g. 'transport:START_IN_COLLISION'): the trials a fix of that
+    failure may change, to plan again."""
+    wanted = set(failures)
+    last: dict[str, dict[str, Any]] = {}
+    for t in trials:
+        last[record_key(t)] = t
+    return {k for k, t in last.items() if t.get("failure")
+            and f"{t['failure'].get('stage')}:{t['failure'].get('code_name')}" in wanted}
+
+
 def open_for_append(path: Path) -> TextIO:
     """Append handle; a torn last line is terminated first so the next record stays whole."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -306,6 +318,7 @@ def _plan_and_validate(trial: Trial) -> dict[str, Any]:
         "failed_stage_time_s": _num(failed_time) if failure else None,
         "rotation_used": plan.rotation_used, "rotation_fell_back": plan.rotation_fell_back,
         "reach_widened": plan.reach_widened,
+        "transport_refusal": _error(plan.transport_refusal),
         "rotation_failure": _error(plan.rotation_failure),
         "theta_t_deg": _num(math.degrees(plan.theta_target_rad) % 360.0),
         "theta_t_selected_deg": (None if selection is None else

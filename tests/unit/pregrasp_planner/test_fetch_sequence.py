@@ -12,7 +12,8 @@ import pytest
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.task import sequence
 from pregrasp_planner.task.rules import (REACH_RETRY_CODES, ROTATION_FALLBACK_CODES,
-                                         SAME_ANGLE_TOL_RAD, direct_configurations)
+                                         SAME_ANGLE_TOL_RAD, TRANSPORT_REGRASP_CODES,
+                                         direct_configurations)
 from pregrasp_planner.task.sequence import FetchRequest, FetchStages, run_fetch, run_sync
 
 THETA_I, THETA_T = 0.25, 1.5  # rad
@@ -55,7 +56,7 @@ class FakeStages:
     reach_codes: list[ErrorCode] = field(default_factory=list)
     rotation_end_error_rad: float = 0.0  # where the executed rotation leaves the object
     start_code: ErrorCode | None = None  # the start check refuses the arm's start
-    transport_code: ErrorCode | None = None  # the transport's planning fails
+    transport_codes: list[ErrorCode] = field(default_factory=list)  # its plans fail in turn
     calls: list[tuple] = field(default_factory=list)
 
     async def check_start(self) -> None:
@@ -77,17 +78,19 @@ class FakeStages:
     async def rotation_fell_back(self, failure: PlanningError) -> None:
         self.calls.append(("fell_back", failure.code))
 
-    async def plan_reach(self, goals, object_theta_rad, time_limit_s, retry_of=None) -> str:
-        self.calls.append(("plan_reach", goals, object_theta_rad, time_limit_s,
-                           None if retry_of is None else retry_of.code))
+    async def plan_reach(self, goals, object_theta_rad, time_limit_s, retry_of=None,
+                         avoid=None) -> str:
+        call = ("plan_reach", goals, object_theta_rad, time_limit_s,
+                None if retry_of is None else retry_of.code)
+        self.calls.append(call if avoid is None else call + (avoid,))
         if self.reach_codes:
             raise PlanningError("reach", self.reach_codes.pop(0), "fake")
-        return "reach plan"
+        return "reach plan" if avoid is None else f"reach plan avoiding ({avoid})"
 
     async def plan_transport(self, object_theta_rad: float, reach: str) -> str:
         self.calls.append(("plan_transport", object_theta_rad, reach))
-        if self.transport_code is not None:
-            raise PlanningError("transport", self.transport_code, "fake")
+        if self.transport_codes:
+            raise PlanningError("transport", self.transport_codes.pop(0), "fake")
         return "transport plan"
 
     async def execute(self, stage, plan) -> None:
@@ -138,16 +141,44 @@ def test_a_rotation_runs_before_the_reach_to_q_t() -> None:
 
 
 @pytest.mark.parametrize("method", ["pregrasp", "direct"])
-@pytest.mark.parametrize("code", [ErrorCode.START_IN_COLLISION, ErrorCode.GOAL_IN_COLLISION,
-                                  ErrorCode.TIMEOUT])
+@pytest.mark.parametrize("code", [c for c in ErrorCode if c != ErrorCode.SUCCESS])
 def test_a_transport_that_fails_ends_the_fetch_before_the_reach_moves(method, code) -> None:
     """Grid at d9a6347: 20 trials reached a grasp the object could not be lifted from or
-    placed with, and failed after the reach had been executed."""
-    stages = FakeStages(transport_code=code)
+    placed with, and failed after the reach had been executed. Whatever the transport's
+    failure (refused twice, where a re-plan follows), nothing is executed after the
+    rotation."""
+    stages = FakeStages(transport_codes=[code, code])
     outcome = run_sync(run_fetch(stages, FetchRequest(method, THETA_I, 60.0, 10.0)))
     assert outcome.failure.stage == "transport" and outcome.failure.code == code
     assert "execute reach" not in _names(stages) and "grasp" not in _names(stages)
-    assert _names(stages)[-2:] == ["plan_reach", "plan_transport"]
+    assert _names(stages)[-1] == "plan_transport"
+
+
+@pytest.mark.parametrize("method", ["pregrasp", "direct"])
+@pytest.mark.parametrize("code", [c for c in ErrorCode if c != ErrorCode.SUCCESS])
+def test_a_refused_grasp_replans_the_reach_once_to_the_region_without_it(method, code) -> None:
+    """Only the transport's proofs that the reached grasp cannot be carried (the lift blocked,
+    no clear placement) re-plan the reach: to the whole grasp region at that orientation, the
+    reach's full limit, the refused reach's grasp to avoid."""
+    stages = FakeStages(transport_codes=[code])
+    outcome = run_sync(run_fetch(stages, FetchRequest(method, THETA_I, 60.0, 10.0)))
+    theta = THETA_T if method == "pregrasp" else THETA_I
+    if code in TRANSPORT_REGRASP_CODES:
+        assert outcome.failure is None and outcome.transport_refusal.code == code
+        reaches = [c for c in stages.calls if c[0] == "plan_reach"]
+        assert reaches[-1] == ("plan_reach", None, theta, 60.0, code, "reach plan")
+        assert _names(stages)[-6:] == ["plan_reach", "plan_transport", "execute reach", "grasp",
+                                       "execute transport", "release"]
+        assert stages.calls[-6:-4] == [
+            reaches[-1], ("plan_transport", theta, "reach plan avoiding (reach plan)")]
+        assert ("execute", "reach", "reach plan avoiding (reach plan)") in stages.calls
+    else:
+        assert outcome.failure.code == code and outcome.transport_refusal is None
+        assert len([c for c in stages.calls if c[0] == "plan_reach"]) == 1
+
+
+def test_the_regrasp_codes_are_the_documented_ones() -> None:
+    assert TRANSPORT_REGRASP_CODES == {ErrorCode.START_IN_COLLISION, ErrorCode.GOAL_IN_COLLISION}
 
 
 def test_after_a_rotation_that_ends_off_theta_t_reach_and_transport_plan_for_the_object() -> None:

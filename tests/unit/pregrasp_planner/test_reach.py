@@ -154,6 +154,40 @@ def test_region_mode_reaches_a_grasp_in_a_grasp_region(ctx, selection) -> None:
     assert _fresh_checker_violations(ctx, result.path, theta) == []
 
 
+def _grasp_on_object(ctx, q: np.ndarray, theta: float) -> np.ndarray:
+    """The hand's pose on the object (4x4) at q, by pinocchio FK (not the planner's)."""
+    model = ctx.wam.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    T_world_grasp = data.oMf[model.getFrameId("bh_grasp")].homogeneous
+    return np.linalg.inv(ctx.scene.objects[OBJECT].T_world_object(theta)) @ T_world_grasp
+
+
+def test_a_reach_told_to_avoid_a_grasp_ends_at_another(ctx, selection) -> None:
+    """The re-plan after the transport refused a grasp (task.sequence): with the same seed,
+    the region reach ends elsewhere on the object, farther from the avoided grasp than the
+    tolerance; goals that all repeat it are refused with a message saying so."""
+    from pregrasp_planner.planners.reach.config import AVOID_GRASP_ANGLE_RAD, AVOID_GRASP_POSITION_M
+
+    theta = selection.theta_target_rad
+    first = plan_reach(ctx, ctx.wam.q_home, to_grasp_region=True, object_name=OBJECT,
+                       object_theta_rad=theta, config=REGION, seed=2)
+    again = plan_reach(ctx, ctx.wam.q_home, to_grasp_region=True, object_name=OBJECT,
+                       object_theta_rad=theta, config=REGION, seed=2,
+                       avoid_grasps_of=first.q_goal[None])
+    assert again.counts["avoided_goals"] >= 1
+    A, B = (_grasp_on_object(ctx, r.q_goal, theta) for r in (first, again))
+    moved_m = float(np.linalg.norm(A[:3, 3] - B[:3, 3]))
+    turned = float(np.arccos(np.clip((np.trace(A[:3, :3].T @ B[:3, :3]) - 1.0) / 2.0, -1, 1)))
+    assert moved_m > AVOID_GRASP_POSITION_M or turned > AVOID_GRASP_ANGLE_RAD
+    assert _independent_violations(ctx, again.path, theta) == []
+    with pytest.raises(PlanningError) as err:
+        plan_reach(ctx, ctx.wam.q_home, goals=first.q_goal[None], object_name=OBJECT,
+                   object_theta_rad=theta, config=REGION, avoid_grasps_of=first.q_goal[None])
+    assert err.value.code == ErrorCode.GOAL_IN_COLLISION
+    assert "told not to" in str(err.value)
+
+
 def test_a_segment_that_grazes_an_obstacle_is_repaired_locally(ctx) -> None:
     # Two valid configurations whose straight connection passes through the world, as a
     # shortcut between two motion-check samples would: the repair re-plans just that segment.

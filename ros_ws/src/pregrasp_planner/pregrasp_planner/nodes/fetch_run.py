@@ -298,10 +298,15 @@ class FetchRun:
         self.result.rotation_fell_back = True
 
     async def plan_reach(self, goals: np.ndarray | None, object_theta_rad: float,
-                         time_limit_s: float, retry_of: PlanningError | None = None
-                         ) -> tuple[Any, float]:
+                         time_limit_s: float, retry_of: PlanningError | None = None,
+                         avoid: tuple[Any, float] | None = None) -> tuple[Any, float]:
         if retry_of is None:
             self.feedback("reach", "planning the reach")
+        elif avoid is not None:
+            self.node.get_logger().info(f"the transport refused the reach's grasp ({retry_of});"
+                                        " re-planning the reach without it")
+            self.feedback("reach", f"the transport refused that grasp ({retry_of.code.name}); "
+                                   "planning the reach to another")
         else:
             self.feedback("reach", f"no path to q_t ({retry_of.code.name}); trying the whole "
                                    "grasp region")
@@ -310,7 +315,9 @@ class FetchRun:
             start=self.start_state(),
             goal_configurations=[] if goals is None else configurations_to_msgs(goals),
             object_name=self.object_name, object_theta_rad=object_theta_rad,
-            time_limit_s=time_limit_s, seed=self.seed), lambda fb: fb.status)
+            time_limit_s=time_limit_s, seed=self.seed,
+            avoid_grasps_of=[] if avoid is None else [avoid[0].reached]),
+            lambda fb: fb.status)
         return reach, object_theta_rad
 
     async def plan_transport(self, object_theta_rad: float,

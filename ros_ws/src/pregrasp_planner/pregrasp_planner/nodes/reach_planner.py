@@ -41,10 +41,11 @@ class ReachPlannerNode(PlannerServer):
         # A goal's non-zero time limit wins over the parameter (the orchestrator sends its own).
         config = replace(configs["reach"], time_limit_s=goal.time_limit_s
                          or configs["reach"].time_limit_s)
+        avoid = msgs_to_configurations(goal.avoid_grasps_of, len(names), self.stage)
         reach = plan_reach(self.ctx, q_start, goals=goals if len(goals) else None,
                            object_name=goal.object_name, object_theta_rad=goal.object_theta_rad,
                            to_grasp_region=not len(goals), config=config, seed=goal.seed,
-                           should_stop=should_stop, progress=feedback)
+                           avoid_grasps_of=avoid, should_stop=should_stop, progress=feedback)
         result.trajectory, _ = timed_trajectory(reach.path, self.ctx.wam, names)
         result.goal_index = int(reach.goal_index)
         result.reached = JointConfiguration(positions=[float(v) for v in reach.q_goal])

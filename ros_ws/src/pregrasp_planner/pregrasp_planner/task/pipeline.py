@@ -97,6 +97,8 @@ class FetchPlan:
         rotation_failure: why the rotation failed when it fell back.
         T_grasp_object: pose of the held object in the grasp frame during transport.
         reach_widened: the reach to q_t failed and was retried to the whole grasp region.
+        transport_refusal: why the transport refused the first reach's grasp, when the reach
+            was re-planned without it (task.sequence).
     """
 
     object_name: str
@@ -114,6 +116,7 @@ class FetchPlan:
     transport_evaluation: PathEvaluation | None = None
     T_grasp_object: np.ndarray | None = None
     reach_widened: bool = False
+    transport_refusal: PlanningError | None = None
 
     def stage(self, name: str) -> StagePlan | None:
         return next((s for s in self.stages if s.name == name), None)
@@ -188,13 +191,14 @@ class _LibraryStages:
         """Nothing to undo: the failed rotation left no plan behind."""
 
     async def plan_reach(self, goals: np.ndarray | None, object_theta_rad: float,
-                         time_limit_s: float,
-                         retry_of: PlanningError | None = None) -> ReachResult:
+                         time_limit_s: float, retry_of: PlanningError | None = None,
+                         avoid: ReachResult | None = None) -> ReachResult:
         config = dataclasses.replace(self.config.reach, time_limit_s=time_limit_s)
         return plan_reach(self.ctx, self.q, goals=goals, object_name=self.object_name,
                           object_theta_rad=object_theta_rad, to_grasp_region=goals is None,
-                          config=config, seed=self.seed, should_stop=self._should_stop,
-                          progress=self._report("reach"))
+                          config=config, seed=self.seed,
+                          avoid_grasps_of=None if avoid is None else avoid.q_goal[None],
+                          should_stop=self._should_stop, progress=self._report("reach"))
 
     async def plan_transport(self, object_theta_rad: float,
                              reach: ReachResult) -> TransportResult:
@@ -267,4 +271,4 @@ def plan_fetch(ctx: PlanningContext, object_name: str, destination: str = "", *,
                      outcome.theta_target_rad, outcome.rotation_used, outcome.rotation_fell_back,
                      tuple(stages.plans), time.perf_counter() - start, outcome.failure,
                      outcome.rotation_failure, stages.selection, stages.evaluation,
-                     stages.T_grasp_object, outcome.reach_widened)
+                     stages.T_grasp_object, outcome.reach_widened, outcome.transport_refusal)

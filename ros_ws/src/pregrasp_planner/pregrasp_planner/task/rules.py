@@ -27,6 +27,13 @@ ROTATION_FALLBACK_CODES = frozenset({
 #: cheapest goals can all be hard to reach).
 REACH_RETRY_CODES = frozenset({ErrorCode.PLANNING_FAILED, ErrorCode.TIMEOUT,
                                ErrorCode.GOAL_IN_COLLISION})
+#: Transport failures that say the reached grasp cannot be carried (the lift is blocked, or the
+#: object fits nowhere clear at the destination held that way), proven before its search:
+#: the reach is re-planned once to the whole grasp region with that grasp left out. In the
+#: grid at d9a6347, 19 trials failed so after the reach (a 20th came from selection, fixed in
+#: selection.carry_travel); in 18 of them another seed succeeded with the same method at the
+#: same orientation: the refusal was of one grasp, not of the orientation.
+TRANSPORT_REGRASP_CODES = frozenset({ErrorCode.START_IN_COLLISION, ErrorCode.GOAL_IN_COLLISION})
 #: Time limit [s] of that first reach to q_t when the retry is possible (the retry gets the
 #: reach's full limit), and of the approach to the rotation's first caging grasp (its failure
 #: falls back to the direct grasp). In the seed-0 experiments the slowest of 110 successful
@@ -38,7 +45,7 @@ TARGET_REACH_TIME_LIMIT_S = 10.0
 # candidate at theta_i) is decided by `same_angle` of the scene geometry, which the rotation
 # planner uses too; re-exported here with the other rules.
 __all__ = ["REACH_RETRY_CODES", "ROTATION_FALLBACK_CODES", "SAME_ANGLE_TOL_RAD",
-           "TARGET_REACH_TIME_LIMIT_S", "OrientationSamples", "direct_configurations",
+           "TARGET_REACH_TIME_LIMIT_S", "TRANSPORT_REGRASP_CODES", "OrientationSamples", "direct_configurations",
            "same_angle"]
 
 class OrientationSamples(Protocol):

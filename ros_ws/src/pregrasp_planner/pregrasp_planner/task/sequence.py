@@ -11,7 +11,8 @@ fallback a container around them):
 The transport is planned from the reach's goal before the reach is executed (as MoveIt Task
 Constructor plans a task's stages before any runs): a grasp from which the object cannot be
 lifted, or that puts it nowhere clear at the destination, is refused with the arm still where
-the reach started.
+the reach started, and the reach is re-planned once to the whole grasp region with that grasp
+left out (our addition, for both methods).
 
 `run_fetch` runs it against any `FetchStages`: the library's stages plan only
 (`task.pipeline.plan_fetch`, driven by `run_sync`), the orchestrator node's call the planner
@@ -28,7 +29,8 @@ import numpy as np
 
 from pregrasp_planner.errors import PlanningError
 from pregrasp_planner.task.rules import (REACH_RETRY_CODES, ROTATION_FALLBACK_CODES,
-                                         OrientationSamples, direct_configurations, same_angle)
+                                         TRANSPORT_REGRASP_CODES, OrientationSamples,
+                                         direct_configurations, same_angle)
 
 Method = Literal["pregrasp", "direct"]
 #: The stages whose plan the sequence hands back to `FetchStages.execute`.
@@ -67,9 +69,12 @@ class FetchStages(Protocol):
     async def rotation_fell_back(self, failure: PlanningError) -> None:
         """Told that the rotation failed with `failure` and the direct grasp follows."""
     async def plan_reach(self, goals: np.ndarray | None, object_theta_rad: float,
-                         time_limit_s: float, retry_of: PlanningError | None = None) -> Any:
+                         time_limit_s: float, retry_of: PlanningError | None = None,
+                         avoid: Any = None) -> Any:
         """Reach to the (k, 7) goals [rad], or to the whole grasp region when None;
-        `retry_of` is the failure of the first reach when this is its retry."""
+        `retry_of` is the failure this reach is re-planned after (of the first reach, or of
+        the transport from the grasp of `avoid`, a reach plan whose grasp no goal may
+        repeat)."""
     async def plan_transport(self, object_theta_rad: float, reach: Any) -> Any:
         """The upright transport from the end of ``reach``, a reach plan not yet executed."""
     async def execute(self, stage: PlannedStage, plan: Any) -> None: ...
@@ -101,6 +106,8 @@ class FetchOutcome:
         theta_target_rad: orientation the object is grasped at [rad].
         rotation_failure: why the rotation failed when it fell back to the direct grasp.
         reach_widened: the reach to q_t failed and was retried to the whole grasp region.
+        transport_refusal: why the transport refused the first reach's grasp, when the reach
+            was re-planned without it.
     """
 
     theta_target_rad: float
@@ -108,6 +115,7 @@ class FetchOutcome:
     rotation_used: bool = False
     rotation_failure: PlanningError | None = None
     reach_widened: bool = False
+    transport_refusal: PlanningError | None = None
     failure: PlanningError | None = None
 
     @property
@@ -124,11 +132,7 @@ async def run_fetch(stages: FetchStages, request: FetchRequest) -> FetchOutcome:
         goals = None
         if request.method == "pregrasp":
             goals = await _select_and_rotate(stages, request, outcome)
-        reach = await _plan_reach(stages, request, outcome, goals)
-        # Planned before the reach moves the arm: in the grid at d9a6347, 20 of 1440 trials
-        # reached a grasp whose lift was blocked (START_IN_COLLISION) or whose every placement
-        # at the destination collided (GOAL_IN_COLLISION), and failed after the reach.
-        transport = await stages.plan_transport(outcome.theta_target_rad, reach)
+        reach, transport = await _plan_reach_and_transport(stages, request, outcome, goals)
         await stages.execute("reach", reach)
         await stages.grasp()
         await stages.execute("transport", transport)
@@ -173,6 +177,27 @@ async def _select_and_rotate(stages: FetchStages, request: FetchRequest,
     if not same_angle(theta_now, theta_t):
         return None  # q_t grasps the object at theta_t: use the grasp region where it is
     return selection.target_configurations
+
+
+async def _plan_reach_and_transport(stages: FetchStages, request: FetchRequest,
+                                    outcome: FetchOutcome, goals: np.ndarray | None
+                                    ) -> tuple[Any, Any]:
+    """The reach and, from its goal, the transport, neither executed yet. In the grid at
+    d9a6347, 20 of 1440 trials reached a grasp whose lift was blocked (START_IN_COLLISION) or
+    whose every placement at the destination collided (GOAL_IN_COLLISION) and failed after
+    the reach; such a refusal now re-plans the reach once, to the whole grasp region (the
+    reach's retry limit) with the refused grasp left out."""
+    theta = outcome.theta_target_rad
+    reach = await _plan_reach(stages, request, outcome, goals)
+    try:
+        return reach, await stages.plan_transport(theta, reach)
+    except PlanningError as err:
+        if err.code not in TRANSPORT_REGRASP_CODES:
+            raise
+        outcome.transport_refusal = err
+    reach = await stages.plan_reach(None, theta, request.reach_time_limit_s,
+                                    retry_of=outcome.transport_refusal, avoid=reach)
+    return reach, await stages.plan_transport(theta, reach)
 
 
 async def _plan_reach(stages: FetchStages, request: FetchRequest, outcome: FetchOutcome,

@@ -7,12 +7,19 @@ from wam_description.models.wam_parameters import HAND_PRESHAPES
 
 from pregrasp_planner.config_checks import check_fields, in_range, is_int_in
 
-__all__ = ["MAX_GOAL_CONFIGURATIONS", "ReachConfig", "STAGE"]
+__all__ = ["AVOID_GRASP_ANGLE_RAD", "AVOID_GRASP_POSITION_M", "MAX_GOAL_CONFIGURATIONS",
+           "ReachConfig", "STAGE"]
 
 STAGE = "reach"
 #: Most goal configurations a caller may give one query (each is limit- and collision-checked
 #: before planning; a selection gives tens to hundreds).
 MAX_GOAL_CONFIGURATIONS = 100_000
+#: A goal repeats an avoided grasp (``plan_reach(avoid_grasps_of=...)``) when its hand pose on
+#: the object is within this distance [m] and this rotation [rad] of the avoided one: the
+#: transport's refusals (a blocked lift, no clear placement) come from where the hand holds
+#: the object, and a grasp a few mm or degrees away holds it the same way.
+AVOID_GRASP_POSITION_M = 0.01
+AVOID_GRASP_ANGLE_RAD = 0.0872664626  # 5 deg
 
 
 @dataclass(frozen=True)

@@ -18,10 +18,11 @@ from pregrasp_planner.config_checks import limit_violation
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.kinematics.forward import GraspFrameFK
-from pregrasp_planner.planners.reach.config import MAX_GOAL_CONFIGURATIONS, STAGE, ReachConfig
+from pregrasp_planner.planners.reach.config import (AVOID_GRASP_ANGLE_RAD, AVOID_GRASP_POSITION_M,
+                                                    MAX_GOAL_CONFIGURATIONS, STAGE, ReachConfig)
 
 __all__ = ["sample_region_goals", "configuration_goals", "checked_goal_array", "out_of_limits",
-           "collision_text"]
+           "collision_text", "without_grasps_of"]
 
 FloatArray = NDArray[np.float64]
 
@@ -151,6 +152,31 @@ def configuration_goals(ctx: PlanningContext, goals: ArrayLike, object_name: str
                             tuple(details))
     idx = np.array(kept)
     return np.clip(G[idx], ctx.wam.q_lower, ctx.wam.q_upper), idx
+
+
+def without_grasps_of(ctx: PlanningContext, G: FloatArray, avoid_q: FloatArray,
+                      T_world_object: np.ndarray, object_name: str) -> NDArray[np.bool_]:
+    """Mask (k,) of the goals G (k, 7) that do not repeat the grasp of any avoided
+    configuration (m, 7): their hand pose on the object (at ``T_world_object``) differs by
+    more than AVOID_GRASP_POSITION_M or AVOID_GRASP_ANGLE_RAD. GOAL_IN_COLLISION when none is
+    left."""
+    fk = GraspFrameFK(ctx.wam.model)
+    T_object_world = np.linalg.inv(T_world_object)
+    avoided = np.array([T_object_world @ fk.T_world_grasp(q) for q in avoid_q])
+    keep = np.ones(len(G), dtype=bool)
+    for i, q in enumerate(G):
+        T = T_object_world @ fk.T_world_grasp(q)
+        far = np.linalg.norm(avoided[:, :3, 3] - T[:3, 3], axis=1)
+        cos = (np.einsum("ij,nij->n", T[:3, :3], avoided[:, :3, :3]) - 1.0) / 2.0
+        turn = np.arccos(np.clip(cos, -1.0, 1.0))
+        keep[i] = not np.any((far <= AVOID_GRASP_POSITION_M) & (turn <= AVOID_GRASP_ANGLE_RAD))
+    if not keep.any():
+        raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
+                            f"all {len(G)} goals grasp {object_name!r} where the reach was told "
+                            f"not to (within {AVOID_GRASP_POSITION_M * 1e3:g} mm and "
+                            f"{np.degrees(AVOID_GRASP_ANGLE_RAD):g} deg of {len(avoid_q)} "
+                            "avoided grasp(s))")
+    return keep
 
 
 def checked_goal_array(goals: ArrayLike) -> FloatArray:

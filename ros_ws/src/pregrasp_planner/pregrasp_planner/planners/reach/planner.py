@@ -44,7 +44,7 @@ from pregrasp_planner.planners import ompl_adapter as op
 from pregrasp_planner.planners.reach.config import STAGE, ReachConfig
 from pregrasp_planner.planners.reach.goals import (checked_goal_array, collision_text,
                                                    configuration_goals, out_of_limits,
-                                                   sample_region_goals)
+                                                   sample_region_goals, without_grasps_of)
 from pregrasp_planner.polling import StopPoll
 from pregrasp_planner.trajectory import resample
 
@@ -204,7 +204,8 @@ def _checked_start(ctx: PlanningContext, q_start: ArrayLike, goals: ArrayLike | 
 def _plan_path(ctx: PlanningContext, q_start: FloatArray, goals: ArrayLike | None,
                object_name: str, theta: float, to_grasp_region: bool, config: ReachConfig,
                seed: int, deadline: float, should_stop: Callable[[], bool] | None,
-               progress: Progress | None, counts: dict[str, int]) -> tuple[FloatArray, int]:
+               progress: Progress | None, counts: dict[str, int],
+               avoid_q: FloatArray) -> tuple[FloatArray, int]:
     """The verified path (n, 7) and the goal row it ends at (-1 for a region goal), with the
     checker already in the reach's preshape and the object at ``theta``."""
     checker = ctx.checker
@@ -227,6 +228,11 @@ def _plan_path(ctx: PlanningContext, q_start: FloatArray, goals: ArrayLike | Non
         G, rows = configuration_goals(
             ctx, goals, object_name, config, poll,
             ctx.object(object_name, STAGE).T_world_object(theta) if _grasps(ctx, config) else None)
+    if len(avoid_q):
+        keep = without_grasps_of(ctx, G, avoid_q,
+                                 ctx.object(object_name, STAGE).T_world_object(theta), object_name)
+        counts["avoided_goals"] = int(np.count_nonzero(~keep))
+        G, rows = G[keep], rows[keep]
     counts["goals"] = len(G)
     near = np.linalg.norm(G - q_start, axis=1)
     if near.min() <= 1e-9:  # already there: OMPL would report a degenerate path
@@ -249,6 +255,7 @@ def _plan_path(ctx: PlanningContext, q_start: FloatArray, goals: ArrayLike | Non
 def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | None = None,
                object_name: str, object_theta_rad: float, to_grasp_region: bool = False,
                config: ReachConfig | None = None, seed: int = 0,
+               avoid_grasps_of: ArrayLike | None = None,
                should_stop: Callable[[], bool] | None = None,
                progress: Progress | None = None) -> ReachResult:
     """Plan a collision-free reach from ``q_start`` to any goal (Section III-B).
@@ -261,6 +268,9 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
             its pivot; nothing may touch it).
         to_grasp_region: plan to IK solutions sampled in the object's grasp regions instead.
         seed: seeds goal sampling and OMPL; the same seed gives the same path.
+        avoid_grasps_of: (m, 7) configurations [rad] whose grasps the goals must not repeat
+            (a goal holding the object within AVOID_GRASP_POSITION_M / AVOID_GRASP_ANGLE_RAD
+            of one is dropped): the re-plan after the transport refused the reached grasp.
         should_stop: polled during the query; True raises ``PlanningCanceled``.
         progress: called with (fraction 0..1, status text) at each phase.
     Raises:
@@ -277,6 +287,8 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
     deadline = t0 + config.time_limit_s
     q_start, theta, obj = _checked_start(ctx, q_start, goals, object_name, object_theta_rad,
                                          to_grasp_region, config)
+    avoid_q = np.zeros((0, 7)) if avoid_grasps_of is None or not len(avoid_grasps_of) else \
+        checked_goal_array(avoid_grasps_of)
     checker = ctx.checker
     previous_preshape = checker.hand_preshape
     counts: dict[str, int] = {"repairs": 0}
@@ -285,7 +297,7 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
             checker.set_hand_preshape(config.hand_preshape)
         checker.set_object_pose(object_name, obj.T_world_object(theta))
         Q, goal_index = _plan_path(ctx, q_start, goals, object_name, theta, to_grasp_region,
-                                   config, seed, deadline, should_stop, progress, counts)
+                                   config, seed, deadline, should_stop, progress, counts, avoid_q)
     finally:
         if checker.hand_preshape != previous_preshape:
             checker.set_hand_preshape(previous_preshape)
