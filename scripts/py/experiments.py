@@ -15,6 +15,7 @@ turns the file into docs/results/README.md and the figures.
   scripts/experiments --quick             # a few orientations, one seed, short time limits
   scripts/experiments --scenes kettle_counter --thetas-deg 0 90 180 --seeds 2 --jobs 2
   scripts/experiments --address 10.0.0.5:6379   # on a running Ray cluster (ray start --head)
+  scripts/experiments --rerun-failures transport:START_IN_COLLISION   # after fixing that
 """
 from __future__ import annotations
 
@@ -122,6 +123,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--quick", action="store_true",
                    help=f"orientations {' '.join(f'{t:g}' for t in QUICK_THETAS_DEG)} deg, one "
                         "seed, short time limits: a smoke run of the whole machinery")
+    p.add_argument("--rerun-failures", nargs="+", default=None, metavar="STAGE:CODE",
+                   help="plan again the trials of the grid whose last record failed so (e.g. "
+                        "transport:START_IN_COLLISION), after a fix of that failure; the new "
+                        "records are appended and the report reads the last one per trial")
     p.add_argument("--dry-run", action="store_true", help="print the plan of work and exit")
     args = p.parse_args(argv)
     args.scenes = args.scenes or list(lib.SCENES)
@@ -178,10 +183,14 @@ def main(argv: list[str] | None = None) -> int:
     _, existing = lib.read_results(args.results)
     done = lib.done_keys(existing)
     todo = [t for t in trials if t.key(digest) not in done]
+    if args.rerun_failures:
+        again = lib.failed_keys(existing, args.rerun_failures)
+        todo += [t for t in trials if t.key(digest) in again]
     _say(f"experiments: {len(trials)} trials ({len(args.scenes)} scenes x "
          f"{len(args.thetas_deg)} orientations x {args.seeds} seeds x {len(args.methods)} "
-         f"methods), {len(trials) - len(todo)} already in {args.results}, {len(todo)} to run; "
-         f"settings {digest}{' (QUICK)' if args.quick else ''}")
+         f"methods), {len(trials) - len(todo)} already in {args.results}, {len(todo)} to run"
+         f"{' (again: failed ' + ', '.join(args.rerun_failures) + ')' if args.rerun_failures else ''}"
+         f"; settings {digest}{' (QUICK)' if args.quick else ''}")
     if args.dry_run or not todo:
         return 0
     # SIGTERM (kill, a batch system's time limit) stops like Ctrl-C: the workers are killed

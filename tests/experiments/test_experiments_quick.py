@@ -249,6 +249,21 @@ def test_reader_ignores_a_torn_line_and_appending_terminates_it(tmp_path: Path) 
     assert lib.Trial("s", 10.0, "direct", 0).key("other") not in lib.done_keys(trials)
 
 
+def test_rerun_failures_picks_the_trials_whose_last_record_failed_so() -> None:
+    def rec(seed: int, failure: tuple[str, str] | None) -> dict:
+        return {"type": "trial", "scene": "s", "theta_deg": 10.0, "method": "direct",
+                "seed": seed, "settings_hash": "h",
+                "failure": None if failure is None else {"stage": failure[0],
+                                                         "code_name": failure[1]}}
+    lift = ("transport", "START_IN_COLLISION")
+    trials = [rec(0, lift), rec(1, lift), rec(1, None),  # seed 1 planned again: succeeded
+              rec(2, ("reach", "START_IN_COLLISION")), rec(3, ("transport", "TIMEOUT"))]
+    assert lib.failed_keys(trials, ["transport:START_IN_COLLISION"]) == {
+        lib.trial_key("s", 10.0, "direct", 0, "h")}
+    assert lib.failed_keys(trials, ["transport:TIMEOUT", "reach:START_IN_COLLISION"]) == {
+        lib.trial_key("s", 10.0, "direct", k, "h") for k in (2, 3)}
+
+
 def test_settings_hash_follows_the_settings_and_the_grid_is_seed_major() -> None:
     assert lib.settings_hash(lib.settings_of(None)) == lib.settings_hash(lib.settings_of(None))
     assert lib.settings_hash(lib.settings_of(None)) != lib.settings_hash(lib.settings_of(20.0))
