@@ -51,10 +51,14 @@ def _fetch(client: GraphClient, timeout_s: float = 300.0, feedback=None, **field
 
 
 @pytest.mark.parametrize("scene", available_scenes())
-def test_fetch_on_every_scene_matches_the_library(scene, client, tmp_path) -> None:
+def test_fetch_on_every_scene_matches_the_library(scene, tmp_path) -> None:
     ctx = PlanningContext.from_scene(scene)
     obj = ctx.scene.default_task.object
     graph = start_graph(scene, tmp_path)
+    # A client of this graph alone, gone before its nodes leave: the module's client, alive
+    # while the four graphs stopped one after another, deadlocked once inside Fast DDS
+    # (eProsima/Fast-DDS#6502, pytest.ini) as their participants were removed.
+    client = GraphClient("scene_test_client")
     try:
         for method in ("pregrasp", "direct"):
             expected = plan_fetch(ctx, obj, method=method, seed=3)
@@ -75,6 +79,7 @@ def test_fetch_on_every_scene_matches_the_library(scene, client, tmp_path) -> No
             if expected.success:
                 _execute_and_referee(client, obj, method)
     finally:
+        client.close()
         graph.stop()
 
 
@@ -369,6 +374,28 @@ def test_planner_goals_are_validated_too(kettle_graph, client) -> None:
         start=home, object_name="kettle", upright_tolerance_rad=2.0), 30.0)
     assert status == GoalStatus.STATUS_ABORTED
     assert result.error_code == ErrorCode.INVALID_GOAL
+    _plan_only_ok(client)
+
+
+def test_a_reach_told_to_avoid_its_grasp_ends_at_another(kettle_graph, client) -> None:
+    """PlanReach.avoid_grasps_of, as the orchestrator sends it after the transport refused a
+    grasp: the same region query ends at another configuration; a malformed entry is refused
+    by name and the node keeps serving."""
+    from pregrasp_msgs.msg import JointConfiguration
+    from wam_description.models import Q_HOME_RAD
+
+    home = JointState(name=[f"wam_j{i}" for i in range(1, 8)], position=list(Q_HOME_RAD))
+    goal = PlanReach.Goal(start=home, object_name="kettle", object_theta_rad=math.radians(140),
+                          seed=4)
+    status, first = client.call(PlanReach, "/plan_reach", goal, 120.0)
+    assert status == GoalStatus.STATUS_SUCCEEDED, first.error_message
+    goal.avoid_grasps_of = [first.reached]
+    status, again = client.call(PlanReach, "/plan_reach", goal, 120.0)
+    assert status == GoalStatus.STATUS_SUCCEEDED, again.error_message
+    assert np.max(np.abs(np.subtract(again.reached.positions, first.reached.positions))) > 1e-3
+    goal.avoid_grasps_of = [JointConfiguration(positions=[math.nan] * 7)]
+    status, bad = client.call(PlanReach, "/plan_reach", goal, 30.0)
+    assert status == GoalStatus.STATUS_ABORTED and "avoid_grasps_of 0" in bad.error_message
     _plan_only_ok(client)
 
 

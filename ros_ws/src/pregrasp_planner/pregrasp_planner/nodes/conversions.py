@@ -50,10 +50,11 @@ def configurations_to_msgs(Q: np.ndarray) -> list[JointConfiguration]:
     return [JointConfiguration(positions=[float(v) for v in q]) for q in np.asarray(Q)]
 
 
-def msgs_to_configurations(msgs: Iterable[JointConfiguration], dof: int,
-                           stage: str) -> np.ndarray:
-    """JointConfiguration messages to (k, dof) [rad], validating length and finiteness."""
-    rows = [finite_vector(m.positions, f"goal configuration {i}", dof, stage)
+def msgs_to_configurations(msgs: Iterable[JointConfiguration], dof: int, stage: str,
+                           label: str = "goal configuration") -> np.ndarray:
+    """JointConfiguration messages to (k, dof) [rad], validating length and finiteness
+    (an error names the field by ``label`` and the row)."""
+    rows = [finite_vector(m.positions, f"{label} {i}", dof, stage)
             for i, m in enumerate(msgs)]
     return np.array(rows).reshape(-1, dof)
 

@@ -41,7 +41,8 @@ class ReachPlannerNode(PlannerServer):
         # A goal's non-zero time limit wins over the parameter (the orchestrator sends its own).
         config = replace(configs["reach"], time_limit_s=goal.time_limit_s
                          or configs["reach"].time_limit_s)
-        avoid = msgs_to_configurations(goal.avoid_grasps_of, len(names), self.stage)
+        avoid = msgs_to_configurations(goal.avoid_grasps_of, len(names), self.stage,
+                                       "avoid_grasps_of")
         reach = plan_reach(self.ctx, q_start, goals=goals if len(goals) else None,
                            object_name=goal.object_name, object_theta_rad=goal.object_theta_rad,
                            to_grasp_region=not len(goals), config=config, seed=goal.seed,
