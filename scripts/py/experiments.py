@@ -183,13 +183,15 @@ def main(argv: list[str] | None = None) -> int:
     _, existing = lib.read_results(args.results)
     done = lib.done_keys(existing)
     todo = [t for t in trials if t.key(digest) not in done]
+    already = len(trials) - len(todo)
     if args.rerun_failures:
         again = lib.failed_keys(existing, args.rerun_failures)
         todo += [t for t in trials if t.key(digest) in again]
+    again_text = f" (again: failed {', '.join(args.rerun_failures)})" if args.rerun_failures \
+        else ""
     _say(f"experiments: {len(trials)} trials ({len(args.scenes)} scenes x "
          f"{len(args.thetas_deg)} orientations x {args.seeds} seeds x {len(args.methods)} "
-         f"methods), {len(trials) - len(todo)} already in {args.results}, {len(todo)} to run"
-         f"{' (again: failed ' + ', '.join(args.rerun_failures) + ')' if args.rerun_failures else ''}"
+         f"methods), {already} already in {args.results}, {len(todo)} to run{again_text}"
          f"; settings {digest}{' (QUICK)' if args.quick else ''}")
     if args.dry_run or not todo:
         return 0

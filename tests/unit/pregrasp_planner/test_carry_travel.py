@@ -78,7 +78,6 @@ def test_destination_solutions_are_those_where_the_held_object_fits() -> None:
     clear placement for keeps none (then no J1 travel: it is not counted as carry-able)."""
     from pregrasp_planner.collision.held import held_object_in_grasp
     from pregrasp_planner.planners.transport.goals import clear_of_surface
-    from pregrasp_planner.selection.carry_travel import HOLDING_PRESHAPE
 
     ctx = PlanningContext.from_scene("watering_can_plant")
     name = "watering_can"
@@ -86,7 +85,7 @@ def test_destination_solutions_are_those_where_the_held_object_fits() -> None:
     poses = grasp_poses(ctx, name, 0.0, 3)
     sols = destination_solutions(ctx, name, "", poses, 0.0)
     D = clear_of_surface(ctx, dest, dest.region.grid(3))
-    checker = ctx.holding_checker_for(HOLDING_PRESHAPE)
+    checker = ctx.holding_checker  # the 'closed' hand, as destination_solutions checks
     none_clear = 0
     for T_world_grasp, kept in zip(poses, sols.configurations):
         T_object_grasp = np.linalg.inv(obj.T_world_object(0.0)) @ T_world_grasp

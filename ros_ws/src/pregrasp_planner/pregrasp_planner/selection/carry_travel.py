@@ -41,9 +41,6 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.kinematics.branches import elbow_stretch_rad, ik_branches
 from pregrasp_planner.planners.transport.goals import clear_of_surface
 
-#: The hand's preshape in the destination check (module doc).
-HOLDING_PRESHAPE = "closed"
-
 __all__ = ["DestinationSolutions", "destination_solutions", "j1_travel_rad"]
 
 
@@ -88,7 +85,7 @@ def destination_solutions(ctx: PlanningContext, object_name: str, destination: s
     T_world_object = obj.T_world_object(theta_rad)
     # Object poses, upright by construction, off the surface by the held clearance.
     D = clear_of_surface(ctx, dest, dest.region.grid(samples_per_axis))
-    checker = ctx.holding_checker_for(HOLDING_PRESHAPE)
+    checker = ctx.holding_checker  # the 'closed' hand (module doc)
     per_grasp = []
     for T in np.asarray(T_world_grasp, dtype=float):
         if poll is not None:

@@ -45,8 +45,8 @@ TARGET_REACH_TIME_LIMIT_S = 10.0
 # candidate at theta_i) is decided by `same_angle` of the scene geometry, which the rotation
 # planner uses too; re-exported here with the other rules.
 __all__ = ["REACH_RETRY_CODES", "ROTATION_FALLBACK_CODES", "SAME_ANGLE_TOL_RAD",
-           "TARGET_REACH_TIME_LIMIT_S", "TRANSPORT_REGRASP_CODES", "OrientationSamples", "direct_configurations",
-           "same_angle"]
+           "TARGET_REACH_TIME_LIMIT_S", "TRANSPORT_REGRASP_CODES", "OrientationSamples",
+           "direct_configurations", "same_angle"]
 
 class OrientationSamples(Protocol):
     """The pre-planning samples of one orientation (a selection candidate)."""

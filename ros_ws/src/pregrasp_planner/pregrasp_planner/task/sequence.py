@@ -202,10 +202,10 @@ async def _plan_reach_and_transport(stages: FetchStages, request: FetchRequest,
 
 async def _plan_reach(stages: FetchStages, request: FetchRequest, outcome: FetchOutcome,
                       goals: np.ndarray | None) -> Any:
-    """Plan the reach to `goals` (None: the whole grasp region). The few low-cost goals q_t (a grid of
-    3 grasps per region) can all sit in hard-to-reach corners; rather than give up where a
-    direct grasp would succeed, a failed reach to them is retried with the direct method's
-    goals at that orientation (our addition to the paper's procedure, so that pre-grasp
+    """Plan the reach to `goals` (None: the whole grasp region). The few low-cost goals q_t
+    (a grid of 3 grasps per region) can all sit in hard-to-reach corners; rather than give up
+    where a direct grasp would succeed, a failed reach to them is retried with the direct
+    method's goals at that orientation (our addition to the paper's procedure, so that pre-grasp
     planning never does worse than the baseline for want of goals). The first try is short
     (target_reach_time_limit_s); the retry has the reach's whole time limit."""
     first_limit_s = request.reach_time_limit_s if goals is None else min(
