@@ -165,7 +165,10 @@ def test_reach_with_100000_colliding_goals_cancels_promptly(ctx):
 
 
 def test_region_goal_sampling_cancels_promptly(ctx):
-    config = ReachConfig(region_goal_samples=2000, time_limit_s=600.0)
+    # 20 000 poses: the sampling must still be running when the cancel comes. 2000 took
+    # 0.31-0.34 s against the cancel at FLAG_AFTER_S = 0.3 s, and a fresh-clone run once
+    # finished them first (GOAL_UNREACHABLE, not CANCELED); 20 000 take ~3.6 s.
+    config = ReachConfig(region_goal_samples=20_000, time_limit_s=600.0)
     latency = _cancel_latency_s(lambda stop: plan_reach(
         ctx, ctx.wam.q_home, object_name=OBJECT, object_theta_rad=0.0, to_grasp_region=True,
         config=config, should_stop=stop))
