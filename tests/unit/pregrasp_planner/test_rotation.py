@@ -13,7 +13,9 @@ from pregrasp_referee import path_validators as pv
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.planners.rotation.config import RotationConfig
+from pregrasp_planner.planners.rotation import planner as rotation_planner
 from pregrasp_planner.planners.rotation.planner import RotationResult, plan_caging_rotation
+from pregrasp_planner.planners.rotation.steps import RotationSteps, StartFeed, rotation_world
 from pregrasp_planner.selection.transition import select_transition
 from wam_description.models import GRASP_FRAME
 from wam_description.scene import load_scene
@@ -376,3 +378,66 @@ def test_children_are_those_of_one_ik_call_per_step(ctxs) -> None:
             np.testing.assert_array_equal(c.q, s)
         compared += len(got)
     assert compared > 0
+
+
+def test_start_batches_are_each_grasps_configurations_in_grasp_order(ctxs) -> None:
+    """The lazy start search's batches (batched IK) hold what a per-grasp query finds, grasp
+    by grasp in grasp_order, up to start_grasps grasps: laziness changes when starts are made,
+    not which."""
+    ctx = ctxs["skillet_counter"]
+    cfg = RotationConfig(start_grasps=12)
+    world = rotation_world(ctx)
+    obj = ctx.object("skillet")
+    steps = RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging), cfg, world)
+    theta = obj.theta_initial_rad
+    batches = list(steps.start_batches(theta, ctx.wam.q_home, cfg.start_solutions_per_grasp,
+                                       max_grasps=cfg.start_grasps))
+    expected, found = [], 0
+    for k in steps.grasp_order(theta, ctx.wam.q_home).tolist():
+        qs = steps.configurations(theta, k, ctx.wam.q_home, cfg.start_solutions_per_grasp,
+                                  arrive_open=True)
+        expected += [(k, q) for q in qs]
+        found += len(qs) > 0
+        if found == cfg.start_grasps:
+            break
+    made = [(k, q) for batch in batches for q, k in batch]
+    assert sorted(k for k, _ in made) == sorted(k for k, _ in expected)
+    for k, q in expected:
+        assert any(kk == k and np.allclose(qq, q, atol=1e-12) for kk, qq in made)
+    assert len({k for k, _ in made}) == cfg.start_grasps
+    for batch in batches:  # nearest the reference first within a batch
+        d = [np.linalg.norm(q - ctx.wam.q_home) for q, _ in batch]
+        assert d == sorted(d)
+
+
+def test_a_search_whose_starts_lead_nowhere_makes_every_start(ctxs, monkeypatch) -> None:
+    """Lazy starts lose nothing: when no start can take a step (a joint step limit no IK
+    solution meets), the search makes and expands every start before it gives up, as an
+    eager start search would; a search that succeeds makes fewer."""
+    made: list[int] = []
+
+    class CountingFeed(StartFeed):
+        def more(self):
+            batch = super().more()
+            made.append(len(batch))
+            return batch
+
+    monkeypatch.setattr(rotation_planner, "StartFeed", CountingFeed)
+    ctx = ctxs["skillet_counter"]
+    theta_i = ctx.scene.objects["skillet"].theta_initial_rad
+    stuck = RotationConfig(max_joint_step_rad=0.01, start_grasps=10, hand_preshapes=("cage",))
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.8, config=stuck, seed=0)
+    assert info.value.code == ErrorCode.EXPANSIONS_EXHAUSTED
+    assert "no unexpanded caged state left" in info.value.reason
+    world = rotation_world(ctx)
+    obj = ctx.object("skillet")
+    steps = RotationSteps(ctx, obj, world.caging_set(ctx, obj, stuck.caging), stuck, world)
+    eager = sum(len(b) for b in steps.start_batches(
+        theta_i, ctx.wam.q_home, stuck.start_solutions_per_grasp, max_grasps=stuck.start_grasps))
+    assert made[-1] == 0 and len(made) > 2  # batch after batch, until none was left
+    assert sum(made) == eager
+
+    made.clear()
+    result = plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.8, seed=0)
+    assert len(result.start_configurations) == sum(made) < eager

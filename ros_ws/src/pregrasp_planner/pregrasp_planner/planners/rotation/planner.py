@@ -9,7 +9,9 @@ at ``T_world_object(theta) @ T_object_grasp[k]``.
   closed) is collision-free too and closes to the cage without its fingers sweeping through
   anything (the approach arrives in it: a hand that came in curled would have to pass
   through the handle), g = 0; grasps are tried nearest the hand's pose at ``q_reference``
-  first, until ``start_grasps`` of them gave starts.
+  first, until ``start_grasps`` of them gave starts. The starts are made lazily, a batch of
+  grasps at a time (:class:`.steps.StartFeed`): the next batch only when no start is left on
+  the open list and every open node is no better than a start.
 - Successors: ``theta_samples`` steps of ``theta_step_deg`` +- ``theta_spread_deg`` (uniform)
   toward the goal, never past it; for each, the current grasp and up to ``grasp_candidates - 1``
   random grid neighbours of it; IK seeded at q, the nearest ``ik_solutions`` solutions tried in
@@ -61,8 +63,8 @@ from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.planners.rotation.caging import CagingSet
 from pregrasp_planner.planners.rotation.config import APPROACH_PRESHAPES, STAGE, RotationConfig
-from pregrasp_planner.planners.rotation.steps import (Node, RotationSteps, RotationWorld, densify,
-                                                      rotation_world)
+from pregrasp_planner.planners.rotation.steps import (Node, RotationSteps, RotationWorld,
+                                                      StartFeed, densify, rotation_world)
 from pregrasp_planner.polling import StopPoll
 
 __all__ = ["RotationResult", "plan_caging_rotation"]
@@ -88,9 +90,9 @@ class RotationResult:
             most ``max_joint_step_rad``).
         expansions: nodes expanded.
         planning_time_s: wall clock [s], caging set and start search included.
-        start_configurations: (m, 7) the collision-free caging configurations at theta_i that
-            seeded the search (``RotationConfig.start_grasps``); ``path[0]`` is one of them
-            (``start_index``).
+        start_configurations: (m, 7) the collision-free caging configurations at theta_i the
+            search made as starts (lazily, at most ``RotationConfig.start_grasps`` grasps'
+            worth); ``path[0]`` is one of them (``start_index``).
         start_index: row of ``start_configurations`` the path starts from.
         caging_set: the object's caging grasps.
     """
@@ -126,15 +128,18 @@ class _Search(RotationSteps):
     #: Goal nodes at which the hand could not open for the reach (searched on from).
     shut_goals: int = 0
 
-    def run(self, starts: list[tuple[np.ndarray, int]], theta_i: float, theta_goal: float,
+    def run(self, feed: StartFeed, theta_i: float, theta_goal: float,
             rng: np.random.Generator, should_stop: Callable[[], bool] | None,
             progress: Callable[[float, str], None] | None) -> tuple[Node | None, int, float]:
-        """A* from the start nodes; (goal node or None, expansions, best theta reached)."""
+        """A* from the feed's start nodes (more made as needed); (goal node or None,
+        expansions, best theta reached)."""
         cfg = self.cfg
         sign = 1.0 if theta_goal >= theta_i else -1.0
         total = abs(theta_goal - theta_i)
         open_list: list[tuple[float, int, Node]] = []
         counter = 0
+        f_start = cfg.heuristic_weight * total
+        open_starts = 0  # start nodes pushed and not popped yet
 
         def push(node: Node) -> None:
             nonlocal counter
@@ -142,15 +147,27 @@ class _Search(RotationSteps):
             heapq.heappush(open_list, (f, counter, node))
             counter += 1
 
-        for q, k in starts:
-            push(Node(q, theta_i, k, 0.0, None))
+        def push_starts(batch: list[tuple[np.ndarray, int]]) -> None:
+            nonlocal open_starts
+            for q, k in batch:
+                push(Node(q, theta_i, k, 0.0, None))
+            open_starts += len(batch)
+
+        push_starts(feed.starts)
         closed: set[tuple] = set()
         expansions = 0
         best = theta_i
         poll = StopPoll(STAGE, should_stop)
-        while open_list:
+        while True:
+            while open_starts == 0 and not feed.exhausted and (
+                    not open_list or open_list[0][0] >= f_start):
+                push_starts(feed.more())
+            if not open_list:
+                break
             poll()  # also while nodes are skipped or rejected
             _, _, node = heapq.heappop(open_list)
+            if node.parent is None:
+                open_starts -= 1
             if node.theta == theta_goal:
                 if not self.hand_opens(node.q, theta_goal):
                     # The reach could not start here: search on (regrasps at the goal)
@@ -205,20 +222,20 @@ def _cageable_at(search: _Search, theta: float, q_ref: np.ndarray,
 
 def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, theta_i: float,
                      theta_t: float, q_ref: np.ndarray, poll: Callable[[], None]
-                     ) -> tuple[list[tuple[np.ndarray, int]], np.ndarray, float]:
-    """(start nodes' (q, k), their q (m, 7), the shortest turn theta_t - theta_i wrapped into
-    [-pi, pi) [rad]); typed errors when the object collides at either end or no caging
-    configuration exists at either end (a turn of ~0 needs none at theta_t). ``poll`` (the
-    cancel check, which raises) is called per caging grasp."""
+                     ) -> tuple[StartFeed, float]:
+    """(the start feed, holding its first batch of starts, and the shortest turn theta_t -
+    theta_i wrapped into [-pi, pi) [rad]); typed errors when the object collides at either end
+    or no caging configuration exists at either end (a turn of ~0 needs none at theta_t).
+    ``poll`` (the cancel check, which raises) is called per caging grasp."""
     cfg, n_grasps = search.cfg, len(search.cs)
     for label, th in (("theta_i", theta_i), ("theta_t", theta_t)):
         if world.checker.object_collides(obj.name, obj.T_world_object(th)):
             raise PlanningError(STAGE, ErrorCode.INVALID_GOAL,
                                 f"{obj.name!r} collides with the world at {label} = "
                                 f"{math.degrees(th):.1f} deg")
-    starts, start_qs = search.start_states(theta_i, q_ref, cfg.start_solutions_per_grasp, poll,
-                                           cfg.start_grasps)
-    if not starts:
+    feed = StartFeed(search, theta_i, q_ref, cfg.start_solutions_per_grasp, cfg.start_grasps,
+                     poll)
+    if not feed.more():
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no collision-free {search.cs.preshape!r} caging configuration "
                             f"at theta_i = {math.degrees(theta_i):.1f} deg that the "
@@ -230,10 +247,10 @@ def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, th
                             f"no collision-free {search.cs.preshape!r} caging configuration "
                             f"at theta_t = {math.degrees(theta_t):.1f} deg ({n_grasps} caging "
                             f"grasps)")
-    return starts, start_qs, delta
+    return feed, delta
 
 
-def _search_turns(search: _Search, starts: list[tuple[np.ndarray, int]], theta_i: float,
+def _search_turns(search: _Search, feed: StartFeed, theta_i: float,
                   delta: float, seed: int, should_stop: Callable[[], bool] | None,
                   progress: Progress | None) -> tuple[Node | None, int, list[str]]:
     """The A* toward theta_i + delta and, with ``direction='both'``, then the long way round;
@@ -245,8 +262,9 @@ def _search_turns(search: _Search, starts: list[tuple[np.ndarray, int]], theta_i
     expansions, details = 0, []
     for goal in goals:
         if abs(goal - theta_i) <= 1e-12:
-            return Node(starts[0][0], theta_i, starts[0][1], 0.0, None), expansions, details
-        goal_node, n, best = search.run(starts, theta_i, goal, rng, should_stop, progress)
+            q, k = feed.starts[0]
+            return Node(q, theta_i, k, 0.0, None), expansions, details
+        goal_node, n, best = search.run(feed, theta_i, goal, rng, should_stop, progress)
         expansions += n
         if goal_node is not None:
             return goal_node, expansions, details
@@ -323,9 +341,8 @@ def _rotate_in(ctx: PlanningContext, obj: ObjectModel, world: RotationWorld, pre
                             f"no {preshape!r} caging grasp on the handle of {obj.name!r} passes "
                             f"the caging test ({cs.num_candidates} candidates)")
     search = _Search(ctx, obj, cs, config, world)
-    starts, start_qs, delta = _feasible_starts(search, world, obj, theta_i, theta_t, q_ref,
-                                               poll)
-    goal_node, expansions, details = _search_turns(search, starts, theta_i, delta, seed,
+    feed, delta = _feasible_starts(search, world, obj, theta_i, theta_t, q_ref, poll)
+    goal_node, expansions, details = _search_turns(search, feed, theta_i, delta, seed,
                                                    should_stop, progress)
     if goal_node is None:
         raise PlanningError(STAGE, ErrorCode.EXPANSIONS_EXHAUSTED,
@@ -334,6 +351,7 @@ def _rotate_in(ctx: PlanningContext, obj: ObjectModel, world: RotationWorld, pre
                             f"(at most {config.max_expansions} expansions); {details[-1]}",
                             tuple(details))
     path, thetas, ks, waypoints = densify(search, goal_node)
+    start_qs = feed.configurations
     start_index = int(np.flatnonzero(np.all(start_qs == path[0], axis=1))[0])
     return RotationResult(path, thetas, ks, cs.T_object_grasp[ks], waypoints, expansions,
                           time.perf_counter() - start_time, start_qs, start_index, cs)

@@ -8,8 +8,9 @@ settings and the public queries (the module docstring there describes the whole 
 - :class:`RotationWorld`, :func:`rotation_world`: per-context cage-preshape checker, hand pose
   and caging sets.
 - :class:`RotationSteps`: state validity (handle caged, object and arm collision-free), edge
-  interpolation and validity, IK candidates for a grasp at theta, the start states, and the
-  successors of a node (theta steps, neighbouring grasps, in-place re-grasps).
+  interpolation and validity, IK candidates for a grasp at theta, the start states (made lazily
+  by :class:`StartFeed`), and the successors of a node (theta steps, neighbouring grasps,
+  in-place re-grasps).
 - :class:`Node`, :func:`densify`: search nodes, and a node chain as the exact polyline that was
   validated.
 """
@@ -18,7 +19,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -37,12 +38,13 @@ from pregrasp_planner.planners.rotation.config import (APPROACH_PRESHAPES, Cagin
                                                        RotationConfig)
 
 __all__ = ["Node", "RELEASE_PRESHAPE", "RotationWorld", "rotation_world", "RotationSteps",
-           "densify"]
+           "StartFeed", "densify"]
 
 #: The hand after the rotation: it opens for the reach (``ReachConfig.hand_preshape``).
 RELEASE_PRESHAPE = ReachConfig().hand_preshape
-#: Caging grasps whose IK the start search solves in one batch (the few past the last grasp
-#: it needs are solved for nothing).
+#: Caging grasps whose IK the start search solves in one batch, and the start nodes one batch
+#: of the lazy start search adds (:class:`StartFeed`; the few grasps past the last one it
+#: needs are solved for nothing).
 START_IK_BATCH = 8
 
 
@@ -260,36 +262,33 @@ class RotationSteps:
         cos = (np.einsum("ij,nij->n", T_ref[:3, :3], T[:, :3, :3]) - 1.0) / 2.0
         return np.argsort(pos + 0.1 * np.arccos(np.clip(cos, -1.0, 1.0)), kind="stable")
 
-    def start_states(self, theta: float, q_reference: np.ndarray, per_grasp: int,
-                     poll: Callable[[], None] = lambda: None, max_grasps: int | None = None
-                     ) -> tuple[list[tuple[np.ndarray, int]], np.ndarray]:
-        """Start nodes' (q, k) at theta: the valid IK solutions (``per_grasp`` nearest
-        q_reference) of the caging grasps in :meth:`grasp_order`, until ``max_grasps`` grasps
-        (default: all) gave some; nearest to q_reference first, and their q as an (m, 7) array.
-        ``poll`` (a cancel check that raises) is called per caging grasp."""
-        starts, start_qs = [], []
+    def start_batches(self, theta: float, q_reference: np.ndarray, per_grasp: int,
+                      poll: Callable[[], None] = lambda: None, max_grasps: int | None = None
+                      ) -> Iterator[list[tuple[np.ndarray, int]]]:
+        """Start nodes' (q, k) at theta, a batch per START_IK_BATCH caging grasps of
+        :meth:`grasp_order`: each grasp's valid IK solutions (``per_grasp`` nearest
+        q_reference), until ``max_grasps`` grasps (default: all) gave some; within a batch
+        nearest to q_reference first (a batch may be empty). ``poll`` (a cancel check that
+        raises) is called per caging grasp."""
         found = 0
         order = self.grasp_order(theta, q_reference).tolist()
-        # IK in batches of START_IK_BATCH grasps (a call's fixed cost is most of it); the
-        # grasps are still taken one by one, so the starts are the same.
         for first in range(0, len(order), START_IK_BATCH):
             if max_grasps is not None and found >= max_grasps:
-                break
+                return
             ks = order[first:first + START_IK_BATCH]
             poll()
+            batch: list[tuple[np.ndarray, int]] = []
+            # A call's fixed cost is most of the IK's: one call per batch of grasps.
             for k, sols in zip(ks, self._ik_candidates([(theta, k) for k in ks], q_reference,
                                                        arrive_open=True)):
                 poll()
                 qs = self._kept(sols, theta, per_grasp, True)
-                for q in qs:
-                    starts.append((q, int(k)))
-                    start_qs.append(q)
+                batch += [(q, int(k)) for q in qs]
                 found += len(qs) > 0
                 if max_grasps is not None and found >= max_grasps:
                     break
-        # Nearest to the reference first: equal f values pop in push order.
-        order = np.argsort([np.linalg.norm(q - q_reference) for q, _ in starts], kind="stable")
-        return [starts[i] for i in order], np.array([start_qs[i] for i in order]).reshape(-1, 7)
+            batch.sort(key=lambda start: float(np.linalg.norm(start[0] - q_reference)))
+            yield batch
 
     def successors(self, node: Node, theta_goal: float, sign: float,
                    rng: np.random.Generator) -> list[Node]:
@@ -340,6 +339,42 @@ class RotationSteps:
                                     node))
                     break
         return out
+
+
+class StartFeed:
+    """The search's start nodes, made a batch of caging grasps at a time
+    (:meth:`RotationSteps.start_batches`) when the search needs them.
+
+    Every start has g = 0 at theta_i, so in A* all of them wait at the same f while the first
+    one's subtree is searched; a new batch is made only when no start made so far is left on
+    the open list and the search would next pop a node no better than a start. In the grid
+    at d9a6347 the start search (up to ``start_grasps`` = 40 grasps x 3 solutions, each with
+    the approach hand's finger sweep) took 46 % of the rotation's time, while the search
+    rarely left the first few starts' subtrees.
+    """
+
+    def __init__(self, steps: RotationSteps, theta: float, q_reference: np.ndarray,
+                 per_grasp: int, max_grasps: int | None, poll: Callable[[], None]) -> None:
+        self._batches = steps.start_batches(theta, q_reference, per_grasp, poll, max_grasps)
+        #: (q, k) of every start made so far, in the order made.
+        self.starts: list[tuple[np.ndarray, int]] = []
+        #: No caging grasp is left to make starts from.
+        self.exhausted = False
+
+    def more(self) -> list[tuple[np.ndarray, int]]:
+        """The next non-empty batch of starts (also added to :attr:`starts`); [] when the
+        grasps are exhausted."""
+        for batch in self._batches:
+            if batch:
+                self.starts += batch
+                return batch
+        self.exhausted = True
+        return []
+
+    @property
+    def configurations(self) -> np.ndarray:
+        """(m, 7) q of :attr:`starts` [rad]."""
+        return np.array([q for q, _ in self.starts]).reshape(-1, 7)
 
 
 def densify(motion: RotationSteps, goal: Node) -> tuple[np.ndarray, np.ndarray, np.ndarray,
