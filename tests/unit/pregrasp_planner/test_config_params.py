@@ -27,6 +27,7 @@ from pregrasp_planner.nodes.config_params import (ConfigGroup, NodeConfigs,  # n
                                                   build_config, param_specs)
 from pregrasp_planner.nodes.node_params import NODE_PARAMS, OrchestratorConfig  # noqa: E402
 from pregrasp_planner.nodes.supervisor import NODES  # noqa: E402
+from pregrasp_planner.task.rules import TARGET_REACH_TIME_LIMIT_S  # noqa: E402
 from pregrasp_runtime.node_runtime import ConfigError  # noqa: E402
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
@@ -288,6 +289,6 @@ def test_start_up_values_go_through_the_config(context: Any, tmp_path: Path) -> 
 
 
 def test_orchestrator_config_checks() -> None:
-    assert OrchestratorConfig() == OrchestratorConfig(60.0, 120.0, 10.0)
+    assert OrchestratorConfig() == OrchestratorConfig(60.0, 120.0, TARGET_REACH_TIME_LIMIT_S)
     with pytest.raises(PlanningError, match=r"fetch: execution_timeout_s must be in \(0, 1e6\]"):
         OrchestratorConfig(execution_timeout_s=math.inf)

@@ -40,7 +40,12 @@ TRANSPORT_REGRASP_CODES = frozenset({ErrorCode.START_IN_COLLISION, ErrorCode.GOA
 #: reaches to q_t took 4.6 s, while each of the 13 that failed used its whole 60 s before the
 #: retry; in the grid at d9a6347 the slowest of 434 successful approaches took 2.5 s, while the
 #: 5 that failed (kettle at 40 deg, every seed) each ran the whole 60 s before the fallback.
-TARGET_REACH_TIME_LIMIT_S = 10.0
+#: Cut to 10 s then; at 10 s the grid at 88310b1b58da has 653 successful first reaches to q_t
+#: (slowest 2.53 s, 99th percentile 1.28 s) and 473 approaches (slowest 2.47 s), one trial
+#: per core at load ~2, while each of the 36 failed first reaches (19 of the 32 pregrasp
+#: successes over 5 s) spent its 10 s before the retry succeeded in 0.0-1.4 s: 4 s, 1.6 x the
+#: slowest success.
+TARGET_REACH_TIME_LIMIT_S = 4.0
 # When two orientations are the same (no rotation needed; the fallback reuses the selection's
 # candidate at theta_i) is decided by `same_angle` of the scene geometry, which the rotation
 # planner uses too; re-exported here with the other rules.
