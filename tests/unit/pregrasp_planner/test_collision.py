@@ -382,3 +382,41 @@ def test_the_contact_margin_only_errs_on_the_safe_side(scene_name: str) -> None:
     assert 0.0 < checker.clearance(q) < CONTACT_MARGIN_M
     assert checker.is_valid_fcl(q, check_self=False)
     assert not checker.is_valid(q, check_self=False)
+
+
+@pytest.mark.parametrize("scene_name", available_scenes())
+def test_a_turn_proven_clear_collides_at_no_yaw(scene_name: str) -> None:
+    """object_turn_clear (a swept bounding cylinder) holds in every scene, and the exact
+    per-yaw check (python-fcl) agrees: the object hits nothing at any of 360 yaws."""
+    checker = _checker(scene_name)
+    obj = checker.scene.objects[checker.scene.default_task.object]
+    assert checker.object_turn_clear(obj.name)
+    assert not any(checker.object_collides(obj.name, obj.T_world_object(th))
+                   for th in np.radians(np.arange(0.0, 360.0, 1.0)))
+
+
+def test_a_box_in_the_turns_way_makes_it_unproven() -> None:
+    """A crate beside the kettle, clear of it as presented but within reach of its turn:
+    the turn is not proven clear, and the per-yaw check finds the yaws that hit it; the same
+    crate 0.5 m from the pivot (the kettle reaches 0.18 m) keeps the proof."""
+    base = load_scene("kettle_counter")
+    kettle = base.objects["kettle"]
+    wam = load_wam(base.robot_base_pose)
+    T_presented = kettle.T_world_object(kettle.theta_initial_rad)
+    away = T_presented[:3, :3] @ np.array([-1.0, 0.0, 0.0])  # from the pivot, away from the handle
+    yaws = np.radians(np.arange(0.0, 360.0, 1.0))
+
+    def with_crate(distance_m: float) -> CollisionChecker:
+        T = np.eye(4)
+        T[:3, 3] = np.r_[kettle.pivot_xy_world, kettle.pivot_z_world + 0.1] + distance_m * away
+        crate = Box(name="crate", size_xyz_m=np.full(3, 0.04), T_world_box=T)
+        return CollisionChecker(wam, dataclasses.replace(base, furniture=base.furniture + (crate,)))
+
+    # The nearest crate (1 cm steps) that the kettle as presented does not touch.
+    near = next(chk for chk in map(with_crate, np.arange(0.0, 0.5, 0.01))
+                if not chk.object_collides("kettle", T_presented))
+    assert not near.object_turn_clear("kettle")
+    assert sum(near.object_collides("kettle", kettle.T_world_object(th)) for th in yaws) > 0
+    far = with_crate(0.5)
+    assert far.object_turn_clear("kettle")
+    assert not any(far.object_collides("kettle", kettle.T_world_object(th)) for th in yaws)

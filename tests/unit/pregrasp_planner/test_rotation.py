@@ -10,6 +10,7 @@ import pinocchio as pin
 import pytest
 
 from pregrasp_referee import path_validators as pv
+from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.planners.rotation.config import RotationConfig
@@ -441,3 +442,17 @@ def test_a_search_whose_starts_lead_nowhere_makes_every_start(ctxs, monkeypatch)
     made.clear()
     result = plan_caging_rotation(ctx, "skillet", theta_i, theta_i + 0.8, seed=0)
     assert len(result.start_configurations) == sum(made) < eager
+
+
+def test_a_turn_proven_clear_plans_as_one_checked_at_every_state(ctxs, monkeypatch) -> None:
+    """Skipping the object's per-state check where its turn is proven clear
+    (CollisionChecker.object_turn_clear) changes nothing: the same rotation as with the check
+    at every state."""
+    ctx = ctxs["kettle_counter"]
+    theta_t = select_transition(ctx, "kettle", KETTLE_CAGEABLE_THETA).theta_target_rad
+    proven = plan_caging_rotation(ctx, "kettle", KETTLE_CAGEABLE_THETA, theta_t, seed=1)
+    monkeypatch.setattr(CollisionChecker, "object_turn_clear", lambda self, name: False)
+    checked = plan_caging_rotation(ctx, "kettle", KETTLE_CAGEABLE_THETA, theta_t, seed=1)
+    np.testing.assert_array_equal(proven.path, checked.path)
+    np.testing.assert_array_equal(proven.object_thetas, checked.object_thetas)
+    np.testing.assert_array_equal(proven.grasp_indices, checked.grasp_indices)

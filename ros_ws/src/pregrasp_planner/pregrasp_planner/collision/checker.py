@@ -145,6 +145,15 @@ class CollisionChecker:
             self._object_collisions[key] = self.fcl.object_collides(name, ignore_support)
         return self._object_collisions[key]
 
+    def object_turn_clear(self, name: str) -> bool:
+        """True if object ``name`` turned to any yaw about its pivot cannot hit furniture
+        other than its support or another object (where they are now), proven by its swept
+        bounding cylinder, NEAR_FURNITURE_M larger, touching none of them (python-fcl): then
+        :meth:`object_collides` is False at every yaw there, and a turn need not ask it."""
+        if name not in self.scene.objects:
+            raise KeyError(f"unknown object {name!r}; scene has {sorted(self.scene.objects)}")
+        return self.fcl.turn_clear(name, NEAR_FURNITURE_M)
+
     # ------------------------------------------------------------------ arm
     def set_hand_preshape(self, preshape: HandShape) -> None:
         """Use the finger shapes of ``preshape`` from now on: a name of ``HAND_PRESHAPES``

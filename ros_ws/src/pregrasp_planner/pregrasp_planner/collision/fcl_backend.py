@@ -45,6 +45,22 @@ def make_geometry(kind: str, dims: Sequence[float]) -> fcl.CollisionGeometry:
     raise ValueError(f"unknown primitive kind {kind!r}; valid: box, cylinder, capsule, sphere")
 
 
+def _bounding_corners(kind: str, dims: Sequence[float], T_parent_prim: np.ndarray) -> np.ndarray:
+    """The 8 corners (8, 3) of a primitive's bounding box, in its parent's frame [m]
+    (cylinders and capsules along their z, see :func:`make_geometry`)."""
+    if kind == "box":
+        half = 0.5 * np.asarray(dims, dtype=float)
+    elif kind in ("cylinder", "capsule"):
+        r, length = float(dims[0]), float(dims[1])
+        half = np.array([r, r, 0.5 * length + (r if kind == "capsule" else 0.0)])
+    elif kind == "sphere":
+        half = np.full(3, float(dims[0]))
+    else:
+        raise ValueError(f"unknown primitive kind {kind!r}; valid: box, cylinder, capsule, sphere")
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    return (signs * half) @ T_parent_prim[:3, :3].T + T_parent_prim[:3, 3]
+
+
 def _tf(T: np.ndarray) -> fcl.Transform:
     return fcl.Transform(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
 
@@ -174,6 +190,31 @@ class FclChecker:
             elif _managers_collide(manager, self._world[name]):
                 return True
         return False
+
+    def turn_clear(self, name: str, margin_m: float) -> bool:
+        """True if object ``name`` cannot hit furniture other than its support, or another
+        object where it is now, at any yaw about its pivot: the vertical cylinder about the
+        pivot axis that holds every primitive's bounding box at every yaw, grown by
+        ``margin_m`` [m], touches none of them (it may reach into the support)."""
+        obj = self.scene.objects[name]
+        corners = np.vstack([_bounding_corners(p.kind, p.dims, p.T_object_prim)
+                             for p in obj.geometry])
+        radius = float(np.max(np.hypot(corners[:, 0], corners[:, 1]))) + margin_m
+        z_lo, z_hi = float(corners[:, 2].min()) - margin_m, float(corners[:, 2].max()) + margin_m
+        T = np.eye(4)
+        T[:2, 3] = obj.pivot_xy_world
+        T[2, 3] = obj.pivot_z_world + 0.5 * (z_lo + z_hi)
+        swept = fcl.CollisionObject(fcl.Cylinder(radius, z_hi - z_lo), _tf(T))
+        for owner, manager in self._world.items():
+            if owner == name:
+                continue
+            if owner == "furniture":
+                if any(fcl.collide(swept, box, fcl.CollisionRequest(), fcl.CollisionResult())
+                       for box in self._furniture_except(obj.support)):
+                    return False
+            elif _object_collides_with(swept, manager):
+                return False
+        return True
 
     # ------------------------------------------------------------------ arm
     def set_hand_preshape(self, preshape: str | Mapping[str, float]) -> None:

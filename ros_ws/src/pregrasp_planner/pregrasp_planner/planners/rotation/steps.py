@@ -113,6 +113,10 @@ class RotationSteps:
         self.cells = cs.cells(config.caging.hand_offset_m + 1e-9,
                               math.radians(config.caging.hand_tilt_deg) + 1e-9)
         self.volume = cs.cage_volume
+        # The object's turn about its pivot clear of everything but its support at every yaw
+        # (true in all four scenes): then its per-state check (python-fcl, ~70 us, 17 % of a
+        # rotation's time) cannot fail and is skipped.
+        self.turn_clear = world.checker.object_turn_clear(obj.name)
 
     def state_valid(self, q: np.ndarray, theta: float) -> bool:
         """Object at theta free of the world but its support; arm + caging hand free of the
@@ -159,8 +163,10 @@ class RotationSteps:
     def collision_free(self, q: np.ndarray, theta: float) -> bool:
         """Object at theta free of the world but its support; arm and caging hand free of the
         world and the object. Leaves the arm placed at q."""
-        chk = self.w.checker
-        if chk.object_collides(self.obj.name, self.obj.T_world_object(theta), ignore_support=True):
+        chk, T_world_object = self.w.checker, self.obj.T_world_object(theta)
+        if self.turn_clear:
+            chk.set_object_pose(self.obj.name, T_world_object)
+        elif chk.object_collides(self.obj.name, T_world_object, ignore_support=True):
             return False
         return chk.is_valid(q)
 
