@@ -1,5 +1,6 @@
 """Benchmark whole plans: for each scene and a sweep of presented orientations, the direct
-baseline vs pre-grasp rotation: success and planning time per stage (median, max).
+baseline vs pre-grasp rotation: success and planning time per stage (median, max), the time
+of the plans that failed, and the 1-minute load average when the row was printed.
 
 The direct method runs in the same process on the same inputs, so the ratio pregrasp/direct
 is a same-process baseline comparison (the paper's Table I compares the same two).
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import sys
 import time
@@ -39,7 +41,8 @@ def main() -> int:
     config = PipelineConfig()
     thetas = np.radians(np.arange(0.0, 360.0, args.theta_step_deg))
     print(f"{'scene':19s} {'method':8s} {'ok':>7s}  {'total med/max s':>15s}  " +
-          "  ".join(f"{s + ' med/max':>15s}" for s in STAGES))
+          "  ".join(f"{s + ' med/max':>15s}" for s in STAGES) +
+          f"  {'failed med/max s':>16s}  load")
     all_totals: dict[str, list[float]] = {"pregrasp": [], "direct": []}
     for name in args.scenes:
         ctx = PlanningContext.from_scene(name)
@@ -47,12 +50,15 @@ def main() -> int:
         rows = {}
         for method in ("direct", "pregrasp"):
             totals, per_stage, ok, n = [], {s: [] for s in STAGES}, 0, 0
+            failed: list[float] = []  # planning time of the plans that failed [s]
             for theta in thetas:
                 for seed in range(args.seeds):
                     t0 = time.perf_counter()
                     plan = plan_fetch(ctx, obj, method=method, theta_initial_rad=float(theta),
                                       config=config, seed=seed)
                     n += 1
+                    if not plan.success:
+                        failed.append(time.perf_counter() - t0)
                     if plan.success:
                         ok += 1
                         totals.append(time.perf_counter() - t0)
@@ -62,7 +68,8 @@ def main() -> int:
             rows[method] = totals
             all_totals[method] += totals
             print(f"{name:19s} {method:8s} {ok:3d}/{n:<3d}  {_fmt(totals):>15s}  " +
-                  "  ".join(f"{_fmt(per_stage[s]):>15s}" for s in STAGES), flush=True)
+                  "  ".join(f"{_fmt(per_stage[s]):>15s}" for s in STAGES) +
+                  f"  {_fmt(failed):>16s}  {os.getloadavg()[0]:4.2f}", flush=True)
         if rows["direct"] and rows["pregrasp"]:
             ratio = statistics.median(rows["pregrasp"]) / statistics.median(rows["direct"])
             print(f"{'':19s} pregrasp/direct median planning time of successful plans: "
