@@ -420,3 +420,47 @@ def test_a_box_in_the_turns_way_makes_it_unproven() -> None:
     far = with_crate(0.5)
     assert far.object_turn_clear("kettle")
     assert not any(far.object_collides("kettle", kettle.T_world_object(th)) for th in yaws)
+
+
+def test_arm_checks_answer_as_a_fresh_checker_while_objects_move_lazily() -> None:
+    """Object moves reach the C++ geometries and the fcl world only when they are next asked
+    (CollisionChecker._placed, .fcl). Second implementation: a checker built at the poses of
+    that moment. Two kettles moved at random (most moves not followed by any query of some
+    geometry), hand preshapes switched in between so that geometries built earlier are asked
+    again, arm configurations among grasps of the kettle (where it matters where it is):
+    is_valid, near_obstacle and first_collision agree, and both answers occur."""
+    from pregrasp_planner.context import PlanningContext
+
+    ctx = PlanningContext.from_scene("kettle_counter")
+    kettle = ctx.scene.objects["kettle"]
+    twin = dataclasses.replace(kettle, name="twin")
+    scene = dataclasses.replace(ctx.scene, objects={"kettle": kettle, "twin": twin})
+    grasps = [q for T in kettle.grasp_regions_world(kettle.theta_initial_rad)[0].sample(
+        np.random.default_rng(5), 10) for q in ctx.ik.solve(T, free_step_rad=0.4)[:2]]
+    assert len(grasps) >= 6
+    checker = CollisionChecker(ctx.wam, scene, "open")
+    checker.set_hand_preshape("closed")  # a second geometry set, built before the moves
+    rng = np.random.default_rng(6)
+    poses = {name: obj.T_world_object(obj.theta_initial_rad) for name, obj in scene.objects.items()}
+    answers = set()
+    for step in range(60):
+        name = str(rng.choice(["kettle", "twin"]))
+        T = scene.objects[name].T_world_object(rng.uniform(-np.pi, np.pi)).copy()
+        T[:2, 3] += rng.uniform(-0.05, 0.05, 2)
+        poses[name] = T
+        checker.set_object_pose(name, T)
+        if step % 3:  # moved again before anything is asked
+            continue
+        preshape = str(rng.choice(["open", "closed"]))
+        if checker.hand_preshape != preshape:
+            checker.set_hand_preshape(preshape)
+        fresh = CollisionChecker(ctx.wam, scene, preshape)
+        for other, T_other in poses.items():
+            fresh.set_object_pose(other, T_other)
+        q = grasps[int(rng.integers(len(grasps)))]
+        got = checker.is_valid(q)
+        assert got == fresh.is_valid(q)
+        assert checker.near_obstacle() == fresh.near_obstacle()
+        assert (checker.first_collision(q) is None) == (fresh.first_collision(q) is None)
+        answers.add(got)
+    assert answers == {True, False}

@@ -14,6 +14,7 @@ the lift, :data:`HELD_CLEARANCE_M` from furniture and the other objects).
 from __future__ import annotations
 
 import dataclasses
+import weakref
 from typing import Hashable, Iterable, Mapping, Union
 
 import numpy as np
@@ -89,7 +90,7 @@ class CollisionChecker:
         self.scene = scene
         self.model = wam.model
         self.hand_preshape = hand_preshape or wam.hand_preshape
-        self.fcl = FclChecker(self.model, scene, self.hand_preshape, wam.body_primitives)
+        self._fcl = FclChecker(self.model, scene, self.hand_preshape, wam.body_primitives)
         self._arm_geometries: dict[tuple[Hashable, str], ArmGeometry] = {}  # (shape, kind)
         # kind ('held', 'held_near', 'carried', 'carried_near') -> (preshape, held object,
         # checker): one object at a time
@@ -103,6 +104,15 @@ class CollisionChecker:
             name: obj.T_world_object(obj.theta_initial_rad) for name, obj in scene.objects.items()}
         # (object, ignore_support) -> object_collides' answer with every object where it is now
         self._object_collisions: dict[tuple[str, bool], bool] = {}
+        # Moves are applied lazily: each object's pose has a version (one per move), and the
+        # fcl world and every C++ geometry are placed when next used, at the versions they
+        # lack. A rotation moves the object at every state while only one or two of the ~10
+        # geometries a checker keeps (per preshape and kind) are asked at that pose; placing
+        # all of them took 18 % of a failing watering-can rotation's time.
+        self._pose_versions: dict[str, int] = {name: 0 for name in scene.objects}
+        self._fcl_versions = dict(self._pose_versions)
+        self._placed_versions: "weakref.WeakKeyDictionary[ArmGeometry, dict[str, int]]" = \
+            weakref.WeakKeyDictionary()
         self.set_hand_preshape(self.hand_preshape)
         self.checks = 0
 
@@ -117,12 +127,29 @@ class CollisionChecker:
             # object angle, and re-placing costs more than the check it precedes.
             return
         self._object_collisions.clear()
-        self.fcl.set_object_pose(name, T)
         self._object_poses[name] = T
-        poses = [T_world_object @ p.T_object_prim for p in self.scene.objects[name].geometry]
-        held = [geometry for _, _, geometry in self._held_geometries.values()]
-        for geometry in list(self._arm_geometries.values()) + held:
-            geometry.set_owner_pose(name, poses)
+        self._pose_versions[name] += 1
+
+    @property
+    def fcl(self) -> FclChecker:
+        """The python-fcl implementation, with every object where it is now."""
+        if self._fcl_versions != self._pose_versions:
+            for name, version in self._pose_versions.items():
+                if self._fcl_versions[name] != version:
+                    self._fcl.set_object_pose(name, self._object_poses[name])
+            self._fcl_versions = dict(self._pose_versions)
+        return self._fcl
+
+    def _placed(self, geometry: ArmGeometry) -> ArmGeometry:
+        """``geometry`` with every object where it is now (a new geometry is built there)."""
+        placed = self._placed_versions.get(geometry)
+        if placed != self._pose_versions:
+            for name, version in self._pose_versions.items():
+                if placed is None or placed.get(name) != version:
+                    geometry.set_owner_pose(name, [self._object_poses[name] @ p.T_object_prim
+                                                   for p in self.scene.objects[name].geometry])
+            self._placed_versions[geometry] = dict(self._pose_versions)
+        return geometry
 
     def _world_shape_list(self) -> list[WorldShape]:
         """Furniture and every object's shapes where they are now (for building a C++ model;
@@ -225,6 +252,7 @@ class CollisionChecker:
         geometry = ArmGeometry(self.model, prims, ("wrist_hand",), queries, world, held_shapes,
                                margin_m=NEAR_FURNITURE_M if near else CONTACT_MARGIN_M,
                                static_groups=STATIC_GROUPS, pair_margins_m=pair_margins)
+        self._placed_versions[geometry] = dict(self._pose_versions)  # built where they are
         if held is not None:
             self._held_geometries[kind] = (shape, held, geometry)
         else:
@@ -264,7 +292,7 @@ class CollisionChecker:
         self._last_query = (q, held, ignore, touch, carried)
         geometry = self._arm_geometry if held is None else \
             self._geometry(self.hand_preshape, "carried" if carried else "held", held)
-        return not geometry.collides(q, ignore, touch, check_self)
+        return not self._placed(geometry).collides(q, ignore, touch, check_self)
 
     def is_valid_fcl(self, q: np.ndarray, *, held: HeldObject | None = None,
                      ignore_objects: Iterable[str] = (), hand_may_touch: Iterable[str] = (),
@@ -286,9 +314,10 @@ class CollisionChecker:
         check where to look closer. (Self queries here are the body's only.)"""
         q, held, ignore, touch, carried = self._last_query
         if held is None:
-            return self._near_geometry.collides(q, check_self=True)
-        return self._geometry(self.hand_preshape, "carried_near" if carried else "held_near",
-                              held).collides(q, ignore, touch, check_self=True)
+            return self._placed(self._near_geometry).collides(q, check_self=True)
+        return self._placed(self._geometry(self.hand_preshape,
+                                           "carried_near" if carried else "held_near",
+                                           held)).collides(q, ignore, touch, check_self=True)
 
     def first_collision(self, q: np.ndarray, *, held: HeldObject | None = None,
                         ignore_objects: Iterable[str] = (),
