@@ -58,8 +58,8 @@ def assert_same(got: SelectionResult | PlanningError, want: SelectionResult | Pl
 
 
 def _presented(scene: str, obj: str) -> list[float]:
-    """The scene's theta_i, two on its 10 deg grid (sharing orientations with it) and one off
-    it (sharing none) [rad]."""
+    """The scene's theta_i, two orientations of the 10 deg grid and one 3.7 deg off theta_i
+    (all sharing the grid's orientations, each with its own) [rad]."""
     theta_i = load_scene(scene).objects[obj].theta_initial_rad
     grid = sample_thetas(theta_i, 10.0)
     return [theta_i, float(grid[7]), float(grid[20]), theta_i + math.radians(3.7)]
@@ -246,3 +246,31 @@ def test_cache_is_least_recently_used_within_its_budget() -> None:
         cache.get_or_make("d", cancel)
     assert cache.get("d") is None
     assert cache.get_or_make("d", lambda: (5, 10)) == 5 and cache.get("d") == 5
+
+
+def test_every_presentation_shares_the_fixed_grid() -> None:
+    """sample_thetas: theta_i first, then each orientation of the fixed 10 deg grid once (bit
+    for bit the same for every theta_i, so the cache finds them), none at theta_i itself."""
+    grid = np.radians(np.arange(-180.0, 180.0, 10.0))
+    for theta_i in (0.0, math.radians(30.0), math.radians(15.0), math.radians(-175.3), 3.0):
+        thetas = sample_thetas(theta_i, 10.0)
+        assert thetas[0] == theta_i
+        rest = thetas[1:]
+        on_grid = any(abs(math.remainder(theta_i - g, 2 * math.pi)) < 1e-9 for g in grid)
+        assert len(rest) == (35 if on_grid else 36) == len(set(rest.tolist()))
+        assert all(np.any(np.abs(grid - t) < 1e-12) for t in rest)
+        assert all(abs(math.remainder(t - theta_i, 2 * math.pi)) > 1e-9 for t in rest)
+        ahead = np.mod(rest - theta_i, 2 * math.pi)
+        assert np.all(np.diff(ahead) > 0)  # in turning order from theta_i
+    a, b = sample_thetas(0.3, 10.0), sample_thetas(-2.0, 10.0)
+    assert set(a[1:].tolist()) == set(b[1:].tolist())  # the same bits: one cache entry each
+
+
+def test_a_second_presentation_evaluates_only_its_own_orientation() -> None:
+    ctx = PlanningContext.from_scene("kettle_counter")
+    select_transition(ctx, "kettle", math.radians(13.7))
+    second = select_transition(ctx, "kettle", math.radians(-101.2))
+    assert second.counts["cached_orientations"] == 36
+    want = select_transition(PlanningContext.from_scene("kettle_counter"), "kettle",
+                             math.radians(-101.2), use_cache=False)
+    assert_same(second, want)

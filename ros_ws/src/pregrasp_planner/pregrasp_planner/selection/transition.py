@@ -1,6 +1,7 @@
 """Transition-state selection (paper Section IV-B/C).
 
-Sample the object orientation theta at even intervals; drop orientations where the object
+Sample the object orientation theta at even intervals (a fixed grid, and the presented
+orientation: `sample_thetas`); drop orientations where the object
 collides with the world; at each remaining theta, sample grasps from every grasp region, solve
 IK for each, keep the collision-free solutions and cost them with the payload metric c(q). The
 summary score of an orientation is s(theta) = percentile(c(theta), t) / N(theta) (Eq. 4); the
@@ -26,7 +27,7 @@ from typing import Callable
 
 import numpy as np
 
-from wam_description.scene.geometry import wrap_angle
+from wam_description.scene.geometry import same_angle, wrap_angle
 
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
@@ -46,13 +47,22 @@ __all__ = ["STAGE", "MIN_THETA_STEP_DEG", "MIN_IK_FREE_STEP_RAD", "SelectionConf
 
 
 def sample_thetas(theta_initial_rad: float, step_deg: float) -> np.ndarray:
-    """Orientations [rad] at even intervals over a full turn, starting at theta_initial (so
-    the presented orientation is always one of the candidates, which the direct fallback
-    relies on)."""
+    """Candidate orientations [rad]: theta_initial first (the presented orientation is always
+    a candidate, which the direct fallback relies on), then a fixed grid, every ``step_deg``
+    from 0 (wrapped into [-pi, pi)), in turning order from theta_initial, without a grid
+    orientation at theta_initial itself (``same_angle``): 360 / step_deg candidates when
+    theta_initial is on the grid, one more when it is not.
+
+    The grid does not move with theta_initial, so every fetch shares its orientations and
+    finds them evaluated in the selection cache (:mod:`.orientations`): a presentation costs
+    its own orientation only. A grid anchored at theta_initial (as before) shared none between
+    two presentations off each other's grid, and every such selection was cold (0.5-0.8 s).
+    """
     n = max(1, int(round(360.0 / step_deg)))
-    thetas = theta_initial_rad + np.deg2rad(step_deg) * np.arange(n)
-    thetas[1:] = wrap_angle(thetas[1:])  # [-pi, pi), theta_i kept exact
-    return thetas
+    grid = wrap_angle(np.deg2rad(step_deg) * np.arange(n))
+    grid = grid[np.argsort(np.mod(grid - theta_initial_rad, 2.0 * math.pi), kind="stable")]
+    grid = grid[[not same_angle(float(g), theta_initial_rad) for g in grid]]
+    return np.concatenate([[float(theta_initial_rad)], grid])
 
 
 def grasp_poses(ctx: PlanningContext, object_name: str, theta_rad: float,
