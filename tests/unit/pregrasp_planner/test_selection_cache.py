@@ -20,7 +20,8 @@ from pregrasp_planner.selection.cache import SelectionCache
 from pregrasp_planner.selection.carry_travel import DestinationSolutions, j1_travel_rad
 from pregrasp_planner.selection.orientations import grasp_poses_fast
 from pregrasp_planner.selection.transition import (SelectionConfig, SelectionResult, grasp_poses,
-                                                   sample_thetas, select_transition)
+                                                   sample_thetas, select_transition,
+                                                   warm_selection_cache)
 from wam_description.scene import load_scene
 
 
@@ -266,11 +267,16 @@ def test_every_presentation_shares_the_fixed_grid() -> None:
     assert set(a[1:].tolist()) == set(b[1:].tolist())  # the same bits: one cache entry each
 
 
-def test_a_second_presentation_evaluates_only_its_own_orientation() -> None:
+def test_after_the_warm_up_a_presentation_evaluates_only_its_own_orientation() -> None:
+    """warm_selection_cache (the transition selector does it at start-up) at the kettle's
+    15 deg: a selection at another presentation, off the grid, finds the grid's 36
+    orientations cached and equals the uncached selection; with the destination too."""
     ctx = PlanningContext.from_scene("kettle_counter")
-    select_transition(ctx, "kettle", math.radians(13.7))
-    second = select_transition(ctx, "kettle", math.radians(-101.2))
-    assert second.counts["cached_orientations"] == 36
-    want = select_transition(PlanningContext.from_scene("kettle_counter"), "kettle",
-                             math.radians(-101.2), use_cache=False)
-    assert_same(second, want)
+    warm_selection_cache(ctx, "kettle", destination="")
+    # The second time its own orientation is cached too.
+    for destination, cached in ((None, 36), ("", 37)):
+        got = select_transition(ctx, "kettle", math.radians(-101.2), destination=destination)
+        assert got.counts["cached_orientations"] == cached
+        want = select_transition(PlanningContext.from_scene("kettle_counter"), "kettle",
+                                 math.radians(-101.2), destination=destination, use_cache=False)
+        assert_same(got, want)

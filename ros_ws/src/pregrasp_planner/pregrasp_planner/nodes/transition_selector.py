@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from dataclasses import replace
 from typing import Any, Callable, Mapping
 
 from pregrasp_msgs.action import SelectTransition
 from pregrasp_msgs.msg import TransitionCandidate
 
-from pregrasp_planner.selection.transition import select_transition
+from pregrasp_planner.errors import PlanningError
+from pregrasp_planner.selection.transition import select_transition, warm_selection_cache
 from .conversions import configurations_to_msgs
 from .planner_server import PlannerServer, run_node
 
@@ -29,6 +31,23 @@ class TransitionSelectorNode(PlannerServer):
 
     def __init__(self) -> None:
         super().__init__("transition_selector")
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """The selection cache filled for the scene's default task before serving, so the
+        first fetch's selection costs its own orientation only, like every later one
+        (`warm_selection_cache`). A failure here is logged, not fatal: the goals get their
+        own errors."""
+        task = self.ctx.scene.default_task
+        start = time.perf_counter()
+        try:
+            warm_selection_cache(self.ctx, task.object, self.params.get("selection"),
+                                 task.destination)
+        except PlanningError as err:
+            self.get_logger().warning(f"selection warm-up for {task.object!r}: {err}")
+            return
+        self.get_logger().info(f"selection warm-up: {len(self.ctx.selection_cache)} entries "
+                               f"cached in {time.perf_counter() - start:.2f} s")
 
     def make_feedback(self, fraction: float, status: str) -> Any:
         return SelectTransition.Feedback(progress=float(fraction), status=status)

@@ -43,7 +43,7 @@ from pregrasp_planner.selection.orientations import (cached_destination_solution
 
 __all__ = ["STAGE", "MIN_THETA_STEP_DEG", "MIN_IK_FREE_STEP_RAD", "SelectionConfig", "Candidate",
            "SelectionResult", "sample_thetas", "grasp_poses", "evaluate_orientation",
-           "select_transition"]
+           "select_transition", "warm_selection_cache"]
 
 
 def sample_thetas(theta_initial_rad: float, step_deg: float) -> np.ndarray:
@@ -191,6 +191,17 @@ def select_transition(ctx: PlanningContext, object_name: str, theta_initial_rad:
     keep = best.costs <= best.percentile_cost
     return SelectionResult(theta_initial_rad, best.theta_rad, best.configurations[keep],
                            best.costs[keep], tuple(candidates), elapsed, counts)
+
+
+def warm_selection_cache(ctx: PlanningContext, object_name: str,
+                         config: SelectionConfig | None = None,
+                         destination: str | None = None) -> SelectionResult:
+    """Select once at ``object_name``'s presented orientation, so that the fixed orientation
+    grid of ``config`` (and, with ``destination``, its IK solutions) is in
+    ``ctx.selection_cache``: a later selection with the same config evaluates its own
+    orientation only (5-30 ms instead of 0.5-0.8 s cold). Raises as `select_transition`."""
+    return select_transition(ctx, object_name, ctx.object(object_name, STAGE).theta_initial_rad,
+                             config, destination=destination)
 
 
 def _evaluate_one_by_one(ctx: PlanningContext, object_name: str, thetas: np.ndarray,
