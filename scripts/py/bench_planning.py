@@ -49,25 +49,25 @@ def main() -> int:
         obj = ctx.scene.default_task.object
         rows = {}
         for method in ("direct", "pregrasp"):
-            totals, per_stage, ok, n = [], {s: [] for s in STAGES}, 0, 0
+            totals, per_stage = [], {s: [] for s in STAGES}  # of the successful plans
             failed: list[float] = []  # planning time of the plans that failed [s]
             for theta in thetas:
                 for seed in range(args.seeds):
                     t0 = time.perf_counter()
                     plan = plan_fetch(ctx, obj, method=method, theta_initial_rad=float(theta),
                                       config=config, seed=seed)
-                    n += 1
+                    elapsed_s = time.perf_counter() - t0
                     if not plan.success:
-                        failed.append(time.perf_counter() - t0)
-                    if plan.success:
-                        ok += 1
-                        totals.append(time.perf_counter() - t0)
+                        failed.append(elapsed_s)
+                    else:
+                        totals.append(elapsed_s)
                         for s in STAGES:
                             if plan.stage(s) is not None:
                                 per_stage[s].append(plan.stage(s).planning_time_s)
             rows[method] = totals
             all_totals[method] += totals
-            print(f"{name:19s} {method:8s} {ok:3d}/{n:<3d}  {_fmt(totals):>15s}  " +
+            n = len(totals) + len(failed)
+            print(f"{name:19s} {method:8s} {len(totals):3d}/{n:<3d}  {_fmt(totals):>15s}  " +
                   "  ".join(f"{_fmt(per_stage[s]):>15s}" for s in STAGES) +
                   f"  {_fmt(failed):>16s}  {os.getloadavg()[0]:4.2f}", flush=True)
         if rows["direct"] and rows["pregrasp"]:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import weakref
-from typing import Hashable, Iterable, Mapping, Union
+from typing import Callable, Hashable, Iterable, Mapping, Union
 
 import numpy as np
 
@@ -134,22 +134,26 @@ class CollisionChecker:
     def fcl(self) -> FclChecker:
         """The python-fcl implementation, with every object where it is now."""
         if self._fcl_versions != self._pose_versions:
-            for name, version in self._pose_versions.items():
-                if self._fcl_versions[name] != version:
-                    self._fcl.set_object_pose(name, self._object_poses[name])
-            self._fcl_versions = dict(self._pose_versions)
+            self._fcl_versions = self._catch_up(self._fcl_versions, self._fcl.set_object_pose)
         return self._fcl
 
     def _placed(self, geometry: ArmGeometry) -> ArmGeometry:
         """``geometry`` with every object where it is now (a new geometry is built there)."""
         placed = self._placed_versions.get(geometry)
         if placed != self._pose_versions:
-            for name, version in self._pose_versions.items():
-                if placed is None or placed.get(name) != version:
-                    geometry.set_owner_pose(name, [self._object_poses[name] @ p.T_object_prim
-                                                   for p in self.scene.objects[name].geometry])
-            self._placed_versions[geometry] = dict(self._pose_versions)
+            self._placed_versions[geometry] = self._catch_up(placed, lambda name, T: (
+                geometry.set_owner_pose(name, [T @ p.T_object_prim
+                                               for p in self.scene.objects[name].geometry])))
         return geometry
+
+    def _catch_up(self, placed: dict[str, int] | None,
+                  move: Callable[[str, np.ndarray], None]) -> dict[str, int]:
+        """``move(name, T_world_object)`` for every object whose pose version differs from
+        ``placed`` (every object for None); returns the versions now placed."""
+        for name, version in self._pose_versions.items():
+            if placed is None or placed.get(name) != version:
+                move(name, self._object_poses[name])
+        return dict(self._pose_versions)
 
     def _world_shape_list(self) -> list[WorldShape]:
         """Furniture and every object's shapes where they are now (for building a C++ model;

@@ -179,15 +179,24 @@ class FclChecker:
     def object_collides(self, name: str, ignore_support: bool) -> bool:
         """True if object ``name``, where it is now, hits furniture (its support excluded when
         ``ignore_support``) or another object."""
-        support = self.scene.objects[name].support if ignore_support else None
-        for owner, manager in self._world.items():
-            if owner == name:
-                continue
+        support = self.scene.objects[name].support if ignore_support else ""
+        return self._hits_world(self._world[name], support, self._others(name))
+
+    def _others(self, name: str) -> list[str]:
+        """The world owners ("furniture" and the scene objects) but object ``name``."""
+        return [owner for owner in self._world if owner != name]
+
+    def _hits_world(self, probe: fcl.DynamicAABBTreeCollisionManager, support: str,
+                    owners: Iterable[str]) -> bool:
+        """True if the shapes of ``probe`` hit those of the world ``owners`` ("furniture" but
+        box ``support``, '' for none; scene objects by name)."""
+        for owner in owners:
+            manager = self._world[owner]
             if owner == "furniture":
-                if any(_object_collides_with(probe, self._world[name])
-                       for probe in self._furniture_except(support or "")):
+                if any(_object_collides_with(box, probe)
+                       for box in self._furniture_except(support)):
                     return True
-            elif _managers_collide(manager, self._world[name]):
+            elif _managers_collide(manager, probe):
                 return True
         return False
 
@@ -204,17 +213,10 @@ class FclChecker:
         T = np.eye(4)
         T[:2, 3] = obj.pivot_xy_world
         T[2, 3] = obj.pivot_z_world + 0.5 * (z_lo + z_hi)
-        swept = fcl.CollisionObject(fcl.Cylinder(radius, z_hi - z_lo), _tf(T))
-        for owner, manager in self._world.items():
-            if owner == name:
-                continue
-            if owner == "furniture":
-                if any(fcl.collide(swept, box, fcl.CollisionRequest(), fcl.CollisionResult())
-                       for box in self._furniture_except(obj.support)):
-                    return False
-            elif _object_collides_with(swept, manager):
-                return False
-        return True
+        swept = fcl.DynamicAABBTreeCollisionManager()
+        swept.registerObjects([fcl.CollisionObject(fcl.Cylinder(radius, z_hi - z_lo), _tf(T))])
+        swept.setup()
+        return not self._hits_world(swept, obj.support, self._others(name))
 
     # ------------------------------------------------------------------ arm
     def set_hand_preshape(self, preshape: str | Mapping[str, float]) -> None:
@@ -355,15 +357,8 @@ class FclChecker:
         support = self.scene.objects[held.name].support
         if _object_collides_with(self._lowered_support(support), manager):
             return True
-        for owner, m in self._world.items():
-            if m not in world:
-                continue
-            if owner == "furniture":
-                if any(_object_collides_with(obj, manager)
-                       for obj in self._furniture_except(support)):
-                    return True
-            elif _managers_collide(m, manager):
-                return True
+        if self._hits_world(manager, support, [o for o, m in self._world.items() if m in world]):
+            return True
         return any(_managers_collide(m, manager) for m in self._held_vs_arm)
 
     def _lowered_support(self, name: str) -> fcl.CollisionObject:
