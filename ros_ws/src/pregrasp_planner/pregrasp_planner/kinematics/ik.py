@@ -259,16 +259,19 @@ class IkSolver:
         flat, Qc = flat[ok], Qc[ok]
         Qc, ok = self._verify_and_refine(Qc, T_target0[flat // (G * 8)])
         flat, Qc = flat[ok], Qc[ok]
-        group = flat // 8
+        group = flat // 8  # ascending, like flat
         near_groups = np.flatnonzero(near.reshape(-1))
-        if near_groups.size:  # coincident q4 or q2 roots: drop near-duplicates within (pose, q3) groups
+        first_member = np.searchsorted(group, near_groups, "left")
+        end_member = np.searchsorted(group, near_groups, "right")
+        shared = end_member - first_member > 1  # most flagged groups keep one candidate or none
+        if shared.any():  # coincident q4 or q2 roots: drop near-duplicates within (pose, q3) groups
             keep = np.ones(len(flat), dtype=bool)
-            for g in near_groups:
-                members = np.flatnonzero(group == g)
-                if members.size > 1:
-                    if seeds is not None:  # keep the one nearest to the seed
-                        members = members[np.argsort(np.linalg.norm(Qc[members] - seeds[g // G], axis=1))]
-                    keep[members] = self._dedupe_greedy_mask(Qc[members])
+            for g, a, b in zip(near_groups[shared].tolist(), first_member[shared].tolist(),
+                               end_member[shared].tolist()):
+                members = np.arange(a, b)
+                if seeds is not None:  # keep the one nearest to the seed
+                    members = members[np.argsort(np.linalg.norm(Qc[members] - seeds[g // G], axis=1))]
+                keep[members] = self._dedupe_greedy_mask(Qc[members])
             flat, Qc = flat[keep], Qc[keep]
         bounds = np.searchsorted(flat // (G * 8), np.arange(P + 1))
         out: list[FloatArray] = []
