@@ -356,6 +356,21 @@ def test_kept_cells_are_the_state_checks_caged_region(sets) -> None:
     assert cells.contains(mid)
 
 
+def test_kept_cells_answer_a_batch_as_one_pose_at_a_time(sets) -> None:
+    # The rotation asks for an edge's interpolation points at once: the same answers as
+    # one query per pose, over poses in, near and out of the cells (both hand sides).
+    cs = sets[("kettle_counter", "kettle")]
+    cfg = CagingConfig()
+    cells = cs.cells(cfg.hand_offset_m, math.radians(cfg.hand_tilt_deg))
+    rng = np.random.default_rng(7)
+    T = cs.T_object_grasp[rng.integers(0, len(cs), 400)] @ np.array(
+        [_trans_rot(*rng.normal(0.0, [0.004, 0.003, 0.004, 0.04])) for _ in range(400)])
+    one_by_one = np.array([cells.contains(t) for t in T])
+    assert 50 < one_by_one.sum() < 350  # both answers well represented
+    np.testing.assert_array_equal(cells.contains(T), one_by_one)
+    assert cells.contains(T[:0]).shape == (0,)
+
+
 @pytest.mark.parametrize("scene_name,object_name", OBJECTS)
 def test_an_ik_solution_of_a_kept_grasp_is_caged(sets, spread_sets, scene_name,
                                                  object_name) -> None:

@@ -381,6 +381,57 @@ def test_children_are_those_of_one_ik_call_per_step(ctxs) -> None:
     assert compared > 0
 
 
+def test_motion_checks_all_points_of_an_edge_as_one_state_at_a_time(ctxs) -> None:
+    """motion_valid tests an edge's interpolation points' caging at once; a second
+    implementation, one state at a time (hand cell, handle in the cage volume, collisions) at
+    every point, gives the same answer on edges of a plan and on perturbed ones (caged or not,
+    colliding or not)."""
+    from pregrasp_planner.planners.rotation.caging_tester import handle_point
+    from pregrasp_planner.planners.rotation.steps import RotationSteps, rotation_world
+    from wam_description.scene.geometry import invert_pose
+
+    ctx = ctxs["skillet_counter"]
+    obj = ctx.object("skillet")
+    cfg = RotationConfig()
+    world = rotation_world(ctx)
+    steps = RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, "cage"),
+                          cfg, world)
+    theta = obj.theta_initial_rad
+    result = plan_caging_rotation(ctx, "skillet", theta, theta + 0.6, seed=1)
+
+    def one_state(q: np.ndarray, th: float) -> bool:
+        T_og = invert_pose(obj.T_world_object(th)) @ world.grasp_fk.T_world_grasp(q)
+        p = invert_pose(T_og) @ np.append(handle_point(obj, T_og), 1.0)
+        return bool(steps.cells.contains(T_og)) and bool(steps.volume.contains(p[:3])) \
+            and steps.collision_free(q, th)
+
+    rng = np.random.default_rng(4)
+    answers, caged_points = [], []
+    rows = result.waypoint_indices
+    for a, b in zip(rows[:-1], rows[1:]):
+        for noise in (0.0, 0.02, 0.1, 0.3):
+            q0, th0 = result.path[a], float(result.object_thetas[a])
+            q1 = result.path[b] + rng.normal(0.0, noise, 7)
+            th1 = float(result.object_thetas[b]) + rng.normal(0.0, noise)
+            n = steps.segments(q0, th0, q1, th1)
+            expected = all(one_state(q0 + (i / n) * (q1 - q0), th0 + (i / n) * (th1 - th0))
+                           for i in range(1, n + 1))
+            assert steps.motion_valid(q0, th0, q1, th1) == expected
+            s_ = np.arange(1, n + 1) / n
+            Q, th = q0 + s_[:, None] * (q1 - q0), th0 + s_ * (th1 - th0)
+            np.testing.assert_array_equal(steps.caged(Q, th), [
+                bool(steps.cells.contains(T)) and bool(steps.volume.contains(
+                    (invert_pose(T) @ np.append(handle_point(obj, T), 1.0))[:3]))
+                for T in (invert_pose(obj.T_world_object(t)) @ world.grasp_fk.T_world_grasp(q)
+                          for q, t in zip(Q, th))])
+            caged_points.append(steps.caged(Q, th))
+            assert steps.state_valid(q1, th1) == one_state(q1, th1)
+            answers.append(expected)
+    assert any(answers) and not all(answers)
+    caged_points = np.concatenate(caged_points)
+    assert caged_points.any() and not caged_points.all()
+
+
 def test_start_batches_are_each_grasps_configurations_in_grasp_order(ctxs) -> None:
     """The lazy start search's batches (batched IK) hold what a per-grasp query finds, grasp
     by grasp in grasp_order, up to start_grasps grasps: laziness changes when starts are made,

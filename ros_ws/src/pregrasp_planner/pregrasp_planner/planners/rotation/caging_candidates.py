@@ -237,16 +237,30 @@ class KeptCells:
         object.__setattr__(self, "_per_side", per_side)
         object.__setattr__(self, "_reach", (hu + self.tol_m, hr + self.tol_rad, hs + self.tol_m))
 
-    def contains(self, T_object_grasp: np.ndarray) -> bool:
-        """True if the hand at T_object_grasp (4, 4) is in a kept candidate's cell."""
+    def contains(self, T_object_grasp: np.ndarray) -> bool | np.ndarray:
+        """Whether the hand at T_object_grasp (4, 4), or at each of (m, 4, 4), is in a kept
+        candidate's cell (a bool, or an (m,) bool array)."""
         T_object_cage = np.asarray(T_object_grasp, dtype=float) @ self._T_grasp_cage  # type: ignore[attr-defined]
-        u, roll, s, side, tilt, lateral = bar_coordinates(self.grid.T_object_bar, T_object_cage)
-        if tilt > self.tol_rad or abs(lateral) > self.tol_m:
-            return False
-        us, rolls, ss = self._per_side[int(side)]  # type: ignore[attr-defined]
+        coords = bar_coordinates(self.grid.T_object_bar, T_object_cage)
+        if coords.ndim == 1:
+            return bool(self._in_cells(coords[None])[0])
+        return self._in_cells(coords)
+
+    def _in_cells(self, coords: np.ndarray) -> np.ndarray:
+        """(m,) bool for bar coordinates (m, 6): the hand within the tolerances of the bar
+        and within reach of a kept cell of its side."""
+        u, roll, s, side, tilt, lateral = coords.T
+        inside = (tilt <= self.tol_rad) & (np.abs(lateral) <= self.tol_m)
         ru, rr, rs = self._reach  # type: ignore[attr-defined]
-        d_roll = np.abs((roll - rolls + math.pi) % (2.0 * math.pi) - math.pi)
-        return bool(np.any((np.abs(u - us) <= ru) & (d_roll <= rr) & (np.abs(s - ss) <= rs)))
+        for hand_side in (0, 1):
+            rows = np.flatnonzero(inside & (side == hand_side))
+            if rows.size == 0:
+                continue
+            us, rolls, ss = self._per_side[hand_side]  # type: ignore[attr-defined]
+            d_roll = np.abs((roll[rows, None] - rolls + math.pi) % (2.0 * math.pi) - math.pi)
+            inside[rows] = np.any((np.abs(u[rows, None] - us) <= ru) & (d_roll <= rr)
+                                  & (np.abs(s[rows, None] - ss) <= rs), axis=1)
+        return inside
 
 
 @dataclass(frozen=True)

@@ -107,15 +107,17 @@ def _volume_from_boxes(boxes: dict[str, tuple[np.ndarray, np.ndarray]]) -> CageV
 
 
 def handle_point(obj: ObjectModel, T_object_grasp: np.ndarray) -> np.ndarray:
-    """Point (3,) of the handle axis nearest the grasp origin, object frame [m]."""
+    """Point (3,) of the handle axis nearest the grasp origin, object frame [m]; (m, 3) for
+    grasps (m, 4, 4)."""
     prim = obj.handle_primitive
     c = prim.T_object_prim[:3, 3]
-    g = np.asarray(T_object_grasp)[:3, 3]
+    g = np.asarray(T_object_grasp)[..., :3, 3]
     if prim.kind in ("cylinder", "capsule"):
         a = prim.T_object_prim[:3, 2]
         half = 0.5 * prim.dims[1]
-        return c + a * float(np.clip(a @ (g - c), -half, half))
-    return c.copy()
+        along = np.clip((g - c) @ a, -half, half)
+        return c + a * (along[..., None] if g.ndim > 1 else float(along))
+    return np.broadcast_to(c, g.shape).copy()
 
 
 # ------------------------------------------------------------------------- the test

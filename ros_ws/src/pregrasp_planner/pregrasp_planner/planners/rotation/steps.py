@@ -120,17 +120,22 @@ class RotationSteps:
 
     def state_valid(self, q: np.ndarray, theta: float) -> bool:
         """Object at theta free of the world but its support; arm + caging hand free of the
-        world and the object; handle still caged by the hand at q: the hand in the cell of a
-        kept caging grasp (:class:`.caging_candidates.KeptCells`) and the handle point inside
-        the cage volume."""
-        T_wo = self.obj.T_world_object(theta)
-        T_og = geo.invert_pose(T_wo) @ self.w.grasp_fk.T_world_grasp(q)
-        if not self.cells.contains(T_og):
-            return False
-        p = handle_point(self.obj, T_og)
-        if not self.volume.contains((geo.invert_pose(T_og) @ np.append(p, 1.0))[:3]):
-            return False
-        return self.collision_free(q, theta)
+        world and the object; handle still caged by the hand at q (:meth:`caged`)."""
+        return bool(self.caged(q[None], np.array([theta]))[0]) and self.collision_free(q, theta)
+
+    def caged(self, Q: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+        """(m,) bool: the handle caged by the hand at each Q (m, 7) with the object at thetas
+        (m,): the hand in the cell of a kept caging grasp
+        (:class:`.caging_candidates.KeptCells`) and the handle point inside the cage volume.
+        Numpy over all m at once (an edge's interpolation points): one pose at a time it was
+        ~90 us a state, more than the collision check."""
+        fk = self.w.grasp_fk
+        T_wg = np.array([fk.T_world_grasp(q) for q in Q])
+        T_og = geo.invert_pose(self.obj.T_world_object(np.asarray(thetas, dtype=float))) @ T_wg
+        ok = np.asarray(self.cells.contains(T_og), dtype=bool)
+        p_object = np.concatenate([handle_point(self.obj, T_og), np.ones((len(Q), 1))], axis=1)
+        p_grasp = np.einsum("mij,mj->mi", geo.invert_pose(T_og), p_object)[:, :3]
+        return ok & self.volume.contains(p_grasp)
 
     def hand_opens(self, q: np.ndarray, theta: float) -> bool:
         """The reach can start here: at q, with the object at theta, the hand opens from the
@@ -202,9 +207,12 @@ class RotationSteps:
         """Every interpolated (q, theta) after the start is valid, far end first (cheap
         rejection), then the rest in order."""
         n = self.segments(q0, th0, q1, th1)
-        order = [n] + list(range(1, n))
-        return all(self.state_valid(q0 + (i / n) * (q1 - q0), th0 + (i / n) * (th1 - th0))
-                   for i in order)
+        s = np.arange(1, n + 1) / n
+        Q, thetas = q0 + s[:, None] * (q1 - q0), th0 + s * (th1 - th0)
+        if not self.caged(Q, thetas).all():
+            return False
+        return all(self.collision_free(Q[i - 1], float(thetas[i - 1]))
+                   for i in [n] + list(range(1, n)))
 
     def segments(self, q0: np.ndarray, th0: float, q1: np.ndarray, th1: float) -> int:
         """Number of interpolation intervals of an edge (the checked points are its ends)."""
