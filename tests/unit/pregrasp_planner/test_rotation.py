@@ -170,12 +170,16 @@ def test_expansions_exhausted_for_a_large_turn(ctxs, direction: str) -> None:
     assert all("turning" in d and "expansion budget spent" in d for d in err.details)
 
 
-def test_a_turn_across_an_uncageable_gap_says_the_caged_states_ran_out(ctxs) -> None:
+def test_a_turn_across_an_uncageable_gap_is_refused_and_the_search_agrees(ctxs,
+                                                                          monkeypatch) -> None:
     """Measured in the grid (seed 0): the kettle at 230 deg, whose selection picks 110 deg,
-    stops at 203 deg after 58 of the 200 expansions. Between them (the handle toward the
+    stopped at 203 deg after 58 of the 200 expansions. Between them (the handle toward the
     robot, 160-200 deg) no caging grasp of either preshape has a collision-free configuration,
-    so no budget would do: the reason says the reachable states ran out, not the budget."""
-    from pregrasp_planner.planners.rotation.planner import _cageable_at, _Search
+    so no budget would do: the rotation is refused for that stretch without a search
+    (:mod:`.cageable`), and the search, run anyway, says the reachable states ran out, not
+    the budget."""
+    from pregrasp_planner.planners.rotation.cageable import cageable_at
+    from pregrasp_planner.planners.rotation.planner import _Search
     from pregrasp_planner.planners.rotation.steps import rotation_world
 
     ctx = ctxs["kettle_counter"]
@@ -183,7 +187,12 @@ def test_a_turn_across_an_uncageable_gap_says_the_caged_states_ran_out(ctxs) -> 
     for preshape in cfg.hand_preshapes:
         search = _Search(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, preshape),
                          cfg, world)
-        assert not _cageable_at(search, math.radians(180.0), ctx.wam.q_home, lambda: None)
+        assert cageable_at(search, math.radians(180.0), ctx.wam.q_home, lambda: None) is None
+    with pytest.raises(PlanningError) as info:
+        plan_caging_rotation(ctx, "kettle", math.radians(230.0), math.radians(110.0), seed=0)
+    assert info.value.code == ErrorCode.NOT_CAGEABLE
+    assert "not searched" in info.value.details[-1]
+    monkeypatch.setattr(rotation_planner, "uncageable_stretch", lambda *args: None)
     with pytest.raises(PlanningError) as info:
         plan_caging_rotation(ctx, "kettle", math.radians(230.0), math.radians(110.0), seed=0)
     err = info.value
@@ -507,3 +516,83 @@ def test_a_turn_proven_clear_plans_as_one_checked_at_every_state(ctxs, monkeypat
     np.testing.assert_array_equal(proven.path, checked.path)
     np.testing.assert_array_equal(proven.object_thetas, checked.object_thetas)
     np.testing.assert_array_equal(proven.grasp_indices, checked.grasp_indices)
+
+
+# ------------------------------------------------------------- stretches no step can cross
+
+def _spread_cage_steps(ctx: PlanningContext, name: str) -> RotationSteps:
+    cfg = RotationConfig()
+    world = rotation_world(ctx)
+    obj = ctx.object(name)
+    return RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, "spread_cage"),
+                         cfg, world)
+
+
+def test_a_turn_across_an_uncageable_stretch_is_refused_without_a_search(ctxs,
+                                                                       monkeypatch) -> None:
+    """The watering can from 230 to 330 deg passes orientations where no spread_cage grasp
+    has a configuration: the stretch is wider than a step (10 deg), every sampled orientation
+    in it has none, and the rotation is refused (NOT_CAGEABLE) without a search, where the
+    search, run anyway, spends its budget short of the stretch."""
+    from pregrasp_planner.planners.rotation.cageable import uncageable_stretch
+
+    ctx = ctxs["watering_can_plant"]
+    steps = _spread_cage_steps(ctx, "watering_can")
+    theta_i, theta_t = math.radians(230.0), math.radians(330.0)
+    a, b = uncageable_stretch(steps, theta_i, theta_t, ctx.wam.q_home, lambda: None)
+    assert theta_i < a < b < theta_t and b - a >= math.radians(10.0) - 1e-9
+    for deg in np.arange(round(math.degrees(a)), round(math.degrees(b)) + 1):
+        th = math.radians(float(deg))
+        assert all(len(steps.configurations(th, k, ctx.wam.q_home, 1)) == 0
+                   for k in range(len(steps.cs)))
+    # The grasps' configurations just before the stretch: it starts where they end.
+    assert any(len(steps.configurations(a - math.radians(1.0), k, ctx.wam.q_home, 1))
+               for k in range(len(steps.cs)))
+
+    runs: list[float] = []
+    original_run = rotation_planner._Search.run
+
+    def counted_run(self, *args, **kwargs):
+        runs.append(1.0)
+        return original_run(self, *args, **kwargs)
+
+    monkeypatch.setattr(rotation_planner._Search, "run", counted_run)
+    config = RotationConfig(hand_preshapes=("spread_cage",))
+    with pytest.raises(PlanningError) as err:
+        plan_caging_rotation(ctx, "watering_can", theta_i, theta_t, config=config)
+    assert err.value.code == ErrorCode.NOT_CAGEABLE and "not searched" in err.value.reason
+    assert runs == []
+
+    monkeypatch.setattr(rotation_planner, "uncageable_stretch", lambda *args: None)
+    with pytest.raises(PlanningError) as err:
+        plan_caging_rotation(ctx, "watering_can", theta_i, theta_t, config=config)
+    assert err.value.code == ErrorCode.EXPANSIONS_EXHAUSTED and runs == [1.0]
+    best = float(err.value.reason.split("best theta ")[1].split(" deg")[0])
+    assert best < math.degrees(a)
+
+
+@pytest.mark.parametrize("scene_name,object_name", [("skillet_counter", "skillet"),
+                                                    ("watering_can_plant", "watering_can")])
+def test_turns_the_search_makes_have_no_uncageable_stretch(ctxs, monkeypatch, scene_name,
+                                                           object_name) -> None:
+    """The stretch check never refuses a turn the search makes: with the check off, every
+    rotation found has a clear way by the check."""
+    from pregrasp_planner.planners.rotation.cageable import uncageable_stretch
+
+    monkeypatch.setattr(rotation_planner, "uncageable_stretch", lambda *args: None)
+    ctx = ctxs[scene_name]
+    found = 0
+    for deg_i, deg_t in ((0.0, 160.0), (60.0, 160.0), (300.0, 330.0), (0.0, -30.0),
+                         (200.0, 100.0)):
+        try:
+            result = plan_caging_rotation(ctx, object_name, math.radians(deg_i),
+                                          math.radians(deg_t))
+        except PlanningError:
+            continue
+        found += 1
+        steps = _spread_cage_steps(ctx, object_name) if result.hand_preshape == "spread_cage" \
+            else RotationSteps(ctx, ctx.object(object_name), result.caging_set, RotationConfig(),
+                               rotation_world(ctx))
+        assert uncageable_stretch(steps, result.object_thetas[0], result.object_thetas[-1],
+                                  ctx.wam.q_home, lambda: None) is None
+    assert found >= 2

@@ -19,7 +19,7 @@ int32 NO_FEASIBLE_ORIENTATION = 20  # the object collides with the world at ever
 int32 NO_IK_SOLUTION = 21           # no IK solution for any grasp at any feasible theta
 int32 ALL_IK_IN_COLLISION = 22      # IK solutions exist but every one collides
 
-int32 NOT_CAGEABLE = 30           # no collision-free caging grasp at the start or target theta
+int32 NOT_CAGEABLE = 30           # no collision-free caging grasp at the start or target theta, or on a stretch of the way
 int32 EXPANSIONS_EXHAUSTED = 31   # randomized A* ran out of expansions before reaching theta_t
 
 int32 PLANNING_FAILED = 40        # the sampling-based planner found no path in its time limit

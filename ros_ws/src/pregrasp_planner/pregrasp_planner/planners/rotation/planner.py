@@ -61,6 +61,7 @@ from wam_description.scene.geometry import same_angle, wrap_angle
 from pregrasp_planner.config_checks import finite_vector
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningError
+from pregrasp_planner.planners.rotation.cageable import cageable_at, uncageable_stretch
 from pregrasp_planner.planners.rotation.caging import CagingSet
 from pregrasp_planner.planners.rotation.config import APPROACH_PRESHAPES, STAGE, RotationConfig
 from pregrasp_planner.planners.rotation.steps import (Node, RotationSteps, RotationWorld,
@@ -209,17 +210,6 @@ def _check_theta(name: str, value: float) -> float:
 
 
 
-def _cageable_at(search: _Search, theta: float, q_ref: np.ndarray,
-                 poll: Callable[[], None]) -> bool:
-    """True if some caging grasp has a valid configuration at theta [rad] (the first found
-    ends the search); ``poll`` is called per grasp."""
-    for k in range(len(search.cs)):
-        poll()
-        if len(search.configurations(theta, k, q_ref, 1)):
-            return True
-    return False
-
-
 def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, theta_i: float,
                      theta_t: float, q_ref: np.ndarray, poll: Callable[[], None]
                      ) -> tuple[StartFeed, float]:
@@ -242,7 +232,7 @@ def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, th
                             f"{APPROACH_PRESHAPES[search.cs.preshape]!r} hand can arrive at and "
                             f"close from ({n_grasps} caging grasps)")
     delta = float(wrap_angle(theta_t - theta_i))
-    if not same_angle(theta_t, theta_i) and not _cageable_at(search, theta_t, q_ref, poll):
+    if not same_angle(theta_t, theta_i) and cageable_at(search, theta_t, q_ref, poll) is None:
         raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
                             f"no collision-free {search.cs.preshape!r} caging configuration "
                             f"at theta_t = {math.degrees(theta_t):.1f} deg ({n_grasps} caging "
@@ -251,23 +241,36 @@ def _feasible_starts(search: _Search, world: RotationWorld, obj: ObjectModel, th
 
 
 def _search_turns(search: _Search, feed: StartFeed, theta_i: float,
-                  delta: float, seed: int, should_stop: Callable[[], bool] | None,
-                  progress: Progress | None) -> tuple[Node | None, int, list[str]]:
-    """The A* toward theta_i + delta and, with ``direction='both'``, then the long way round;
-    (goal node or None, expansions over all searches, one line per failed search)."""
+                  delta: float, seed: int, q_ref: np.ndarray, poll: Callable[[], None],
+                  should_stop: Callable[[], bool] | None, progress: Progress | None
+                  ) -> tuple[Node | None, int, list[str], bool]:
+    """The A* toward theta_i + delta and, with ``direction='both'``, then the long way round,
+    each unless its way crosses a stretch no step can cross (:mod:`.cageable`); (goal node
+    or None, expansions over all searches, one line per failed or skipped turn, whether any
+    search ran)."""
     goals = [theta_i + delta]
     if search.cfg.direction == "both" and not same_angle(delta, 0.0):
         goals.append(theta_i + delta - math.copysign(2.0 * math.pi, delta))
     rng = np.random.default_rng(seed)
-    expansions, details = 0, []
+    expansions, details, searched = 0, [], False
     for goal in goals:
         if abs(goal - theta_i) <= 1e-12:
             q, k = feed.starts[0]
-            return Node(q, theta_i, k, 0.0, None), expansions, details
+            return Node(q, theta_i, k, 0.0, None), expansions, details, True
+        stretch = uncageable_stretch(search, theta_i, goal, q_ref, poll)
+        if stretch is not None:
+            cfg = search.cfg
+            details.append(f"turning {math.degrees(goal - theta_i):+.1f} deg: no caging "
+                           f"configuration from {math.degrees(stretch[0]):.1f} to "
+                           f"{math.degrees(stretch[1]):.1f} deg on the way (sampled every "
+                           f"{cfg.min_theta_step_deg:g} deg), wider than a step of the search "
+                           f"({cfg.theta_step_deg + cfg.theta_spread_deg:g} deg): not searched")
+            continue
+        searched = True
         goal_node, n, best = search.run(feed, theta_i, goal, rng, should_stop, progress)
         expansions += n
         if goal_node is not None:
-            return goal_node, expansions, details
+            return goal_node, expansions, details, True
         # Budget spent, or every caged state reachable from the starts expanded (then more
         # expansions would not help: no caged motion leads further).
         ran_out = "expansion budget spent" if n >= search.cfg.max_expansions else \
@@ -278,7 +281,7 @@ def _search_turns(search: _Search, feed: StartFeed, theta_i: float,
                        f"{math.degrees(abs(goal - theta_i)):.1f} deg; "
                        f"{search.rejected_edges} edges failed the dense check; at "
                        f"{search.shut_goals} goal nodes the hand could not open)")
-    return None, expansions, details
+    return None, expansions, details, searched
 
 
 def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
@@ -298,8 +301,9 @@ def plan_caging_rotation(ctx: PlanningContext, object_name: str, theta_i: float,
     Raises:
         PlanningError: INVALID_GOAL (non-finite angle or bad q_reference, or the object collides
             with the world at theta_i/theta_t), UNKNOWN_OBJECT, NOT_CAGEABLE (no caging grasp,
-            or none with a collision-free configuration at theta_i / at theta_t: the reason says
-            which), EXPANSIONS_EXHAUSTED (reason and details give the best theta reached),
+            or none with a collision-free configuration at theta_i / at theta_t / over a
+            stretch of the way wider than a step of the search (:mod:`.cageable`): the reason
+            says which), EXPANSIONS_EXHAUSTED (reason and details give the best theta reached),
             CANCELED.
     """
     start_time = time.perf_counter()
@@ -342,8 +346,13 @@ def _rotate_in(ctx: PlanningContext, obj: ObjectModel, world: RotationWorld, pre
                             f"the caging test ({cs.num_candidates} candidates)")
     search = _Search(ctx, obj, cs, config, world)
     feed, delta = _feasible_starts(search, world, obj, theta_i, theta_t, q_ref, poll)
-    goal_node, expansions, details = _search_turns(search, feed, theta_i, delta, seed,
-                                                   should_stop, progress)
+    goal_node, expansions, details, searched = _search_turns(
+        search, feed, theta_i, delta, seed, q_ref, poll, should_stop, progress)
+    if goal_node is None and not searched:
+        raise PlanningError(STAGE, ErrorCode.NOT_CAGEABLE,
+                            f"no {preshape!r} caging rotation of {obj.name!r} from "
+                            f"{math.degrees(theta_i):.1f} to {math.degrees(theta_t):.1f} deg "
+                            f"can exist; {details[-1]}", tuple(details))
     if goal_node is None:
         raise PlanningError(STAGE, ErrorCode.EXPANSIONS_EXHAUSTED,
                             f"no {preshape!r} caging rotation of {obj.name!r} from "

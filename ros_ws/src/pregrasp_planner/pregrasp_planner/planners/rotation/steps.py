@@ -231,6 +231,15 @@ class RotationSteps:
         (sols,) = self._ik_candidates([(theta, k)], q_seed, arrive_open)
         return self._kept(sols, theta, count, arrive_open)
 
+    def first_configured(self, theta: float, ks: list[int], q_seed: np.ndarray) -> int | None:
+        """The first grasp of ``ks`` with a valid configuration at theta (the first k whose
+        :meth:`configurations` (theta, k, q_seed, 1) is not empty), the IK of all of them in
+        one batch; None if none has one."""
+        for k, sols in zip(ks, self._ik_candidates([(theta, k) for k in ks], q_seed)):
+            if len(self._kept(sols, theta, 1, False)):
+                return k
+        return None
+
     def _ik_candidates(self, steps: list[tuple[float, int]], q_seed: np.ndarray,
                        arrive_open: bool = False, max_solutions: int | None = None
                        ) -> list[np.ndarray]:
