@@ -279,4 +279,4 @@ orchestrator:
       # time limit of the first reach to the selected configurations q_t when it can still be
       # retried to the whole grasp region [s] (capped by the planning timeout; the retry gets
       # the whole planning timeout); in (0, 3600]. Range [0.0, 3600.0].
-      target_reach_time_limit_s: 4.0
+      target_reach_time_limit_s: 2.5

@@ -44,8 +44,11 @@ TRANSPORT_REGRASP_CODES = frozenset({ErrorCode.START_IN_COLLISION, ErrorCode.GOA
 #: (slowest 2.53 s, 99th percentile 1.28 s) and 473 approaches (slowest 2.47 s), one trial
 #: per core at load ~2, while each of the 36 failed first reaches (19 of the 32 pregrasp
 #: successes over 5 s) spent its 10 s before the retry succeeded in 0.0-1.4 s: 4 s, 1.6 x the
-#: slowest success.
-TARGET_REACH_TIME_LIMIT_S = 4.0
+#: slowest success. At 4 s (the pregrasp grid at 30a72e8, docs/results/pregrasp_speed.jsonl)
+#: the slowest of 540 successful first reaches took 1.53 s (99th percentile 0.92 s), of 435
+#: approaches 1.40 s, while the 16 kettle fallbacks' first reaches and 9 of the 24 plans over
+#: 5 s spent the whole 4 s: 2.5 s, again 1.6 x the slowest success.
+TARGET_REACH_TIME_LIMIT_S = 2.5
 # When two orientations are the same (no rotation needed; the fallback reuses the selection's
 # candidate at theta_i) is decided by `same_angle` of the scene geometry, which the rotation
 # planner uses too; re-exported here with the other rules.
