@@ -3,7 +3,10 @@ baseline vs pre-grasp rotation: success and planning time per stage (median, max
 of the plans that failed, and the 1-minute load average when the row was printed.
 
 The direct method runs in the same process on the same inputs, so the ratio pregrasp/direct
-is a same-process baseline comparison (the paper's Table I compares the same two).
+is a same-process baseline comparison (the paper's Table I compares the same two). Each
+scene's context is warmed up first, as the planner nodes do at start-up (the selection cache,
+the caging sets and hand sweeps: `warm_selection_cache`, `warm_rotation`); that time is
+printed, not counted in the plans'.
 """
 from __future__ import annotations
 
@@ -17,6 +20,8 @@ import time
 import numpy as np
 
 from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.planners.rotation.planner import warm_rotation
+from pregrasp_planner.selection.transition import warm_selection_cache
 from pregrasp_planner.task.pipeline import PipelineConfig, plan_fetch
 from wam_description.scene import available_scenes
 
@@ -47,6 +52,11 @@ def main() -> int:
     for name in args.scenes:
         ctx = PlanningContext.from_scene(name)
         obj = ctx.scene.default_task.object
+        t0 = time.perf_counter()
+        warm_selection_cache(ctx, obj, config.selection, ctx.scene.default_task.destination)
+        warm_rotation(ctx, obj, config.rotation)
+        print(f"{name:19s} context warm-up (selection cache, caging sets, hand sweeps): "
+              f"{time.perf_counter() - t0:.2f} s", flush=True)
         rows = {}
         for method in ("direct", "pregrasp"):
             totals, per_stage = [], {s: [] for s in STAGES}  # of the successful plans

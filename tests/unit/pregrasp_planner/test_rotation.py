@@ -596,3 +596,22 @@ def test_turns_the_search_makes_have_no_uncageable_stretch(ctxs, monkeypatch, sc
         assert uncageable_stretch(steps, result.object_thetas[0], result.object_thetas[-1],
                                   ctx.wam.q_home, lambda: None) is None
     assert found >= 2
+
+
+def test_warm_up_builds_the_sweeps_once_and_changes_no_rotation() -> None:
+    """warm_rotation makes the caging sets and the coarse hand-sweep shapes a rotation asks
+    for (a second call builds none); a rotation on the warmed context equals one on a cold
+    context."""
+    from pregrasp_planner.planners.rotation.planner import warm_rotation
+
+    cold, warm = (PlanningContext.from_scene("skillet_counter") for _ in range(2))
+    assert warm_rotation(warm, "skillet") > 0
+    assert warm_rotation(warm, "skillet") == 0
+    with pytest.raises(PlanningError) as err:
+        warm_rotation(warm, "teapot")
+    assert err.value.code == ErrorCode.UNKNOWN_OBJECT and "skillet" in err.value.reason
+    theta_i = cold.scene.objects["skillet"].theta_initial_rad
+    a, b = (plan_caging_rotation(ctx, "skillet", theta_i, theta_i + math.radians(60.0), seed=2)
+            for ctx in (cold, warm))
+    np.testing.assert_array_equal(a.path, b.path)
+    np.testing.assert_array_equal(a.object_thetas, b.object_thetas)

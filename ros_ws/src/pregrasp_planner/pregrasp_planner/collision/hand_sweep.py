@@ -86,6 +86,15 @@ class HandSweep:
             self._checkers[k] = chk
         return chk
 
+    def build_coarse_shapes(self) -> int:
+        """Build the checkers of the sweep's coarse shapes (every check asks them; the finer
+        ones are built where a hand skims something) now instead of on first use, e.g. at a
+        node's start-up; returns how many were built."""
+        built = len(self._checkers)
+        for i in range(self.intervals + 1):
+            self._checker(i / self.intervals)
+        return len(self._checkers) - built
+
     def set_object_pose(self, name: str, T_world_object: np.ndarray) -> None:
         """Move scene object ``name`` to ``T_world_object`` (4x4) for the following checks."""
         T = np.array(T_world_object, dtype=float)

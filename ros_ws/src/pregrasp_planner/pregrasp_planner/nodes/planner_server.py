@@ -67,6 +67,20 @@ class PlannerServer(Node):
         self._feedback_pub = GoalFeedbackPublisher(self, self.action_type, self.action_name)
         self.get_logger().info(f"{self.action_name} ready (scene {self.ctx.scene.name})")
 
+    def warm_up(self, what: str, work: Callable[[], str]) -> None:
+        """Run ``work`` (filling the context's caches for the scene's default task before the
+        first goal, so that it costs what every later one does; it says what it made) and log
+        it with its time. A PlanningError is logged, not fatal: the goals get their own
+        errors."""
+        start = time.perf_counter()
+        try:
+            made = work()
+        except PlanningError as err:
+            self.get_logger().warning(f"{what} warm-up for {self.ctx.scene.default_task.object!r}: "
+                                      f"{err}")
+            return
+        self.get_logger().info(f"{what} warm-up: {made} in {time.perf_counter() - start:.2f} s")
+
     # Subclasses ----------------------------------------------------------------
     def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
              should_stop: Callable[[], bool], configs: Mapping[str, Any]) -> None:

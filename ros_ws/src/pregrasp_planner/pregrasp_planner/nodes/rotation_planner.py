@@ -18,7 +18,7 @@ from typing import Any, Callable, Mapping
 from pregrasp_msgs.action import PlanRotation
 
 from pregrasp_planner.planners.reach.planner import plan_reach
-from pregrasp_planner.planners.rotation.planner import plan_caging_rotation
+from pregrasp_planner.planners.rotation.planner import plan_caging_rotation, warm_rotation
 from .conversions import joint_state_to_q, timed_trajectory, values_along
 from .planner_server import PlannerServer, run_node
 
@@ -31,6 +31,14 @@ class RotationPlannerNode(PlannerServer):
     def __init__(self) -> None:
         super().__init__("rotation_planner")
         self._expansions = 0
+        self.warm_up("rotation", self._build_sweeps)
+
+    def _build_sweeps(self) -> str:
+        """The default task's caging sets and hand sweeps made before the first goal
+        (`warm_rotation`: ~1-2 s the first rotation would otherwise spend)."""
+        shapes = warm_rotation(self.ctx, self.ctx.scene.default_task.object,
+                               self.params.get("rotation"))
+        return f"caging sets loaded, {shapes} hand sweep shapes built"
 
     def make_feedback(self, fraction: float, status: str) -> Any:
         return PlanRotation.Feedback(expansions=self._expansions, status=status)

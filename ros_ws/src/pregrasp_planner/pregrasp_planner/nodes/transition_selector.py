@@ -11,14 +11,12 @@ from __future__ import annotations
 
 import math
 import sys
-import time
 from dataclasses import replace
 from typing import Any, Callable, Mapping
 
 from pregrasp_msgs.action import SelectTransition
 from pregrasp_msgs.msg import TransitionCandidate
 
-from pregrasp_planner.errors import PlanningError
 from pregrasp_planner.selection.transition import select_transition, warm_selection_cache
 from .conversions import configurations_to_msgs
 from .planner_server import PlannerServer, run_node
@@ -31,23 +29,15 @@ class TransitionSelectorNode(PlannerServer):
 
     def __init__(self) -> None:
         super().__init__("transition_selector")
-        self._warm_up()
+        self.warm_up("selection", self._fill_cache)
 
-    def _warm_up(self) -> None:
-        """The selection cache filled for the scene's default task before serving, so the
-        first fetch's selection costs its own orientation only, like every later one
-        (`warm_selection_cache`). A failure here is logged, not fatal: the goals get their
-        own errors."""
+    def _fill_cache(self) -> str:
+        """The selection cache filled for the scene's default task, so that the first fetch's
+        selection costs its own orientation only, like every later one."""
         task = self.ctx.scene.default_task
-        start = time.perf_counter()
-        try:
-            warm_selection_cache(self.ctx, task.object, self.params.get("selection"),
-                                 task.destination)
-        except PlanningError as err:
-            self.get_logger().warning(f"selection warm-up for {task.object!r}: {err}")
-            return
-        self.get_logger().info(f"selection warm-up: {len(self.ctx.selection_cache)} entries "
-                               f"cached in {time.perf_counter() - start:.2f} s")
+        warm_selection_cache(self.ctx, task.object, self.params.get("selection"),
+                             task.destination)
+        return f"{len(self.ctx.selection_cache)} entries cached"
 
     def make_feedback(self, fraction: float, status: str) -> Any:
         return SelectTransition.Feedback(progress=float(fraction), status=status)

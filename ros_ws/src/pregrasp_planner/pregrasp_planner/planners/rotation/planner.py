@@ -64,11 +64,12 @@ from pregrasp_planner.errors import ErrorCode, PlanningError
 from pregrasp_planner.planners.rotation.cageable import cageable_at, uncageable_stretch
 from pregrasp_planner.planners.rotation.caging import CagingSet
 from pregrasp_planner.planners.rotation.config import APPROACH_PRESHAPES, STAGE, RotationConfig
-from pregrasp_planner.planners.rotation.steps import (Node, RotationSteps, RotationWorld,
-                                                      StartFeed, densify, rotation_world)
+from pregrasp_planner.planners.rotation.steps import (RELEASE_PRESHAPE, Node, RotationSteps,
+                                                      RotationWorld, StartFeed, densify,
+                                                      rotation_world)
 from pregrasp_planner.polling import StopPoll
 
-__all__ = ["RotationResult", "plan_caging_rotation"]
+__all__ = ["RotationResult", "plan_caging_rotation", "warm_rotation"]
 
 Progress = Callable[[float, str], None]
 
@@ -364,3 +365,21 @@ def _rotate_in(ctx: PlanningContext, obj: ObjectModel, world: RotationWorld, pre
     start_index = int(np.flatnonzero(np.all(start_qs == path[0], axis=1))[0])
     return RotationResult(path, thetas, ks, cs.T_object_grasp[ks], waypoints, expansions,
                           time.perf_counter() - start_time, start_qs, start_index, cs)
+
+
+def warm_rotation(ctx: PlanningContext, object_name: str,
+                  config: RotationConfig | None = None) -> int:
+    """Load ``object_name``'s caging sets (every preshape of ``config``) and build the coarse
+    shapes of the hand sweeps the rotation checks (the approach's hand closing to each cage,
+    each cage opening for the reach) into the context now, so that its first rotation does not
+    pay for them: ~1-2 s on a new context, most of it ~50 sweep shapes at ~35 ms each. Returns
+    how many sweep shapes were built. Raises UNKNOWN_OBJECT (and the caging set's errors)."""
+    config = config or RotationConfig()
+    obj = ctx.object(object_name, STAGE)
+    world = rotation_world(ctx)
+    built = 0
+    for preshape in config.hand_preshapes:
+        world.caging_set(ctx, obj, config.caging, None, preshape)
+        for other in (APPROACH_PRESHAPES[preshape], RELEASE_PRESHAPE):
+            built += ctx.hand_sweep(preshape, other).build_coarse_shapes()
+    return built
