@@ -351,17 +351,23 @@ def test_the_turn_ends_where_the_hand_can_open() -> None:
                                    object_thetas=result.object_thetas[-1:]) == []
 
 
+def _caging_steps(ctx: PlanningContext, name: str, preshape: str) -> RotationSteps:
+    """The rotation's states and steps for ``name`` in caging ``preshape``, default config."""
+    cfg = RotationConfig()
+    world = rotation_world(ctx)
+    obj = ctx.object(name)
+    return RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, preshape),
+                         cfg, world)
+
+
 def test_children_are_those_of_one_ik_call_per_step(ctxs) -> None:
     """The successors' IK is one batch per round; a second implementation with one IK call per
     (theta, grasp) step, as the search did before, gives the same children in the same order."""
-    from pregrasp_planner.planners.rotation.steps import Node, RotationSteps, rotation_world
+    from pregrasp_planner.planners.rotation.steps import Node
 
     ctx = ctxs["skillet_counter"]
-    obj = ctx.object("skillet")
-    cfg = RotationConfig()
-    world = rotation_world(ctx)
-    steps = RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, "cage"),
-                          cfg, world)
+    steps = _caging_steps(ctx, "skillet", "cage")
+    obj, cfg, world = steps.obj, steps.cfg, steps.w
     theta = obj.theta_initial_rad
     result = plan_caging_rotation(ctx, "skillet", theta, theta + 0.6, seed=1)
     rng = np.random.default_rng(0)
@@ -396,15 +402,11 @@ def test_motion_checks_all_points_of_an_edge_as_one_state_at_a_time(ctxs) -> Non
     every point, gives the same answer on edges of a plan and on perturbed ones (caged or not,
     colliding or not)."""
     from pregrasp_planner.planners.rotation.caging_tester import handle_point
-    from pregrasp_planner.planners.rotation.steps import RotationSteps, rotation_world
     from wam_description.scene.geometry import invert_pose
 
     ctx = ctxs["skillet_counter"]
-    obj = ctx.object("skillet")
-    cfg = RotationConfig()
-    world = rotation_world(ctx)
-    steps = RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, "cage"),
-                          cfg, world)
+    steps = _caging_steps(ctx, "skillet", "cage")
+    obj, world = steps.obj, steps.w
     theta = obj.theta_initial_rad
     result = plan_caging_rotation(ctx, "skillet", theta, theta + 0.6, seed=1)
 
@@ -520,12 +522,6 @@ def test_a_turn_proven_clear_plans_as_one_checked_at_every_state(ctxs, monkeypat
 
 # ------------------------------------------------------------- stretches no step can cross
 
-def _spread_cage_steps(ctx: PlanningContext, name: str) -> RotationSteps:
-    cfg = RotationConfig()
-    world = rotation_world(ctx)
-    obj = ctx.object(name)
-    return RotationSteps(ctx, obj, world.caging_set(ctx, obj, cfg.caging, None, "spread_cage"),
-                         cfg, world)
 
 
 def test_a_turn_across_an_uncageable_stretch_is_refused_without_a_search(ctxs,
@@ -537,7 +533,7 @@ def test_a_turn_across_an_uncageable_stretch_is_refused_without_a_search(ctxs,
     from pregrasp_planner.planners.rotation.cageable import uncageable_stretch
 
     ctx = ctxs["watering_can_plant"]
-    steps = _spread_cage_steps(ctx, "watering_can")
+    steps = _caging_steps(ctx, "watering_can", "spread_cage")
     theta_i, theta_t = math.radians(230.0), math.radians(330.0)
     a, b = uncageable_stretch(steps, theta_i, theta_t, ctx.wam.q_home, lambda: None)
     assert theta_i < a < b < theta_t and b - a >= math.radians(10.0) - 1e-9
@@ -590,9 +586,7 @@ def test_turns_the_search_makes_have_no_uncageable_stretch(ctxs, monkeypatch, sc
         except PlanningError:
             continue
         found += 1
-        steps = _spread_cage_steps(ctx, object_name) if result.hand_preshape == "spread_cage" \
-            else RotationSteps(ctx, ctx.object(object_name), result.caging_set, RotationConfig(),
-                               rotation_world(ctx))
+        steps = _caging_steps(ctx, object_name, result.hand_preshape)
         assert uncageable_stretch(steps, result.object_thetas[0], result.object_thetas[-1],
                                   ctx.wam.q_home, lambda: None) is None
     assert found >= 2
