@@ -3,7 +3,7 @@ configuration, and the stretches of them no step of the search can cross.
 
 The search's nodes hold the hand exactly on a caging grasp (:mod:`.steps`: the IK of
 ``T_world_object(theta) @ T_object_grasp[k]``), and one step turns the object by at most
-``theta_step_deg + theta_spread_deg``. So a turn whose way passes a stretch of orientations
+``RotationConfig.max_step_deg``. So a turn whose way passes a stretch of orientations
 wider than that, at none of which any grasp of the set has a collision-free configuration, is
 impossible with that caging set, and the search would only spend its expansion budget on it:
 the watering can from 190-260 deg to 330 deg passes 277-290 deg, where no 'spread_cage' grasp
@@ -54,7 +54,7 @@ def uncageable_stretch(steps: RotationSteps, theta_i: float, theta_goal: float,
     than a step); a probe tries the grasp the last one found first, so a way that is clear
     costs about one configuration per probe."""
     cfg = steps.cfg
-    max_step = math.radians(cfg.theta_step_deg + cfg.theta_spread_deg)
+    max_step = math.radians(cfg.max_step_deg)
     fine = math.radians(cfg.min_theta_step_deg)
     total = abs(theta_goal - theta_i)
     sign = 1.0 if theta_goal >= theta_i else -1.0

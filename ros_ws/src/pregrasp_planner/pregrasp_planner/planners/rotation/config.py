@@ -221,6 +221,12 @@ class RotationConfig:
              f"a non-empty tuple of distinct names from {sorted(CAGING_PRESHAPES)}"),
         ])
 
+    @property
+    def max_step_deg(self) -> float:
+        """The largest object turn of one search step [deg] (theta_step_deg +
+        theta_spread_deg; steps are halved from there, never grown)."""
+        return self.theta_step_deg + self.theta_spread_deg
+
 
 #: Allowed [min, max] of every numeric RotationConfig field (integers where the default is);
 #: also the ranges of the rotation planner's ROS parameters (nodes/node_params.py).

@@ -265,7 +265,7 @@ def _search_turns(search: _Search, feed: StartFeed, theta_i: float,
                            f"configuration from {math.degrees(stretch[0]):.1f} to "
                            f"{math.degrees(stretch[1]):.1f} deg on the way (sampled every "
                            f"{cfg.min_theta_step_deg:g} deg), wider than a step of the search "
-                           f"({cfg.theta_step_deg + cfg.theta_spread_deg:g} deg): not searched")
+                           f"({cfg.max_step_deg:g} deg): not searched")
             continue
         searched = True
         goal_node, n, best = search.run(feed, theta_i, goal, rng, should_stop, progress)

@@ -337,7 +337,7 @@ class RotationSteps:
                 steps += [(theta, int(k)) for k in ks]
             out += self.children(node, steps)
             scale *= 0.5
-            if scale * (cfg.theta_step_deg + cfg.theta_spread_deg) < cfg.min_theta_step_deg:
+            if scale * cfg.max_step_deg < cfg.min_theta_step_deg:
                 break
         # Re-grasp in place: slide/roll the hand to a neighbouring caging grasp with the
         # object still, which lets the arm walk away from a joint limit it is turning into.
