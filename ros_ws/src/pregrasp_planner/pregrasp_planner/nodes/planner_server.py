@@ -59,6 +59,9 @@ class PlannerServer(Node):
             raise ConfigError(f"parameter scene: {err}") from None
         self.params = NodeConfigs(self, NODE_PARAMS[node_name])
         self._busy = threading.Lock()
+        # Before the action server exists: no goal finds the node until it is ready, and none
+        # runs beside its warm-up (on 2 cores the warm-up's CPU slowed the other nodes).
+        self._warm_up()
         self._server = ActionServer(
             self, self.action_type, self.action_name,
             execute_callback=self._execute, goal_callback=self._on_goal,
@@ -67,21 +70,27 @@ class PlannerServer(Node):
         self._feedback_pub = GoalFeedbackPublisher(self, self.action_type, self.action_name)
         self.get_logger().info(f"{self.action_name} ready (scene {self.ctx.scene.name})")
 
-    def warm_up(self, what: str, work: Callable[[], str]) -> None:
-        """Run ``work`` (filling the context's caches for the scene's default task before the
-        first goal, so that it costs what every later one does; it says what it made) and log
-        it with its time. A PlanningError is logged, not fatal: the goals get their own
-        errors."""
+    def _warm_up(self) -> None:
+        """Run `prepare` and log what it made with its time. A PlanningError is logged, not
+        fatal: the goals get their own errors."""
         start = time.perf_counter()
         try:
-            made = work()
+            made = self.prepare()
         except PlanningError as err:
-            self.get_logger().warning(f"{what} warm-up for {self.ctx.scene.default_task.object!r}: "
-                                      f"{err}")
+            self.get_logger().warning(f"{self.stage} warm-up for "
+                                      f"{self.ctx.scene.default_task.object!r}: {err}")
             return
-        self.get_logger().info(f"{what} warm-up: {made} in {time.perf_counter() - start:.2f} s")
+        if made is not None:
+            self.get_logger().info(f"{self.stage} warm-up: {made} in "
+                                   f"{time.perf_counter() - start:.2f} s")
 
     # Subclasses ----------------------------------------------------------------
+    def prepare(self) -> str | None:
+        """Fill the context's caches for the scene's default task before the first goal, so
+        that it costs what every later one does; says what it made (None: nothing to do).
+        Runs before the action server is created (`self.ctx` and `self.params` exist)."""
+        return None
+
     def plan(self, goal: Any, result: Any, feedback: Callable[[float, str], None],
              should_stop: Callable[[], bool], configs: Mapping[str, Any]) -> None:
         """Fill `result` from `goal` with `configs` (parameter group prefix -> config, taken

@@ -31,9 +31,8 @@ class RotationPlannerNode(PlannerServer):
     def __init__(self) -> None:
         super().__init__("rotation_planner")
         self._expansions = 0
-        self.warm_up("rotation", self._build_sweeps)
 
-    def _build_sweeps(self) -> str:
+    def prepare(self) -> str:
         """The default task's caging sets and hand sweeps made before the first goal
         (`warm_rotation`: ~1-2 s the first rotation would otherwise spend)."""
         shapes = warm_rotation(self.ctx, self.ctx.scene.default_task.object,

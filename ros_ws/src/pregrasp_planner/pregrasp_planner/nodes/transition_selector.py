@@ -29,9 +29,8 @@ class TransitionSelectorNode(PlannerServer):
 
     def __init__(self) -> None:
         super().__init__("transition_selector")
-        self.warm_up("selection", self._fill_cache)
 
-    def _fill_cache(self) -> str:
+    def prepare(self) -> str:
         """The selection cache filled for the scene's default task, so that the first fetch's
         selection costs its own orientation only, like every later one."""
         task = self.ctx.scene.default_task
