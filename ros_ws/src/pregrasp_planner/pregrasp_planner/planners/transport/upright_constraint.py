@@ -90,18 +90,18 @@ class UprightConstraint:
     def tilt_and_gradient(self, q: np.ndarray) -> tuple[float, FloatArray]:
         """(tilt [rad], d tilt / dq (7,) [rad/rad]); the gradient is 0 at tilt = 0, where the
         tilt is not differentiable (it is a cone apex), which only matters for f's interior."""
-        q = np.asarray(q, dtype=float)
-        pin.computeJointJacobians(self.model, self.data, q)
+        pin.computeJointJacobians(self.model, self.data, np.asarray(q, dtype=float))
         pin.updateFramePlacements(self.model, self.data)
-        z = self.data.oMf[self.frame_id].rotation @ self.R_grasp_object[:, 2]
-        tilt = math.acos(min(1.0, max(-1.0, z[2])))
-        axis = np.array([z[1], -z[0], 0.0])  # z x e_z
-        s = float(np.linalg.norm(axis))
+        # Scalars, not small arrays: this runs ~3 times per projection, ~20 000 projections
+        # in a transport query, and numpy's per-call cost on 3-vectors was most of it.
+        zx, zy, zz = (self.data.oMf[self.frame_id].rotation @ self.R_grasp_object[:, 2]).tolist()
+        tilt = math.acos(min(1.0, max(-1.0, zz)))
+        s = math.sqrt(zy * zy + zx * zx)  # |z x e_z|, z x e_z = (zy, -zx, 0)
         if s < 1e-12:
             return tilt, np.zeros(self.model.nv)
-        J = pin.getFrameJacobian(self.model, self.data, self.frame_id,
-                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        return tilt, -(axis / s) @ J[3:6]
+        J_w = pin.getFrameJacobian(self.model, self.data, self.frame_id,
+                                   pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[3:5]
+        return tilt, J_w[1] * (zx / s) - J_w[0] * (zy / s)
 
     # -------------------------------------------------------------- constraint
     def excess(self, q: np.ndarray) -> float:
@@ -126,24 +126,27 @@ class UprightConstraint:
         ``dq = -J^T f / (J J^T + damping)`` (minimum-norm for a 1-row J), each capped at
         ``max_step_rad`` (max-norm) and clamped to the joint limits. Returns a new array, or
         None if it did not converge. A q already inside is returned unchanged (copied)."""
-        q = np.clip(np.array(q, dtype=float), self.q_lower, self.q_upper)
+        lo, hi = self.q_lower, self.q_upper
+        q = np.minimum(np.maximum(np.array(q, dtype=float), lo), hi)  # np.clip, cheaper
         for _ in range(max_iterations):
             f, J = self.excess_and_jacobian(q)
             if f <= 1e-9:
                 return q
             # A joint whose step would cross its limit is left out and the step recomputed:
             # the grasp configurations the payload metric picks often sit at a wrist limit,
-            # where a plain (clipped) Gauss-Newton step would stall.
+            # where a plain (clipped) Gauss-Newton step would stall. (A joint with J = 0 does
+            # not move, so it cannot cross.)
             for _ in range(3):
-                dq = -J * (f / (float(J @ J) + damping))
-                out = (J != 0.0) & ((q + dq < self.q_lower) | (q + dq > self.q_upper))
+                dq = J * (-f / (float(J @ J) + damping))
+                q_new = q + dq
+                out = (q_new < lo) | (q_new > hi)
                 if not out.any():
                     break
                 J = np.where(out, 0.0, J)
             peak = float(np.max(np.abs(dq)))
             if peak > max_step_rad:
-                dq *= max_step_rad / peak
-            q = np.clip(q + dq, self.q_lower, self.q_upper)
+                q_new = q + dq * (max_step_rad / peak)
+            q = np.minimum(np.maximum(q_new, lo), hi)
         return q if self.excess(q) <= 1e-9 else None
 
 
