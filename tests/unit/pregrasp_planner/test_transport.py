@@ -26,11 +26,13 @@ from pregrasp_referee import path_validators as pv
 from pregrasp_referee.held_clearance import measure_held_clearance
 from pregrasp_planner.collision.checker import CollisionChecker
 from pregrasp_planner.context import PlanningContext
+from pregrasp_planner.kinematics.branches import elbow_stretch_rad
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
 from pregrasp_planner.selection.transition import select_transition
 from pregrasp_planner.collision.held import held_object
 from pregrasp_planner.planners.transport.config import TransportConfig
 from pregrasp_planner.planners.transport.cbirrt import verified_path
+from pregrasp_planner.planners.transport.goals import nearest_goals
 from pregrasp_planner.planners.transport.planner import plan_transport
 from pregrasp_planner.planners.transport.upright_constraint import UprightConstraint
 from wam_description.models import GRASP_FRAME
@@ -42,9 +44,10 @@ DENSE_RAD = 0.005  # tilt re-sampling step of the tests [rad], finer than the pl
 
 
 class Setup:
-    """A scene's context, object, grasp configuration and its object yaw."""
+    """A scene's context, object, grasp configuration and its object yaw: the first of the
+    selection's targets with ``j1_room_rad`` between J1 and its limits."""
 
-    def __init__(self, scene: str) -> None:
+    def __init__(self, scene: str, j1_room_rad: float = 1.0) -> None:
         self.ctx = PlanningContext.from_scene(scene)
         task = self.ctx.scene.default_task
         self.obj = self.ctx.scene.objects[task.object]
@@ -55,7 +58,7 @@ class Setup:
                                 destination=self.destination)
         lo, hi = self.ctx.wam.q_lower[0], self.ctx.wam.q_upper[0]
         self.q_grasp = next(q for q in sel.target_configurations
-                            if min(q[0] - lo, hi - q[0]) >= 1.0)
+                            if min(q[0] - lo, hi - q[0]) >= j1_room_rad)
         self.theta = sel.theta_target_rad
 
     def plan(self, **kwargs):
@@ -67,10 +70,11 @@ def setups() -> dict[str, Setup]:
     return {}
 
 
-def get(setups: dict[str, Setup], scene: str) -> Setup:
-    if scene not in setups:
-        setups[scene] = Setup(scene)
-    return setups[scene]
+def get(setups: dict[str, Setup], scene: str, j1_room_rad: float = 1.0) -> Setup:
+    key = f"{scene} {j1_room_rad}"
+    if key not in setups:
+        setups[key] = Setup(scene, j1_room_rad)
+    return setups[key]
 
 
 def fk_grasp(wam, q: np.ndarray) -> np.ndarray:
@@ -133,9 +137,50 @@ def test_projection_lands_inside_the_tolerance_and_limits(setups):
 @pytest.mark.parametrize("scene", SCENES)
 def test_transport_path_is_upright_collision_free_and_ends_in_the_region(setups, scene):
     s = get(setups, scene)
-    tol = s.obj.upright_tolerance_rad
     fractions = []
     r = s.plan(seed=0, progress=lambda f, text: fractions.append(f))
+    assert_valid_transport(s, r)
+    assert fractions and fractions[-1] == 1.0 and fractions == sorted(fractions)
+
+
+def test_a_carry_across_the_wrist_singularity_walks_down_to_a_goal_near_its_end(setups):
+    """skillet_counter's first target (J1 0.2 rad from its limit, q6 = 0.56 rad: the wrist
+    near its singularity): the goals nearest to the start all keep q6 > 0, while the greedy
+    carry passes q6 = 0 on its way over to the counter; it then walks down to a goal near
+    where it arrived (q6 < 0) instead of handing the query to CBiRRT."""
+    s = get(setups, "skillet_counter", j1_room_rad=0.0)
+    assert 0.0 < s.q_grasp[5] < 1.0
+    r = s.plan(seed=0)
+    assert r.counts["greedy_carry"] == 1 and r.counts["attempts"] == 1
+    assert r.q_goal[5] < 0.0  # across the wrist singularity from the start
+    assert_valid_transport(s, r)
+
+
+def test_nearest_goals_are_the_valid_ones_by_branch_then_distance(setups):
+    s = get(setups, "kettle_counter")
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(s.ctx.wam.q_lower, s.ctx.wam.q_upper, (300, 7))
+    is_valid = dict(zip(map(bytes, Q), rng.random(len(Q)) < 0.6))
+    q_ref = Q[7]
+    kept = nearest_goals(s.ctx, Q, lambda q: is_valid[bytes(q)], q_ref, 25)
+    stretch = elbow_stretch_rad(s.ctx.ik.params)
+
+    def key(q):  # (IK-branch changes from q_ref, joint-space distance)
+        changes = (q[1] >= 0) != (q_ref[1] >= 0), (q[3] >= stretch) != (q_ref[3] >= stretch), \
+            (q[5] >= 0) != (q_ref[5] >= 0)
+        return sum(changes), float(np.linalg.norm(q - q_ref))
+
+    assert len(kept) == 25 and all(is_valid[bytes(q)] for q in kept)
+    keys = [key(q) for q in kept]
+    assert keys == sorted(keys)
+    left = [key(q) for q in Q if is_valid[bytes(q)] and not any(np.array_equal(q, k) for k in kept)]
+    assert min(left) >= keys[-1]
+    assert nearest_goals(s.ctx, Q, lambda q: False, q_ref, 25).shape == (0, 7)
+
+
+def assert_valid_transport(s: Setup, r) -> None:
+    """Everything a transport path must be, checked without the planner's code."""
+    tol = s.obj.upright_tolerance_rad
     wam, path = s.ctx.wam, r.path
     assert path.shape[1] == 7 and len(path) >= 2
     assert np.array_equal(path[0], s.q_grasp)
@@ -186,7 +231,6 @@ def test_transport_path_is_upright_collision_free_and_ends_in_the_region(setups,
         n = max(1, math.ceil(float(np.max(np.abs(b - a))) / 0.01))
         for t in np.arange(n + 1) / n:
             assert fresh.is_valid_fcl(a + t * (b - a), held=held, carried=carried), (i, t)
-    assert fractions and fractions[-1] == 1.0 and fractions == sorted(fractions)
 
 
 def test_the_dense_check_uses_the_lift_rule_on_the_lift_only(setups):
@@ -313,8 +357,8 @@ def test_time_limit_and_cancel(setups, monkeypatch):
         s.plan(should_stop=lambda: True)
     assert err.value.code == ErrorCode.CANCELED
     # A cancel while CBiRRT runs: the stop turns true once the search has been entered (a
-    # deadline would race the search, which often takes under 0.3 s now). skillet_counter's
-    # seed 1 is one whose straight chain does not reach the goals, so CBiRRT runs.
+    # deadline would race the search, which often takes under 0.3 s now). In skillet_cabinet
+    # the greedy carry does not reach the goals inside the cabinet, so CBiRRT runs.
     import pregrasp_planner.planners.transport.planner as transport_planner
     entered: list[bool] = []
     search = transport_planner.cbirrt
@@ -325,5 +369,5 @@ def test_time_limit_and_cancel(setups, monkeypatch):
 
     monkeypatch.setattr(transport_planner, "cbirrt", tracked)
     with pytest.raises(PlanningCanceled):
-        get(setups, "skillet_counter").plan(seed=1, should_stop=lambda: bool(entered))
+        s.plan(seed=0, should_stop=lambda: bool(entered))
     assert entered

@@ -3,8 +3,10 @@
 What :func:`.planner.plan_transport` plans between, and what seeds its CBiRRT search:
 
 - :func:`goal_configurations`: valid IK solutions for object poses sampled in the destination
-  region (start's IK branch first, nearest first); :func:`raised_goals`: the goal tree's roots,
-  each goal raised by ``place_height_m`` so the path ends with a short vertical descent.
+  region, start's IK branch first, nearest first (:func:`nearest_goals` of the
+  :func:`destination_solutions`, which also finds goals near where a carry arrived);
+  :func:`raised_goals`: the goal tree's roots, each goal raised by ``place_height_m`` so the
+  path ends with a short vertical descent.
 - Task-space carry heuristics: :func:`carry_chain`, the greedy lift-carry-lower walk through
   upright IK waypoints (often a complete path at once), and :func:`carry_sampler`, comfortable
   upright configurations over the route for CBiRRT to sample besides uniform ones.
@@ -14,6 +16,7 @@ Kept apart from the query flow (checks, lift, attempts, verification) in :mod:`.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -30,8 +33,8 @@ from pregrasp_planner.planners.transport.cbirrt import ConstrainedSteer
 from pregrasp_planner.planners.transport.upright_constraint import Valid
 from pregrasp_planner.planners.transport.config import STAGE, TransportConfig
 
-__all__ = ["goal_configurations", "clear_of_surface", "raised_goals", "carry_chain",
-           "carry_sampler", "ik_branch"]
+__all__ = ["destination_solutions", "nearest_goals", "goal_configurations", "clear_of_surface",
+           "raised_goals", "CarryWalk", "carry_chain", "carry_sampler", "ik_branch"]
 
 Sampler = Callable[[np.random.Generator], "np.ndarray | None"]
 _YAWS = np.linspace(-math.pi, math.pi, 12, endpoint=False)  # object yaws tried for carry poses
@@ -44,42 +47,58 @@ def ik_branch(ctx: PlanningContext, Q: np.ndarray) -> np.ndarray:
     return ik_branches(Q, elbow_stretch_rad(ctx.ik.params))
 
 
-def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObject,
-                        valid: Valid, q_start: np.ndarray, config: TransportConfig, seed: int,
-                        counts: dict[str, int],
-                        poll: Callable[[], None] = lambda: None) -> np.ndarray:
-    """Valid IK solutions for object poses sampled in the destination region (at most
-    ``max_goals``; poses closer to the surface than the held clearance raised to it, where the
-    region allows): the start's IK branch first, nearest to q_start first; typed errors when
-    there are none. ``poll`` (the query's cancel and time-limit check, which raises) is
-    called per IK chunk and per solution checked."""
+def destination_solutions(ctx: PlanningContext, dest: Destination, held: HeldObject,
+                          config: TransportConfig, seed: int,
+                          poll: Callable[[], None] = lambda: None) -> np.ndarray:
+    """IK solutions (k, 7) [rad] for ``config.goal_samples`` object poses sampled in the
+    destination region (poses closer to the surface than the held clearance raised to it,
+    where the region allows), unchecked; GOAL_UNREACHABLE when there are none. ``poll`` (the
+    query's cancel and time-limit check, which raises) is called per IK chunk."""
     rng = np.random.default_rng(seed)
     poses = clear_of_surface(ctx, dest, dest.region.sample(rng, config.goal_samples)) \
         @ np.linalg.inv(held.T_grasp_object)
     solutions = ctx.ik.solve_batch(poses, free_step_rad=config.ik_free_step_rad, poll=poll)
     Q = np.concatenate([np.zeros((0, 7))] + [s for s in solutions if len(s)])
-    counts["ik_solutions"] = len(Q)
     if len(Q) == 0:
         raise PlanningError(STAGE, ErrorCode.GOAL_UNREACHABLE,
                             f"no IK solution puts {held.name!r} anywhere in destination "
                             f"{dest.name!r} ({config.goal_samples} sampled poses)")
+    return Q
+
+
+def nearest_goals(ctx: PlanningContext, solutions: np.ndarray, valid: Valid, q_ref: np.ndarray,
+                  max_goals: int, poll: Callable[[], None] = lambda: None) -> np.ndarray:
+    """The valid ones of ``solutions`` (k, 7), at most ``max_goals`` (m, 7), m >= 0: those in
+    q_ref's IK branch first, nearest to q_ref first. ``poll`` is called per solution checked."""
     # Crossing a branch boundary with the object upright is a narrow passage, and the goals
     # nearest in joint space are often across one.
-    flips = np.sum(ik_branch(ctx, Q) != ik_branch(ctx, q_start[None]), axis=1)
-    Q = Q[np.lexsort((np.linalg.norm(Q - q_start, axis=1), flips))]
+    flips = np.sum(ik_branch(ctx, solutions) != ik_branch(ctx, q_ref[None]), axis=1)
     kept = []
-    for q in Q:
+    for q in solutions[np.lexsort((np.linalg.norm(solutions - q_ref, axis=1), flips))]:
         poll()
         if valid(q):
             kept.append(q)
-            if len(kept) == config.max_goals:
+            if len(kept) == max_goals:
                 break
-    if not kept:
+    return np.array(kept).reshape(-1, 7)
+
+
+def goal_configurations(ctx: PlanningContext, dest: Destination, held: HeldObject,
+                        valid: Valid, q_start: np.ndarray, config: TransportConfig, seed: int,
+                        counts: dict[str, int], poll: Callable[[], None] = lambda: None
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(goals (m, 7), solutions (k, 7)) of a query: the :func:`nearest_goals` to q_start (at
+    most ``max_goals``) of the :func:`destination_solutions`; typed errors when there are
+    none."""
+    Q = destination_solutions(ctx, dest, held, config, seed, poll)
+    counts["ik_solutions"] = len(Q)
+    kept = nearest_goals(ctx, Q, valid, q_start, config.max_goals, poll)
+    if not len(kept):
         raise PlanningError(STAGE, ErrorCode.GOAL_IN_COLLISION,
                             f"all {len(Q)} IK solutions putting {held.name!r} in destination "
                             f"{dest.name!r} collide")
     counts["goals"] = len(kept)
-    return np.array(kept)
+    return kept, Q
 
 
 #: How far above the held clearance a goal puts the object's frame over the destination surface
@@ -139,15 +158,40 @@ def _object_positions(ctx: PlanningContext, held: HeldObject, Q: np.ndarray) -> 
     return np.array([(fk.T_world_grasp(q) @ held.T_grasp_object)[:3, 3] for q in Q])
 
 
+@dataclass(frozen=True)
+class CarryWalk:
+    """The greedy carry's walk.
+
+    Attributes:
+        path: (k, 7) walk from q_start [rad] (row 0 = q_start).
+        done: whether it reached a root (its last row).
+        goal, root: (7,) the goal and root it reached when they are not among the roots it was
+            given (from ``goals_near``), else None.
+    """
+
+    path: np.ndarray
+    done: bool
+    goal: np.ndarray | None = None
+    root: np.ndarray | None = None
+
+
 def carry_chain(ctx: PlanningContext, held: HeldObject, steer: ConstrainedSteer,
-                q_start: np.ndarray, roots: np.ndarray,
-                config: TransportConfig) -> tuple[np.ndarray, bool]:
+                q_start: np.ndarray, roots: np.ndarray, config: TransportConfig,
+                goals_near: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+                ) -> CarryWalk:
     """Greedy lift-carry-lower: constrained walks through IK solutions for the object upright
     at waypoints straight up from the start (every 5 cm) to ``carry_clearance_m`` above the
     higher end, then across towards the destination (every 10 cm), then to the nearest roots.
     Per waypoint (12 yaws) the 3 solutions nearest to the previous one (short walks) and the 2
     most comfortable (largest joint-limit margin: a way out of a wrist-limit corner) are tried.
-    Returns (walk (k, 7) from q_start, whether it reached a root)."""
+
+    ``goals_near(q) -> (goals, roots)`` (k, 7) each: goals (and their roots) nearest to where
+    the walk stopped, tried when it can go no further: no waypoint solution can be walked to,
+    or none of the 5 nearest roots from over the destination. The roots are ordered by the
+    start's IK branch, and a carry often passes the wrist singularity on its way (a grasp with
+    q6 near 0): in 9 of 12 skillet_counter transports it arrived a wrist flip (~3 rad of q5
+    and q6) from every root, and CBiRRT's path (7.2 rad after shortcuts) was nearly three
+    times the walk to a goal near its end (2.6 rad)."""
     ends = _object_positions(ctx, held, np.vstack([q_start, roots]))
     p0, p1 = ends[0], ends[1:].mean(axis=0)
     height = max(p0[2], p1[2]) + config.carry_clearance_m
@@ -173,12 +217,27 @@ def carry_chain(ctx: PlanningContext, held: HeldObject, steer: ConstrainedSteer,
                 q = sols[k]
                 break
         else:
-            return np.array(path), False
+            return _down_to_goals_near(steer, path, goals_near)
     for k in np.argsort(np.linalg.norm(roots - q, axis=1))[:5]:
         seg = steer.connect(q, roots[k], 400)
         if seg is not None:
-            return np.array(path + list(seg)), True
-    return np.array(path), False
+            return CarryWalk(np.array(path + list(seg)), True)
+    return _down_to_goals_near(steer, path, goals_near)
+
+
+def _down_to_goals_near(steer: ConstrainedSteer, path: list[np.ndarray],
+                        goals_near: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None
+                        ) -> CarryWalk:
+    """The walk ``path`` where it stopped, continued to the nearest root of ``goals_near`` it
+    can be walked to, if any."""
+    if goals_near is not None:
+        q = path[-1]
+        goals, roots = goals_near(q)
+        for k in np.argsort(np.linalg.norm(roots - q, axis=1)):
+            seg = steer.connect(q, roots[k], 400)
+            if seg is not None:
+                return CarryWalk(np.array(path + list(seg)), True, goals[k], roots[k])
+    return CarryWalk(np.array(path), False)
 
 
 def carry_sampler(ctx: PlanningContext, held: HeldObject, valid: Valid, q_start: np.ndarray,

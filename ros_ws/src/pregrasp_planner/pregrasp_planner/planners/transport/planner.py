@@ -21,7 +21,7 @@ projection (damped Gauss-Newton with the analytic Jacobian) only moves what is o
    ``place_height_m``: the path ends with a short vertical descent to the destination, the
    object left the held clearance above its surface (the release drops it from there).
 3. Greedy carry: constrained walks up from the start, across at carry height and down to the
-   roots (often a complete path at once); else CBiRRT, seeded with the greedy walk, sampling
+   roots, or to a goal near where it arrived (often a complete path at once); else CBiRRT, seeded with the greedy walk, sampling
    comfortable upright configurations over the route as well as uniform ones; then shortcuts.
    (The goals and the carry heuristics of steps 2-3 are in :mod:`.goals`.)
 4. Verify: every segment is re-sampled at ``check_step_rad``; each sample must be valid (the
@@ -57,14 +57,19 @@ from pregrasp_planner.kinematics.forward import GraspFrameFK
 from pregrasp_planner.planners.transport.cbirrt import (ConstrainedSteer, cbirrt, shortcut,
                                                         verified_path)
 from pregrasp_planner.planners.transport.config import STAGE, TransportConfig
-from pregrasp_planner.planners.transport.goals import (Sampler, carry_chain, carry_sampler,
-                                                       goal_configurations, raised_goals)
+from pregrasp_planner.planners.transport.goals import (CarryWalk, Sampler, carry_chain, carry_sampler,
+                                                       goal_configurations, nearest_goals,
+                                                       raised_goals)
 from pregrasp_planner.planners.transport.upright_constraint import (UprightConstraint, Valid,
                                                                     tilt_of_pose, vertical_lift)
 
 __all__ = ["TransportResult", "plan_transport"]
 
 Progress = Callable[[float, str], None]
+
+#: Goals nearest to where the greedy carry arrived over the destination that it tries to walk
+#: down to when none of the query's nearest roots can be reached (:func:`.goals.carry_chain`).
+_END_GOALS = 5
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,14 +231,23 @@ def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright:
         return valid(q) and not ctx.finger_closure.opening_blocked(
             fk.T_world_grasp(q), closure, ignore_objects=(held.name,))
 
-    goals = goal_configurations(ctx, dest, held, releasable, lift[-1], config, seed, counts,
-                                query.poll)
+    goals, solutions = goal_configurations(ctx, dest, held, releasable, lift[-1], config, seed,
+                                           counts, query.poll)
     steer = ConstrainedSteer(upright, valid, config.max_step_rad, config.edge_check_rad)
     roots = raised_goals(ctx, steer, goals, config.place_height_m, config.ik_free_step_rad,
                          query.poll)
     query.report(0.15, f"{len(goals)} goal configurations")
-    chain, chain_done = carry_chain(ctx, held, steer, lift[-1], roots, config) \
-        if config.greedy_carry else (lift[-1:], False)
+
+    def goals_near(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        near = nearest_goals(ctx, solutions, releasable, q, _END_GOALS, query.poll)
+        return near, raised_goals(ctx, steer, near, config.place_height_m,
+                                  config.ik_free_step_rad, query.poll)
+
+    walk = carry_chain(ctx, held, steer, lift[-1], roots, config, goals_near) \
+        if config.greedy_carry else CarryWalk(lift[-1:], False)
+    if walk.goal is not None:  # a goal near where the walk arrived: one of the query's too
+        goals, roots = np.vstack([goals, walk.goal]), np.vstack([roots, walk.root])
+    chain, chain_done = walk.path, walk.done
     counts["greedy_carry"] = int(chain_done)
     query.report(0.25, "greedy carry " + ("reached the destination" if chain_done else "stopped"))
     sampler = carry_sampler(ctx, held, valid, lift[-1], roots, config) \
