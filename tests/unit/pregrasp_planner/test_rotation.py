@@ -522,8 +522,6 @@ def test_a_turn_proven_clear_plans_as_one_checked_at_every_state(ctxs, monkeypat
 
 # ------------------------------------------------------------- stretches no step can cross
 
-
-
 def test_a_turn_across_an_uncageable_stretch_is_refused_without_a_search(ctxs,
                                                                        monkeypatch) -> None:
     """The watering can from 230 to 330 deg passes orientations where no spread_cage grasp

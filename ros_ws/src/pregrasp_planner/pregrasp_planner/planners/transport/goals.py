@@ -218,11 +218,21 @@ def carry_chain(ctx: PlanningContext, held: HeldObject, steer: ConstrainedSteer,
                 break
         else:
             return _down_to_goals_near(steer, path, goals_near)
-    for k in np.argsort(np.linalg.norm(roots - q, axis=1))[:5]:
+    down = _walk_down(steer, path[-1], roots, 5)
+    if down is not None:
+        return CarryWalk(np.array(path + list(down[1])), True)
+    return _down_to_goals_near(steer, path, goals_near)
+
+
+def _walk_down(steer: ConstrainedSteer, q: np.ndarray, roots: np.ndarray,
+               at_most: int) -> tuple[int, np.ndarray] | None:
+    """(index, walk) of the nearest of ``roots`` (k, 7) a constrained walk from q reaches,
+    trying the ``at_most`` nearest; None if none."""
+    for k in np.argsort(np.linalg.norm(roots - q, axis=1))[:at_most]:
         seg = steer.connect(q, roots[k], 400)
         if seg is not None:
-            return CarryWalk(np.array(path + list(seg)), True)
-    return _down_to_goals_near(steer, path, goals_near)
+            return int(k), seg
+    return None
 
 
 def _down_to_goals_near(steer: ConstrainedSteer, path: list[np.ndarray],
@@ -231,12 +241,11 @@ def _down_to_goals_near(steer: ConstrainedSteer, path: list[np.ndarray],
     """The walk ``path`` where it stopped, continued to the nearest root of ``goals_near`` it
     can be walked to, if any."""
     if goals_near is not None:
-        q = path[-1]
-        goals, roots = goals_near(q)
-        for k in np.argsort(np.linalg.norm(roots - q, axis=1)):
-            seg = steer.connect(q, roots[k], 400)
-            if seg is not None:
-                return CarryWalk(np.array(path + list(seg)), True, goals[k], roots[k])
+        goals, roots = goals_near(path[-1])
+        down = _walk_down(steer, path[-1], roots, len(roots))
+        if down is not None:
+            k, seg = down
+            return CarryWalk(np.array(path + list(seg)), True, goals[k], roots[k])
     return CarryWalk(np.array(path), False)
 
 

@@ -21,8 +21,9 @@ projection (damped Gauss-Newton with the analytic Jacobian) only moves what is o
    ``place_height_m``: the path ends with a short vertical descent to the destination, the
    object left the held clearance above its surface (the release drops it from there).
 3. Greedy carry: constrained walks up from the start, across at carry height and down to the
-   roots, or to a goal near where it arrived (often a complete path at once); else CBiRRT, seeded with the greedy walk, sampling
-   comfortable upright configurations over the route as well as uniform ones; then shortcuts.
+   roots, or to a goal near where it stopped (often a complete path at once); else CBiRRT,
+   seeded with the greedy walk, sampling comfortable upright configurations over the route as
+   well as uniform ones; then shortcuts.
    (The goals and the carry heuristics of steps 2-3 are in :mod:`.goals`.)
 4. Verify: every segment is re-sampled at ``check_step_rad``; each sample must be valid (the
    lift's segments by the resting rule, the rest by the carried one) and within ``tol``. A
@@ -57,9 +58,9 @@ from pregrasp_planner.kinematics.forward import GraspFrameFK
 from pregrasp_planner.planners.transport.cbirrt import (ConstrainedSteer, cbirrt, shortcut,
                                                         verified_path)
 from pregrasp_planner.planners.transport.config import STAGE, TransportConfig
-from pregrasp_planner.planners.transport.goals import (CarryWalk, Sampler, carry_chain, carry_sampler,
-                                                       goal_configurations, nearest_goals,
-                                                       raised_goals)
+from pregrasp_planner.planners.transport.goals import (CarryWalk, Sampler, carry_chain,
+                                                       carry_sampler, goal_configurations,
+                                                       nearest_goals, raised_goals)
 from pregrasp_planner.planners.transport.upright_constraint import (UprightConstraint, Valid,
                                                                     tilt_of_pose, vertical_lift)
 
@@ -67,8 +68,8 @@ __all__ = ["TransportResult", "plan_transport"]
 
 Progress = Callable[[float, str], None]
 
-#: Goals nearest to where the greedy carry arrived over the destination that it tries to walk
-#: down to when none of the query's nearest roots can be reached (:func:`.goals.carry_chain`).
+#: Goals nearest to where the greedy carry stopped that it tries to walk down to when it can go
+#: no further (:func:`.goals.carry_chain`'s ``goals_near``).
 _END_GOALS = 5
 
 
@@ -245,7 +246,7 @@ def _prepare(ctx: PlanningContext, dest: Destination, held: HeldObject, upright:
 
     walk = carry_chain(ctx, held, steer, lift[-1], roots, config, goals_near) \
         if config.greedy_carry else CarryWalk(lift[-1:], False)
-    if walk.goal is not None:  # a goal near where the walk arrived: one of the query's too
+    if walk.goal is not None:  # a goal near where the walk stopped: one of the query's too
         goals, roots = np.vstack([goals, walk.goal]), np.vstack([roots, walk.root])
     chain, chain_done = walk.path, walk.done
     counts["greedy_carry"] = int(chain_done)
