@@ -26,7 +26,7 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ["EXIT_BAD_CONFIG", "EXIT_OK", "RESULT_TIMEOUT_S", "ConfigError",
+__all__ = ["EXIT_BAD_CONFIG", "EXIT_OK", "RESULT_TIMEOUT_S", "ConfigError", "READY_LINE",
            "SCENE_DESCRIPTION", "declare_start_up_parameter", "print_error", "run_nodes"]
 
 EXIT_OK = 0
@@ -63,6 +63,14 @@ def print_error(prefix: str) -> Callable[[BaseException], None]:
     return report
 
 
+#: What every process prints (stdout) once its nodes are built and spinning, unless the caller
+#: gives its own `ready_message`. The supervisor's readiness check reads it in the node's own
+#: log: a service in the DDS graph can be a previous graph's, whose participants linger in
+#: discovery after they stopped (a test's graph started on the same domain once found the
+#: last one's /plan_rotation and sent its first goal 5 s before its own was warmed up).
+READY_LINE = "node_runtime: nodes spinning"
+
+
 def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | None = None, *,
               report_bad_config: Callable[[BaseException], None],
               report_bad_args: Callable[[BaseException], None] | None = None,
@@ -72,8 +80,8 @@ def run_nodes(factories: Sequence[Callable[[], Node]], args: Sequence[str] | Non
 
     `report_bad_config` tells the user about a `config_errors` exception from a constructor
     (the nodes created so far are destroyed); `report_bad_args` about arguments rclpy cannot
-    parse (None: let rclpy's exception propagate). `ready_message` is printed once all nodes
-    spin."""
+    parse (None: let rclpy's exception propagate). `ready_message` (default `READY_LINE`) is
+    printed once all nodes spin."""
     try:
         rclpy.init(args=list(args) if args is not None else None,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -110,8 +118,7 @@ def _spin_until_stopped(nodes: Sequence[Node], stop: threading.Event, num_thread
     spinner = threading.Thread(target=_spin, args=(executor,), name="node_runtime_spin",
                                daemon=True)
     spinner.start()
-    if ready_message:
-        print(ready_message, flush=True)
+    print(ready_message or READY_LINE, flush=True)
     try:
         while not stop.wait(SIGNAL_POLL_S):
             if not spinner.is_alive():

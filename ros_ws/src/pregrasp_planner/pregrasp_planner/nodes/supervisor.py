@@ -2,7 +2,7 @@
 
 `Graph.start()` spawns every node as `python -m MODULE --ros-args -p scene:=S`, each in its own
 process group with its output in `<log_dir>/<node>.log`; `wait_ready()` waits until every
-action server is discovered; `dead()` reports a node that died and `restart()` starts it again
+node has printed `READY_LINE` to its log and its action server is discovered; `dead()` reports a node that died and `restart()` starts it again
 while the rest keep running; `stop()` sends SIGINT, waits, then kills what is left. Used by scripts/start, scripts/demo and the graph tests.
 """
 from __future__ import annotations
@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Sequence
 
 from pregrasp_runtime.child_process import terminate_with_parent
+from pregrasp_runtime.node_runtime import READY_LINE
 
 
 @dataclass(frozen=True)
@@ -96,9 +97,17 @@ class Graph:
         text = path.read_text(errors="replace") if path.exists() else ""
         return "\n".join(text.splitlines()[-lines:])
 
+    def said_ready(self, name: str) -> bool:
+        """Whether node `name`'s current process has printed `READY_LINE` (its nodes built,
+        warm-ups done, spinning) to its log."""
+        path = self.log_paths.get(name)
+        return path is not None and path.exists() and \
+            READY_LINE in path.read_text(errors="replace")
+
     def wait_ready(self, timeout_s: float = 60.0, report=None) -> None:
-        """Wait until every node's readiness service is discovered; raise RuntimeError naming
-        the missing ones (or a node that died, with its log tail)."""
+        """Wait until every node has said it is ready (`said_ready`) and its readiness service
+        is discovered; raise RuntimeError naming the missing ones (or a node that died, with
+        its log tail)."""
         import rclpy
         from rclpy.node import Node
 
@@ -118,7 +127,7 @@ class Graph:
                                        f"{self.log_tail(name)}")
                 names = {n for n, _ in probe.get_service_names_and_types()}
                 for service, node in wanted.items():
-                    if service in names and service not in seen:
+                    if service in names and service not in seen and self.said_ready(node):
                         seen.add(service)
                         if report:
                             report(f"  {node:20s} ready ({service.split('/_action')[0]})")
