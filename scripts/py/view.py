@@ -14,18 +14,11 @@ the port sees the view; there is no login).
 from __future__ import annotations
 
 import argparse
-import socket
 import sys
 import time
 from pathlib import Path
 
 EXIT_USAGE = 2
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:
@@ -89,15 +82,15 @@ def _replay(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"view: {exc}", file=sys.stderr)
         return 1
-    port = _free_port() if args.screenshot else args.port
+    port = 0 if args.screenshot else args.port      # 0: any free port
     host = "127.0.0.1" if args.screenshot else args.host
     view = FetchView(host=host, port=port, title=recording.path.name)
     try:
         replay = Replay(view, recording)
         if args.screenshot:
-            return _screenshot(view, replay, args, f"http://127.0.0.1:{port}/")
+            return _screenshot(view, replay, args, f"http://127.0.0.1:{view.port}/")
         replay.start_scores()
-        print(f"view: {recording.path} on http://{host}:{port}/ (Ctrl-C to stop)",
+        print(f"view: {recording.path} on http://{host}:{view.port}/ (Ctrl-C to stop)",
               file=sys.stderr)
         _wait()
         return 0
@@ -115,12 +108,12 @@ def _screenshot(view, replay, args: argparse.Namespace, url: str) -> int:
         return EXIT_USAGE
     replay.start_scores(wait=True)
     try:
-        with ViewBrowser(url, args.width, args.height) as browser:
+        with ViewBrowser(url, args.width, args.height, status_text=view.title) as browser:
             browser.hide_notifications()
             image = browser.settled()
             args.screenshot.parent.mkdir(parents=True, exist_ok=True)
             browser.save(args.screenshot, image)
-    except ChromiumMissing as exc:
+    except (ChromiumMissing, TimeoutError) as exc:   # no browser; the page never connected
         print(f"view: {exc}", file=sys.stderr)
         return 1
     print(f"view: wrote {args.screenshot} ({args.screenshot.stat().st_size // 1024} kB)",
@@ -138,7 +131,7 @@ def _live(args: argparse.Namespace) -> int:
     view = FetchView(host=args.host, port=args.port, title="live")
     rclpy.init()
     node = LiveView(view)
-    print(f"view: live on http://{args.host}:{args.port}/ (Ctrl-C to stop)", file=sys.stderr)
+    print(f"view: live on http://{args.host}:{view.port}/ (Ctrl-C to stop)", file=sys.stderr)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

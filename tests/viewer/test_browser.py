@@ -11,7 +11,6 @@ REGION_MARGIN_PX.
 """
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 import numpy as np
@@ -30,12 +29,6 @@ REGION_MARGIN_PX = 8
 MIN_ROBOT_PIXELS = 3000      # the robot covers tens of thousands of pixels at this camera
 MIN_INSIDE_FRACTION = 0.95   # the changed pixels outside the region: its shadow only
 MIN_MOVED_PIXELS = 3000      # pixels the robot covers at one of two times only
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _shape_spheres(urdf: str, q_arm: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -80,11 +73,11 @@ def _inside(mask: np.ndarray, box: tuple[int, int, int, int]) -> int:
 def test_chromium_draws_the_robot_and_the_timeline_moves_it(synthetic_mcap: Path) -> None:
     require_chromium()    # a clear failure (run scripts/setup), never a skip
     rec = read_recording(synthetic_mcap)
-    port = _free_port()
-    view = FetchView(port=port, title="browser test")
+    view = FetchView(port=0, title="browser test")
     try:
         replay = Replay(view, rec)
-        with ViewBrowser(f"http://127.0.0.1:{port}/", WIDTH, HEIGHT) as browser:
+        with ViewBrowser(f"http://127.0.0.1:{view.port}/", WIDTH, HEIGHT,
+                         status_text=view.title) as browser:
             assert "WebGL support: true" in browser.webgl_renderer(), browser.console[-10:]
             at_start = browser.settled()   # (viser's software-WebGL toast: top left, clear)
             (client,) = view.server.get_clients().values()

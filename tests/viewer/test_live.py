@@ -4,7 +4,6 @@ separate process, with the recording's timing and QoS) in this test's private RO
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -19,19 +18,13 @@ from pregrasp_viewer.fetch_view import FetchView
 WAIT_S = 30.0   # for the replay to start and play its 2 s
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_the_live_view_follows_a_fetch_on_the_graph(synthetic_mcap: Path) -> None:
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
     from pregrasp_viewer.live import LiveView
 
-    view = FetchView(port=_free_port(), title="live test")
+    view = FetchView(port=0, title="live test")
     context = rclpy.Context()
     rclpy.init(context=context)
     node = LiveView(view, context=context)

@@ -3,7 +3,6 @@ the robot as drawn in viser (the scene graph the browser receives; no browser he
 from __future__ import annotations
 
 import math
-import socket
 import time
 from pathlib import Path
 
@@ -28,12 +27,6 @@ def _markers(scene_name: str):
     scene = load_scene(scene_name)
     poses = {n: (o.T_world_object(o.theta_initial_rad), "free") for n, o in scene.objects.items()}
     return scene_markers(scene, poses, Time())
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def test_the_packaged_scenes_are_told_apart_by_their_markers() -> None:
@@ -78,7 +71,7 @@ def test_the_object_path_turns_about_the_pivot_through_the_object_frame() -> Non
 
 def test_a_marker_layer_moves_adds_and_deletes_nodes() -> None:
     from visualization_msgs.msg import Marker, MarkerArray
-    view = FetchView(port=_free_port(), title="markers")
+    view = FetchView(port=0, title="markers")
     try:
         layer = MarkerLayer(view.server, "/test")
         layer.show(_markers("kettle_counter"))
@@ -119,7 +112,7 @@ def test_the_drawn_robot_follows_the_timeline_as_forward_kinematics(synthetic_mc
     rec = read_recording(synthetic_mcap)
     model = pin.buildModelFromXML(rec.urdf_xml)
     data = model.createData()
-    view = FetchView(port=_free_port(), title="fk")
+    view = FetchView(port=0, title="fk")
     try:
         replay = Replay(view, rec)
         for t in (0.0, 1.5, 2.0):
@@ -142,7 +135,7 @@ def test_the_drawn_robot_follows_the_timeline_as_forward_kinematics(synthetic_mc
 
 
 def test_the_selection_plot_is_recomputed_on_the_matched_scene(synthetic_mcap: Path) -> None:
-    view = FetchView(port=_free_port(), title="scores")
+    view = FetchView(port=0, title="scores")
     try:
         replay = Replay(view, read_recording(synthetic_mcap))
         replay.start_scores(wait=True)
@@ -177,7 +170,7 @@ def test_the_selection_plot_shows_the_recorded_scores() -> None:
     assert list(got.num_configurations) == list(range(1, len(thetas) + 1))
     assert got.agrees_with(selection.theta_rad)
     assert recorded_scores(StageResult(stage="selection"), "kettle", sr.THETA_I) is None
-    view = FetchView(port=_free_port(), title="recorded scores")
+    view = FetchView(port=0, title="recorded scores")
     try:
         show_scores(view, None, "kettle", sr.THETA_I, "", selection, wait=True)
         assert view.plot_image is not None

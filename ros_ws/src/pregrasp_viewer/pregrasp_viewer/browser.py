@@ -33,6 +33,7 @@ SETTLE_LIMIT_S = 120.0  # give up waiting for a still page this long after the f
 # 4 screenshots while a benchmark loaded the machine (load 2.5): SwiftShader's first frame and
 # the page's scripts then share two cores with everything else.
 CONNECT_LIMIT_S = 120.0
+CONSOLE_TAIL = 12       # console lines quoted when the page does not connect
 
 
 class ChromiumMissing(RuntimeError):
@@ -53,10 +54,19 @@ def _rgb(png: bytes) -> np.ndarray:
 
 
 class ViewBrowser:
-    """One headless Chromium page on a view's URL. Use as a context manager."""
+    """One headless Chromium page on a view's URL. Use as a context manager.
 
-    def __init__(self, url: str, width: int = 1280, height: int = 800) -> None:
+    `status_text` is what the page's connection status says once it is connected and has the
+    server's first messages: viser writes the server's label there (FetchView's title), and
+    "Connected" only when the server has no label. Waiting for "Connected" on a labelled
+    server was a race: the word shows only between the connection and the label's message,
+    and when both land in one render (a loaded machine, or a reconnect after the first
+    socket's 5 s timeout) it is never drawn; the page connected, the wait ran out."""
+
+    def __init__(self, url: str, width: int = 1280, height: int = 800,
+                 status_text: str = "Connected") -> None:
         self.url, self.width, self.height = url, width, height
+        self.status_text = status_text
         self.console: list[str] = []
         self._pw: Any = None
         self._browser: Any = None
@@ -72,8 +82,15 @@ class ViewBrowser:
                                                      "height": self.height})
         self.page.on("console", lambda m: self.console.append(m.text))
         self.page.goto(self.url)
-        self.page.get_by_text("Connected", exact=False).first.wait_for(
-            timeout=CONNECT_LIMIT_S * 1000)
+        try:
+            self.page.get_by_text(self.status_text, exact=True).first.wait_for(
+                timeout=CONNECT_LIMIT_S * 1000)
+        except Exception as exc:
+            self.__exit__()
+            tail = "\n  ".join(self.console[-CONSOLE_TAIL:])
+            raise TimeoutError(f"{self.url} did not show {self.status_text!r} within "
+                               f"{CONNECT_LIMIT_S} s; the page's console ended:\n  {tail}"
+                               ) from exc
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -46,10 +46,14 @@ def _segments(points: np.ndarray) -> np.ndarray:
 
 
 class FetchView:
-    """One viser server showing one fetch (thread-safe: calls are serialized)."""
+    """One viser server showing one fetch (thread-safe: calls are serialized).
+
+    `port` 0 lets the OS choose a free one (read it back from `.port`); viser moves on to
+    the next port when the one asked for is taken, so `.port` is the one to connect to."""
 
     def __init__(self, host: str = "127.0.0.1", port: int = 8080, title: str = "fetch") -> None:
         self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
+        self.title = title   # also what the page's connection status shows (browser.py)
         self.server.scene.set_up_direction("+z")
         self._lock = threading.RLock()
         self.robot: RobotModel | None = None
@@ -243,6 +247,11 @@ class FetchView:
     def on_client(self, callback: Callable[[Any], None]) -> None:
         """Call `callback(client)` for every browser that connects."""
         self.server.on_client_connect(callback)
+
+    @property
+    def port(self) -> int:
+        """The TCP port the server is bound to."""
+        return int(self.server.get_port())
 
     def stop(self) -> None:
         """Stop the web server."""
