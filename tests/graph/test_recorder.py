@@ -254,6 +254,10 @@ class Graph:
         wait_until(lambda: all(self.recorder_on(t) for t in topics), timeout_s,
                    what=f"recorder subscribed to {topics}")
 
+    def wait_recorder_off(self, topics: list[str], timeout_s: float = 15.0) -> None:
+        wait_until(lambda: not any(self.recorder_on(t) for t in topics), timeout_s,
+                   what=f"recorder unsubscribed from {topics}")
+
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=2.0)
         self.thread.join(timeout=5.0)
@@ -360,7 +364,10 @@ def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run
             wait_counts(path1, {JS: 20, MARKERS: 3, FEEDBACK: 3, TL: 1, TF: 3, TF_STATIC: 1})
             wrong_stop = graph.call(graph.stop, StopRecording.Request(recording_id="other"))
             stop1 = graph.call(graph.stop, StopRecording.Request(recording_id=first.recording_id))
-            subscribed_after_stop = {t: graph.recorder_on(t) for t in (JS, MARKERS, FEEDBACK)}
+            # The stopped recorder's subscriptions leave this node's view of the graph after
+            # discovery's round trip (ms; a fresh clone's run at load 2.9 still saw all three
+            # right after the reply): wait for that, bounded.
+            graph.wait_recorder_off([JS, MARKERS, FEEDBACK])
             for i in range(3):  # between runs: dropped
                 graph.js.publish(joint_state(i, "between"))
             time.sleep(0.3)
@@ -382,7 +389,6 @@ def runs(graph: Graph, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Run
     assert all(r.success for r in (first, stop1, second, retry, third, stop3)), proc.output()
     assert not any(subscribed_idle.values()), subscribed_idle
     assert all(subscribed_recording.values()), subscribed_recording
-    assert not any(subscribed_after_stop.values()), subscribed_after_stop
     assert len({first.recording_id, second.recording_id, third.recording_id}) == 3
     # Ownership: the wrong id stops nothing, another caller's start is refused and told whose
     # file is open, a retry with the open id gets the same file.
