@@ -45,6 +45,7 @@ BOUNDS = [
     (ReachConfig, "output_step_rad", 1e-3, 9.9e-4),
     (ReachConfig, "ik_free_step_rad", 0.01, 0.0099),
     (ReachConfig, "time_limit_s", 1e6, 1.000001e6),
+    (ReachConfig, "shoulder_crossing_samples", 10_000, 10_001),
     (RotationConfig, "max_expansions", 1_000_000, 1_000_001),
     (RotationConfig, "theta_samples", 20, 21),
     (RotationConfig, "ik_free_step_rad", 0.01, 0.0099),

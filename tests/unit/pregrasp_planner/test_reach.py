@@ -109,7 +109,13 @@ def test_reaches_one_of_the_given_goals_exactly(ctx, selection, reach) -> None:
     assert reach.path.shape[1] == 7 and len(reach.path) >= 2
     assert np.all(reach.path >= ctx.wam.q_lower) and np.all(reach.path <= ctx.wam.q_upper)
     assert reach.planning_time_s < FAST.time_limit_s
-    assert reach.counts["goals"] == len(goals)
+    # In this scene the shoulder cannot cross J2 = 0 (test_reach_shoulder): the copies of the
+    # grasps across it are left out, the others all go to the planner.
+    across = len(goals) - len(_on_homes_side(ctx, goals))
+    assert across > 0
+    assert reach.counts["goals_across_shoulder"] == across
+    assert reach.counts["goals"] == len(goals) - across
+    assert np.sign(reach.q_goal[1]) == np.sign(ctx.wam.q_home[1])
 
 
 def test_path_is_collision_free_by_independent_checks(ctx, selection, reach) -> None:

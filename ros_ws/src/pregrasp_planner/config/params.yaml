@@ -168,6 +168,11 @@ rotation_planner:
       # [rad] (a dense path, as the trajectory tools and the path validators expect); 0 returns
       # the simplified polyline's vertices only. Range [0.0, 10.0].
       output_step_rad: 0.05
+      # configurations with J2 = 0 sampled (seeded) to find whether the shoulder can change
+      # branch; if none is collision-free, goals across it are left out as unreachable
+      # (:mod:`.shoulder`). 0: never leave them out; at most 10,000 (~0.25 s, not
+      # interruptible). Range [0, 10000].
+      shoulder_crossing_samples: 500
 
 reach_planner:
   ros__parameters:
@@ -205,6 +210,11 @@ reach_planner:
       # [rad] (a dense path, as the trajectory tools and the path validators expect); 0 returns
       # the simplified polyline's vertices only. Range [0.0, 10.0].
       output_step_rad: 0.05
+      # configurations with J2 = 0 sampled (seeded) to find whether the shoulder can change
+      # branch; if none is collision-free, goals across it are left out as unreachable
+      # (:mod:`.shoulder`). 0: never leave them out; at most 10,000 (~0.25 s, not
+      # interruptible). Range [0, 10000].
+      shoulder_crossing_samples: 500
       # the hand's shape during the reach: 'open' to grasp, 'cage' for the approach to a caging
       # grasp (the hand is pre-shaped before it moves).
       hand_preshape: open

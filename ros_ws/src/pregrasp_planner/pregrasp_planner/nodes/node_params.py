@@ -91,7 +91,7 @@ _REACH_RANGES = {
     "region_goal_samples": (1, 100_000), "range_rad": (0.0, 100.0),
     "validity_resolution": (1e-5, 0.1), "verify_step_rad": (1e-4, 1.0),
     "limit_tolerance_rad": (0.0, 0.1), "ik_free_step_rad": (0.01, 1.0),
-    "output_step_rad": (0.0, 10.0)}
+    "output_step_rad": (0.0, 10.0), "shoulder_crossing_samples": (0, 10_000)}
 
 SELECTION = ConfigGroup("selection", SelectionConfig, ranges={
     "theta_step_deg": (MIN_THETA_STEP_DEG, 360.0), "grasps_per_region": (1, 1000),

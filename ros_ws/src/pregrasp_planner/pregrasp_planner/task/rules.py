@@ -24,9 +24,10 @@ ROTATION_FALLBACK_CODES = frozenset({
     ErrorCode.ALL_IK_IN_COLLISION, ErrorCode.START_IN_COLLISION, ErrorCode.TIMEOUT,
 })
 #: Reach failures after which the reach to q_t is retried to the whole grasp region (the few
-#: cheapest goals can all be hard to reach).
+#: cheapest goals can all be hard to reach, or all lie across a shoulder the arm cannot
+#: cross: GOAL_UNREACHABLE, planners.reach.shoulder).
 REACH_RETRY_CODES = frozenset({ErrorCode.PLANNING_FAILED, ErrorCode.TIMEOUT,
-                               ErrorCode.GOAL_IN_COLLISION})
+                               ErrorCode.GOAL_IN_COLLISION, ErrorCode.GOAL_UNREACHABLE})
 #: Transport failures that say the reached grasp cannot be carried (the lift is blocked, or the
 #: object fits nowhere clear at the destination held that way), proven before its search:
 #: the reach is re-planned once to the whole grasp region with that grasp left out. In the

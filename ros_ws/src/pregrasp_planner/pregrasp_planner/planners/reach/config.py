@@ -51,6 +51,10 @@ class ReachConfig:
             validators expect); 0 returns the simplified polyline's vertices only.
         hand_preshape: the hand's shape during the reach: 'open' to grasp, 'cage' for the
             approach to a caging grasp (the hand is pre-shaped before it moves).
+        shoulder_crossing_samples: configurations with J2 = 0 sampled (seeded) to find whether
+            the shoulder can change branch; if none is collision-free, goals across it are
+            left out as unreachable (:mod:`.shoulder`). 0: never leave them out; at most 10,000
+            (~0.25 s, not interruptible).
 
     Every step and count that sizes work has a lower / upper bound (``__post_init__``): the
     motion checks, the final dense check and the resampling are not interruptible, so a
@@ -68,6 +72,7 @@ class ReachConfig:
     ik_free_step_rad: float = 0.1
     output_step_rad: float = 0.05
     hand_preshape: str = "open"
+    shoulder_crossing_samples: int = 500
 
     def __post_init__(self) -> None:
         check_fields(STAGE, self, [
@@ -88,4 +93,6 @@ class ReachConfig:
              or in_range(self.output_step_rad, 1e-3, 10.0), "0 or in [0.001, 10]"),
             ("hand_preshape", self.hand_preshape in HAND_PRESHAPES,
              f"one of {sorted(HAND_PRESHAPES)}"),
+            ("shoulder_crossing_samples", is_int_in(self.shoulder_crossing_samples, 0, 10_000),
+             "an integer in [0, 10000]"),
         ])

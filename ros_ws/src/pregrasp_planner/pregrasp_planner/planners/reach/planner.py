@@ -45,6 +45,8 @@ from pregrasp_planner.planners.reach.config import STAGE, ReachConfig
 from pregrasp_planner.planners.reach.goals import (checked_goal_array, collision_text,
                                                    configuration_goals, out_of_limits,
                                                    sample_region_goals, without_grasps_of)
+from pregrasp_planner.planners.reach.shoulder import (J2_INDEX, across_shoulder,
+                                                      shoulder_can_cross)
 from pregrasp_planner.polling import StopPoll
 from pregrasp_planner.trajectory import resample
 
@@ -233,6 +235,7 @@ def _plan_path(ctx: PlanningContext, q_start: FloatArray, goals: ArrayLike | Non
                                  ctx.object(object_name, STAGE).T_world_object(theta), object_name)
         counts["avoided_goals"] = int(np.count_nonzero(~keep))
         G, rows = G[keep], rows[keep]
+    G, rows = _on_reachable_side(ctx, q_start, G, rows, is_valid, config, rng, counts)
     counts["goals"] = len(G)
     near = np.linalg.norm(G - q_start, axis=1)
     if near.min() <= 1e-9:  # already there: OMPL would report a degenerate path
@@ -250,6 +253,29 @@ def _plan_path(ctx: PlanningContext, q_start: FloatArray, goals: ArrayLike | Non
     Q = _verify_and_repair(ctx, Q, is_valid, checker.near_obstacle, config, seed,
                            deadline, should_stop, counts)
     return Q, int(rows[k])
+
+
+def _on_reachable_side(ctx: PlanningContext, q_start: FloatArray, G: FloatArray,
+                       rows: NDArray[np.int64], is_valid: Callable[[FloatArray], bool],
+                       config: ReachConfig, rng: np.random.Generator, counts: dict[str, int]
+                       ) -> tuple[FloatArray, NDArray[np.int64]]:
+    """The goals without those across the shoulder when it cannot cross J2 = 0 (:mod:`.shoulder`);
+    GOAL_UNREACHABLE when that leaves none."""
+    across = across_shoulder(q_start, G)
+    if not across.any() or config.shoulder_crossing_samples == 0:
+        return G, rows
+    if shoulder_can_cross(is_valid, ctx.wam.q_lower, ctx.wam.q_upper, rng,
+                          config.shoulder_crossing_samples):
+        return G, rows
+    counts["goals_across_shoulder"] = int(np.count_nonzero(across))
+    if across.all():
+        raise PlanningError(
+            STAGE, ErrorCode.GOAL_UNREACHABLE,
+            f"all {len(G)} goals have J2 on the other side of 0 from the start (J2 = "
+            f"{float(q_start[J2_INDEX]):.2f} rad), and the shoulder cannot get there: none of "
+            f"{config.shoulder_crossing_samples} sampled configurations with J2 = 0 is "
+            "collision-free (the upper arm then points along J1's axis, over the table)")
+    return G[~across], rows[~across]
 
 
 def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | None = None,
@@ -276,7 +302,8 @@ def plan_reach(ctx: PlanningContext, q_start: ArrayLike, *, goals: ArrayLike | N
     Raises:
         PlanningError(stage='reach'): INVALID_GOAL (malformed or non-finite input, goals out of
             limits), START_OUT_OF_LIMITS, START_IN_COLLISION, GOAL_IN_COLLISION,
-            GOAL_UNREACHABLE (no IK in the region), TIMEOUT, PLANNING_FAILED;
+            GOAL_UNREACHABLE (no IK in the region; every goal across a shoulder that cannot
+            cross J2 = 0, :mod:`.shoulder`), TIMEOUT, PLANNING_FAILED;
             PlanningCanceled.
     """
     t0 = time.perf_counter()
