@@ -21,6 +21,9 @@ table (issue 13: finger links went 15-32 mm into free handles when the hand was 
 After simplification, the path is checked again every ``verify_step_rad``; a segment that
 fails (it grazed an obstacle between two motion-check samples) is re-planned locally with
 denser motion checks.
+
+Goals across the shoulder (the other sign of J2 than the start) are left out when the shoulder
+cannot cross J2 = 0 in this world (:mod:`.shoulder`): no planner could reach them.
 """
 from __future__ import annotations
 
@@ -271,7 +274,8 @@ def _on_reachable_side(ctx: PlanningContext, q_start: FloatArray, G: FloatArray,
     if across.all():
         raise PlanningError(
             STAGE, ErrorCode.GOAL_UNREACHABLE,
-            f"all {len(G)} goals have J2 on the other side of 0 from the start (J2 = "
+            f"{'the goal has' if len(G) == 1 else f'all {len(G)} goals have'} J2 on the "
+            f"other side of 0 from the start (J2 = "
             f"{float(q_start[J2_INDEX]):.2f} rad), and the shoulder cannot get there: none of "
             f"{config.shoulder_crossing_samples} sampled configurations with J2 = 0 is "
             "collision-free (the upper arm then points along J1's axis, over the table)")
