@@ -10,7 +10,10 @@ import numpy as np
 
 from pregrasp_planner.kinematics.ik import WamIkParameters
 
-__all__ = ["elbow_stretch_rad", "ik_branches"]
+__all__ = ["SHOULDER_JOINT", "elbow_stretch_rad", "ik_branches", "shoulder_branch"]
+
+
+SHOULDER_JOINT = 1  # index of J2, whose sign is the shoulder branch
 
 
 def elbow_stretch_rad(params: WamIkParameters) -> float:
@@ -20,8 +23,13 @@ def elbow_stretch_rad(params: WamIkParameters) -> float:
     return math.atan2(2.0 * (a3 * d5 - d3 * a4), 2.0 * (a3 * a4 + d3 * d5))
 
 
+def shoulder_branch(Q: np.ndarray) -> np.ndarray:
+    """Shoulder branch (k,) bool of configurations (k, 7) [rad]: q2 >= 0."""
+    return np.asarray(Q, dtype=float).reshape(-1, 7)[:, SHOULDER_JOINT] >= 0.0
+
+
 def ik_branches(Q: np.ndarray, stretch_rad: float) -> np.ndarray:
-    """IK branch (k, 3) bool of configurations (k, 7) [rad]: shoulder (q2 >= 0), elbow
-    (q4 >= ``stretch_rad``, :func:`elbow_stretch_rad`), wrist (q6 >= 0)."""
+    """IK branch (k, 3) bool of configurations (k, 7) [rad]: shoulder (:func:`shoulder_branch`),
+    elbow (q4 >= ``stretch_rad``, :func:`elbow_stretch_rad`), wrist (q6 >= 0)."""
     Q = np.asarray(Q, dtype=float).reshape(-1, 7)
-    return np.stack([Q[:, 1] >= 0.0, Q[:, 3] >= stretch_rad, Q[:, 5] >= 0.0], axis=1)
+    return np.stack([shoulder_branch(Q), Q[:, 3] >= stretch_rad, Q[:, 5] >= 0.0], axis=1)

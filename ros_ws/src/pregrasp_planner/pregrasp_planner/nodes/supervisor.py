@@ -2,8 +2,10 @@
 
 `Graph.start()` spawns every node as `python -m MODULE --ros-args -p scene:=S`, each in its own
 process group with its output in `<log_dir>/<node>.log`; `wait_ready()` waits until every
-node has printed `READY_LINE` to its log and its action server is discovered; `dead()` reports a node that died and `restart()` starts it again
-while the rest keep running; `stop()` sends SIGINT, waits, then kills what is left. Used by scripts/start, scripts/demo and the graph tests.
+node has printed `READY_LINE` to its log and its action server is discovered; `dead()` reports
+a node that died and `restart()` starts it again while the rest keep running; `stop()` sends
+SIGINT, waits, then kills what is left. Used by scripts/start, scripts/demo and the graph
+tests.
 """
 from __future__ import annotations
 

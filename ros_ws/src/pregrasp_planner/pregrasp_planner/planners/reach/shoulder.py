@@ -31,16 +31,18 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from pregrasp_planner.kinematics.branches import SHOULDER_JOINT as J2_INDEX
+from pregrasp_planner.kinematics.branches import shoulder_branch
+
 __all__ = ["J2_INDEX", "across_shoulder", "shoulder_can_cross"]
 
 FloatArray = NDArray[np.float64]
-J2_INDEX = 1  # the shoulder joint whose sign is the shoulder branch
 
 
 def across_shoulder(q_start: FloatArray, goals: FloatArray) -> NDArray[np.bool_]:
     """(k,) True where goal row i (k, 7) [rad] is in the other shoulder branch than
-    ``q_start`` (7,) (sign of J2, J2 = 0 counted as >= 0, as :func:`.ik_branches` does)."""
-    return (np.asarray(goals)[:, J2_INDEX] >= 0.0) != (float(q_start[J2_INDEX]) >= 0.0)
+    ``q_start`` (7,) (:func:`..kinematics.branches.shoulder_branch`)."""
+    return shoulder_branch(goals) != shoulder_branch(q_start)[0]
 
 
 def shoulder_can_cross(is_valid: Callable[[FloatArray], bool], q_lower: FloatArray,
