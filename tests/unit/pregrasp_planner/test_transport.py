@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 import pinocchio as pin
@@ -371,3 +372,25 @@ def test_time_limit_and_cancel(setups, monkeypatch):
     with pytest.raises(PlanningCanceled):
         s.plan(seed=0, should_stop=lambda: bool(entered))
     assert entered
+
+
+def test_a_cancel_inside_the_poll_interval_is_seen_at_the_next_phase():
+    """The search loops ask should_stop at most every 50 ms; a cancel that comes after the
+    last ask and before the search ends (CI saw it: a CBiRRT of under 50 ms) must still stop
+    the query at the next phase boundary, not let it return a path."""
+    from pregrasp_planner.planners.transport.planner import _Query
+    canceled = [False]
+    asked: list[bool] = []
+
+    def should_stop() -> bool:
+        asked.append(canceled[0])
+        return canceled[0]
+
+    query = _Query(time.perf_counter(), 60.0, should_stop, None)
+    assert not query.stop() and asked == [False]
+    query.next_poll = math.inf  # the clock stays inside the poll interval (no timing here)
+    canceled[0] = True
+    assert not query.stop() and asked == [False]  # inside the interval: not asked again
+    with pytest.raises(PlanningCanceled):
+        query.report(0.8, "path found")
+    assert asked == [False, True]

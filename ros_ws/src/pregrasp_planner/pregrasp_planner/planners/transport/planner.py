@@ -119,11 +119,14 @@ class _Query:
         self.high = 0.0  # the highest fraction reported
         self.last_iteration_report = t0
 
-    def stop(self) -> bool:
-        """True once canceled or out of time."""
+    def stop(self, *, ask_now: bool = False) -> bool:
+        """True once canceled or out of time; ``ask_now`` asks ``should_stop`` regardless of
+        when it was last asked."""
         now = time.perf_counter()
-        # should_stop may be costly (an action server's cancel check): poll it every 50 ms.
-        if self.should_stop is not None and not self.canceled and now >= self.next_poll:
+        # should_stop may be costly (an action server's cancel check): the search loops ask it
+        # every 50 ms at most.
+        if self.should_stop is not None and not self.canceled and \
+                (ask_now or now >= self.next_poll):
             self.next_poll = now + 0.05
             self.canceled = bool(self.should_stop())
         return self.canceled or now - self.t0 > self.time_limit_s
@@ -139,7 +142,9 @@ class _Query:
                                 "preparing the goal configurations")
 
     def report(self, fraction: float, text: str) -> None:
-        if self.stop() and self.canceled:
+        # Between phases the cancel flag is always asked: a search that ends inside the 50 ms
+        # poll interval after a cancel must not hand back a path the caller gave up on.
+        if self.stop(ask_now=True) and self.canceled:
             raise PlanningCanceled(STAGE)
         self.high = max(self.high, fraction)
         if self.progress is not None:
@@ -299,7 +304,8 @@ def plan_transport(ctx: PlanningContext, q_grasp: np.ndarray, object_name: str,
             ``object_theta_rad`` (e.g. a measured pose); its tilt must be within tolerance.
         seed: seeds goal sampling and the planner; a query that finishes within its time limit
             is repeatable for a seed.
-        should_stop: polled (every <= 50 ms) while planning; True raises ``PlanningCanceled``.
+        should_stop: polled (every <= 50 ms) while planning and at every phase boundary; True
+            raises ``PlanningCanceled``.
         progress: called with (fraction 0..1 non-decreasing, status text) between phases.
     Raises:
         PlanningError: UNKNOWN_OBJECT / UNKNOWN_DESTINATION (valid names listed), INVALID_GOAL
