@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import platform
 import signal
 import sys
@@ -32,7 +33,6 @@ from typing import Any, TextIO
 from tqdm import tqdm
 
 import experiments_lib as lib
-import experiments_ray
 
 #: --quick: orientations [deg], one seed and this RRT time limit [s]. Spread 120 deg apart,
 #: and checked against the seed-0 run with 60 s limits (settings 14772243ddc3) so that a quick
@@ -175,6 +175,29 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+#: Ray's switch (read when ray is imported) for whether this machine may join a multi-node
+#: cluster; its name is from when Windows and macOS ran single-node only.
+RAY_CLUSTER_ENV_VAR = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+def import_ray_runner(address: str | None) -> Any:
+    """experiments_ray, with Ray set up for where the run goes: a local instance (no
+    ``address``, no RAY_ADDRESS) listens on loopback only.
+
+    On Linux Ray takes this machine's network address as the node's and binds its servers
+    (GCS, raylet, workers) on every interface, even for a one-machine run; with cluster
+    support switched off before ray is imported it uses 127.0.0.1 and binds that alone
+    (Ray 2.61, a one-trial run: all 7 listening sockets on 127.0.0.1, where 6 were on every
+    interface and 1 on the network address). ``ray.init(_node_ip_address="127.0.0.1")`` changes nothing: Ray maps a loopback
+    node address back to the network one. A run on a cluster keeps Ray's binding: the user
+    asked for other machines to connect.
+    """
+    if not (address or os.environ.get("RAY_ADDRESS")):
+        os.environ[RAY_CLUSTER_ENV_VAR] = "0"
+    import experiments_ray  # noqa: PLC0415 - ray reads the variable on import
+    return experiments_ray
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     settings = lib.settings_of(args.time_limit_s)
@@ -201,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     # a signal during its start-up is handled the same way.
     signal.signal(signal.SIGTERM, _interrupt)
     log_path = args.results.with_suffix(".log")
+    experiments_ray = import_ray_runner(args.address)
     outcomes: Counter[tuple[str, bool]] = Counter()
     invalid = internal = 0
     fh = pool = bar = None

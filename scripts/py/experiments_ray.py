@@ -107,9 +107,10 @@ def start_ray(address: str | None, jobs: int | None) -> int:
         cpus = int(ray.cluster_resources().get("CPU", 0))
         return max(1, min(jobs, cpus) if jobs else cpus)
     cpus = jobs or os.cpu_count() or 1
-    # Ray listens on every interface, even for a local instance: keep its token check on
-    # (Ray 2.61's default) whatever the environment says. The object store carries only the
-    # trials' records: 128 MB instead of Ray's 30 % of the machine's memory.
+    # A local instance listens on loopback only (experiments.import_ray_runner); keep Ray's
+    # token check on as well (Ray 2.61's default) whatever the environment says: other users
+    # of this machine reach loopback too. The object store carries only the trials' records:
+    # 128 MB instead of Ray's 30 % of the machine's memory.
     os.environ["RAY_AUTH_MODE"] = "token"
     ray.init(num_cpus=cpus, include_dashboard=False, runtime_env=runtime_env,
              object_store_memory=128 * 1024 ** 2, log_to_driver=False, logging_level="WARNING")
