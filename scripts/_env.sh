@@ -34,5 +34,13 @@ if [ -z "${PREGRASP_USE_SYSTEM_ROS:-}" ] && [ -d "$PREGRASP_ROOT/.venv/share/ame
 fi
 # Localhost-only discovery unless the user says otherwise: nothing leaves the machine.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
-# A dead node leaves the graph within about 1.2 s instead of 20 s (see the file's comment).
-export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$PREGRASP_ROOT/ros_ws/src/pregrasp_runtime/config/fastdds_profile.xml}"
+# The participant lease (a killed node's endpoints leave the graph in about 10 s) and, on the
+# localhost-only graph, UDP bound to 127.0.0.1: the discovery range alone leaves Fast DDS's
+# receiving ports on every interface (the files' comments).
+if [ "$ROS_AUTOMATIC_DISCOVERY_RANGE" = "LOCALHOST" ]; then
+  _pregrasp_dds_profile=fastdds_profile.xml
+else
+  _pregrasp_dds_profile=fastdds_profile_network.xml
+fi
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$PREGRASP_ROOT/ros_ws/src/pregrasp_runtime/config/$_pregrasp_dds_profile}"
+unset _pregrasp_dds_profile

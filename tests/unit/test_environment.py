@@ -2,10 +2,14 @@
 index finds the ROS wheels' packages as well as the workspace's (issue 16: a real
 `ros2 interface show std_srvs/srv/Trigger` said "Unknown package"), and the participant
 lease profile is exported (config/fastdds_profile.xml: a lease long enough that a loaded
-machine never drops a live node; death is told by liveliness, server_liveliness)."""
+machine never drops a live node; death is told by liveliness, server_liveliness), and a node of
+the default, localhost-only graph receives on 127.0.0.1 alone."""
 from __future__ import annotations
 
 import os
+import socket
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -38,3 +42,44 @@ def test_the_fastdds_profile_is_exported_and_its_lease_outlasts_late_announcemen
     assert seconds(lease) / seconds(announce) >= 10 and seconds(lease) <= 20.0
     # Death is told by the servers' liveliness, well before the lease would drop the node.
     assert seconds(lease) >= 5 * LIVELINESS_LEASE_S
+
+
+_NODE_SOCKETS = """
+import os, sys, time, rclpy
+rclpy.init()
+node = rclpy.create_node("socket_probe")
+time.sleep(1.0)  # the participant has opened its transports
+print(" ".join(os.readlink(f"/proc/self/fd/{fd}") for fd in os.listdir("/proc/self/fd")
+               if os.path.exists(f"/proc/self/fd/{fd}")), flush=True)
+sys.stdin.readline()  # hold the sockets until the test has read them
+node.destroy_node()
+rclpy.shutdown()
+"""
+
+
+def _udp_sockets() -> dict[int, tuple[str, int]]:
+    """{socket inode: (bound IPv4 address, port)} of every UDP socket on this machine."""
+    sockets = {}
+    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
+        fields = line.split()
+        address, port = fields[1].split(":")
+        # The kernel prints the address in host (little-endian) byte order.
+        sockets[int(fields[9])] = (socket.inet_ntoa(bytes.fromhex(address)[::-1]), int(port, 16))
+    return sockets
+
+
+def test_a_node_of_the_localhost_graph_receives_on_loopback_only() -> None:
+    """Every UDP port a node binds by choice (its domain's RTPS ports; not the kernel's
+    ephemeral ports of its send-only sockets) is on 127.0.0.1, not on every interface."""
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    run = subprocess.Popen([sys.executable, "-c", _NODE_SOCKETS], stdin=subprocess.PIPE,
+                           stdout=subprocess.PIPE, text=True)
+    line = run.stdout.readline()
+    udp = _udp_sockets()  # the node holds its sockets until it reads its stdin
+    run.communicate("\n", timeout=60)
+    assert run.returncode == 0
+    inodes = {int(t[len("socket:["):-1]) for t in line.split() if t.startswith("socket:[")}
+    low, high = map(int, Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split())
+    chosen = [udp[i] for i in inodes & udp.keys() if not low <= udp[i][1] <= high]
+    assert len(chosen) >= 2, chosen  # at least the participant's unicast discovery and data
+    assert {address for address, _ in chosen} == {"127.0.0.1"}, chosen
