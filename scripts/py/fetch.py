@@ -94,6 +94,12 @@ def format_result(status: int, r: FetchObject.Result) -> str:
     lines.append(f"theta_i = {math.degrees(r.theta_initial_rad):.1f} deg, "
                  f"theta_t = {math.degrees(r.theta_target_rad):.1f} deg, rotation used: "
                  f"{r.rotation_used}, fell back to direct grasp: {r.rotation_fell_back}")
+    if r.reach_widened:
+        lines.append("the reach to the planned grasps failed; it was retried to the whole grasp "
+                     "region")
+    if r.transport_refusal:
+        lines.append(f"the transport refused the first grasp reached ({r.transport_refusal}); "
+                     "the reach was re-planned without it")
     for t in r.timings:
         lines.append(f"  {t.stage:10s} planning {t.planning_time_s:6.2f} s   "
                      f"execution {t.execution_time_s:6.2f} s")

@@ -67,6 +67,11 @@ def test_fetch_on_every_scene_matches_the_library(scene, tmp_path) -> None:
                                     plan_only=True)
             assert result.success == expected.success, (method, result.error_message,
                                                         expected.failure)
+            assert (result.rotation_fell_back, result.reach_widened,
+                    _refusal_code(result.transport_refusal)) == (
+                expected.rotation_fell_back, expected.reach_widened,
+                "" if expected.transport_refusal is None else
+                expected.transport_refusal.code.name), method
             if expected.success:
                 assert status == GoalStatus.STATUS_SUCCEEDED
                 assert result.rotation_used == expected.rotation_used
@@ -81,6 +86,11 @@ def test_fetch_on_every_scene_matches_the_library(scene, tmp_path) -> None:
     finally:
         client.close()
         graph.stop()
+
+
+def _refusal_code(text: str) -> str:
+    """The error code's name in FetchObject.Result.transport_refusal ("CODE: message")."""
+    return text.split(":", 1)[0]
 
 
 def _execute_and_referee(client: GraphClient, obj: str, method: str) -> None:
@@ -107,12 +117,7 @@ def test_an_executed_watering_can_rotation_passes_the_referee(client, tmp_path) 
     cannot leave (the fetch falls back to a direct grasp), so the rotation's executed end state
     (issue 13 item 3) is refereed here on a copy of the scene presenting it at 0 deg, where the
     library's plan rotates it (to -30 deg at the time of writing)."""
-    source = (REPO_ROOT / "ros_ws/src/wam_description/wam_description/scenes/"
-              "watering_can_plant.yaml").read_text()
-    line = "theta_initial_deg: 190 "
-    assert source.count(line) == 1
-    scene_file = tmp_path / "watering_can_at_0.yaml"
-    scene_file.write_text(source.replace(line, "theta_initial_deg: 0   "))
+    scene_file = _scene_presenting("watering_can_plant", 190, 0, tmp_path)
     expected = plan_fetch(PlanningContext.from_scene(scene_file), "watering_can", seed=3)
     assert expected.success and expected.rotation_used, expected.failure
     graph = start_graph(str(scene_file), tmp_path)
@@ -126,6 +131,42 @@ def test_an_executed_watering_can_rotation_passes_the_referee(client, tmp_path) 
         print(figures.summary())
         assert figures.problems == (), figures.problems
         assert figures.rotation_end_error_rad <= 1e-6
+    finally:
+        graph.stop()
+
+
+def _scene_presenting(scene: str, theta_deg: int, new_theta_deg: int, tmp_path: Path) -> Path:
+    """A copy of `scene`'s file whose object is presented at `new_theta_deg` instead of its
+    `theta_deg`."""
+    source = (REPO_ROOT / f"ros_ws/src/wam_description/wam_description/scenes/{scene}.yaml"
+              ).read_text()
+    line = f"theta_initial_deg: {theta_deg} "
+    assert source.count(line) == 1
+    scene_file = tmp_path / f"{scene}_at_{new_theta_deg}.yaml"
+    scene_file.write_text(source.replace(line, f"theta_initial_deg: {new_theta_deg}".ljust(
+        len(line))))
+    return scene_file
+
+
+def test_a_widened_reach_is_in_the_result_and_the_recording(client, tmp_path) -> None:
+    """The kettle presented at 150 deg: its rotation falls back, and the first reach's goals
+    q_t(theta_i) all lie across a shoulder that cannot cross J2 = 0, so the reach is widened
+    to the grasp region (as the library plans it). The action result says so, and so does the
+    result record in the run's MCAP file."""
+    from mcap_ros2.reader import read_ros2_messages
+    scene_file = _scene_presenting("kettle_counter", 60, 150, tmp_path)
+    expected = plan_fetch(PlanningContext.from_scene(scene_file), "kettle", seed=3)
+    assert expected.success and expected.reach_widened, expected.failure
+    graph = start_graph(str(scene_file), tmp_path)
+    try:
+        _reset(client)
+        status, result = _fetch(client, object_name="kettle", seed=3, plan_only=True)
+        assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+        assert (result.rotation_fell_back, result.reach_widened, result.transport_refusal) == (
+            expected.rotation_fell_back, True, "")
+        runs = [m.ros_msg for m in read_ros2_messages(result.mcap_path,
+                                                      topics=["/fetch_object/runs"])]
+        assert [(r.event, r.reach_widened) for r in runs] == [("goal", False), ("result", True)]
     finally:
         graph.stop()
 
@@ -221,8 +262,8 @@ def test_executed_fetch_moves_the_arm_and_records_the_run(kettle_graph, client) 
         "kettle", 3, "", False)
     assert goal_rec.goal_id == result_rec.goal_id and len(goal_rec.goal_id) == 32
     for name in ("success", "error_code", "failed_stage", "theta_initial_rad",
-                 "theta_target_rad", "rotation_used", "rotation_fell_back",
-                 "transport_path_cost", "mcap_path"):
+                 "theta_target_rad", "rotation_used", "rotation_fell_back", "reach_widened",
+                 "transport_refusal", "transport_path_cost", "mcap_path"):
         assert getattr(result_rec, name) == getattr(result, name), name
     assert result_rec.transport_path_cost > 0.0
     js_times = [m.log_time_ns for m in read_ros2_messages(result.mcap_path,

@@ -24,5 +24,7 @@ float64 theta_initial_rad     # rad
 float64 theta_target_rad      # rad
 bool rotation_used
 bool rotation_fell_back
+bool reach_widened
+string transport_refusal
 float64 transport_path_cost   # rad/N
 string mcap_path

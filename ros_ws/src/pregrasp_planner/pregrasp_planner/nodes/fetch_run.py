@@ -259,6 +259,9 @@ class FetchRun:
         self.result.theta_initial_rad = self.result.theta_target_rad = self.theta_i
         outcome = await run_fetch(self, FetchRequest(method, self.theta_i, self.plan_timeout,
                                                      self.target_reach_timeout))
+        self.result.reach_widened = outcome.reach_widened
+        if (refusal := outcome.transport_refusal) is not None:
+            self.result.transport_refusal = f"{refusal.code.name}: {refusal.reason}"
         if outcome.failure is not None:
             raise outcome.failure
 

@@ -255,7 +255,8 @@ class OrchestratorNode(Node):
         if event == "result":
             for name in ("success", "error_code", "error_message", "failed_stage",
                          "theta_initial_rad", "theta_target_rad", "rotation_used",
-                         "rotation_fell_back", "transport_path_cost", "mcap_path"):
+                         "rotation_fell_back", "reach_widened", "transport_refusal",
+                         "transport_path_cost", "mcap_path"):
                 setattr(msg, name, getattr(result, name))
         msg.header.stamp = self.get_clock().now().to_msg()
         self.publish_recorded(RUNS_TOPIC, msg)
