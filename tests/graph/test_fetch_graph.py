@@ -81,6 +81,9 @@ def test_fetch_on_every_scene_matches_the_library(scene, tmp_path) -> None:
                 assert status == GoalStatus.STATUS_ABORTED
                 assert result.failed_stage == expected.failure.stage
                 assert result.error_code == int(expected.failure.code)
+                # The stage is named once, then the planner's reason (and its details).
+                assert result.error_message.startswith(str(expected.failure)), \
+                    (result.error_message, str(expected.failure))
             if expected.success:
                 _execute_and_referee(client, obj, method)
     finally:

@@ -163,7 +163,10 @@ class FetchRun:
                                                 self.plan_timeout + 10.0, self.canceled,
                                                 on_feedback)
         if res.error_code != ErrorCode.SUCCESS:
-            raise PlanningError(stage, ErrorCode(res.error_code), res.error_message)
+            # The planner's message names its stage already ("reach: ..."): once is enough in
+            # the fetch's error message (str(PlanningError) adds it).
+            raise PlanningError(stage, ErrorCode(res.error_code),
+                                res.error_message.removeprefix(f"{stage}: "))
         return res
 
     async def run_trajectory(self, stage: str, trajectory: JointTrajectory | None, hand: str,
