@@ -3,6 +3,7 @@ trial; workers that cannot start end the run with their reason. (That Ray worker
 one plain process plans is checked on the quick run, test_experiments_quick.py.)"""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -11,6 +12,7 @@ import socket
 import subprocess
 import time
 from pathlib import Path
+from typing import Iterator
 
 import pytest
 
@@ -25,38 +27,52 @@ def _trials(path: Path) -> list[dict]:
     return [r for r in _lines(path) if r["type"] == "trial"]
 
 
-@pytest.mark.slow
-def test_a_worker_killed_mid_trial_gets_its_trial_planned_again(tmp_path: Path) -> None:
-    results = tmp_path / "r.jsonl"
-    log = results.with_suffix(".log")
+@contextlib.contextmanager
+def _one_trial_run(results: Path, env: dict[str, str] | None = None
+                   ) -> Iterator[subprocess.Popen]:
+    """scripts/experiments planning one short direct kettle trial into `results`; stopped
+    (SIGINT) if the test leaves before it ends."""
     proc = subprocess.Popen([str(REPO_ROOT / "scripts" / "experiments"), "--scenes",
                              "kettle_counter", "--thetas-deg", "30", "--methods", "direct",
                              "--seeds", "1", "--jobs", "1", "--time-limit-s", "5",
-                             "--results", str(results)], cwd=REPO_ROOT, text=True,
+                             "--results", str(results)], cwd=REPO_ROOT, text=True, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             start_new_session=True)
     try:
-        deadline = time.monotonic() + 120
-        started = None
-        while started is None:
-            assert time.monotonic() < deadline and proc.poll() is None, "no trial started"
-            started = re.search(r"trial started: .* \(pid (\d+)\)",
-                                log.read_text() if log.exists() else "")
-            time.sleep(0.1)
-        killed_pid = int(started.group(1))
-        os.kill(killed_pid, signal.SIGKILL)   # mid-trial: it builds the scene, then plans
-        _, err = proc.communicate(timeout=180)
+        yield proc
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGINT)
             proc.communicate(timeout=60)
+
+
+def _trial_started(proc: subprocess.Popen, log: Path) -> int:
+    """Wait (up to 120 s) for the run's first trial to start; its worker's pid."""
+    deadline = time.monotonic() + 120
+    while True:
+        started = re.search(r"trial started: .* \(pid (\d+)\)",
+                            log.read_text() if log.exists() else "")
+        if started:
+            return int(started.group(1))
+        assert time.monotonic() < deadline and proc.poll() is None, "no trial started"
+        time.sleep(0.1)
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_trial_gets_its_trial_planned_again(tmp_path: Path) -> None:
+    results = tmp_path / "r.jsonl"
+    with _one_trial_run(results) as proc:
+        killed_pid = _trial_started(proc, results.with_suffix(".log"))
+        os.kill(killed_pid, signal.SIGKILL)   # mid-trial: it builds the scene, then plans
+        _, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err[-3000:]
     (trial,) = _trials(results)
     assert trial["attempts"] == 2, trial
     assert trial["worker_pid"] != killed_pid
     assert trial["success"] and trial["valid"] is True, trial["failure"]
     assert "retried after their worker died: kettle_counter 30 deg direct seed 0" in err
-    assert log.read_text().count("trial started: kettle_counter 30 deg direct") == 2
+    assert results.with_suffix(".log").read_text().count(
+        "trial started: kettle_counter 30 deg direct") == 2
 
 
 def test_a_worker_that_cannot_start_ends_the_run_with_the_reason(tmp_path: Path) -> None:
@@ -126,29 +142,15 @@ def test_a_local_run_listens_on_loopback_only(tmp_path: Path) -> None:
     """A run without --address starts its own Ray instance: none of its processes (driver,
     GCS, raylet, workers, agents) may accept connections from other machines."""
     results = tmp_path / "r.jsonl"
-    log = results.with_suffix(".log")
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
-    proc = subprocess.Popen([str(REPO_ROOT / "scripts" / "experiments"), "--scenes",
-                             "kettle_counter", "--thetas-deg", "30", "--methods", "direct",
-                             "--seeds", "1", "--jobs", "1", "--time-limit-s", "5",
-                             "--results", str(results)], cwd=REPO_ROOT, text=True, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            start_new_session=True)
-    try:
-        deadline = time.monotonic() + 120
-        while "trial started" not in (log.read_text() if log.exists() else ""):
-            assert time.monotonic() < deadline and proc.poll() is None, "no trial started"
-            time.sleep(0.1)
+    with _one_trial_run(results, env) as proc:
+        _trial_started(proc, results.with_suffix(".log"))
         listening = _listening_sockets()
         bound = {}
         for pid in _descendants(proc.pid) | {proc.pid}:
             for inode in _socket_inodes(pid) & listening.keys():
                 bound[inode] = (pid, listening[inode])
         _, err = proc.communicate(timeout=180)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGINT)
-            proc.communicate(timeout=60)
     assert proc.returncode == 0, err[-3000:]
     assert len(bound) >= 3, bound  # GCS, raylet and the worker listen at least
     assert {address for _, address in bound.values()} <= LOOPBACK, bound

@@ -120,27 +120,22 @@ def test_an_executed_watering_can_rotation_passes_the_referee(client, tmp_path) 
     cannot leave (the fetch falls back to a direct grasp), so the rotation's executed end state
     (issue 13 item 3) is refereed here on a copy of the scene presenting it at 0 deg, where the
     library's plan rotates it (to -30 deg at the time of writing)."""
-    scene_file = _scene_presenting("watering_can_plant", 190, 0, tmp_path)
-    expected = plan_fetch(PlanningContext.from_scene(scene_file), "watering_can", seed=3)
+    expected, status, result = _fetch_on_copy(client, "watering_can_plant", "watering_can",
+                                              190, 0, tmp_path)
     assert expected.success and expected.rotation_used, expected.failure
-    graph = start_graph(str(scene_file), tmp_path)
-    try:
-        _reset(client)
-        status, result = _fetch(client, object_name="watering_can", seed=3)
-        assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
-        assert result.rotation_used
-        assert math.isclose(result.theta_target_rad, expected.theta_target_rad, abs_tol=1e-9)
-        figures = recording_figures(Path(result.mcap_path))
-        print(figures.summary())
-        assert figures.problems == (), figures.problems
-        assert figures.rotation_end_error_rad <= 1e-6
-    finally:
-        graph.stop()
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+    assert result.rotation_used
+    assert math.isclose(result.theta_target_rad, expected.theta_target_rad, abs_tol=1e-9)
+    figures = recording_figures(Path(result.mcap_path))
+    print(figures.summary())
+    assert figures.problems == (), figures.problems
+    assert figures.rotation_end_error_rad <= 1e-6
 
 
-def _scene_presenting(scene: str, theta_deg: int, new_theta_deg: int, tmp_path: Path) -> Path:
-    """A copy of `scene`'s file whose object is presented at `new_theta_deg` instead of its
-    `theta_deg`."""
+def _fetch_on_copy(client: GraphClient, scene: str, object_name: str, theta_deg: int,
+                   new_theta_deg: int, tmp_path: Path, **fields):
+    """The library's plan and a graph's fetch (seed 3, status and result) of `object_name` on
+    a copy of `scene`'s file presenting it at `new_theta_deg` instead of `theta_deg`."""
     source = (REPO_ROOT / f"ros_ws/src/wam_description/wam_description/scenes/{scene}.yaml"
               ).read_text()
     line = f"theta_initial_deg: {theta_deg} "
@@ -148,7 +143,14 @@ def _scene_presenting(scene: str, theta_deg: int, new_theta_deg: int, tmp_path: 
     scene_file = tmp_path / f"{scene}_at_{new_theta_deg}.yaml"
     scene_file.write_text(source.replace(line, f"theta_initial_deg: {new_theta_deg}".ljust(
         len(line))))
-    return scene_file
+    expected = plan_fetch(PlanningContext.from_scene(scene_file), object_name, seed=3)
+    graph = start_graph(str(scene_file), tmp_path)
+    try:
+        _reset(client)
+        status, result = _fetch(client, object_name=object_name, seed=3, **fields)
+    finally:
+        graph.stop()
+    return expected, status, result
 
 
 def test_a_widened_reach_is_in_the_result_and_the_recording(client, tmp_path) -> None:
@@ -157,21 +159,15 @@ def test_a_widened_reach_is_in_the_result_and_the_recording(client, tmp_path) ->
     to the grasp region (as the library plans it). The action result says so, and so does the
     result record in the run's MCAP file."""
     from mcap_ros2.reader import read_ros2_messages
-    scene_file = _scene_presenting("kettle_counter", 60, 150, tmp_path)
-    expected = plan_fetch(PlanningContext.from_scene(scene_file), "kettle", seed=3)
+    expected, status, result = _fetch_on_copy(client, "kettle_counter", "kettle", 60, 150,
+                                              tmp_path, plan_only=True)
     assert expected.success and expected.reach_widened, expected.failure
-    graph = start_graph(str(scene_file), tmp_path)
-    try:
-        _reset(client)
-        status, result = _fetch(client, object_name="kettle", seed=3, plan_only=True)
-        assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
-        assert (result.rotation_fell_back, result.reach_widened, result.transport_refusal) == (
-            expected.rotation_fell_back, True, "")
-        runs = [m.ros_msg for m in read_ros2_messages(result.mcap_path,
-                                                      topics=["/fetch_object/runs"])]
-        assert [(r.event, r.reach_widened) for r in runs] == [("goal", False), ("result", True)]
-    finally:
-        graph.stop()
+    assert status == GoalStatus.STATUS_SUCCEEDED, result.error_message
+    assert (result.rotation_fell_back, result.reach_widened, result.transport_refusal) == (
+        expected.rotation_fell_back, True, "")
+    runs = [m.ros_msg for m in read_ros2_messages(result.mcap_path,
+                                                  topics=["/fetch_object/runs"])]
+    assert [(r.event, r.reach_widened) for r in runs] == [("goal", False), ("result", True)]
 
 
 @pytest.fixture(scope="module")
