@@ -188,9 +188,9 @@ def import_ray_runner(address: str | None) -> Any:
     (GCS, raylet, workers) on every interface, even for a one-machine run; with cluster
     support switched off before ray is imported it uses 127.0.0.1 and binds that alone
     (Ray 2.61, a one-trial run: all 7 listening sockets on 127.0.0.1, where 6 were on every
-    interface and 1 on the network address). ``ray.init(_node_ip_address="127.0.0.1")`` changes nothing: Ray maps a loopback
-    node address back to the network one. A run on a cluster keeps Ray's binding: the user
-    asked for other machines to connect.
+    interface and 1 on the network address). ``ray.init(_node_ip_address="127.0.0.1")``
+    changes nothing: Ray maps a loopback node address back to the network one. A run on a
+    cluster keeps Ray's binding: the user asked for other machines to connect.
     """
     if not (address or os.environ.get("RAY_ADDRESS")):
         os.environ[RAY_CLUSTER_ENV_VAR] = "0"

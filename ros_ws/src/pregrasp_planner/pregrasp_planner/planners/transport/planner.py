@@ -5,9 +5,10 @@ the object in the destination region, its tilt (roll and pitch; yaw is free) wit
 tolerance along the whole path; the held object is collision-checked too, and the hand with
 its fingers where they stopped on it (:mod:`..collision.finger_closure`).
 
-Planner: CBiRRT (Berenson et al. 2009, :mod:`.cbirrt` on :mod:`.upright_constraint`) with the TSR-distance-like
-constraint ``f(q) = max(0, tilt(q) - tol (1 - margin))``: zero on the whole allowed set, so the
-projection (damped Gauss-Newton with the analytic Jacobian) only moves what is outside it.
+Planner: CBiRRT (Berenson et al. 2009, :mod:`.cbirrt` on :mod:`.upright_constraint`) with the
+TSR-distance-like constraint ``f(q) = max(0, tilt(q) - tol (1 - margin))``: zero on the whole
+allowed set, so the projection (damped Gauss-Newton with the analytic Jacobian) only moves what
+is outside it.
 
 1. Lift: a straight vertical segment (``lift_height_m``, orientation held), so that the search
    starts with the object clear of its support instead of scraping along it. The lift is
