@@ -37,10 +37,15 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST
 # The participant lease (a killed node's endpoints leave the graph in about 10 s) and, on the
 # localhost-only graph, UDP bound to 127.0.0.1: the discovery range alone leaves Fast DDS's
 # receiving ports on every interface (the files' comments).
-if [ "$ROS_AUTOMATIC_DISCOVERY_RANGE" = "LOCALHOST" ]; then
-  _pregrasp_dds_profile=fastdds_profile.xml
-else
-  _pregrasp_dds_profile=fastdds_profile_network.xml
-fi
-export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$PREGRASP_ROOT/ros_ws/src/pregrasp_runtime/config/$_pregrasp_dds_profile}"
-unset _pregrasp_dds_profile
+# A profile of the user's own is kept; one of ours follows the range (a shell that sourced this
+# file and then set ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET must not keep the loopback profile).
+_pregrasp_dds="$PREGRASP_ROOT/ros_ws/src/pregrasp_runtime/config"
+case "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" in
+  "" | "$_pregrasp_dds/fastdds_profile.xml" | "$_pregrasp_dds/fastdds_profile_network.xml")
+    if [ "$ROS_AUTOMATIC_DISCOVERY_RANGE" = "LOCALHOST" ]; then
+      export FASTRTPS_DEFAULT_PROFILES_FILE="$_pregrasp_dds/fastdds_profile.xml"
+    else
+      export FASTRTPS_DEFAULT_PROFILES_FILE="$_pregrasp_dds/fastdds_profile_network.xml"
+    fi;;
+esac
+unset _pregrasp_dds

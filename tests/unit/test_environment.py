@@ -83,3 +83,39 @@ def test_a_node_of_the_localhost_graph_receives_on_loopback_only() -> None:
     chosen = [udp[i] for i in inodes & udp.keys() if not low <= udp[i][1] <= high]
     assert len(chosen) >= 2, chosen  # at least the participant's unicast discovery and data
     assert {address for address, _ in chosen} == {"127.0.0.1"}, chosen
+
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+CONFIG = REPO_ROOT / "ros_ws/src/pregrasp_runtime/config"
+
+
+def _profile_after_sourcing(**env: str) -> str:
+    """FASTRTPS_DEFAULT_PROFILES_FILE after `source scripts/_env.sh` with `env` on top of
+    this process's environment ("" removes a variable)."""
+    child = {**os.environ, **env}
+    child = {k: v for k, v in child.items() if v != ""}
+    return subprocess.run(["bash", "-c", 'source scripts/_env.sh && '
+                           'printf %s "$FASTRTPS_DEFAULT_PROFILES_FILE"'], cwd=REPO_ROOT,
+                          env=child, capture_output=True, text=True, check=True).stdout
+
+
+@pytest.mark.parametrize("range_, before, after", [
+    ("", "", "fastdds_profile.xml"),                                  # the default: LOCALHOST
+    ("LOCALHOST", "", "fastdds_profile.xml"),
+    ("SUBNET", "", "fastdds_profile_network.xml"),
+    # A shell that sourced _env.sh, then asked for the subnet (and back): ours follows.
+    ("SUBNET", "fastdds_profile.xml", "fastdds_profile_network.xml"),
+    ("LOCALHOST", "fastdds_profile_network.xml", "fastdds_profile.xml"),
+])
+def test_our_dds_profile_follows_the_discovery_range(range_: str, before: str,
+                                                     after: str) -> None:
+    assert _profile_after_sourcing(
+        ROS_AUTOMATIC_DISCOVERY_RANGE=range_,
+        FASTRTPS_DEFAULT_PROFILES_FILE=str(CONFIG / before) if before else "") \
+        == str(CONFIG / after)
+
+
+def test_a_dds_profile_of_the_users_own_is_kept(tmp_path: Path) -> None:
+    mine = str(tmp_path / "mine.xml")
+    assert _profile_after_sourcing(ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                                   FASTRTPS_DEFAULT_PROFILES_FILE=mine) == mine
