@@ -8,13 +8,14 @@ import json
 import os
 import re
 import signal
-import socket
 import subprocess
 import time
 from pathlib import Path
 from typing import Iterator
 
 import pytest
+
+from proc_sockets import LOOPBACK, bound_sockets, descendants, socket_inodes
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -89,55 +90,6 @@ def test_a_worker_that_cannot_start_ends_the_run_with_the_reason(tmp_path: Path)
     assert _trials(tmp_path / "r.jsonl") == []
 
 
-def _listening_sockets() -> dict[int, str]:
-    """Every listening TCP socket of this machine: {socket inode: bound address}, read from
-    /proc/net/tcp{,6} (no tool needed)."""
-    sockets = {}
-    for name, width in (("tcp", 4), ("tcp6", 16)):
-        for line in Path(f"/proc/net/{name}").read_text().splitlines()[1:]:
-            fields = line.split()
-            if fields[3] != "0A":  # TCP_LISTEN
-                continue
-            raw = bytes.fromhex(fields[1].split(":")[0])
-            # The kernel prints the address as 32-bit words in host (little-endian) order.
-            packed = b"".join(raw[i:i + 4][::-1] for i in range(0, width, 4))
-            family = socket.AF_INET if width == 4 else socket.AF_INET6
-            sockets[int(fields[9])] = socket.inet_ntop(family, packed)
-    return sockets
-
-
-def _descendants(pid: int) -> set[int]:
-    children: dict[int, list[int]] = {}
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            text = stat.read_text()
-        except OSError:  # the process ended
-            continue
-        ppid = int(text.rsplit(")", 1)[1].split()[1])
-        children.setdefault(ppid, []).append(int(stat.parent.name))
-    found, todo = set(), [pid]
-    while todo:
-        for child in children.get(todo.pop(), []):
-            found.add(child)
-            todo.append(child)
-    return found
-
-
-def _socket_inodes(pid: int) -> set[int]:
-    inodes = set()
-    try:
-        for fd in Path(f"/proc/{pid}/fd").iterdir():
-            target = os.readlink(fd)
-            if target.startswith("socket:["):
-                inodes.add(int(target[len("socket:["):-1]))
-    except OSError:  # the process ended, or is not ours
-        pass
-    return inodes
-
-
-LOOPBACK = {"127.0.0.1", "::1", "::ffff:127.0.0.1"}
-
-
 def test_a_local_run_listens_on_loopback_only(tmp_path: Path) -> None:
     """A run without --address starts its own Ray instance: none of its processes (driver,
     GCS, raylet, workers, agents) may accept connections from other machines."""
@@ -145,11 +97,11 @@ def test_a_local_run_listens_on_loopback_only(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
     with _one_trial_run(results, env) as proc:
         _trial_started(proc, results.with_suffix(".log"))
-        listening = _listening_sockets()
+        listening = bound_sockets(("tcp", "tcp6"))
         bound = {}
-        for pid in _descendants(proc.pid) | {proc.pid}:
-            for inode in _socket_inodes(pid) & listening.keys():
-                bound[inode] = (pid, listening[inode])
+        for pid in descendants(proc.pid) | {proc.pid}:
+            for inode in socket_inodes(pid) & listening.keys():
+                bound[inode] = (pid, listening[inode].address)
         _, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err[-3000:]
     assert len(bound) >= 3, bound  # GCS, raylet and the worker listen at least

@@ -7,7 +7,6 @@ the default, localhost-only graph receives on 127.0.0.1 alone."""
 from __future__ import annotations
 
 import os
-import socket
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -15,6 +14,8 @@ from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_share_directory
+
+from proc_sockets import bound_sockets, socket_inodes
 
 
 @pytest.mark.parametrize("package", ["std_srvs", "sensor_msgs", "action_msgs", "pregrasp_msgs"])
@@ -44,45 +45,32 @@ def test_the_fastdds_profile_is_exported_and_its_lease_outlasts_late_announcemen
     assert seconds(lease) >= 5 * LIVELINESS_LEASE_S
 
 
-_NODE_SOCKETS = """
-import os, sys, time, rclpy
+_NODE_HOLDING_ITS_SOCKETS = """
+import sys, time, rclpy
 rclpy.init()
 node = rclpy.create_node("socket_probe")
 time.sleep(1.0)  # the participant has opened its transports
-print(" ".join(os.readlink(f"/proc/self/fd/{fd}") for fd in os.listdir("/proc/self/fd")
-               if os.path.exists(f"/proc/self/fd/{fd}")), flush=True)
+print("ready", flush=True)
 sys.stdin.readline()  # hold the sockets until the test has read them
 node.destroy_node()
 rclpy.shutdown()
 """
 
 
-def _udp_sockets() -> dict[int, tuple[str, int]]:
-    """{socket inode: (bound IPv4 address, port)} of every UDP socket on this machine."""
-    sockets = {}
-    for line in Path("/proc/net/udp").read_text().splitlines()[1:]:
-        fields = line.split()
-        address, port = fields[1].split(":")
-        # The kernel prints the address in host (little-endian) byte order.
-        sockets[int(fields[9])] = (socket.inet_ntoa(bytes.fromhex(address)[::-1]), int(port, 16))
-    return sockets
-
-
 def test_a_node_of_the_localhost_graph_receives_on_loopback_only() -> None:
     """Every UDP port a node binds by choice (its domain's RTPS ports; not the kernel's
     ephemeral ports of its send-only sockets) is on 127.0.0.1, not on every interface."""
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
-    run = subprocess.Popen([sys.executable, "-c", _NODE_SOCKETS], stdin=subprocess.PIPE,
-                           stdout=subprocess.PIPE, text=True)
-    line = run.stdout.readline()
-    udp = _udp_sockets()  # the node holds its sockets until it reads its stdin
+    run = subprocess.Popen([sys.executable, "-c", _NODE_HOLDING_ITS_SOCKETS],
+                           stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    assert run.stdout.readline() == "ready\n"
+    udp, inodes = bound_sockets(("udp",)), socket_inodes(run.pid)
     run.communicate("\n", timeout=60)
     assert run.returncode == 0
-    inodes = {int(t[len("socket:["):-1]) for t in line.split() if t.startswith("socket:[")}
     low, high = map(int, Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split())
-    chosen = [udp[i] for i in inodes & udp.keys() if not low <= udp[i][1] <= high]
+    chosen = [udp[i] for i in inodes & udp.keys() if not low <= udp[i].port <= high]
     assert len(chosen) >= 2, chosen  # at least the participant's unicast discovery and data
-    assert {address for address, _ in chosen} == {"127.0.0.1"}, chosen
+    assert {s.address for s in chosen} == {"127.0.0.1"}, chosen
 
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
