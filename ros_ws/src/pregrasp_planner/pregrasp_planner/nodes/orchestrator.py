@@ -55,6 +55,13 @@ from .node_params import NODE_PARAMS, OrchestratorConfig, check_planning_timeout
 from .planner_server import run_node
 
 RUNS_TOPIC = "/fetch_object/runs"  # FetchRecord: the goal and the result of every fetch
+#: What a FetchRecord copies from the goal and from the result: every field it shares with
+#: them (FetchRecord.msg mirrors FetchObject.action, so a field added to both is recorded).
+_RECORD_FIELDS = tuple(FetchRecord.get_fields_and_field_types())
+RECORDED_GOAL_FIELDS = tuple(f for f in _RECORD_FIELDS
+                             if f in FetchObject.Goal.get_fields_and_field_types())
+RECORDED_RESULT_FIELDS = tuple(f for f in _RECORD_FIELDS
+                               if f in FetchObject.Result.get_fields_and_field_types())
 SERVICE_TIMEOUT_S = 5.0
 #: How long the recorder may take, at a stop, to receive what this fetch published [s]: the
 #: receive lag on a loaded 2-core machine reached 1.27 s (issue 13).
@@ -246,17 +253,11 @@ class OrchestratorNode(Node):
 
     def _publish_record(self, run: FetchRun, event: str, result: FetchObject.Result) -> None:
         """The run's goal, or its result so far, on /fetch_object/runs (FetchRecord.msg)."""
-        g = run.gh.request
-        msg = FetchRecord(run_id=run.run_id, goal_id=run.goal_id_hex, event=event,
-                          object_name=g.object_name, destination=g.destination,
-                          method=g.method, plan_only=g.plan_only, seed=g.seed,
-                          planning_timeout_s=g.planning_timeout_s,
-                          execution_timeout_s=g.execution_timeout_s)
+        msg = FetchRecord(run_id=run.run_id, goal_id=run.goal_id_hex, event=event)
+        for name in RECORDED_GOAL_FIELDS:
+            setattr(msg, name, getattr(run.gh.request, name))
         if event == "result":
-            for name in ("success", "error_code", "error_message", "failed_stage",
-                         "theta_initial_rad", "theta_target_rad", "rotation_used",
-                         "rotation_fell_back", "reach_widened", "transport_refusal",
-                         "transport_path_cost", "mcap_path"):
+            for name in RECORDED_RESULT_FIELDS:
                 setattr(msg, name, getattr(result, name))
         msg.header.stamp = self.get_clock().now().to_msg()
         self.publish_recorded(RUNS_TOPIC, msg)

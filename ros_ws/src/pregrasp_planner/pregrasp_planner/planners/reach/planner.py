@@ -42,14 +42,14 @@ from pregrasp_planner.collision.finger_closure import GraspClosure
 from pregrasp_planner.config_checks import finite_vector
 from pregrasp_planner.context import PlanningContext
 from pregrasp_planner.errors import ErrorCode, PlanningCanceled, PlanningError
+from pregrasp_planner.kinematics.branches import SHOULDER_JOINT
 from pregrasp_planner.kinematics.forward import GraspFrameFK
 from pregrasp_planner.planners import ompl_adapter as op
 from pregrasp_planner.planners.reach.config import STAGE, ReachConfig
 from pregrasp_planner.planners.reach.goals import (checked_goal_array, collision_text,
                                                    configuration_goals, out_of_limits,
                                                    sample_region_goals, without_grasps_of)
-from pregrasp_planner.planners.reach.shoulder import (J2_INDEX, across_shoulder,
-                                                      shoulder_can_cross)
+from pregrasp_planner.planners.reach.shoulder import across_shoulder, shoulder_can_cross
 from pregrasp_planner.polling import StopPoll
 from pregrasp_planner.trajectory import resample
 
@@ -276,7 +276,7 @@ def _on_reachable_side(ctx: PlanningContext, q_start: FloatArray, G: FloatArray,
             STAGE, ErrorCode.GOAL_UNREACHABLE,
             f"{'the goal has' if len(G) == 1 else f'all {len(G)} goals have'} J2 on the "
             f"other side of 0 from the start (J2 = "
-            f"{float(q_start[J2_INDEX]):.2f} rad), and the shoulder cannot get there: none of "
+            f"{float(q_start[SHOULDER_JOINT]):.2f} rad), and the shoulder cannot get there: none of "
             f"{config.shoulder_crossing_samples} sampled configurations with J2 = 0 is "
             "collision-free (the upper arm then points along J1's axis, over the table)")
     return G[~across], rows[~across]

@@ -31,10 +31,9 @@ from typing import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from pregrasp_planner.kinematics.branches import SHOULDER_JOINT as J2_INDEX
-from pregrasp_planner.kinematics.branches import shoulder_branch
+from pregrasp_planner.kinematics.branches import SHOULDER_JOINT, shoulder_branch
 
-__all__ = ["J2_INDEX", "across_shoulder", "shoulder_can_cross"]
+__all__ = ["across_shoulder", "shoulder_can_cross"]
 
 FloatArray = NDArray[np.float64]
 
@@ -52,8 +51,8 @@ def shoulder_can_cross(is_valid: Callable[[FloatArray], bool], q_lower: FloatArr
     taken as disconnected). ``is_valid`` is the query's own check (its hand, its object pose).
     Draws all samples from ``rng`` up front, so the answer does not depend on where it stops."""
     lo, hi = np.asarray(q_lower, dtype=float), np.asarray(q_upper, dtype=float)
-    if not lo[J2_INDEX] <= 0.0 <= hi[J2_INDEX]:
+    if not lo[SHOULDER_JOINT] <= 0.0 <= hi[SHOULDER_JOINT]:
         return False  # J2 cannot be 0: the limits alone keep the branches apart
     Q = rng.uniform(lo, hi, size=(int(samples), len(lo)))
-    Q[:, J2_INDEX] = 0.0
+    Q[:, SHOULDER_JOINT] = 0.0
     return any(is_valid(q) for q in Q)
