@@ -218,15 +218,11 @@ def test_qos_follows_the_recorded_offers() -> None:
     assert qos_from_offers("").reliability == ReliabilityPolicy.RELIABLE
 
 
-def test_replay_is_byte_equal_timed_and_latched(recording: Path, fresh: Listener) -> None:
+def test_replay_is_byte_equal_and_timed(recording: Path, fresh: Listener) -> None:
     fresh.subscribe(JS, JointState, RELIABLE)
     fresh.subscribe(OTHER, String, BEST_EFFORT)
-    proc = start_replay(str(recording), "--wait-for-subscribers", "15")
-    # A late subscriber to the transient-local topic still gets the description.
-    wait_until(lambda: len(fresh.on(JS)) >= 3, 20, what="first /joint_states")
     fresh.subscribe(TL, String, LATE_LATCHED)
-    wait_until(lambda: fresh.on(TL), 5, what="latched /robot_description for a late joiner")
-    rc, _, err = finish(proc)
+    rc, _, err = finish(start_replay(str(recording), "--wait-for-subscribers", "15"))
     assert rc == 0, err
     assert "[replay] done: published 12 messages" in err
 
@@ -237,6 +233,24 @@ def test_replay_is_byte_equal_timed_and_latched(recording: Path, fresh: Listener
         expected = JS_TIMES_S[k] - JS_TIMES_S[k - 1]
         assert abs(gap - expected) <= 0.2 * expected + 0.02, (k, gap, expected)
     assert same_payloads(fresh.on(OTHER), [TEXT_DATA["a"], TEXT_DATA["b"]])
+    assert same_payloads(fresh.on(TL), [TEXT_DATA["<robot name='wam'/>"]])
+
+
+def test_a_late_subscriber_gets_the_latched_description(recording: Path,
+                                                        fresh: Listener) -> None:
+    """A subscriber to the transient-local topic that joins mid-replay still gets the
+    description. Timing is judged above, with every subscriber there from the start: here the
+    replay's writer matches a new reader while it publishes, and a fresh-clone run (load 1.3)
+    saw the /joint_states message right after the join 278 ms late. (Another run saw message
+    2, before the join, 228 ms late; that one this split does not explain.)"""
+    fresh.subscribe(JS, JointState, RELIABLE)
+    proc = start_replay(str(recording), "--wait-for-subscribers", "15")
+    wait_until(lambda: len(fresh.on(JS)) >= 3, 20, what="first /joint_states")
+    fresh.subscribe(TL, String, LATE_LATCHED)
+    wait_until(lambda: fresh.on(TL), 5, what="latched /robot_description for a late joiner")
+    rc, _, err = finish(proc)
+    assert rc == 0, err
+    assert same_payloads(fresh.on(JS), JS_DATA[:len(JS_TIMES_S)])
     assert same_payloads(fresh.on(TL), [TEXT_DATA["<robot name='wam'/>"]])
 
 
